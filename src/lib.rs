@@ -8,10 +8,13 @@
 pub mod attitude;
 pub mod camera;
 pub mod frame;
+pub mod fusion;
 pub mod geo;
 pub mod headless;
 pub mod landmarks;
 pub mod layout;
+pub mod params;
+pub mod profile;
 pub mod render;
 pub mod sensors;
 pub mod text;

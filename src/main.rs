@@ -9,9 +9,12 @@ use clap::{Parser, Subcommand};
 use sightline::attitude::EulerZyx;
 use sightline::camera::{Camera, View};
 use sightline::frame::{FrameStyle, HudText};
-use sightline::geo::Geodetic;
+use sightline::fusion::replay::ReplayOptions;
+use sightline::fusion::{self, DeclinationSource, FilterKind, Mode, PaperGains, TrackerConfig};
+use sightline::geo::{CalendarDate, Geodetic};
 use sightline::headless::{self, RendererKind};
 use sightline::landmarks::{self, LandmarkSet};
+use sightline::profile::Profile;
 use sightline::render::scene::BackgroundKind;
 use sightline::sensors::decode::{self, StreamKind};
 use sightline::sensors::log::LogError;
@@ -39,6 +42,184 @@ enum Command {
     Record(RecordArgs),
     /// A simulated rig at a site to a session log with truth.
     Simulate(SimulateArgs),
+    /// The tracker over a session log as fast as it can: the estimate as CSV, and its
+    /// error against the log's truth.
+    Replay(ReplayArgs),
+}
+
+#[derive(clap::Args)]
+struct ReplayArgs {
+    /// The session log (`.gz` for gzip).
+    log: PathBuf,
+    /// A calibration profile (TOML), as `sightline calibrate` writes.
+    #[arg(long)]
+    calibration: Option<PathBuf>,
+    /// Which estimate to write.
+    #[arg(long, value_enum, default_value_t = Mode::Stabilized)]
+    mode: Mode,
+    /// The stabilized engine.
+    #[arg(long, value_enum, default_value_t = FilterKind::Robust)]
+    filter: FilterKind,
+    /// The paper filter's compass gain g_c.
+    #[arg(long, default_value_t = PaperGains::default().compass)]
+    gain_compass: f64,
+    /// The paper filter's gyro gain g_g.
+    #[arg(long, default_value_t = PaperGains::default().gyro)]
+    gain_gyro: f64,
+    /// Override a robust-filter parameter, NAME=VALUE (repeatable).
+    #[arg(long = "robust", value_name = "NAME=VALUE")]
+    robust: Vec<String>,
+    /// Override the compass latency, ms (0: compare words against the present, i.e.
+    /// no latency compensation).
+    #[arg(long)]
+    compass_latency_ms: Option<f64>,
+    /// Override the declination, degrees east (default: the profile's, else WMM at the
+    /// first GPS fix, else 0).
+    #[arg(long, allow_negative_numbers = true)]
+    declination_deg: Option<f64>,
+    /// Rows at display frames of this rate instead of at every gyro sample, Hz.
+    #[arg(long)]
+    frame_rate: Option<f64>,
+    /// With --frame-rate: from rendering to display, ms (default: one frame).
+    #[arg(long)]
+    display_latency_ms: Option<f64>,
+    /// The CSV to write (`-`: standard output); none: only the summary.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Print the summary as JSON on standard output.
+    #[arg(long)]
+    json: bool,
+}
+
+fn replay(args: &ReplayArgs) -> Result<()> {
+    let mut profile = match &args.calibration {
+        Some(p) => Profile::load(p)?,
+        None => Profile::uncalibrated(),
+    };
+    if let Some(ms) = args.compass_latency_ms {
+        if !(ms.is_finite() && (0.0..1000.0).contains(&ms)) {
+            bail!("--compass-latency-ms {ms}: must lie in [0, 1000)");
+        }
+        profile.latency.compass_ms = ms;
+    }
+    for (name, g) in [
+        ("--gain-compass", args.gain_compass),
+        ("--gain-gyro", args.gain_gyro),
+    ] {
+        if !(0.0..=1.0).contains(&g) {
+            bail!("{name} {g}: a gain lies in [0, 1]");
+        }
+    }
+    let declination = match args.declination_deg {
+        Some(d) if d.is_finite() && d.abs() <= 180.0 => {
+            profile.declination = Some(sightline::profile::Declination { deg: d });
+            DeclinationSource::Fixed(d.to_radians())
+        }
+        Some(d) => bail!("--declination-deg {d}: must lie in ±180"),
+        None => DeclinationSource::Wmm(CalendarDate::today()),
+    };
+    let frame_rate = match args.frame_rate {
+        Some(r) if r.is_finite() && r > 0.0 && r <= 10_000.0 => Some(r),
+        Some(r) => bail!("--frame-rate {r}: must be a positive rate up to 10 kHz"),
+        None => None,
+    };
+    let display_latency_ms = match (args.display_latency_ms, frame_rate) {
+        (Some(ms), Some(_)) if ms.is_finite() && (0.0..10_000.0).contains(&ms) => ms,
+        (Some(ms), Some(_)) => bail!("--display-latency-ms {ms}: must lie in [0, 10000)"),
+        (Some(_), None) => bail!("--display-latency-ms needs --frame-rate"),
+        (None, Some(r)) => 1000.0 / r,
+        (None, None) => 0.0,
+    };
+    let config = TrackerConfig {
+        filter: args.filter,
+        gains: PaperGains {
+            compass: args.gain_compass,
+            gyro: args.gain_gyro,
+        },
+        robust: fusion::robust::RobustParams::default()
+            .with_overrides(&args.robust)
+            .map_err(|e| anyhow::anyhow!("--robust: {e}"))?,
+        profile,
+        declination,
+        nominal_gyro_rate_hz: 1000.0,
+    };
+    let options = ReplayOptions {
+        frame_rate_hz: frame_rate,
+        display_latency_s: display_latency_ms / 1000.0,
+    };
+    let started = std::time::Instant::now();
+    let mut reported = 0u64;
+    let mut on_error = |e: &LogError| {
+        reported += 1;
+        if reported <= 20 {
+            eprintln!("{e}");
+        } else if reported == 21 {
+            eprintln!("(further bad lines counted, not shown)");
+        }
+    };
+    let mut sink: Option<Box<dyn std::io::Write>> = match args.out.as_deref() {
+        Some(p) if p == Path::new("-") => Some(Box::new(std::io::BufWriter::with_capacity(
+            1 << 16,
+            std::io::stdout().lock(),
+        ))),
+        Some(p) => {
+            let file = std::fs::File::create(p).with_context(|| format!("{}", p.display()))?;
+            Some(Box::new(std::io::BufWriter::with_capacity(1 << 16, file)))
+        }
+        None => None,
+    };
+    let summary = fusion::replay::replay(
+        &args.log,
+        config,
+        args.mode,
+        &options,
+        sink.as_mut().map(|w| w as &mut dyn std::io::Write),
+        &mut on_error,
+    )?;
+    let wall = started.elapsed().as_secs_f64();
+    let h = &summary.health;
+    if args.json {
+        let json = serde_json::json!({
+            "log": args.log.display().to_string(),
+            "mode": args.mode,
+            "filter": args.filter,
+            "records": summary.records,
+            "bad_lines": summary.bad_lines,
+            "rows": summary.rows,
+            "duration_s": summary.duration_s,
+            "wall_s": wall,
+            "broad": summary.broad,
+            "unscored": summary.unscored,
+            "gyro_samples": h.gyro_samples,
+            "compass_used": h.compass_used,
+            "compass_skipped": h.compass_skipped,
+            "declination_deg": h.declination_rad.to_degrees(),
+            "bias_dps": h.bias_rps.to_array().map(f64::to_degrees),
+        });
+        println!("{json}");
+    }
+    eprintln!(
+        "{}: {} mode, {} filter: {} records ({} bad) over {:.1} s of log in {:.2} s; {} rows; {} gyro samples, {} compass words used, {} skipped; declination {:.2}°",
+        args.log.display(),
+        args.mode.name(),
+        args.filter.name(),
+        summary.records,
+        summary.bad_lines,
+        summary.duration_s,
+        wall,
+        summary.rows,
+        h.gyro_samples,
+        h.compass_used,
+        h.compass_skipped,
+        h.declination_rad.to_degrees(),
+    );
+    if let Some(b) = summary.broad {
+        eprintln!(
+            "against truth (BROAD metric, {} samples): total {:.2}°, heading {:.2}°, inclination {:.2}° RMSE",
+            b.samples, b.total_deg, b.heading_deg, b.inclination_deg
+        );
+    }
+    Ok(())
 }
 
 #[derive(clap::Args)]
@@ -64,6 +245,10 @@ struct SimulateArgs {
     /// The session log to write (`.gz` for gzip).
     #[arg(long, required_unless_present = "list_params")]
     out: Option<PathBuf>,
+    /// Also write the calibration a perfect calibration would find for this rig
+    /// (TOML), to separate tracking from calibration error.
+    #[arg(long)]
+    ideal_profile: Option<PathBuf>,
 }
 
 fn simulate(args: &SimulateArgs) -> Result<()> {
@@ -89,6 +274,18 @@ fn simulate(args: &SimulateArgs) -> Result<()> {
         args.duration,
         out,
     )?;
+    if let Some(path) = &args.ideal_profile {
+        // The same seed builds the same rig.
+        let rig = sightline::sensors::simulate::Rig::new(
+            args.scenario,
+            &site,
+            &params,
+            args.seed,
+            args.duration,
+        );
+        rig.ideal_profile().save(path)?;
+        eprintln!("{}: the rig's ideal calibration", path.display());
+    }
     eprintln!(
         "{}: {:.0} s simulated: {} gyro samples, {} compass words ({} out of tilt range), {} GPS sentences",
         out.display(),
@@ -468,6 +665,7 @@ fn main() -> std::process::ExitCode {
         Some(Command::Decode(args)) => decode(args),
         Some(Command::Record(args)) => record(args),
         Some(Command::Simulate(args)) => simulate(args),
+        Some(Command::Replay(args)) => replay(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -115,21 +115,7 @@ impl RigParams {
     /// Override parameters by name: `["gyro_noise_dps=0.05", "gyro_bias_dps=[0,0,0]"]`.
     /// Values are JSON (numbers, arrays); an unknown name is an error naming it.
     pub fn with_overrides(&self, overrides: &[String]) -> Result<Self, String> {
-        let mut value = serde_json::to_value(self).map_err(|e| e.to_string())?;
-        for o in overrides {
-            let (key, text) = o
-                .split_once('=')
-                .ok_or_else(|| format!("{o:?}: expected NAME=VALUE"))?;
-            let key = key.trim();
-            let map = value.as_object_mut().ok_or("parameters are an object")?;
-            if !map.contains_key(key) {
-                return Err(format!("unknown rig parameter {key:?}"));
-            }
-            let parsed: serde_json::Value = serde_json::from_str(text.trim())
-                .map_err(|e| format!("{key}: {text:?} is not a number or array: {e}"))?;
-            map.insert(key.to_owned(), parsed);
-        }
-        let params: Self = serde_json::from_value(value).map_err(|e| e.to_string())?;
+        let params = crate::params::with_overrides(self, overrides, "rig parameter")?;
         params.validate()?;
         Ok(params)
     }
@@ -599,6 +585,46 @@ impl Rig {
     #[must_use]
     pub fn params(&self) -> &RigParams {
         &self.params
+    }
+
+    /// The calibration a perfect calibration would find for this rig at its start:
+    /// the declination, the initial gyro bias, the inverse of the scale error, the
+    /// compass latency and the distortion map (true minus measured, at measured headings
+    /// every 5°, found by inverting the distortion). What `calibrate` should approach,
+    /// and what tests use to separate the tracker from the calibration.
+    #[must_use]
+    pub fn ideal_profile(&self) -> crate::profile::Profile {
+        let p = &self.params;
+        let decl = p.declination_deg.to_radians();
+        let correction_deg = (0..72)
+            .map(|k| {
+                // Measured (after declination) m = true − decl + d(true − decl) + decl;
+                // find the magnetic heading h with h + d(h) = m − decl by fixed point.
+                let m = f64::from(k) * 5f64.to_radians() - decl;
+                let mut h = m;
+                for _ in 0..50 {
+                    h = m - distortion_rad(h, p.compass_distortion_pp_deg, self.phases, 0.0);
+                }
+                crate::attitude::wrap_pi(h - m).to_degrees()
+            })
+            .collect();
+        crate::profile::Profile {
+            version: 1,
+            declination: Some(crate::profile::Declination {
+                deg: p.declination_deg,
+            }),
+            gyro: crate::profile::Gyro {
+                bias_dps: p.gyro_bias_dps,
+                scale: p.gyro_scale_error.map(|e| 1.0 / (1.0 + e)),
+            },
+            latency: crate::profile::Latency {
+                compass_ms: p.compass_latency_s * 1000.0,
+            },
+            compass_map: crate::profile::CompassMap {
+                step_deg: 5.0,
+                correction_deg,
+            },
+        }
     }
 
     /// The scenario's length, s.

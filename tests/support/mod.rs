@@ -124,3 +124,39 @@ pub fn check_golden(name: &str, width: u32, height: u32, rgba: &[u8]) {
     let _ = std::fs::remove_file(&new);
     let _ = std::fs::remove_file(&diff_path);
 }
+
+/// The simulated rig at the HRL site running the `session` scenario for `seconds`:
+/// the rig, ready to step (for a `SimSource`).
+pub fn session_rig(seed: u64, seconds: f64) -> sightline::sensors::simulate::Rig {
+    use sightline::sensors::simulate::{Rig, RigParams, Scenario};
+    let site = landmarks::bundled_site("hrl-254")
+        .expect("bundled")
+        .expect("loads");
+    Rig::new(
+        Scenario::Session,
+        &site,
+        &RigParams::default(),
+        seed,
+        Some(seconds),
+    )
+}
+
+/// The samples of [`session_rig`], in time order, and the rig's ideal calibration.
+pub fn session_samples(
+    seed: u64,
+    seconds: f64,
+) -> (
+    Vec<(f64, sightline::sensors::log::Sample)>,
+    sightline::profile::Profile,
+) {
+    use sightline::sensors::source::{Pace, SimSource, Source};
+    let rig = session_rig(seed, seconds);
+    let profile = rig.ideal_profile();
+    let mut source = SimSource::new(rig, Pace::AsFastAsPossible);
+    let mut samples = Vec::new();
+    while let Some(s) = source.next_sample() {
+        let s = s.expect("decodes");
+        samples.push((s.t_s, s.sample));
+    }
+    (samples, profile)
+}

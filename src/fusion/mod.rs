@@ -1,0 +1,689 @@
+//! The hybrid tracker: orientation from rate gyros fused with a slow, late, distorted
+//! compass/tilt sensor (section 4.3 of the paper), in three modes, predicted to the
+//! moment a frame is seen.
+//!
+//! - [`Tracker`] takes the time-ordered samples of any source (gyro, TCM2 words, accel,
+//!   mag, GPS), applies the calibration [`Profile`], and keeps all three modes' estimates
+//!   at once, so switching mode never resets or disturbs the filter.
+//! - The stabilized mode runs one of three engines ([`FilterKind`]): the paper's filter
+//!   ([`paper`]), our robust adaptive filter ([`robust`]) and VQF ([`vqf`]).
+//! - [`Estimate::predict`] is the paper's one-frame-ahead predictor, for any horizon.
+//! - [`worker`] runs a tracker on its own thread and publishes the latest estimate
+//!   wait-free; [`replay`] runs one over a log as fast as it can; [`score`] measures
+//!   orientation error against a log's truth with BROAD's metric.
+//!
+//! Knows attitude math, sensors and the profile; knows nothing of calibration's
+//! internals, windows or GPUs.
+
+pub mod history;
+pub mod paper;
+pub mod replay;
+pub mod robust;
+pub mod score;
+pub mod vqf;
+pub mod worker;
+
+use glam::{DQuat, DVec3};
+
+use crate::attitude::{Tcm2Angles, wrap_pi};
+use crate::geo::{CalendarDate, Geodetic};
+use crate::profile::Profile;
+use crate::sensors::log::Sample;
+use crate::sensors::nmea::Data;
+
+/// What the tracker reports (the paper's demonstration modes, section 5).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Mode {
+    /// The compass alone, declination applied (16 Hz, with its latency).
+    Raw,
+    /// The compass with the calibration profile's distortion map.
+    Calibrated,
+    /// Gyros fused with the calibrated compass, latency compensated, predicted.
+    #[default]
+    Stabilized,
+}
+
+impl Mode {
+    /// All three, in the paper's order.
+    pub const ALL: [Mode; 3] = [Mode::Raw, Mode::Calibrated, Mode::Stabilized];
+
+    /// Its name on the command line.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Raw => "raw",
+            Mode::Calibrated => "calibrated",
+            Mode::Stabilized => "stabilized",
+        }
+    }
+}
+
+/// Which engine runs the stabilized mode.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FilterKind {
+    /// The paper's constant-gain filter over the TCM2 angles, equations (1) and (2).
+    Paper,
+    /// Ours: quaternion complementary filter with online gyro bias, motion-adaptive
+    /// gains and rejection of magnetic and acceleration disturbances.
+    #[default]
+    Robust,
+    /// VQF (Laidig & Seel 2023) through the `vqf-rs` crate; for 9-axis IMUs.
+    Vqf,
+}
+
+impl FilterKind {
+    /// All three.
+    pub const ALL: [FilterKind; 3] = [FilterKind::Paper, FilterKind::Robust, FilterKind::Vqf];
+
+    /// Its name on the command line.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            FilterKind::Paper => "paper",
+            FilterKind::Robust => "robust",
+            FilterKind::Vqf => "vqf",
+        }
+    }
+}
+
+/// The paper's two gains (section 4.3): trust in the compass and in the gyros, 0..=1.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PaperGains {
+    /// g_c, applied to each compass word (the paper: 0.05).
+    pub compass: f64,
+    /// g_g, applied to each gyro sample (the paper: 1.0, "essentially integrating").
+    pub gyro: f64,
+}
+
+impl Default for PaperGains {
+    fn default() -> Self {
+        Self {
+            compass: 0.05,
+            gyro: 1.0,
+        }
+    }
+}
+
+/// Where the magnetic declination comes from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum DeclinationSource {
+    /// A fixed value, radians (the profile's, or given).
+    Fixed(f64),
+    /// WMM at the first GPS fix and this date (RMC's date, when it gives one, wins);
+    /// 0 until a fix arrives (BROAD's logs have no GPS and need none).
+    Wmm(CalendarDate),
+}
+
+/// How a tracker is set up.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrackerConfig {
+    /// The stabilized engine.
+    pub filter: FilterKind,
+    /// The paper filter's gains.
+    pub gains: PaperGains,
+    /// The robust filter's parameters.
+    pub robust: robust::RobustParams,
+    /// The calibration: gyro bias and scale, compass latency, compass map (and
+    /// declination, when it has one).
+    pub profile: Profile,
+    /// Where the declination comes from when the profile has none.
+    pub declination: DeclinationSource,
+    /// The gyro rate the history ring is sized for, Hz (faster input still works; the
+    /// ring then spans less time and lookups older than it use its oldest entry).
+    pub nominal_gyro_rate_hz: f64,
+}
+
+impl Default for TrackerConfig {
+    fn default() -> Self {
+        Self {
+            filter: FilterKind::default(),
+            gains: PaperGains::default(),
+            robust: robust::RobustParams::default(),
+            profile: Profile::uncalibrated(),
+            declination: DeclinationSource::Wmm(CalendarDate::today()),
+            nominal_gyro_rate_hz: 1000.0,
+        }
+    }
+}
+
+/// A compass/tilt observation as the engines take it: calibrated angles (true heading)
+/// and the moment they describe.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CompassObs {
+    /// When it was received, s.
+    pub t_rx_s: f64,
+    /// The moment it describes: receipt minus the compass latency, s.
+    pub t_seen_s: f64,
+    /// Heading (true), TCM2 pitch and roll.
+    pub angles: Tcm2Angles,
+    /// The magnetic field in the sensor frame, µT, where the word carries it.
+    pub field_ut: Option<DVec3>,
+}
+
+/// How the tracker is doing, for the status panel and logs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Health {
+    /// Whether the stabilized engine has an orientation yet.
+    pub initialized: bool,
+    /// Gyro samples taken.
+    pub gyro_samples: u64,
+    /// Compass words (or IMU compass windows) used.
+    pub compass_used: u64,
+    /// Compass words skipped: E002/E004, fields missing, or not finite.
+    pub compass_skipped: u64,
+    /// Samples refused as not finite (a NaN from a device).
+    pub rejected_samples: u64,
+    /// Receive time of the last gyro sample, s (NaN: none yet).
+    pub last_gyro_s: f64,
+    /// Receive time of the last usable compass word, s (NaN: none yet).
+    pub last_compass_s: f64,
+    /// The engine's gyro bias estimate (added to the profile's), rad/s.
+    pub bias_rps: DVec3,
+    /// The weight the engine gave the last compass or magnetometer correction (1: full
+    /// trust; 0: rejected as a disturbance).
+    pub compass_weight: f64,
+    /// The declination in force, radians.
+    pub declination_rad: f64,
+    /// Compass words older than the history ring (compared against its oldest entry).
+    pub history_short: u64,
+}
+
+impl Default for Health {
+    fn default() -> Self {
+        Self {
+            initialized: false,
+            gyro_samples: 0,
+            compass_used: 0,
+            compass_skipped: 0,
+            rejected_samples: 0,
+            last_gyro_s: f64::NAN,
+            last_compass_s: f64::NAN,
+            bias_rps: DVec3::ZERO,
+            compass_weight: 1.0,
+            declination_rad: 0.0,
+            history_short: 0,
+        }
+    }
+}
+
+/// The tracker's latest estimate: what the worker publishes and the renderer predicts.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Estimate {
+    /// The time it describes: the newest sample it includes, s.
+    pub t_s: f64,
+    /// `ned_from_sensor` (identity before the first compass word).
+    pub ned_from_sensor: DQuat,
+    /// Body rate, rad/s, FRD (zero in the raw and calibrated modes, which do not
+    /// predict).
+    pub rate_rps: DVec3,
+    /// The mode it comes from.
+    pub mode: Mode,
+    /// The stabilized engine.
+    pub filter: FilterKind,
+    /// The last GPS position, where there is one.
+    pub position: Option<Geodetic>,
+    /// Health.
+    pub health: Health,
+}
+
+impl Default for Estimate {
+    fn default() -> Self {
+        Self {
+            t_s: f64::NAN,
+            ned_from_sensor: DQuat::IDENTITY,
+            rate_rps: DVec3::ZERO,
+            mode: Mode::default(),
+            filter: FilterKind::default(),
+            position: None,
+            health: Health::default(),
+        }
+    }
+}
+
+/// Turn `q` (`ned_from_sensor`) on by body rate `rate_rps` for `dt_s` seconds: the
+/// paper's linear motion model, by quaternion multiplication.
+#[must_use]
+pub fn rotate_by_rate(q: DQuat, rate_rps: DVec3, dt_s: f64) -> DQuat {
+    (q * DQuat::from_scaled_axis(rate_rps * dt_s)).normalize()
+}
+
+impl Estimate {
+    /// The orientation at display time `t_display_s`: the estimate turned on by its
+    /// rate for the time between (the paper's one-frame-ahead predictor, for any
+    /// horizon). Raw and calibrated estimates have no rate and are returned as they are.
+    #[must_use]
+    pub fn predict(&self, t_display_s: f64) -> DQuat {
+        let dt = t_display_s - self.t_s;
+        if dt.is_finite() && self.rate_rps != DVec3::ZERO {
+            rotate_by_rate(self.ned_from_sensor, self.rate_rps, dt)
+        } else {
+            self.ned_from_sensor
+        }
+    }
+}
+
+/// A stabilized engine.
+#[allow(clippy::large_enum_variant)]
+enum Engine {
+    Paper(paper::PaperFilter),
+    Robust(robust::RobustFilter),
+    Vqf(vqf::VqfFilter),
+}
+
+impl Engine {
+    fn new(config: &TrackerConfig) -> Self {
+        let latency = config.profile.compass_latency_s();
+        let rate = config.nominal_gyro_rate_hz;
+        match config.filter {
+            FilterKind::Paper => {
+                Engine::Paper(paper::PaperFilter::new(config.gains, latency, rate))
+            }
+            FilterKind::Robust => {
+                Engine::Robust(robust::RobustFilter::new(config.robust, latency, rate))
+            }
+            FilterKind::Vqf => Engine::Vqf(vqf::VqfFilter::new()),
+        }
+    }
+}
+
+/// A 9-axis IMU turned into a compass/tilt sensor: accel and mag averaged over one
+/// output period (the TCM2's 16 Hz), for the raw and calibrated modes and the paper's
+/// filter.
+#[derive(Clone, Copy, Debug, Default)]
+struct ImuCompass {
+    accel_sum: DVec3,
+    mag_sum: DVec3,
+    accel_n: u32,
+    mag_n: u32,
+    window_start_s: Option<f64>,
+}
+
+/// The TCM2's tilt range, ±50° (its datasheet; beyond it the word carries E002).
+pub const TCM2_TILT_RANGE_RAD: f64 = 50.0 * std::f64::consts::PI / 180.0;
+
+/// The rate of the compass made from a 9-axis IMU, Hz (the TCM2's, as in the paper).
+pub const IMU_COMPASS_RATE_HZ: f64 = 16.0;
+
+/// `ned_from_sensor` from specific force (accelerometer) and magnetic field, both in the
+/// sensor frame, with north along the field's horizontal part (magnetic north). `None`
+/// when the two are parallel or either is zero.
+#[must_use]
+pub fn quat_from_accel_mag(specific_force: DVec3, field: DVec3) -> Option<DQuat> {
+    let down = (-specific_force).try_normalize()?;
+    let east = down.cross(field).try_normalize()?;
+    let north = east.cross(down);
+    // Rows of ned_from_sensor are the NED axes expressed in the sensor frame.
+    let sensor_from_ned = glam::DMat3::from_cols(north, east, down);
+    Some(DQuat::from_mat3(&sensor_from_ned.transpose()).normalize())
+}
+
+/// The hybrid tracker.
+pub struct Tracker {
+    config: TrackerConfig,
+    mode: Mode,
+    engine: Engine,
+    /// (receive time, orientation) of the last raw and calibrated compass readings.
+    raw: Option<(f64, DQuat)>,
+    calibrated: Option<(f64, DQuat)>,
+    declination_rad: f64,
+    declination_fixed: bool,
+    rmc_date: Option<CalendarDate>,
+    position: Option<Geodetic>,
+    imu_compass: ImuCompass,
+    /// Whether this input has a magnetometer stream (the 9-axis engines then work in
+    /// the magnetic frame and the tracker turns their output by the declination).
+    has_mag: bool,
+    /// Whether TCM2 words arrive: then they are the compass, and a magnetometer
+    /// stream beside them is not fed to the engines (the two would pull in different
+    /// frames).
+    has_tcm2: bool,
+    health: Health,
+    last_accel: Option<DVec3>,
+}
+
+impl Tracker {
+    /// A tracker; it has no orientation until its first compass word (or IMU window).
+    #[must_use]
+    pub fn new(config: TrackerConfig) -> Self {
+        let (declination_rad, declination_fixed) =
+            match (&config.profile.declination, config.declination) {
+                (Some(d), _) => (d.deg.to_radians(), true),
+                (None, DeclinationSource::Fixed(rad)) => (rad, true),
+                (None, DeclinationSource::Wmm(_)) => (0.0, false),
+            };
+        let engine = Engine::new(&config);
+        Self {
+            config,
+            mode: Mode::default(),
+            engine,
+            raw: None,
+            calibrated: None,
+            declination_rad,
+            declination_fixed,
+            rmc_date: None,
+            position: None,
+            imu_compass: ImuCompass::default(),
+            has_mag: false,
+            has_tcm2: false,
+            health: Health {
+                declination_rad,
+                ..Health::default()
+            },
+            last_accel: None,
+        }
+    }
+
+    /// The configuration.
+    #[must_use]
+    pub fn config(&self) -> &TrackerConfig {
+        &self.config
+    }
+
+    /// The mode reported. All modes are kept up to date all the time, so a switch is
+    /// instant and never resets or disturbs the filter.
+    pub fn set_mode(&mut self, mode: Mode) {
+        self.mode = mode;
+    }
+
+    /// The mode reported.
+    #[must_use]
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// Change the paper filter's gains while running (other engines ignore them).
+    pub fn set_gains(&mut self, gains: PaperGains) {
+        self.config.gains = gains;
+        if let Engine::Paper(p) = &mut self.engine {
+            p.set_gains(gains);
+        }
+    }
+
+    /// Apply a new calibration profile while running; the engines keep their state
+    /// (a new latency resizes nothing: the ring spans it unless the latency grew past
+    /// its sizing, which is then reported as `history_short`).
+    pub fn set_profile(&mut self, profile: Profile) {
+        if let Some(d) = &profile.declination {
+            self.declination_rad = d.deg.to_radians();
+            self.declination_fixed = true;
+        }
+        let latency = profile.compass_latency_s();
+        match &mut self.engine {
+            Engine::Paper(p) => p.set_latency(latency),
+            Engine::Robust(r) => r.set_latency(latency),
+            Engine::Vqf(_) => {}
+        }
+        self.config.profile = profile;
+        self.health.declination_rad = self.declination_rad;
+    }
+
+    /// Take one sample. Returns `true` when it was a gyro sample (the stabilized
+    /// estimate moved on).
+    pub fn push(&mut self, t_s: f64, sample: &Sample) -> bool {
+        match sample {
+            Sample::Gyro(g) => {
+                if !(t_s.is_finite() && g.rate_rps.is_finite()) {
+                    self.health.rejected_samples += 1;
+                    return false;
+                }
+                let rate = self.config.profile.correct_gyro(g.rate_rps);
+                match &mut self.engine {
+                    Engine::Paper(p) => p.gyro(t_s, rate),
+                    Engine::Robust(r) => r.gyro(t_s, rate),
+                    Engine::Vqf(v) => v.gyro(t_s, rate),
+                }
+                self.health.gyro_samples += 1;
+                self.health.last_gyro_s = t_s;
+                true
+            }
+            Sample::Tcm2(c) => {
+                let (Some(h), Some(p), Some(r)) = (c.heading_rad, c.pitch_rad, c.roll_rad) else {
+                    self.health.compass_skipped += 1;
+                    return false;
+                };
+                if !(c.usable && h.is_finite() && p.is_finite() && r.is_finite() && t_s.is_finite())
+                {
+                    self.health.compass_skipped += 1;
+                    return false;
+                }
+                let magnetic = Tcm2Angles {
+                    heading_rad: h,
+                    pitch_rad: p,
+                    roll_rad: r,
+                };
+                self.has_tcm2 = true;
+                let field = c.field_ut.filter(|f| f.is_finite());
+                self.compass(
+                    t_s,
+                    t_s - self.config.profile.compass_latency_s(),
+                    magnetic,
+                    field,
+                    true,
+                );
+                false
+            }
+            Sample::Accel(a) => {
+                if !a.specific_force_mps2.is_finite() {
+                    self.health.rejected_samples += 1;
+                    return false;
+                }
+                let f = a.specific_force_mps2;
+                self.last_accel = Some(f);
+                match &mut self.engine {
+                    Engine::Robust(r) => r.accel(t_s, f),
+                    // VQF fed by compass words runs its accelerometer at their rate.
+                    Engine::Vqf(v) if !self.has_tcm2 => v.accel(f),
+                    Engine::Vqf(_) | Engine::Paper(_) => {}
+                }
+                self.imu_window(t_s, Some(f), None);
+                false
+            }
+            Sample::Mag(m) => {
+                if !m.field_ut.is_finite() {
+                    self.health.rejected_samples += 1;
+                    return false;
+                }
+                self.has_mag = true;
+                let accel = self.last_accel;
+                match &mut self.engine {
+                    Engine::Robust(r) if !self.has_tcm2 => r.mag(t_s, m.field_ut, accel),
+                    Engine::Vqf(v) if !self.has_tcm2 => v.mag(m.field_ut),
+                    Engine::Robust(_) | Engine::Vqf(_) | Engine::Paper(_) => {}
+                }
+                self.imu_window(t_s, None, Some(m.field_ut));
+                false
+            }
+            Sample::Nmea(sentence, fix) => {
+                if let Data::Rmc(rmc) = &sentence.data
+                    && let Some(d) = rmc.date
+                    && let Ok(date) = time::Date::from_calendar_date(
+                        i32::from(d.year),
+                        time::Month::try_from(d.month).unwrap_or(time::Month::January),
+                        d.day,
+                    )
+                {
+                    self.rmc_date = Some(CalendarDate {
+                        year: date.year(),
+                        ordinal_day: date.ordinal(),
+                    });
+                }
+                if let Some(fix) = fix
+                    && fix.position.is_valid()
+                {
+                    self.position = Some(fix.position);
+                    if !self.declination_fixed
+                        && let DeclinationSource::Wmm(date) = self.config.declination
+                    {
+                        let date = self.rmc_date.unwrap_or(date);
+                        let mut at = fix.position;
+                        if !at.height_m.is_finite() {
+                            at.height_m = 0.0;
+                        }
+                        if let Ok(d) = crate::geo::declination_rad(&at, date) {
+                            self.declination_rad = d;
+                            self.declination_fixed = true;
+                            self.health.declination_rad = d;
+                        }
+                    }
+                }
+                false
+            }
+            Sample::Truth(_) | Sample::Event(_) | Sample::Unknown => false,
+        }
+    }
+
+    /// Accumulate the 9-axis IMU into 16 Hz compass windows.
+    fn imu_window(&mut self, t_s: f64, accel: Option<DVec3>, mag: Option<DVec3>) {
+        let w = &mut self.imu_compass;
+        let start = *w.window_start_s.get_or_insert(t_s);
+        if let Some(a) = accel {
+            w.accel_sum += a;
+            w.accel_n += 1;
+        }
+        if let Some(m) = mag {
+            w.mag_sum += m;
+            w.mag_n += 1;
+        }
+        if t_s - start < 1.0 / IMU_COMPASS_RATE_HZ || w.accel_n == 0 || w.mag_n == 0 {
+            return;
+        }
+        let a = w.accel_sum / f64::from(w.accel_n);
+        let m = w.mag_sum / f64::from(w.mag_n);
+        *w = ImuCompass {
+            window_start_s: Some(t_s),
+            ..ImuCompass::default()
+        };
+        if let Some(q) = quat_from_accel_mag(a, m) {
+            let magnetic = Tcm2Angles::from_quat(q);
+            // The window's average describes its middle.
+            self.compass(t_s, 0.5 * (start + t_s), magnetic, Some(m), false);
+        }
+    }
+
+    /// A usable compass reading (magnetic heading): the raw and calibrated modes, and
+    /// the stabilized engine when it takes compass words.
+    fn compass(
+        &mut self,
+        t_rx: f64,
+        t_seen: f64,
+        magnetic: Tcm2Angles,
+        field: Option<DVec3>,
+        from_tcm2: bool,
+    ) {
+        let raw_heading = magnetic.heading_rad + self.declination_rad;
+        let raw = Tcm2Angles {
+            heading_rad: raw_heading.rem_euclid(std::f64::consts::TAU),
+            ..magnetic
+        };
+        let cal = Tcm2Angles {
+            heading_rad: (raw_heading
+                + self.config.profile.compass_map.correction_rad(raw_heading))
+            .rem_euclid(std::f64::consts::TAU),
+            ..magnetic
+        };
+        self.raw = Some((t_rx, raw.to_quat()));
+        self.calibrated = Some((t_rx, cal.to_quat()));
+        self.health.compass_used += 1;
+        self.health.last_compass_s = t_rx;
+        let obs = CompassObs {
+            t_rx_s: t_rx,
+            t_seen_s: t_seen,
+            angles: cal,
+            field_ut: field,
+        };
+        match &mut self.engine {
+            // The paper's filter takes the IMU's compass windows as TCM2 words, within
+            // the TCM2's ±50° tilt range (beyond it a TCM2 reports E002).
+            Engine::Paper(p) => {
+                if from_tcm2
+                    || (cal.pitch_rad.abs() <= TCM2_TILT_RANGE_RAD
+                        && cal.roll_rad.abs() <= TCM2_TILT_RANGE_RAD)
+                {
+                    p.compass(&obs);
+                }
+            }
+            // The 9-axis engines take the IMU's accel and mag directly.
+            Engine::Robust(r) if from_tcm2 => r.compass(&obs),
+            Engine::Vqf(v) if from_tcm2 => v.compass(&obs),
+            Engine::Robust(_) | Engine::Vqf(_) => {}
+        }
+    }
+
+    /// The stabilized engine's orientation and body rate, in the true frame.
+    fn stabilized(&self) -> Option<(DQuat, DVec3)> {
+        let (q, rate, magnetic_frame) = match &self.engine {
+            Engine::Paper(p) => (p.orientation()?, p.rate(), false),
+            Engine::Robust(r) => (r.orientation()?, r.rate(), self.has_mag && !self.has_tcm2),
+            Engine::Vqf(v) => (v.orientation()?, v.rate(), self.has_mag && !self.has_tcm2),
+        };
+        let q = if magnetic_frame {
+            DQuat::from_rotation_z(self.declination_rad) * q
+        } else {
+            q
+        };
+        Some((q, rate))
+    }
+
+    /// The latest estimate in mode `mode` (any mode, whatever the reported one).
+    #[must_use]
+    pub fn estimate_in(&self, mode: Mode) -> Estimate {
+        let mut health = self.health;
+        let (bias, weight, short) = match &self.engine {
+            Engine::Paper(p) => (DVec3::ZERO, 1.0, p.history_short()),
+            Engine::Robust(r) => (r.bias_rps(), r.compass_weight(), r.history_short()),
+            Engine::Vqf(v) => (v.bias_rps(), 1.0, 0),
+        };
+        health.bias_rps = bias;
+        health.compass_weight = weight;
+        health.history_short = short;
+        let stabilized = self.stabilized();
+        health.initialized = stabilized.is_some();
+        let base = Estimate {
+            mode,
+            filter: self.config.filter,
+            position: self.position,
+            health,
+            ..Estimate::default()
+        };
+        let held = |x: Option<(f64, DQuat)>| match x {
+            Some((t, q)) => Estimate {
+                t_s: t,
+                ned_from_sensor: q,
+                ..base
+            },
+            None => base,
+        };
+        match mode {
+            Mode::Raw => held(self.raw),
+            Mode::Calibrated => held(self.calibrated),
+            Mode::Stabilized => match stabilized {
+                Some((q, rate)) => Estimate {
+                    t_s: self.health.last_gyro_s,
+                    ned_from_sensor: q,
+                    rate_rps: rate,
+                    ..base
+                },
+                None => base,
+            },
+        }
+    }
+
+    /// The latest estimate in the reported mode.
+    #[must_use]
+    pub fn estimate(&self) -> Estimate {
+        self.estimate_in(self.mode)
+    }
+}
+
+/// Interpolate TCM2 angle vectors (roll, pitch, heading), the wrapping ones the short
+/// way round.
+#[must_use]
+pub fn lerp_rph(a: DVec3, b: DVec3, f: f64) -> DVec3 {
+    DVec3::new(
+        a.x + f * wrap_pi(b.x - a.x),
+        a.y + f * (b.y - a.y),
+        a.z + f * wrap_pi(b.z - a.z),
+    )
+}

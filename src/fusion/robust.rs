@@ -1,0 +1,437 @@
+//! Our filter: what the paper's section 4.3 names as future work ("a more complicated
+//! filter would adaptively change the gain settings"), for TCM2-style input and for
+//! 9-axis IMUs.
+//!
+//! - **Orientation as a quaternion**, integrated exactly from the bias-corrected gyro
+//!   rates (no Euler singularity; tilt may go anywhere).
+//! - **Late compass words** are compared against the orientation of the moment they
+//!   describe (a ring of past quaternions, by time) and the correction, an earth-frame
+//!   rotation, is applied to the present estimate.
+//! - **Separate heading and tilt corrections.** Heading turns the estimate about the
+//!   vertical only; tilt about a horizontal axis only. So a magnetic disturbance never
+//!   tilts the estimate and an acceleration never turns its heading.
+//! - **Motion-adaptive gains.** The compass is trusted when the rig is still (the
+//!   paper's Figure 11: "estimation quickly reverts to match compass when gyro outputs
+//!   are zero") and little while it moves, when the TCM2's fluid tilt sensor sloshes and
+//!   its heading follows the tilt error.
+//! - **Disturbance rejection.** A robust (Huber) weight on each innovation, so a burst
+//!   from a passing car or a tap moves the estimate by a bounded step; the field's
+//!   strength and dip checked against a slowly learned reference, with corrections
+//!   refused while they are off and a fresh reference accepted after a long disturbance;
+//!   accelerometer samples far from 1 g refused.
+//! - **Online gyro bias**: learned while the rig rests (gyro steady and small) and, more
+//!   slowly, from the corrections themselves (the integral term of a PI observer).
+//!
+//! 9-axis input follows the same design with accelerometer and magnetometer at their
+//! own rate instead of compass words: the tilt correction is linear in the specific
+//! force (so linear accelerations average out over its time constant, as VQF's
+//! inertial-frame low-pass does) and the heading correction uses the field's horizontal
+//! part after tilt.
+
+use glam::{DQuat, DVec3};
+
+use super::CompassObs;
+use super::history::{History, Lookup};
+use crate::attitude::Tcm2Angles;
+
+/// Standard gravity, m/s² (the accelerometer's 1 g).
+const G: f64 = 9.806_65;
+
+/// The robust filter's parameters; times in seconds.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RobustParams {
+    /// Heading time constant from compass words while still.
+    pub compass_heading_tau_rest_s: f64,
+    /// Heading time constant from compass words while moving.
+    pub compass_heading_tau_moving_s: f64,
+    /// Tilt time constant from compass words while still.
+    pub compass_tilt_tau_rest_s: f64,
+    /// Tilt time constant from compass words while moving.
+    pub compass_tilt_tau_moving_s: f64,
+    /// Body rate at which the gains are halfway between still and moving, °/s.
+    pub motion_scale_dps: f64,
+    /// Innovation beyond which the Huber weight falls off as 1/|e|, degrees.
+    pub huber_deg: f64,
+    /// Tilt time constant from the accelerometer (9-axis).
+    pub accel_tau_s: f64,
+    /// Heading time constant from the magnetometer (9-axis).
+    pub mag_tau_s: f64,
+    /// Field strength off its reference by more than this fraction: disturbed.
+    pub field_norm_tolerance: f64,
+    /// Field dip off its reference by more than this: disturbed, degrees.
+    pub field_dip_tolerance_deg: f64,
+    /// A disturbance lasting longer than this becomes the new reference.
+    pub field_reaccept_s: f64,
+    /// Time constant of the field reference.
+    pub field_reference_tau_s: f64,
+    /// Rest: filtered body rate below this, °/s …
+    pub rest_rate_dps: f64,
+    /// … and the gyro's unsteadiness (low-passed |rate − low-passed rate|) below this,
+    /// °/s …
+    pub rest_unsteady_dps: f64,
+    /// … for at least this long.
+    pub rest_time_s: f64,
+    /// Time constant of the bias while resting.
+    pub bias_rest_tau_s: f64,
+    /// Integral time constant of the bias from the corrections; 0: off (the default:
+    /// on BROAD it mistakes disturbances for bias more often than it finds one).
+    pub bias_integral_tau_s: f64,
+    /// Gains start this many times larger and settle to nominal over `startup_s`.
+    pub startup_boost: f64,
+    /// How long the start-up boost lasts.
+    pub startup_s: f64,
+}
+
+impl Default for RobustParams {
+    fn default() -> Self {
+        Self {
+            compass_heading_tau_rest_s: 0.6,
+            compass_heading_tau_moving_s: 20.0,
+            compass_tilt_tau_rest_s: 0.6,
+            compass_tilt_tau_moving_s: 15.0,
+            motion_scale_dps: 8.0,
+            huber_deg: 4.0,
+            accel_tau_s: 6.0,
+            mag_tau_s: 9.0,
+            field_norm_tolerance: 0.1,
+            field_dip_tolerance_deg: 10.0,
+            field_reaccept_s: 30.0,
+            field_reference_tau_s: 30.0,
+            rest_rate_dps: 2.0,
+            rest_unsteady_dps: 1.0,
+            rest_time_s: 1.5,
+            bias_rest_tau_s: 3.0,
+            bias_integral_tau_s: 0.0,
+            startup_boost: 10.0,
+            startup_s: 3.0,
+        }
+    }
+}
+
+impl RobustParams {
+    /// Override parameters by name: `["mag_tau_s=12"]`; an unknown name is an error
+    /// naming it.
+    pub fn with_overrides(&self, overrides: &[String]) -> Result<Self, String> {
+        crate::params::with_overrides(self, overrides, "robust-filter parameter")
+    }
+}
+
+/// The learned strength and dip of the magnetic field, and whether it is disturbed now.
+#[derive(Clone, Copy, Debug, Default)]
+struct FieldReference {
+    norm_ut: f64,
+    dip_rad: f64,
+    learned_s: f64,
+    disturbed_since_s: Option<f64>,
+}
+
+impl FieldReference {
+    /// Whether the field (strength `norm`, dip `dip`) can be trusted at `t_s`; learns it.
+    fn check(&mut self, p: &RobustParams, t_s: f64, dt: f64, norm: f64, dip: f64) -> bool {
+        if self.learned_s < 1.0 {
+            // Learning the first second, trusting it.
+            let a = if self.learned_s == 0.0 {
+                1.0
+            } else {
+                (dt / 0.5).min(1.0)
+            };
+            self.norm_ut += a * (norm - self.norm_ut);
+            self.dip_rad += a * (dip - self.dip_rad);
+            self.learned_s += dt.max(1e-6);
+            return true;
+        }
+        let off = (norm - self.norm_ut).abs() > p.field_norm_tolerance * self.norm_ut
+            || (dip - self.dip_rad).abs() > p.field_dip_tolerance_deg.to_radians();
+        if off {
+            let since = *self.disturbed_since_s.get_or_insert(t_s);
+            if t_s - since > p.field_reaccept_s {
+                // A long disturbance is the new normal: learn it afresh.
+                *self = Self::default();
+                return self.check(p, t_s, dt, norm, dip);
+            }
+            return false;
+        }
+        self.disturbed_since_s = None;
+        let a = (dt / p.field_reference_tau_s).min(1.0);
+        self.norm_ut += a * (norm - self.norm_ut);
+        self.dip_rad += a * (dip - self.dip_rad);
+        true
+    }
+}
+
+/// Huber weight of an innovation of `e` radians with threshold `k` radians.
+fn huber(e: f64, k: f64) -> f64 {
+    if e.abs() <= k { 1.0 } else { k / e.abs() }
+}
+
+/// Our filter.
+#[derive(Clone, Debug)]
+pub struct RobustFilter {
+    p: RobustParams,
+    latency_s: f64,
+    nominal_dt_s: f64,
+    q: Option<DQuat>,
+    bias_rps: DVec3,
+    /// The last bias-corrected rate, rad/s.
+    rate_rps: DVec3,
+    /// Low-passed raw gyro (for rest detection and the rest bias), rad/s.
+    gyro_lp_rps: DVec3,
+    /// Low-passed |rate − lp|: how unsteady the gyro is, rad/s.
+    gyro_unsteady_rps: f64,
+    rest_since_s: Option<f64>,
+    last_t_s: Option<f64>,
+    first_t_s: Option<f64>,
+    last_accel_s: Option<f64>,
+    last_mag_s: Option<f64>,
+    history: History<DQuat>,
+    history_short: u64,
+    field: FieldReference,
+    weight: f64,
+}
+
+impl RobustFilter {
+    /// A filter comparing compass words against the estimate `latency_s` before their
+    /// receipt, its ring sized for `gyro_rate_hz`.
+    #[must_use]
+    pub fn new(p: RobustParams, latency_s: f64, gyro_rate_hz: f64) -> Self {
+        Self {
+            p,
+            latency_s,
+            nominal_dt_s: 1.0 / gyro_rate_hz.max(1.0),
+            q: None,
+            bias_rps: DVec3::ZERO,
+            rate_rps: DVec3::ZERO,
+            gyro_lp_rps: DVec3::ZERO,
+            gyro_unsteady_rps: 0.0,
+            rest_since_s: None,
+            last_t_s: None,
+            first_t_s: None,
+            last_accel_s: None,
+            last_mag_s: None,
+            history: History::for_span(latency_s.max(0.3) + 0.2, gyro_rate_hz),
+            history_short: 0,
+            field: FieldReference::default(),
+            weight: 1.0,
+        }
+    }
+
+    /// A new compass latency.
+    pub fn set_latency(&mut self, latency_s: f64) {
+        self.latency_s = latency_s;
+    }
+
+    /// `ned_from_sensor`, once initialized.
+    #[must_use]
+    pub fn orientation(&self) -> Option<DQuat> {
+        self.q
+    }
+
+    /// The bias-corrected body rate, rad/s.
+    #[must_use]
+    pub fn rate(&self) -> DVec3 {
+        self.rate_rps
+    }
+
+    /// The estimated gyro bias (beyond the profile's), rad/s.
+    #[must_use]
+    pub fn bias_rps(&self) -> DVec3 {
+        self.bias_rps
+    }
+
+    /// The weight of the last correction (0: refused as a disturbance).
+    #[must_use]
+    pub fn compass_weight(&self) -> f64 {
+        self.weight
+    }
+
+    /// Compass words older than the ring.
+    #[must_use]
+    pub fn history_short(&self) -> u64 {
+        self.history_short
+    }
+
+    /// How much the rig moves: 0 still … 1 moving.
+    fn motion(&self) -> f64 {
+        let rate_dps = (self.gyro_lp_rps - self.bias_rps).length().to_degrees()
+            + self.gyro_unsteady_rps.to_degrees();
+        let x = rate_dps / self.p.motion_scale_dps;
+        x * x / (1.0 + x * x)
+    }
+
+    /// The start-up boost of the gains at `t_s`.
+    fn boost(&self, t_s: f64) -> f64 {
+        let since = t_s - self.first_t_s.unwrap_or(t_s);
+        if since < self.p.startup_s {
+            self.p.startup_boost
+        } else {
+            1.0
+        }
+    }
+
+    /// One gyro sample (calibrated by the profile), rad/s.
+    pub fn gyro(&mut self, t_s: f64, rate_rps: DVec3) {
+        let dt = match self.last_t_s {
+            Some(t0) if t_s > t0 => (t_s - t0).min(0.1),
+            Some(_) => 0.0,
+            None => self.nominal_dt_s,
+        };
+        self.last_t_s = Some(t_s);
+        self.first_t_s.get_or_insert(t_s);
+        // Rest detection and the rest bias.
+        let a = (dt / 0.5).min(1.0);
+        self.gyro_lp_rps += a * (rate_rps - self.gyro_lp_rps);
+        self.gyro_unsteady_rps +=
+            a * ((rate_rps - self.gyro_lp_rps).length() - self.gyro_unsteady_rps);
+        let still = (self.gyro_lp_rps - self.bias_rps).length() < self.p.rest_rate_dps.to_radians()
+            && self.gyro_unsteady_rps < self.p.rest_unsteady_dps.to_radians();
+        if still {
+            let since = *self.rest_since_s.get_or_insert(t_s);
+            if t_s - since > self.p.rest_time_s {
+                let b = (dt / self.p.bias_rest_tau_s).min(1.0);
+                self.bias_rps += b * (self.gyro_lp_rps - self.bias_rps);
+            }
+        } else {
+            self.rest_since_s = None;
+        }
+        self.rate_rps = rate_rps - self.bias_rps;
+        if let Some(q) = self.q {
+            let q = super::rotate_by_rate(q, self.rate_rps, dt);
+            self.q = Some(q);
+            self.history.push(t_s, q);
+        }
+    }
+
+    /// Apply an earth-frame correction rotation `delta_ned` (rotation vector) to the
+    /// present estimate, and feed it to the bias integral over the interval `dt_s`.
+    fn apply(&mut self, delta_ned: DVec3, dt_s: f64) {
+        let Some(q) = self.q else { return };
+        let q = (DQuat::from_scaled_axis(delta_ned) * q).normalize();
+        self.q = Some(q);
+        if dt_s > 0.0 && self.p.bias_integral_tau_s > 0.0 {
+            // The integral term: corrections that keep pointing one way are a bias.
+            let delta_body = q.inverse() * delta_ned;
+            self.bias_rps -= delta_body / self.p.bias_integral_tau_s;
+        }
+    }
+
+    /// The orientation at `t_s`, from the ring.
+    fn orientation_at(&mut self, t_s: f64) -> Option<DQuat> {
+        match self.history.at(t_s) {
+            Lookup::Between(a, b, f) => Some(a.slerp(b, f)),
+            Lookup::Newest(a) => Some(a),
+            Lookup::TooOld(a) => {
+                self.history_short += 1;
+                Some(a)
+            }
+            Lookup::Empty => self.q,
+        }
+    }
+
+    /// A compass word (calibrated, true heading).
+    pub fn compass(&mut self, obs: &CompassObs) {
+        let t = obs.t_rx_s;
+        if self.q.is_none() {
+            // Start from the word, carried from its moment to now by the gyros.
+            self.q = Some(super::rotate_by_rate(
+                obs.angles.to_quat(),
+                self.rate_rps,
+                obs.t_rx_s - obs.t_seen_s,
+            ));
+            self.first_t_s.get_or_insert(t);
+            self.last_mag_s = Some(t);
+            return;
+        }
+        let dt = self
+            .last_mag_s
+            .map_or(1.0 / 16.0, |t0| (t - t0).clamp(0.0, 1.0));
+        self.last_mag_s = Some(t);
+        let Some(then) = self.orientation_at(obs.t_seen_s) else {
+            return;
+        };
+        let motion = self.motion();
+        let boost = self.boost(t);
+        let p = self.p;
+        let tau = |rest: f64, moving: f64| rest + (moving - rest) * motion;
+        // A field in the word: check strength and dip.
+        let mut field_ok = true;
+        if let Some(f) = obs.field_ut {
+            let norm = f.length();
+            if norm > 0.0 {
+                let dip = ((then * f).z / norm).clamp(-1.0, 1.0).asin();
+                field_ok = self.field.check(&p, t, dt, norm, dip);
+            }
+        }
+        // Heading: about the vertical.
+        let measured = obs.angles;
+        let est = Tcm2Angles::from_quat(then);
+        let e_heading = crate::attitude::wrap_pi(measured.heading_rad - est.heading_rad);
+        let w_heading = if field_ok {
+            huber(e_heading, p.huber_deg.to_radians())
+        } else {
+            0.0
+        };
+        self.weight = w_heading;
+        let k_heading = (boost * dt
+            / tau(p.compass_heading_tau_rest_s, p.compass_heading_tau_moving_s))
+        .min(1.0);
+        // Tilt: about a horizontal axis, from the gravity directions then.
+        let (tp, tr) = (measured.pitch_rad.tan(), measured.roll_rad.tan());
+        let g_meas = DVec3::new(-tp, tr, 1.0).normalize_or_zero();
+        let g_est = then.inverse() * DVec3::Z;
+        let cross = g_meas.cross(g_est);
+        let e_tilt = cross.length().asin();
+        let w_tilt = huber(e_tilt, p.huber_deg.to_radians());
+        let k_tilt =
+            (boost * dt / tau(p.compass_tilt_tau_rest_s, p.compass_tilt_tau_moving_s)).min(1.0);
+        let tilt_ned = then * (cross.normalize_or_zero() * e_tilt * k_tilt * w_tilt);
+        let delta = DVec3::new(tilt_ned.x, tilt_ned.y, 0.0)
+            + DVec3::Z * (e_heading * k_heading * w_heading);
+        self.apply(delta, dt);
+    }
+
+    /// An accelerometer sample (9-axis), specific force in m/s².
+    pub fn accel(&mut self, t_s: f64, f: DVec3) {
+        let dt = self
+            .last_accel_s
+            .map_or(0.0, |t0| (t_s - t0).clamp(0.0, 0.1));
+        self.last_accel_s = Some(t_s);
+        let Some(q) = self.q else { return };
+        // Earth-frame error between the measured down (−f / g, linear in f so that
+        // linear accelerations average out) and the true down.
+        let down_meas = q * (-f / G);
+        let cross = down_meas.cross(DVec3::Z);
+        let k = (self.boost(t_s) * dt / self.p.accel_tau_s).min(1.0);
+        self.apply(DVec3::new(cross.x, cross.y, 0.0) * k, dt);
+    }
+
+    /// A magnetometer sample (9-axis), µT; `accel` the latest specific force, used to
+    /// initialize.
+    pub fn mag(&mut self, t_s: f64, m: DVec3, accel: Option<DVec3>) {
+        let dt = self.last_mag_s.map_or(0.0, |t0| (t_s - t0).clamp(0.0, 0.1));
+        self.last_mag_s = Some(t_s);
+        let Some(q) = self.q else {
+            if let Some(a) = accel {
+                self.q = super::quat_from_accel_mag(a, m);
+                self.first_t_s.get_or_insert(t_s);
+            }
+            return;
+        };
+        let m_ned = q * m;
+        let norm = m_ned.length();
+        if norm <= 0.0 {
+            return;
+        }
+        let dip = (m_ned.z / norm).clamp(-1.0, 1.0).asin();
+        if !self.field.check(&self.p, t_s, dt, norm, dip) {
+            self.weight = 0.0;
+            return;
+        }
+        // Heading error: the field's horizontal part should point north.
+        let e = -m_ned.y.atan2(m_ned.x);
+        let w = huber(e, 3.0 * self.p.huber_deg.to_radians());
+        self.weight = w;
+        let k = (self.boost(t_s) * dt / self.p.mag_tau_s).min(1.0);
+        self.apply(DVec3::Z * (e * k * w), dt);
+    }
+}

@@ -1,0 +1,321 @@
+//! The calibration profile (DESIGN.md, "The calibration profile"): plain data that
+//! `calib` writes and `fusion` applies, so neither knows the other's internals.
+//!
+//! ```toml
+//! version = 1
+//! [declination]
+//! deg = 11.4                     # true heading = magnetic heading + declination
+//! [gyro]
+//! bias_dps = [0.0, 0.0, 0.0]     # subtracted from the gyro rates
+//! scale = [1.0, 1.0, 1.0]        # multiplies the rates after the bias
+//! [latency]
+//! compass_ms = 92.0              # the compass word describes the moment this long before its receipt
+//! [compass_map]
+//! step_deg = 5.0
+//! correction_deg = [ ... ]       # true minus measured (after declination), at measured 0, 5, ..., 355
+//! ```
+//!
+//! A missing section takes its default: no declination (`deg = 0`), no bias, unit scale,
+//! the paper's 92 ms, and an empty (all-zero) map.
+
+use std::path::Path;
+
+use glam::DVec3;
+
+/// The paper's measured compass latency, ms (section 4.2, Figure 7).
+pub const PAPER_COMPASS_LATENCY_MS: f64 = 92.0;
+
+/// Why a profile could not be read or written.
+#[derive(Debug, thiserror::Error)]
+pub enum ProfileError {
+    /// The file could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// What the system said.
+        source: std::io::Error,
+    },
+    /// The TOML does not parse or a value is out of range.
+    #[error("{path}: {reason}")]
+    Invalid {
+        /// The file.
+        path: String,
+        /// What is wrong (TOML errors name the line and key).
+        reason: String,
+    },
+}
+
+/// `[declination]`.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Declination {
+    /// True heading = magnetic heading + `deg`, degrees east.
+    pub deg: f64,
+}
+
+/// `[gyro]`.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Gyro {
+    /// Bias per axis, °/s, subtracted from the rates.
+    pub bias_dps: [f64; 3],
+    /// Scale per axis (a datasheet value), multiplying the rates after the bias.
+    pub scale: [f64; 3],
+}
+
+impl Default for Gyro {
+    fn default() -> Self {
+        Self {
+            bias_dps: [0.0; 3],
+            scale: [1.0; 3],
+        }
+    }
+}
+
+/// `[latency]`.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Latency {
+    /// How long before its receipt the moment a compass word describes lies, ms.
+    pub compass_ms: f64,
+}
+
+impl Default for Latency {
+    fn default() -> Self {
+        Self {
+            compass_ms: PAPER_COMPASS_LATENCY_MS,
+        }
+    }
+}
+
+/// `[compass_map]`: the heading correction, true minus measured (after declination),
+/// sampled at measured headings 0, step, 2·step, … and linearly interpolated, periodic.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CompassMap {
+    /// Spacing of the samples, degrees (5, as the paper's turntable maps).
+    pub step_deg: f64,
+    /// Corrections, degrees, at measured headings 0, step, …, 360 − step. Empty: none.
+    pub correction_deg: Vec<f64>,
+}
+
+impl Default for CompassMap {
+    fn default() -> Self {
+        Self {
+            step_deg: 5.0,
+            correction_deg: Vec::new(),
+        }
+    }
+}
+
+impl CompassMap {
+    /// The correction at measured heading `heading_rad` (after declination), radians:
+    /// linear between samples, periodic (no step at 0°/360°).
+    #[must_use]
+    pub fn correction_rad(&self, heading_rad: f64) -> f64 {
+        let n = self.correction_deg.len();
+        if n == 0 {
+            return 0.0;
+        }
+        let x = heading_rad.to_degrees().rem_euclid(360.0) / self.step_deg;
+        let i = (x.floor() as usize) % n;
+        let f = x - x.floor();
+        let a = self.correction_deg[i];
+        let b = self.correction_deg[(i + 1) % n];
+        (a + f * (b - a)).to_radians()
+    }
+}
+
+/// A calibration profile.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Profile {
+    /// Format version (1).
+    pub version: u32,
+    /// Magnetic declination; `None` when the profile does not say (the tracker then
+    /// takes WMM's at the GPS position, or 0 without one).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub declination: Option<Declination>,
+    /// Gyro bias and scale.
+    #[serde(default)]
+    pub gyro: Gyro,
+    /// Compass latency.
+    #[serde(default)]
+    pub latency: Latency,
+    /// Compass distortion map.
+    #[serde(default)]
+    pub compass_map: CompassMap,
+}
+
+impl Profile {
+    /// No calibration: version 1, every section at its default.
+    #[must_use]
+    pub fn uncalibrated() -> Self {
+        Self {
+            version: 1,
+            ..Self::default()
+        }
+    }
+
+    /// Parse TOML text; `name` names the source in errors.
+    pub fn from_toml(text: &str, name: &str) -> Result<Self, ProfileError> {
+        let invalid = |reason: String| ProfileError::Invalid {
+            path: name.to_owned(),
+            reason,
+        };
+        let p: Self = toml::from_str(text).map_err(|e| invalid(e.to_string()))?;
+        p.validate().map_err(invalid)?;
+        Ok(p)
+    }
+
+    /// Read a profile file.
+    pub fn load(path: &Path) -> Result<Self, ProfileError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ProfileError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Self::from_toml(&text, &path.display().to_string())
+    }
+
+    /// The profile as documented TOML.
+    #[must_use]
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).unwrap_or_default()
+    }
+
+    /// Write the profile.
+    pub fn save(&self, path: &Path) -> Result<(), ProfileError> {
+        std::fs::write(path, self.to_toml()).map_err(|source| ProfileError::Io {
+            path: path.display().to_string(),
+            source,
+        })
+    }
+
+    /// Check the values are usable; the error names the key.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.version != 1 {
+            return Err(format!(
+                "version = {}: only version 1 is known",
+                self.version
+            ));
+        }
+        if let Some(d) = &self.declination
+            && !(d.deg.is_finite() && d.deg.abs() <= 180.0)
+        {
+            return Err(format!("declination.deg = {}: must lie in ±180", d.deg));
+        }
+        for (k, b) in self.gyro.bias_dps.iter().enumerate() {
+            if !b.is_finite() {
+                return Err(format!("gyro.bias_dps[{k}] = {b}: must be finite"));
+            }
+        }
+        for (k, s) in self.gyro.scale.iter().enumerate() {
+            if !(s.is_finite() && *s > 0.0) {
+                return Err(format!("gyro.scale[{k}] = {s}: must be positive"));
+            }
+        }
+        let l = self.latency.compass_ms;
+        if !(l.is_finite() && (0.0..1000.0).contains(&l)) {
+            return Err(format!("latency.compass_ms = {l}: must lie in [0, 1000)"));
+        }
+        let m = &self.compass_map;
+        if !m.correction_deg.is_empty() {
+            let step = m.step_deg;
+            let n = 360.0 / step;
+            if !(step > 0.0 && (n - n.round()).abs() < 1e-9) {
+                return Err(format!("compass_map.step_deg = {step}: must divide 360"));
+            }
+            if m.correction_deg.len() != n.round() as usize {
+                return Err(format!(
+                    "compass_map.correction_deg has {} values; step_deg = {step} needs {}",
+                    m.correction_deg.len(),
+                    n.round()
+                ));
+            }
+            if let Some((k, c)) = m
+                .correction_deg
+                .iter()
+                .enumerate()
+                .find(|(_, c)| !(c.is_finite() && c.abs() <= 180.0))
+            {
+                return Err(format!(
+                    "compass_map.correction_deg[{k}] = {c}: must lie in ±180"
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Gyro bias, rad/s.
+    #[must_use]
+    pub fn gyro_bias_rps(&self) -> DVec3 {
+        DVec3::from_array(self.gyro.bias_dps).map(f64::to_radians)
+    }
+
+    /// Calibrated gyro rates: (raw − bias) · scale, rad/s.
+    #[must_use]
+    pub fn correct_gyro(&self, raw_rps: DVec3) -> DVec3 {
+        (raw_rps - self.gyro_bias_rps()) * DVec3::from_array(self.gyro.scale)
+    }
+
+    /// Compass latency, s.
+    #[must_use]
+    pub fn compass_latency_s(&self) -> f64 {
+        self.latency.compass_ms / 1000.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_trips_through_toml() {
+        let mut p = Profile::uncalibrated();
+        p.declination = Some(Declination { deg: 11.4 });
+        p.gyro.bias_dps = [0.3, -0.2, 0.15];
+        p.latency.compass_ms = 91.5;
+        p.compass_map.correction_deg = (0..72).map(|k| (f64::from(k) * 0.1).sin()).collect();
+        let text = p.to_toml();
+        assert!(text.contains("[declination]") && text.contains("correction_deg"));
+        let back = Profile::from_toml(&text, "t").expect("parses");
+        assert_eq!(back, p);
+    }
+
+    #[test]
+    fn missing_sections_take_defaults() {
+        let p = Profile::from_toml("version = 1\n", "t").expect("parses");
+        assert_eq!(p, Profile::uncalibrated());
+        assert!((p.compass_latency_s() - 0.092).abs() < 1e-12);
+    }
+
+    #[test]
+    fn errors_name_the_key() {
+        let e = Profile::from_toml("version = 1\n[gyro]\nscale = [1, 0, 1]\n", "p.toml")
+            .expect_err("zero scale");
+        assert!(e.to_string().contains("gyro.scale[1]"), "{e}");
+        let e = Profile::from_toml(
+            "version = 1\n[compass_map]\ncorrection_deg = [1, 2]\n",
+            "p.toml",
+        )
+        .expect_err("wrong length");
+        assert!(e.to_string().contains("needs 72"), "{e}");
+        let e = Profile::from_toml("version = 1\n[gyro]\nbias = 3\n", "p.toml").expect_err("key");
+        assert!(e.to_string().contains("bias"), "{e}");
+    }
+
+    #[test]
+    fn map_interpolates_periodically() {
+        let mut m = CompassMap {
+            step_deg: 90.0,
+            correction_deg: vec![0.0, 4.0, 0.0, -4.0],
+        };
+        assert!((m.correction_rad(45f64.to_radians()).to_degrees() - 2.0).abs() < 1e-12);
+        // Between 270° and 360° (= 0°) it interpolates back to the first sample.
+        assert!((m.correction_rad(315f64.to_radians()).to_degrees() + 2.0).abs() < 1e-12);
+        assert!((m.correction_rad(-45f64.to_radians()).to_degrees() + 2.0).abs() < 1e-12);
+        m.correction_deg.clear();
+        assert!(m.correction_rad(1.0) == 0.0);
+    }
+}
