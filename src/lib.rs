@@ -6,6 +6,7 @@
 //! know nothing of windows, GPUs or egui and are usable as a library.
 
 pub mod attitude;
+pub mod calib;
 pub mod camera;
 pub mod frame;
 pub mod fusion;
@@ -14,6 +15,7 @@ pub mod headless;
 pub mod landmarks;
 pub mod layout;
 pub mod params;
+pub mod plot;
 pub mod profile;
 pub mod render;
 pub mod sensors;

@@ -42,9 +42,112 @@ enum Command {
     Record(RecordArgs),
     /// A simulated rig at a site to a session log with truth.
     Simulate(SimulateArgs),
+    /// A calibration profile from a log's still periods, turntable steps, sightings and
+    /// motion, with a readable report.
+    Calibrate(CalibrateArgs),
     /// The tracker over a session log as fast as it can: the estimate as CSV, and its
     /// error against the log's truth.
     Replay(ReplayArgs),
+}
+
+#[derive(clap::Args)]
+struct CalibrateArgs {
+    /// The calibration log (`.gz` for gzip).
+    log: PathBuf,
+    /// The landmarks the sightings name (default: the bundled HRL Bldg. 254 site).
+    #[arg(long)]
+    landmarks: Option<PathBuf>,
+    /// The profile to write (TOML).
+    #[arg(long)]
+    out: PathBuf,
+    /// Gyro scale per axis, a datasheet value: X,Y,Z (default 1,1,1).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        num_args = 3,
+        allow_negative_numbers = true
+    )]
+    gyro_scale: Option<Vec<f64>>,
+    /// Use this declination instead of WMM's, degrees east.
+    #[arg(long, allow_negative_numbers = true)]
+    declination_deg: Option<f64>,
+    /// The latency curve as CSV (default: beside the profile, `<out>.latency.csv`).
+    #[arg(long)]
+    curve_csv: Option<PathBuf>,
+    /// The latency curve as PNG, as the paper's Figure 7 (default: `<out>.latency.png`).
+    #[arg(long)]
+    curve_png: Option<PathBuf>,
+}
+
+fn calibrate(args: &CalibrateArgs) -> Result<()> {
+    let site = load_landmarks(args.landmarks.as_deref())?;
+    let mut options = sightline::calib::Options::default();
+    if let Some(s) = &args.gyro_scale {
+        if s.len() != 3 || s.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
+            bail!("--gyro-scale {s:?}: three positive numbers X,Y,Z");
+        }
+        options.gyro_scale = [s[0], s[1], s[2]];
+    }
+    if let Some(d) = args.declination_deg {
+        if !(d.is_finite() && d.abs() <= 180.0) {
+            bail!("--declination-deg {d}: must lie in ±180");
+        }
+        options.declination_deg = Some(d);
+    }
+    let mut shown = 0u32;
+    let collected = sightline::calib::Collected::from_log(&args.log, &mut |e| {
+        shown += 1;
+        if shown <= 20 {
+            eprintln!("{e}");
+        }
+    })?;
+    let (profile, report) = sightline::calib::calibrate(&collected, Some(&site), &options);
+    profile.save(&args.out)?;
+    // A closed pipe (`| head`) ends the report quietly.
+    let mut stdout = std::io::stdout().lock();
+    let _ = write!(stdout, "{report}");
+    let _ = writeln!(stdout, "  profile written to {}", args.out.display());
+    if let Some(l) = &report.latency {
+        let with_ext = |ext: &str| {
+            let mut name = args.out.clone().into_os_string();
+            name.push(ext);
+            PathBuf::from(name)
+        };
+        let csv = args
+            .curve_csv
+            .clone()
+            .unwrap_or_else(|| with_ext(".latency.csv"));
+        std::fs::write(&csv, sightline::calib::latency::curve_csv(&l.curve))
+            .with_context(|| csv.display().to_string())?;
+        let png = args
+            .curve_png
+            .clone()
+            .unwrap_or_else(|| with_ext(".latency.png"));
+        let curve: Vec<(f64, f64)> = l.curve.iter().map(|(s, c)| (s * 1000.0, *c)).collect();
+        let chart = sightline::plot::Chart {
+            title: "Compass latency against the gyros (Azuma et al. 1999, Figure 7)",
+            x_label: "shift of the gyro heading, ms",
+            y_label: "mean squared difference, deg²",
+            lines: vec![sightline::plot::Line {
+                label: "compass vs gyro heading",
+                points: &curve,
+                color: (30, 90, 200),
+                dots: false,
+            }],
+            marker: Some((
+                l.latency_s * 1000.0,
+                format!("minimum {:.1} ms", l.latency_s * 1000.0),
+            )),
+        };
+        sightline::plot::write_png(&png, &chart, 900, 560).map_err(anyhow::Error::msg)?;
+        let _ = writeln!(
+            stdout,
+            "  latency curve: {} and {}",
+            csv.display(),
+            png.display()
+        );
+    }
+    Ok(())
 }
 
 #[derive(clap::Args)]
@@ -666,6 +769,7 @@ fn main() -> std::process::ExitCode {
         Some(Command::Record(args)) => record(args),
         Some(Command::Simulate(args)) => simulate(args),
         Some(Command::Replay(args)) => replay(args),
+        Some(Command::Calibrate(args)) => calibrate(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -29,7 +29,6 @@ use crate::attitude::{Tcm2Angles, wrap_pi};
 use crate::geo::{CalendarDate, Geodetic};
 use crate::profile::Profile;
 use crate::sensors::log::Sample;
-use crate::sensors::nmea::Data;
 
 /// What the tracker reports (the paper's demonstration modes, section 5).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
@@ -496,18 +495,8 @@ impl Tracker {
                 false
             }
             Sample::Nmea(sentence, fix) => {
-                if let Data::Rmc(rmc) = &sentence.data
-                    && let Some(d) = rmc.date
-                    && let Ok(date) = time::Date::from_calendar_date(
-                        i32::from(d.year),
-                        time::Month::try_from(d.month).unwrap_or(time::Month::January),
-                        d.day,
-                    )
-                {
-                    self.rmc_date = Some(CalendarDate {
-                        year: date.year(),
-                        ordinal_day: date.ordinal(),
-                    });
+                if let Some(date) = sentence.rmc_date() {
+                    self.rmc_date = Some(date);
                 }
                 if let Some(fix) = fix
                     && fix.position.is_valid()

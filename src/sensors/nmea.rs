@@ -113,6 +113,30 @@ pub struct Date {
     pub day: u8,
 }
 
+impl Date {
+    /// The day for the magnetic model; `None` if it is not a calendar date.
+    #[must_use]
+    pub fn to_calendar_date(&self) -> Option<crate::geo::CalendarDate> {
+        let month = time::Month::try_from(self.month).ok()?;
+        let d = time::Date::from_calendar_date(i32::from(self.year), month, self.day).ok()?;
+        Some(crate::geo::CalendarDate {
+            year: d.year(),
+            ordinal_day: d.ordinal(),
+        })
+    }
+}
+
+impl Sentence {
+    /// RMC's date, where this is an RMC sentence that carries one.
+    #[must_use]
+    pub fn rmc_date(&self) -> Option<crate::geo::CalendarDate> {
+        match &self.data {
+            Data::Rmc(rmc) => rmc.date.and_then(|d| d.to_calendar_date()),
+            _ => None,
+        }
+    }
+}
+
 /// RMC/GLL status: whether the receiver calls the data valid.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 pub enum Status {

@@ -549,7 +549,11 @@ impl Rig {
         }
         let plan = plan(scenario, site, &eye, &params, &mut rng, duration_s);
         let jitter = Jitter::new(&mut rng, params.jitter_deg.to_radians());
-        let phases = [rng.uniform() * TAU, rng.uniform() * TAU];
+        // The rig's hardware (its compass distortion) depends on the seed alone, not on
+        // the scenario, so a calibration log and a session log with the same seed are
+        // the same rig, and one's calibration applies to the other.
+        let mut hardware = Rng::new(seed ^ 0x5EED_0FC0_4A55);
+        let phases = [hardware.uniform() * TAU, hardware.uniform() * TAU];
         let steps = (plan.duration_s * params.gyro_rate_hz).ceil() as u64;
         let mut rig = Self {
             bias_dps: DVec3::from_array(params.gyro_bias_dps),

@@ -1,0 +1,401 @@
+//! The compass distortion map (section 4.2): a gross map from a turntable sweep, sampled
+//! every 5° and linearly interpolated, refined by sighting known landmarks — the true
+//! bearing from the GPS position against the measured heading — with the corrections
+//! blended smoothly into the map.
+//!
+//! - **Turntable.** At each `turntable <reading>` the rig rests level; the compass words
+//!   of the rest give the measured heading m (after declination). The table's zero is
+//!   unknown, so the corrections c = zero + reading − m are known up to a constant: the
+//!   gross map is made zero-mean, and the sightings supply the constant.
+//! - **Sightings.** At each `sighting <id>` the line of sight is on the landmark; the
+//!   words of the hold that follows give the measured heading. With a turntable map,
+//!   the mean residual is the map's constant, and what remains is blended in with a
+//!   periodic Gaussian kernel (σ = 20°), damped so that one sighting moves the map by
+//!   at most 4/5 of its residual and only near its heading — no step at 0°/360°.
+//! - **Sightings alone** fit a periodic function of the heading — a Fourier series of
+//!   order up to 4, one harmonic per four sightings, with a ridge that grows with the
+//!   order — by least squares: a smoother map.
+
+use glam::DVec3;
+
+use super::gyro::{Trajectory, turntable_sign};
+use super::{Collected, circular_mean};
+use crate::attitude::wrap_pi;
+use crate::geo::{Geodetic, LocalFrame, STANDARD_REFRACTION_K};
+use crate::landmarks::LandmarkSet;
+use crate::profile::CompassMap;
+
+/// The map's spacing, degrees (the paper's 5°).
+pub const STEP_DEG: f64 = 5.0;
+/// Words after an event are used from this long after it, s (past any plausible compass
+/// latency, so they describe the rest).
+pub const SETTLE_S: f64 = 0.35;
+/// Fewest words that make a measurement.
+pub const MIN_WORDS: usize = 3;
+/// A gap in the sweep wider than this is reported, degrees.
+pub const GAP_REPORT_DEG: f64 = 15.0;
+/// Width of the sighting blend, degrees.
+pub const BLEND_SIGMA_DEG: f64 = 20.0;
+/// The blend's damping: a lone sighting moves the map by 1/(1 + λ) of its residual.
+pub const BLEND_LAMBDA: f64 = 0.25;
+
+/// Highest harmonic a map from sightings alone may have (fewer with fewer sightings:
+/// four sightings per harmonic).
+pub const MAX_ORDER: usize = 4;
+/// Ridge weight of the sightings-alone fit, per sighting and squared harmonic order.
+pub const RIDGE: f64 = 0.002;
+
+/// One sighting and what it did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SightingResult {
+    /// Landmark id.
+    pub id: String,
+    /// The event's line in the log.
+    pub line: u64,
+    /// True bearing from the standpoint, radians.
+    pub true_bearing_rad: f64,
+    /// Measured heading after declination, radians.
+    pub measured_rad: f64,
+    /// True minus corrected heading with the map before the sightings, radians.
+    pub residual_before_rad: f64,
+    /// … and with the final map.
+    pub residual_after_rad: f64,
+}
+
+/// The map and how it was made.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MapEstimate {
+    /// The map.
+    pub map: CompassMap,
+    /// How it was made, in words.
+    pub source: String,
+    /// Turntable steps used.
+    pub turntable_steps: usize,
+    /// The sightings used.
+    pub sightings: Vec<SightingResult>,
+}
+
+/// The circular mean heading (after declination) of the words received in [t0, t1]
+/// until the gyros say the rig turns faster than `max_rate_rps` (the rest is over).
+fn measured_heading(
+    c: &Collected,
+    heading: &Trajectory,
+    t0: f64,
+    t1: f64,
+    decl_rad: f64,
+    max_rate_rps: f64,
+) -> Option<f64> {
+    let t1 = heading.still_until(t0 - SETTLE_S, t1, max_rate_rps);
+    if t1 <= t0 {
+        return None;
+    }
+    let start = c.words.partition_point(|w| w.t_s < t0);
+    let words: Vec<f64> = c.words[start..]
+        .iter()
+        .take_while(|w| w.t_s <= t1)
+        .map(|w| w.heading_rad + decl_rad)
+        .collect();
+    if words.len() < MIN_WORDS {
+        return None;
+    }
+    circular_mean(words.into_iter())
+}
+
+/// The end of the rest after an event at `t`: the next event, or `limit_s` later.
+fn rest_end(c: &Collected, t: f64, limit_s: f64) -> f64 {
+    c.next_event_after(t)
+        .map_or(t + limit_s, |n| n.min(t + limit_s))
+}
+
+/// Periodic linear interpolation of (heading, value) samples onto the 5° grid.
+fn resample(mut points: Vec<(f64, f64)>) -> Vec<f64> {
+    points.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let n = (360.0 / STEP_DEG).round() as usize;
+    (0..n)
+        .map(|k| {
+            let g = (k as f64 * STEP_DEG).to_radians();
+            let i = points.partition_point(|p| p.0 <= g);
+            let (a, b) = if i == 0 || i == points.len() {
+                (points[points.len() - 1], points[0])
+            } else {
+                (points[i - 1], points[i])
+            };
+            let span = (b.0 - a.0).rem_euclid(std::f64::consts::TAU);
+            let into = (g - a.0).rem_euclid(std::f64::consts::TAU);
+            let f = if span > 0.0 { into / span } else { 0.0 };
+            (a.1 + f * (b.1 - a.1)).to_degrees()
+        })
+        .collect()
+}
+
+/// The widest gap between sorted headings, radians, and where it starts.
+fn widest_gap(headings: &[f64]) -> (f64, f64) {
+    let mut h: Vec<f64> = headings
+        .iter()
+        .map(|x| x.rem_euclid(std::f64::consts::TAU))
+        .collect();
+    h.sort_by(f64::total_cmp);
+    let mut best = (0.0, 0.0);
+    for (k, &a) in h.iter().enumerate() {
+        let b = h[(k + 1) % h.len()];
+        let gap = (b - a).rem_euclid(std::f64::consts::TAU);
+        let gap = if h.len() == 1 {
+            std::f64::consts::TAU
+        } else {
+            gap
+        };
+        if gap > best.0 {
+            best = (gap, a);
+        }
+    }
+    best
+}
+
+/// Least-squares periodic fit c(h) = a₀ + Σₖ aₖ cos kh + bₖ sin kh, order `order`.
+fn fourier_fit(points: &[(f64, f64)], order: usize) -> Vec<f64> {
+    let m = 1 + 2 * order;
+    let basis = |h: f64| -> Vec<f64> {
+        let mut v = vec![1.0];
+        for k in 1..=order {
+            v.push((k as f64 * h).cos());
+            v.push((k as f64 * h).sin());
+        }
+        v
+    };
+    // Normal equations with a whisper of ridge, solved by Gaussian elimination.
+    let mut a = vec![vec![0.0; m + 1]; m];
+    for &(h, y) in points {
+        let b = basis(h);
+        for i in 0..m {
+            for j in 0..m {
+                a[i][j] += b[i] * b[j];
+            }
+            a[i][m] += b[i] * y;
+        }
+    }
+    // Ridge on the harmonics, growing with their order: where sightings leave a gap,
+    // the fit stays smooth instead of swinging.
+    for (i, row) in a.iter_mut().enumerate().skip(1) {
+        let k = i.div_ceil(2) as f64;
+        row[i] += RIDGE * points.len() as f64 * k * k;
+    }
+    for col in 0..m {
+        let pivot = (col..m)
+            .max_by(|&x, &y| a[x][col].abs().total_cmp(&a[y][col].abs()))
+            .unwrap_or(col);
+        a.swap(col, pivot);
+        let p = a[col][col];
+        if p.abs() < 1e-12 {
+            continue;
+        }
+        for x in &mut a[col][col..] {
+            *x /= p;
+        }
+        let pivot_row = a[col].clone();
+        for (r, row) in a.iter_mut().enumerate() {
+            if r != col {
+                let f = row[col];
+                for (x, pv) in row[col..].iter_mut().zip(&pivot_row[col..]) {
+                    *x -= f * pv;
+                }
+            }
+        }
+    }
+    let coef: Vec<f64> = (0..m).map(|i| a[i][m]).collect();
+    let n = (360.0 / STEP_DEG).round() as usize;
+    (0..n)
+        .map(|k| {
+            let b = basis((k as f64 * STEP_DEG).to_radians());
+            b.iter()
+                .zip(&coef)
+                .map(|(x, c)| x * c)
+                .sum::<f64>()
+                .to_degrees()
+        })
+        .collect()
+}
+
+/// Build the map from the turntable steps and the sightings in `c`.
+pub fn estimate_map(
+    c: &Collected,
+    heading: &Trajectory,
+    _bias: DVec3,
+    decl_rad: f64,
+    site: Option<&LandmarkSet>,
+    standpoint: Option<Geodetic>,
+    notes: &mut Vec<String>,
+) -> Option<MapEstimate> {
+    // The turntable's gross map.
+    let sign = turntable_sign(heading, &c.turntable);
+    let mut steps = Vec::new();
+    let mut unusable = 0;
+    for &(t, reading, _) in &c.turntable {
+        match measured_heading(
+            c,
+            heading,
+            t + SETTLE_S,
+            rest_end(c, t, 10.0),
+            decl_rad,
+            1f64.to_radians(),
+        ) {
+            Some(m) => steps.push((m, sign * reading.to_radians())),
+            None => unusable += 1,
+        }
+    }
+    if unusable > 0 {
+        notes.push(format!(
+            "{unusable} of {} turntable steps had no still rest with {MIN_WORDS} or more usable compass words and were left out",
+            c.turntable.len()
+        ));
+    }
+    let mut grid: Option<Vec<f64>> = None;
+    let mut source = Vec::new();
+    if steps.len() >= 8 {
+        // c = zero + reading − m, made zero-mean.
+        let raw: Vec<f64> = steps.iter().map(|(m, r)| wrap_pi(r - m)).collect();
+        let zero = -circular_mean(raw.iter().copied()).unwrap_or(0.0);
+        let points: Vec<(f64, f64)> = steps
+            .iter()
+            .zip(&raw)
+            .map(|(&(m, _), &c)| (m.rem_euclid(std::f64::consts::TAU), wrap_pi(c + zero)))
+            .collect();
+        let (gap, at) = widest_gap(&points.iter().map(|p| p.0).collect::<Vec<_>>());
+        if gap.to_degrees() > GAP_REPORT_DEG {
+            notes.push(format!(
+                "the turntable sweep has a gap of {:.0}° from {:.0}° (measured): the map is interpolated across it",
+                gap.to_degrees(),
+                at.to_degrees()
+            ));
+        }
+        grid = Some(resample(points));
+        source.push(format!(
+            "{} turntable steps (zero-mean gross map)",
+            steps.len()
+        ));
+    } else if !c.turntable.is_empty() {
+        notes.push(format!(
+            "turntable map not made: {} usable steps, at least 8 are needed",
+            steps.len()
+        ));
+    }
+    // Sightings.
+    let mut sightings: Vec<(String, u64, f64, f64)> = Vec::new();
+    if c.sightings.is_empty() {
+        notes.push(
+            "no sightings: the map has no absolute reference".to_owned()
+                + if grid.is_some() {
+                    " (the turntable map is zero-mean; its constant is unknown)"
+                } else {
+                    ""
+                },
+        );
+    } else {
+        match (site, standpoint) {
+            (None, _) => notes.push("sightings not used: no landmark file".to_owned()),
+            (_, None) => notes.push(
+                "sightings not used: no GPS fix and no standpoint in the landmark file".to_owned(),
+            ),
+            (Some(site), Some(eye)) => {
+                let frame = LocalFrame::new(eye);
+                for (t, id, line) in &c.sightings {
+                    let Some(l) = site.landmarks.iter().find(|l| &l.id == id) else {
+                        notes.push(format!(
+                            "sighting of {id:?} (line {line}) skipped: no such landmark in {}",
+                            site.source
+                        ));
+                        continue;
+                    };
+                    let bearing = frame
+                        .observe(&l.position, STANDARD_REFRACTION_K)
+                        .bearing_rad;
+                    match measured_heading(c, heading, t + SETTLE_S, rest_end(c, *t, 3.0), decl_rad, 10f64.to_radians()) {
+                        Some(m) => sightings.push((id.clone(), *line, bearing, m)),
+                        None => notes.push(format!(
+                            "sighting of {id:?} (line {line}) skipped: the rig was not held on it with {MIN_WORDS} or more usable compass words"
+                        )),
+                    }
+                }
+            }
+        }
+    }
+    let map_at = |grid: &[f64], h: f64| {
+        CompassMap {
+            step_deg: STEP_DEG,
+            correction_deg: grid.to_vec(),
+        }
+        .correction_rad(h)
+    };
+    let before: Vec<f64> = sightings
+        .iter()
+        .map(|(_, _, b, m)| wrap_pi(b - (m + grid.as_deref().map_or(0.0, |g| map_at(g, *m)))))
+        .collect();
+    let grid = match (grid, sightings.is_empty()) {
+        (None, true) => return None,
+        (Some(g), true) => g,
+        (Some(mut g), false) => {
+            // The constant from the sightings, then a smooth local blend.
+            let offset = circular_mean(before.iter().copied()).unwrap_or(0.0);
+            for v in &mut g {
+                *v += offset.to_degrees();
+            }
+            let sigma = BLEND_SIGMA_DEG.to_radians();
+            let residuals: Vec<(f64, f64)> = sightings
+                .iter()
+                .zip(&before)
+                .map(|((_, _, _, m), e)| (*m, wrap_pi(e - offset)))
+                .collect();
+            for (k, v) in g.iter_mut().enumerate() {
+                let h = (k as f64 * STEP_DEG).to_radians();
+                let (mut num, mut den) = (0.0, BLEND_LAMBDA);
+                for &(m, r) in &residuals {
+                    let d = wrap_pi(h - m);
+                    let w = (-0.5 * (d / sigma).powi(2)).exp();
+                    num += w * r;
+                    den += w;
+                }
+                *v += (num / den).to_degrees();
+            }
+            source.push(format!(
+                "{} sightings: their mean residual {:+.2}° sets the constant, the rest blended in",
+                sightings.len(),
+                offset.to_degrees()
+            ));
+            g
+        }
+        (None, false) => {
+            let order = ((sightings.len() - 1) / 4).min(MAX_ORDER);
+            let points: Vec<(f64, f64)> = sightings
+                .iter()
+                .zip(&before)
+                .map(|((_, _, _, m), e)| (*m, *e))
+                .collect();
+            source.push(format!(
+                "{} sightings alone: a periodic fit of order {order}",
+                sightings.len()
+            ));
+            fourier_fit(&points, order)
+        }
+    };
+    let map = CompassMap {
+        step_deg: STEP_DEG,
+        correction_deg: grid,
+    };
+    let results = sightings
+        .into_iter()
+        .zip(before)
+        .map(|((id, line, b, m), e)| SightingResult {
+            residual_after_rad: wrap_pi(b - (m + map.correction_rad(m))),
+            id,
+            line,
+            true_bearing_rad: b,
+            measured_rad: m,
+            residual_before_rad: e,
+        })
+        .collect();
+    Some(MapEstimate {
+        map,
+        source: source.join("; "),
+        turntable_steps: steps.len(),
+        sightings: results,
+    })
+}

@@ -1,0 +1,193 @@
+//! The compass latency by the paper's method (section 4.2, Figure 7): integrate the gyro
+//! heading rate into a heading trajectory; for each temporal shift τ from 0 to 300 ms,
+//! the squared difference between it and the compass' heading trajectory; the τ that
+//! minimizes it is the latency.
+//!
+//! Two refinements. The comparison is made in windows of motion 2 s long, each with its
+//! own offset removed, so the unknown start of the gyro integral, its slow drift and
+//! what is left of the compass distortion do not pull on the answer. The minimum is
+//! refined below the 1 ms grid by a parabola through it and its neighbours, and its
+//! standard error is that of a one-parameter least-squares fit: σ_τ = √(s² / Σ ḣᵢ²),
+//! s² the residual variance per word and ḣᵢ the heading rate at each word.
+
+use std::fmt::Write as _;
+
+use super::gyro::Trajectory;
+use crate::attitude::wrap_pi;
+
+/// The shifts searched, s (the paper's Figure 7 spans 0–300 ms).
+pub const MAX_SHIFT_S: f64 = 0.3;
+/// The grid step, s.
+pub const STEP_S: f64 = 0.001;
+/// Length of one comparison window, s.
+pub const WINDOW_S: f64 = 2.0;
+/// A window takes part only if the heading turns at least this much in it, degrees.
+pub const MIN_WINDOW_TURN_DEG: f64 = 5.0;
+/// Only words tilted less than this take part, degrees: a tilted compass's heading
+/// leans on its tilt sensor, which motion corrupts (a head-worn rig is nearly level).
+pub const MAX_TILT_DEG: f64 = 25.0;
+/// A window ends where consecutive words are further apart than this, s.
+pub const MAX_WORD_GAP_S: f64 = 0.25;
+/// Refuse when the standard error would exceed this, s.
+pub const MAX_SIGMA_S: f64 = 0.010;
+
+/// The estimate.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LatencyEstimate {
+    /// The latency, s.
+    pub latency_s: f64,
+    /// Its standard error, s.
+    pub sigma_s: f64,
+    /// RMS residual at the minimum, degrees.
+    pub residual_deg: f64,
+    /// Words compared.
+    pub words: usize,
+    /// Windows of motion used.
+    pub windows: usize,
+    /// The curve: (shift s, mean squared difference deg²), as the paper's Figure 7.
+    pub curve: Vec<(f64, f64)>,
+}
+
+/// Estimate the latency of compass headings `compass` (receipt time, true heading rad)
+/// against the gyro trajectory `heading`.
+pub fn estimate(heading: &Trajectory, compass: &[(f64, f64)]) -> Result<LatencyEstimate, String> {
+    if compass.len() < 10 {
+        return Err(format!(
+            "the log has {} usable compass words",
+            compass.len()
+        ));
+    }
+    // Cut the words into windows of motion: at most WINDOW_S long, broken where words
+    // are missing (E002 stretches), each turning enough by the gyros.
+    let mut windows: Vec<&[(f64, f64)]> = Vec::new();
+    let mut start = 0;
+    for i in 1..=compass.len() {
+        let end = i == compass.len()
+            || compass[i].0 - compass[start].0 >= WINDOW_S
+            || compass[i].0 - compass[i - 1].0 > MAX_WORD_GAP_S;
+        if !end {
+            continue;
+        }
+        let w = &compass[start..i];
+        start = i;
+        let (t0, t1) = (w[0].0, w[w.len() - 1].0);
+        let a = heading.t.partition_point(|t| *t < t0 - MAX_SHIFT_S);
+        let b = heading.t.partition_point(|t| *t <= t1);
+        let span = &heading.heading[a..b];
+        let turn = span.iter().fold(f64::MAX, |m, &h| m.min(h));
+        let turn = span.iter().fold(f64::MIN, |m, &h| m.max(h)) - turn;
+        if w.len() >= 8
+            && turn.to_degrees() >= MIN_WINDOW_TURN_DEG
+            && t0 - MAX_SHIFT_S >= heading.t[0]
+        {
+            windows.push(w);
+        }
+    }
+    if windows.is_empty() {
+        return Err(format!(
+            "too little heading motion: no {WINDOW_S} s window of compass words turns {MIN_WINDOW_TURN_DEG}° or more (head swings or a turntable sweep give it)"
+        ));
+    }
+    // Per window: the compass minus the shifted gyro heading, about its circular mean
+    // (no unwrapping needed), squared.
+    let cost = |shift: f64| -> f64 {
+        let mut total = 0.0;
+        let mut n = 0;
+        let mut diffs = Vec::with_capacity(64);
+        for w in &windows {
+            diffs.clear();
+            diffs.extend(
+                w.iter()
+                    .filter_map(|&(t, h)| heading.heading_at(t - shift).map(|g| h - g)),
+            );
+            if diffs.len() < 2 {
+                continue;
+            }
+            let centre = super::circular_mean(diffs.iter().copied()).unwrap_or(0.0);
+            let r: Vec<f64> = diffs.iter().map(|d| wrap_pi(d - centre)).collect();
+            let mean = r.iter().sum::<f64>() / r.len() as f64;
+            total += r.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>();
+            n += r.len() - 1;
+        }
+        if n > 0 {
+            total / n as f64
+        } else {
+            f64::INFINITY
+        }
+    };
+    let steps = (MAX_SHIFT_S / STEP_S).round() as usize;
+    let curve: Vec<(f64, f64)> = (0..=steps)
+        .map(|k| {
+            let s = k as f64 * STEP_S;
+            (s, cost(s).to_degrees().to_degrees())
+        })
+        .collect();
+    let (best, _) =
+        curve.iter().enumerate().fold(
+            (0, f64::INFINITY),
+            |(bi, bv), (i, &(_, v))| if v < bv { (i, v) } else { (bi, bv) },
+        );
+    if best == 0 || best == steps {
+        return Err(format!(
+            "the squared difference is least at the edge of the search ({:.0} ms): no latency within 0–{:.0} ms explains the log",
+            curve[best].0 * 1000.0,
+            MAX_SHIFT_S * 1000.0
+        ));
+    }
+    // A parabola through the minimum and its neighbours.
+    let (y0, y1, y2) = (curve[best - 1].1, curve[best].1, curve[best + 1].1);
+    let denom = y0 - 2.0 * y1 + y2;
+    let offset = if denom > 0.0 {
+        0.5 * (y0 - y2) / denom
+    } else {
+        0.0
+    };
+    let latency_s = curve[best].0 + offset.clamp(-1.0, 1.0) * STEP_S;
+    let residual_var = cost(latency_s);
+    // σ_τ from the heading rates at the compared words, about each window's mean (a
+    // steady turn only moves the window's offset, which is removed).
+    let mut sum_rate_sq = 0.0;
+    let mut words = 0;
+    for w in &windows {
+        let rates: Vec<f64> = w
+            .iter()
+            .filter_map(|&(t, _)| heading.rate_at(t - latency_s))
+            .collect();
+        if rates.is_empty() {
+            continue;
+        }
+        let mean = rates.iter().sum::<f64>() / rates.len() as f64;
+        sum_rate_sq += rates.iter().map(|r| (r - mean) * (r - mean)).sum::<f64>();
+        words += rates.len();
+    }
+    let sigma_s = if sum_rate_sq > 0.0 {
+        (residual_var / sum_rate_sq).sqrt()
+    } else {
+        f64::INFINITY
+    };
+    if sigma_s > MAX_SIGMA_S {
+        return Err(format!(
+            "too little heading motion for the compass noise: the estimate ({:.0} ms) would be uncertain by ±{:.0} ms",
+            latency_s * 1000.0,
+            sigma_s * 1000.0
+        ));
+    }
+    Ok(LatencyEstimate {
+        latency_s,
+        sigma_s,
+        residual_deg: residual_var.sqrt().to_degrees(),
+        words,
+        windows: windows.len(),
+        curve,
+    })
+}
+
+/// The curve as CSV: `shift_ms,mean_sq_diff_deg2`.
+#[must_use]
+pub fn curve_csv(curve: &[(f64, f64)]) -> String {
+    let mut s = String::from("shift_ms,mean_sq_diff_deg2\n");
+    for (shift, cost) in curve {
+        let _ = writeln!(s, "{:.1},{cost:.6}", shift * 1000.0);
+    }
+    s
+}

@@ -1,0 +1,452 @@
+//! Calibration (section 4.2 of the paper): gyro bias from still periods and a check of
+//! the gyro scale by open-loop integration over turntable steps; the compass latency by
+//! the paper's method (Figure 7); the compass distortion map from a turntable sweep,
+//! refined by landmark sightings; the declination from WMM at the site and date.
+//!
+//! [`calibrate`] reads a log once, computes what the log supports and returns a
+//! [`Profile`] with a [`Report`]: what was found, and for everything that could not be
+//! calibrated, why. What could be calibrated is always in the profile.
+//!
+//! Knows attitude math, geodesy, landmarks, sensors and the profile; knows nothing of
+//! the tracker's internals, windows or GPUs.
+
+pub mod compass;
+pub mod gyro;
+pub mod latency;
+
+use std::path::Path;
+
+use glam::DVec3;
+
+use crate::attitude::wrap_pi;
+use crate::geo::{CalendarDate, Ecef, Geodetic};
+use crate::landmarks::LandmarkSet;
+use crate::profile::{Declination, Gyro, Profile};
+use crate::sensors::log::{LogError, LogReader, Sample};
+
+/// Most gyro samples kept for one calibration (an hour at 1 kHz); a longer log is
+/// calibrated from its first hour.
+pub const MAX_GYRO_SAMPLES: usize = 3_600_000;
+
+/// A usable compass word: receipt time and magnetic TCM2 angles, radians.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Word {
+    /// Receipt time, s.
+    pub t_s: f64,
+    /// Magnetic heading.
+    pub heading_rad: f64,
+    /// TCM2 pitch.
+    pub pitch_rad: f64,
+    /// Roll.
+    pub roll_rad: f64,
+}
+
+/// What one pass over a log collects for calibration.
+#[derive(Clone, Debug, Default)]
+pub struct Collected {
+    /// Raw gyro samples: time, rate (rad/s).
+    pub gyro: Vec<(f64, DVec3)>,
+    /// Usable compass words.
+    pub words: Vec<Word>,
+    /// Compass words skipped (E002/E004, missing fields).
+    pub words_skipped: u64,
+    /// `still` … `moving` periods, s.
+    pub still: Vec<(f64, f64)>,
+    /// `turntable <deg>` events: time, reading (degrees), log line.
+    pub turntable: Vec<(f64, f64, u64)>,
+    /// `sighting <id>` events: time, landmark id, log line.
+    pub sightings: Vec<(f64, String, u64)>,
+    /// Times of all events (they bound the rest after a turntable step or a sighting).
+    pub event_times: Vec<f64>,
+    /// Sum of GPS fixes in ECEF and their count.
+    pub fix_sum: DVec3,
+    /// GPS fixes.
+    pub fixes: u64,
+    /// RMC's date, where a sentence carried one.
+    pub date: Option<CalendarDate>,
+    /// Lines that did not parse or decode.
+    pub bad_lines: u64,
+    /// Whether the gyro stream was cut at [`MAX_GYRO_SAMPLES`].
+    pub gyro_truncated: bool,
+}
+
+impl Collected {
+    /// Read a log once; bad lines are counted and handed to `on_error`.
+    pub fn from_log(path: &Path, on_error: &mut dyn FnMut(&LogError)) -> Result<Self, LogError> {
+        let mut reader = LogReader::open(path)?;
+        let mut c = Self::default();
+        let mut still_since: Option<f64> = None;
+        let mut last_t = 0.0;
+        while let Some(item) = reader.next_record() {
+            let record = match item {
+                Ok(r) => r,
+                Err(e) => {
+                    c.bad_lines += 1;
+                    on_error(&e);
+                    continue;
+                }
+            };
+            let (t, line) = (record.t_s, record.line);
+            last_t = t;
+            let sample = match record.sample() {
+                Ok(s) => s,
+                Err(reason) => {
+                    c.bad_lines += 1;
+                    on_error(&LogError::Line {
+                        path: path.display().to_string(),
+                        line,
+                        reason,
+                    });
+                    continue;
+                }
+            };
+            match sample {
+                Sample::Gyro(g) => {
+                    if c.gyro.len() < MAX_GYRO_SAMPLES {
+                        c.gyro.push((t, g.rate_rps));
+                    } else {
+                        c.gyro_truncated = true;
+                    }
+                }
+                Sample::Tcm2(w) => match (w.usable, w.heading_rad, w.pitch_rad, w.roll_rad) {
+                    (true, Some(h), Some(p), Some(r)) => c.words.push(Word {
+                        t_s: t,
+                        heading_rad: h,
+                        pitch_rad: p,
+                        roll_rad: r,
+                    }),
+                    _ => c.words_skipped += 1,
+                },
+                Sample::Nmea(sentence, fix) => {
+                    if let Some(date) = sentence.rmc_date() {
+                        c.date = Some(date);
+                    }
+                    if let Some(f) = fix
+                        && f.position.is_valid()
+                        && f.position.height_m.is_finite()
+                    {
+                        c.fix_sum += f.position.to_ecef().0;
+                        c.fixes += 1;
+                    }
+                }
+                Sample::Event(e) => {
+                    c.event_times.push(t);
+                    match e.kind.as_str() {
+                        "still" => still_since = Some(t),
+                        "moving" => {
+                            if let Some(t0) = still_since.take() {
+                                c.still.push((t0, t));
+                            }
+                        }
+                        "turntable" => match e.args.trim().parse::<f64>() {
+                            Ok(deg) if deg.is_finite() => c.turntable.push((t, deg, line)),
+                            _ => {
+                                c.bad_lines += 1;
+                                on_error(&LogError::Line {
+                                    path: path.display().to_string(),
+                                    line,
+                                    reason: format!(
+                                        "turntable reading {:?} is not a number",
+                                        e.args
+                                    ),
+                                });
+                            }
+                        },
+                        "sighting" => c.sightings.push((t, e.args.trim().to_owned(), line)),
+                        _ => {}
+                    }
+                }
+                Sample::Accel(_) | Sample::Mag(_) | Sample::Truth(_) | Sample::Unknown => {}
+            }
+        }
+        // A log that ends still: the period ends with it.
+        if let Some(t0) = still_since {
+            c.still.push((t0, last_t));
+        }
+        Ok(c)
+    }
+
+    /// The mean GPS position, where the log has fixes.
+    #[must_use]
+    pub fn position(&self) -> Option<Geodetic> {
+        (self.fixes > 0).then(|| Ecef(self.fix_sum / self.fixes as f64).to_geodetic())
+    }
+
+    /// The first event after `t_s`, if any.
+    #[must_use]
+    pub fn next_event_after(&self, t_s: f64) -> Option<f64> {
+        self.event_times.iter().copied().find(|&e| e > t_s)
+    }
+}
+
+/// The circular mean of angles, radians; `None` for none.
+#[must_use]
+pub fn circular_mean(angles: impl Iterator<Item = f64>) -> Option<f64> {
+    let (mut s, mut c, mut n) = (0.0, 0.0, 0u32);
+    for a in angles {
+        s += a.sin();
+        c += a.cos();
+        n += 1;
+    }
+    (n > 0).then(|| s.atan2(c))
+}
+
+/// What calibration may be told instead of finding it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Options {
+    /// Gyro scale per axis (a datasheet value; 1.0 when not given).
+    pub gyro_scale: [f64; 3],
+    /// A declination to use instead of WMM's, degrees.
+    pub declination_deg: Option<f64>,
+    /// The date for WMM when the log has no RMC date.
+    pub date: CalendarDate,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Self {
+            gyro_scale: [1.0; 3],
+            declination_deg: None,
+            date: CalendarDate::today(),
+        }
+    }
+}
+
+/// Everything calibration found, and what it could not calibrate and why.
+#[derive(Clone, Debug, Default)]
+pub struct Report {
+    /// The gyro bias, if there was a still period.
+    pub bias: Option<gyro::BiasEstimate>,
+    /// The open-loop check over turntable steps.
+    pub scale_check: Option<gyro::ScaleCheck>,
+    /// The declination and where it came from.
+    pub declination: Option<(f64, String)>,
+    /// The latency estimate and its curve.
+    pub latency: Option<latency::LatencyEstimate>,
+    /// The compass map and the sightings.
+    pub map: Option<compass::MapEstimate>,
+    /// Things not calibrated (or calibrated with a caveat), each with its reason.
+    pub notes: Vec<String>,
+    /// Bad lines in the log.
+    pub bad_lines: u64,
+}
+
+/// Calibrate from what `collected` holds, with landmarks `site` for the sightings.
+#[must_use]
+pub fn calibrate(
+    collected: &Collected,
+    site: Option<&LandmarkSet>,
+    options: &Options,
+) -> (Profile, Report) {
+    let mut report = Report {
+        bad_lines: collected.bad_lines,
+        ..Report::default()
+    };
+    let mut profile = Profile::uncalibrated();
+    profile.gyro = Gyro {
+        bias_dps: [0.0; 3],
+        scale: options.gyro_scale,
+    };
+    if collected.gyro_truncated {
+        report.notes.push(format!(
+            "the log has more than {MAX_GYRO_SAMPLES} gyro samples: calibrated from the first ones only"
+        ));
+    }
+    // Gyro bias.
+    match gyro::bias_from_still(&collected.gyro, &collected.still) {
+        Ok(b) => {
+            profile.gyro.bias_dps = b.bias_rps.to_array().map(f64::to_degrees);
+            report.bias = Some(b);
+        }
+        Err(why) => report
+            .notes
+            .push(format!("gyro bias not calibrated: {why}")),
+    }
+    let bias = DVec3::from_array(profile.gyro.bias_dps).map(f64::to_radians);
+    let scale = DVec3::from_array(profile.gyro.scale);
+    // Declination.
+    let position = collected.position();
+    let decl = if let Some(d) = options.declination_deg {
+        Some((d.to_radians(), "given".to_owned()))
+    } else if let Some(p) = position {
+        let date = collected.date.unwrap_or(options.date);
+        match crate::geo::declination_rad(&p, date) {
+            Ok(d) => Some((
+                d,
+                format!(
+                    "WMM at the mean of {} GPS fixes ({:.5}°, {:.5}°), {}-{:03}",
+                    collected.fixes,
+                    p.lat_deg(),
+                    p.lon_deg(),
+                    date.year,
+                    date.ordinal_day
+                ),
+            )),
+            Err(e) => {
+                report
+                    .notes
+                    .push(format!("declination not calibrated: {e}"));
+                None
+            }
+        }
+    } else {
+        report.notes.push(
+            "declination not calibrated: the log has no GPS fix (give --declination-deg); sightings then absorb it into the map"
+                .to_owned(),
+        );
+        None
+    };
+    let decl_rad = decl.as_ref().map_or(0.0, |d| d.0);
+    if let Some((d, _)) = &decl {
+        profile.declination = Some(Declination {
+            deg: d.to_degrees(),
+        });
+    }
+    report.declination = decl;
+    // The gyro heading trajectory (bias and scale applied), for the map's rests, the
+    // scale check and the latency.
+    let heading = gyro::heading_trajectory(&collected.gyro, &collected.words, bias, scale);
+    // Compass map: turntable, then sightings.
+    let standpoint = position.or_else(|| {
+        let s = site
+            .and_then(|s| s.default_standpoint())
+            .map(|s| s.position);
+        if s.is_some() && !collected.sightings.is_empty() {
+            report.notes.push(
+                "no GPS fix: the sightings' bearings are taken from the landmark file's standpoint"
+                    .to_owned(),
+            );
+        }
+        s
+    });
+    let map = compass::estimate_map(
+        collected,
+        &heading,
+        bias,
+        decl_rad,
+        site,
+        standpoint,
+        &mut report.notes,
+    );
+    if let Some(m) = &map {
+        profile.compass_map = m.map.clone();
+    }
+    report.map = map;
+    // Open-loop check over the turntable.
+    match gyro::scale_check(&heading, &collected.turntable) {
+        Ok(c) => report.scale_check = Some(c),
+        Err(why) => report.notes.push(format!("gyro scale not checked: {why}")),
+    }
+    // Latency, against the calibrated compass.
+    let calibrated: Vec<(f64, f64)> = collected
+        .words
+        .iter()
+        .filter(|w| w.pitch_rad.abs().max(w.roll_rad.abs()) <= latency::MAX_TILT_DEG.to_radians())
+        .map(|w| {
+            let h = w.heading_rad + decl_rad;
+            (w.t_s, h + profile.compass_map.correction_rad(h))
+        })
+        .collect();
+    match latency::estimate(&heading, &calibrated) {
+        Ok(l) => {
+            profile.latency.compass_ms = l.latency_s * 1000.0;
+            report.latency = Some(l);
+        }
+        Err(why) => report.notes.push(format!(
+            "compass latency not calibrated (the profile keeps {} ms): {why}",
+            profile.latency.compass_ms
+        )),
+    }
+    (profile, report)
+}
+
+impl std::fmt::Display for Report {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(f, "Calibration report")?;
+        match &self.bias {
+            Some(b) => writeln!(
+                f,
+                "  gyro bias: [{:+.4}, {:+.4}, {:+.4}] °/s over {:.1} s still ({} samples; ±{:.4} °/s, 1σ)",
+                b.bias_rps.x.to_degrees(),
+                b.bias_rps.y.to_degrees(),
+                b.bias_rps.z.to_degrees(),
+                b.duration_s,
+                b.samples,
+                b.sigma_rps.max_element().to_degrees()
+            )?,
+            None => writeln!(f, "  gyro bias: not calibrated")?,
+        }
+        if let Some(c) = &self.scale_check {
+            writeln!(
+                f,
+                "  gyro scale check (open loop over the turntable, {} spans of {:.0}–{:.0} s): error mean {:.3}°, worst {:.3}°; the whole sweep asks the z scale × {:.4}",
+                c.spans,
+                c.min_span_s,
+                c.max_span_s,
+                c.mean_abs_error_deg,
+                c.max_abs_error_deg,
+                c.z_scale_factor
+            )?;
+        }
+        match &self.declination {
+            Some((d, source)) => writeln!(f, "  declination: {:+.2}° ({source})", d.to_degrees())?,
+            None => writeln!(f, "  declination: not calibrated")?,
+        }
+        match &self.latency {
+            Some(l) => writeln!(
+                f,
+                "  compass latency: {:.1} ms ± {:.1} ms (1σ), from {} words in {} windows of motion; residual {:.2}° RMS",
+                l.latency_s * 1000.0,
+                l.sigma_s * 1000.0,
+                l.words,
+                l.windows,
+                l.residual_deg
+            )?,
+            None => writeln!(f, "  compass latency: not calibrated")?,
+        }
+        if let Some(m) = &self.map {
+            writeln!(f, "  compass map: {}", m.source)?;
+            let c = &m.map.correction_deg;
+            if !c.is_empty() {
+                let (lo, hi) = c
+                    .iter()
+                    .fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
+                writeln!(
+                    f,
+                    "    correction from {lo:+.2}° to {hi:+.2}° (peak to peak {:.2}°)",
+                    hi - lo
+                )?;
+                for (k, chunk) in c.chunks(12).enumerate() {
+                    let row: Vec<String> = chunk.iter().map(|x| format!("{x:+6.2}")).collect();
+                    writeln!(
+                        f,
+                        "    {:3.0}°: {}",
+                        k as f64 * 12.0 * m.map.step_deg,
+                        row.join(" ")
+                    )?;
+                }
+            }
+            for s in &m.sightings {
+                writeln!(
+                    f,
+                    "    sighting {} (line {}): true bearing {:.2}°, compass {:.2}° → residual before {:+.2}°, after {:+.2}°",
+                    s.id,
+                    s.line,
+                    s.true_bearing_rad.to_degrees().rem_euclid(360.0),
+                    s.measured_rad.to_degrees().rem_euclid(360.0),
+                    wrap_pi(s.residual_before_rad).to_degrees(),
+                    wrap_pi(s.residual_after_rad).to_degrees()
+                )?;
+            }
+        } else {
+            writeln!(f, "  compass map: not calibrated")?;
+        }
+        if self.bad_lines > 0 {
+            writeln!(f, "  {} bad lines in the log were skipped", self.bad_lines)?;
+        }
+        for n in &self.notes {
+            writeln!(f, "  note: {n}")?;
+        }
+        Ok(())
+    }
+}

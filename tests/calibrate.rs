@@ -1,0 +1,298 @@
+//! Calibration on the simulated rig, whose truth is known: latency, the compass map and
+//! the gyro bias against the rig's own values over seeds and latencies, and the bad
+//! inputs the issue lists, each saying what could not be calibrated and why.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use sightline::calib::{Collected, Options, Report, calibrate};
+use sightline::fusion::Mode;
+use sightline::fusion::replay::ReplayOptions;
+use sightline::landmarks::{self, LandmarkSet};
+use sightline::profile::Profile;
+use sightline::sensors::simulate::{Rig, RigParams, Scenario, simulate};
+
+fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("sightline-cal-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir.join(name)
+}
+
+fn site() -> LandmarkSet {
+    landmarks::bundled_site("hrl-254")
+        .expect("bundled")
+        .expect("loads")
+}
+
+/// Simulate the calibration scenario; the log and the rig's ideal profile.
+fn calibration_log(seed: u64, latency_s: f64) -> (PathBuf, Profile) {
+    let params = RigParams {
+        compass_latency_s: latency_s,
+        ..RigParams::default()
+    };
+    let path = temp(&format!("cal-{seed}-{latency_s}.log"));
+    simulate(Scenario::Calibration, &site(), &params, seed, None, &path).expect("simulates");
+    let ideal = Rig::new(Scenario::Calibration, &site(), &params, seed, None).ideal_profile();
+    (path, ideal)
+}
+
+fn run(path: &Path, site: Option<&LandmarkSet>) -> (Profile, Report) {
+    let c = Collected::from_log(path, &mut |e| panic!("{e}")).expect("reads");
+    calibrate(&c, site, &Options::default())
+}
+
+/// The true heading the profile gives for magnetic compass heading `m` (degrees).
+fn corrected_deg(p: &Profile, m_deg: f64) -> f64 {
+    let d = p.declination.as_ref().map_or(0.0, |d| d.deg);
+    let h = (m_deg + d).to_radians();
+    (h + p.compass_map.correction_rad(h)).to_degrees()
+}
+
+/// RMS over all headings (every 1°) of the difference between two profiles' corrected
+/// headings: the heading error a still rig keeps after calibration.
+fn heading_rms_deg(a: &Profile, b: &Profile) -> f64 {
+    heading_rms_where(a, b, |_| true)
+}
+
+/// The same over the magnetic headings `keep` accepts.
+fn heading_rms_where(a: &Profile, b: &Profile, keep: impl Fn(f64) -> bool) -> f64 {
+    let errors: Vec<f64> = (0..360)
+        .map(f64::from)
+        .filter(|m| keep(*m))
+        .map(|m| (corrected_deg(a, m) - corrected_deg(b, m) + 180.0).rem_euclid(360.0) - 180.0)
+        .collect();
+    (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt()
+}
+
+#[test]
+fn latency_map_and_bias_match_the_rig_over_seeds_and_latencies() {
+    // Issue 5's goals: latency within ±3 ms, heading 0.5° RMS or less over all
+    // headings, gyro bias within 0.01°/s, for latencies from 60 to 130 ms.
+    for (seed, latency_s) in [(1, 0.060), (2, 0.092), (3, 0.130), (4, 0.075), (5, 0.110)] {
+        let (log, ideal) = calibration_log(seed, latency_s);
+        let (profile, report) = run(&log, Some(&site()));
+        let latency_ms = profile.latency.compass_ms;
+        let heading = heading_rms_deg(&profile, &ideal);
+        let bias_err = (0..3)
+            .map(|k| (profile.gyro.bias_dps[k] - ideal.gyro.bias_dps[k]).abs())
+            .fold(0.0, f64::max);
+        eprintln!(
+            "seed {seed}, latency {:.0} ms: found {latency_ms:.2} ms, heading {heading:.3}° RMS, bias off by {bias_err:.4}°/s",
+            latency_s * 1000.0
+        );
+        assert!((latency_ms - latency_s * 1000.0).abs() <= 3.0, "{report}");
+        assert!(heading <= 0.5, "heading {heading}° RMS\n{report}");
+        assert!(bias_err <= 0.01, "bias off by {bias_err}°/s\n{report}");
+        assert!(report.latency.as_ref().is_some_and(|l| l.sigma_s < 0.003));
+        let map = report.map.as_ref().expect("a map");
+        assert_eq!(map.turntable_steps, 72);
+        assert!(
+            map.sightings
+                .iter()
+                .all(|s| s.residual_after_rad.to_degrees().abs() < 0.5)
+        );
+    }
+}
+
+#[test]
+fn sightings_alone_and_a_sweep_with_one_sighting_still_make_a_map() {
+    let (log, ideal) = calibration_log(6, 0.092);
+    let c = Collected::from_log(&log, &mut |e| panic!("{e}")).expect("reads");
+    // Sightings alone: the turntable events removed.
+    let mut no_table = c.clone();
+    no_table.turntable.clear();
+    let (p, r) = calibrate(&no_table, Some(&site()), &Options::default());
+    let map = r.map.as_ref().expect("map");
+    assert!(map.source.contains("sightings alone"), "{}", map.source);
+    // The site's landmarks lie between about 30° and 300° (true): within 20° of a
+    // sighting the fit is good; across the gap it can only guess.
+    let near: Vec<f64> = map
+        .sightings
+        .iter()
+        .map(|s| s.measured_rad.to_degrees())
+        .collect();
+    let decl = p.declination.as_ref().map_or(0.0, |d| d.deg);
+    let covered = |m: f64| {
+        near.iter()
+            .any(|h| ((m + decl - h + 180.0).rem_euclid(360.0) - 180.0).abs() < 20.0)
+    };
+    let alone = heading_rms_where(&p, &ideal, covered);
+    let everywhere = heading_rms_deg(&p, &ideal);
+    eprintln!("sightings alone: {alone:.2}° RMS near them, {everywhere:.2}° over all headings");
+    assert!(alone < 1.0, "sightings alone: {alone}° RMS near them");
+    // One sighting and the sweep: the sweep's shape, the sighting's constant.
+    let mut one = c.clone();
+    one.sightings.truncate(1);
+    let (p, _) = calibrate(&one, Some(&site()), &Options::default());
+    let single = heading_rms_deg(&p, &ideal);
+    assert!(single < 0.5, "sweep + one sighting: {single}° RMS");
+    // The sweep alone has no absolute reference: said so.
+    let mut none = c;
+    none.sightings.clear();
+    let (_, r) = calibrate(&none, Some(&site()), &Options::default());
+    assert!(r.notes.iter().any(|n| n.contains("no sightings")), "{r}");
+}
+
+#[test]
+fn calibration_lowers_the_errors_of_replay() {
+    // The same seed is the same rig: calibrate from its calibration log, replay its
+    // session log.
+    let (cal, _) = calibration_log(7, 0.092);
+    let (profile, _) = run(&cal, Some(&site()));
+    let session = temp("session-7.log");
+    simulate(
+        Scenario::Session,
+        &site(),
+        &RigParams::default(),
+        7,
+        Some(40.0),
+        &session,
+    )
+    .expect("simulates");
+    let with = |p: Profile, mode| {
+        let config = sightline::fusion::TrackerConfig {
+            filter: sightline::fusion::FilterKind::Paper,
+            profile: p,
+            ..Default::default()
+        };
+        sightline::fusion::replay::replay(
+            &session,
+            config,
+            mode,
+            &ReplayOptions::default(),
+            None,
+            &mut |e| panic!("{e}"),
+        )
+        .expect("replays")
+        .broad
+        .expect("truth")
+        .total_deg
+    };
+    for mode in [Mode::Calibrated, Mode::Stabilized] {
+        let before = with(Profile::uncalibrated(), mode);
+        let after = with(profile.clone(), mode);
+        eprintln!("{mode:?}: {before:.2}° uncalibrated, {after:.2}° calibrated");
+        assert!(after < 0.6 * before, "{mode:?}: {before}° → {after}°");
+    }
+}
+
+fn write_log(name: &str, lines: &[String]) -> PathBuf {
+    let path = temp(name);
+    let mut text = String::from("#sightline-log 1\n");
+    for l in lines {
+        text.push_str(l);
+        text.push('\n');
+    }
+    std::fs::write(&path, text).expect("write");
+    path
+}
+
+/// The calibration log's lines, filtered.
+fn filtered(keep: impl Fn(&str) -> bool) -> Vec<String> {
+    let (log, _) = calibration_log(8, 0.092);
+    std::fs::read_to_string(log)
+        .expect("log")
+        .lines()
+        .skip(1)
+        .filter(|l| !l.starts_with('#') && keep(l))
+        .map(str::to_owned)
+        .collect()
+}
+
+#[test]
+fn bad_calibration_input_says_what_could_not_be_calibrated() {
+    // No still period, no GPS: bias and declination are refused with their reasons,
+    // the rest (latency, the map) is still calibrated and saved.
+    let lines = filtered(|l| {
+        !l.contains(" event still") && !l.contains(" event moving") && !l.contains(" nmea ")
+    });
+    let log = write_log("no-still-no-gps.log", &lines);
+    let (p, r) = run(&log, Some(&site()));
+    let text = r.to_string();
+    assert!(
+        text.contains("gyro bias not calibrated: the log has no `still`"),
+        "{text}"
+    );
+    assert!(
+        text.contains("declination not calibrated: the log has no GPS fix"),
+        "{text}"
+    );
+    assert!(text.contains("landmark file's standpoint"), "{text}");
+    assert!(p.declination.is_none() && p.gyro.bias_dps.iter().all(|b| b.abs() < 1e-12));
+    assert!(r.latency.is_some() && r.map.is_some(), "{text}");
+    // A sighting of an unknown landmark, and a sweep with a gap (steps 100°–160° gone).
+    let lines = filtered(|l| {
+        let gone = (100..=160)
+            .step_by(5)
+            .any(|d| l.ends_with(&format!(" event turntable {d}.0")));
+        !gone
+    });
+    let mut lines = lines;
+    let k = lines
+        .iter()
+        .position(|l| l.contains(" event sighting "))
+        .expect("a sighting");
+    let t: String = lines[k].split_whitespace().next().expect("time").to_owned();
+    lines.insert(k, format!("{t} event sighting no-such-tower"));
+    let log = write_log("gap-unknown.log", &lines);
+    let (_, r) = run(&log, Some(&site()));
+    let text = r.to_string();
+    assert!(text.contains("sighting of \"no-such-tower\""), "{text}");
+    assert!(text.contains("no such landmark"), "{text}");
+    assert!(text.contains("the turntable sweep has a gap"), "{text}");
+    // Only a still rig: no motion for the latency.
+    let still: Vec<String> = filtered(|_| true)
+        .into_iter()
+        .take_while(|l| !l.contains(" event moving"))
+        .collect();
+    let log = write_log("still-only.log", &still);
+    let (p, r) = run(&log, None);
+    let text = r.to_string();
+    assert!(text.contains("compass latency not calibrated"), "{text}");
+    assert!(
+        text.contains("too little heading motion") || text.contains("usable compass words"),
+        "{text}"
+    );
+    assert!(r.bias.is_some(), "the still period still gives the bias");
+    assert!(
+        (p.latency.compass_ms - 92.0).abs() < 1e-9,
+        "the default latency stays"
+    );
+}
+
+#[test]
+fn the_command_writes_profile_report_and_curve() {
+    let (log, _) = calibration_log(9, 0.092);
+    let out = temp("cli-profile.toml");
+    let o = Command::new(env!("CARGO_BIN_EXE_sightline"))
+        .arg("calibrate")
+        .arg(&log)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .expect("runs");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report = String::from_utf8_lossy(&o.stdout);
+    for needle in [
+        "gyro bias:",
+        "gyro scale check",
+        "declination:",
+        "compass latency:",
+        "compass map:",
+        "sighting ",
+    ] {
+        assert!(report.contains(needle), "{needle:?} missing:\n{report}");
+    }
+    let profile = Profile::load(&out).expect("reads back");
+    assert!((profile.latency.compass_ms - 92.0).abs() < 3.0);
+    assert_eq!(profile.compass_map.correction_deg.len(), 72);
+    let mut csv = out.clone().into_os_string();
+    csv.push(".latency.csv");
+    let csv = std::fs::read_to_string(PathBuf::from(csv)).expect("curve csv");
+    assert!(csv.starts_with("shift_ms,mean_sq_diff_deg2\n"));
+    assert_eq!(csv.lines().count(), 302);
+    let mut png = out.into_os_string();
+    png.push(".latency.png");
+    let bytes = std::fs::read(PathBuf::from(png)).expect("curve png");
+    assert_eq!(&bytes[1..4], b"PNG");
+}
