@@ -8,6 +8,7 @@
 pub mod attitude;
 pub mod calib;
 pub mod camera;
+pub mod eval;
 pub mod frame;
 pub mod fusion;
 pub mod geo;

@@ -45,6 +45,8 @@ enum Command {
     /// A calibration profile from a log's still periods, turntable steps, sightings and
     /// motion, with a readable report.
     Calibrate(CalibrateArgs),
+    /// Registration error per mode and filter against the log's truth, with plots.
+    Eval(EvalArgs),
     /// The tracker over a session log as fast as it can: the estimate as CSV, and its
     /// error against the log's truth.
     Replay(ReplayArgs),
@@ -148,6 +150,386 @@ fn calibrate(args: &CalibrateArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+#[derive(clap::Args)]
+struct EvalArgs {
+    /// The session log, with truth (`.gz` for gzip).
+    log: PathBuf,
+    /// A calibration profile (TOML).
+    #[arg(long)]
+    calibration: Option<PathBuf>,
+    /// The landmarks (default: the bundled HRL Bldg. 254 site).
+    #[arg(long)]
+    landmarks: Option<PathBuf>,
+    /// Display frames per second.
+    #[arg(long, default_value_t = 60.0)]
+    frame_rate: f64,
+    /// From rendering to display, ms (default: one frame).
+    #[arg(long)]
+    display_latency_ms: Option<f64>,
+    /// The display's horizontal field of view, degrees (which landmarks are in view).
+    #[arg(long, default_value_t = 40.0)]
+    hfov_deg: f64,
+    /// Frames in the first this many seconds after the tracker's first estimate are
+    /// plotted but not scored (the filter's start-up).
+    #[arg(long, default_value_t = 2.0)]
+    warmup_s: f64,
+    /// Print the results as JSON (schema in docs/contracts.md).
+    #[arg(long)]
+    json: bool,
+    /// Write the plots (PNG) into this folder.
+    #[arg(long)]
+    plots: Option<PathBuf>,
+}
+
+fn eval(args: &EvalArgs) -> Result<()> {
+    use sightline::eval::{FrameModel, runs};
+    let site = load_landmarks(args.landmarks.as_deref())?;
+    let profile = match &args.calibration {
+        Some(p) => Profile::load(p)?,
+        None => Profile::uncalibrated(),
+    };
+    if !(args.frame_rate.is_finite() && args.frame_rate > 0.0 && args.frame_rate <= 1000.0) {
+        bail!("--frame-rate {}: must lie in (0, 1000]", args.frame_rate);
+    }
+    if !(args.hfov_deg > 1.0 && args.hfov_deg < 179.0) {
+        bail!("--hfov-deg {}: must lie in (1, 179)", args.hfov_deg);
+    }
+    let latency_ms = args.display_latency_ms.unwrap_or(1000.0 / args.frame_rate);
+    if !(latency_ms.is_finite() && (0.0..10_000.0).contains(&latency_ms)) {
+        bail!("--display-latency-ms {latency_ms}: must lie in [0, 10000)");
+    }
+    let frames = FrameModel {
+        rate_hz: args.frame_rate,
+        display_latency_s: latency_ms / 1000.0,
+        camera: sightline::camera::Camera {
+            width_px: 1280,
+            height_px: 720,
+            hfov_rad: args.hfov_deg.to_radians(),
+        },
+        warmup_s: args.warmup_s,
+    };
+    if !(args.warmup_s.is_finite() && args.warmup_s >= 0.0) {
+        bail!("--warmup-s {}: must be 0 or more", args.warmup_s);
+    }
+    let mut bad = 0u64;
+    let mut results = Vec::new();
+    for (mode, filter) in runs() {
+        let config = TrackerConfig {
+            filter,
+            profile: profile.clone(),
+            ..TrackerConfig::default()
+        };
+        let first = results.is_empty();
+        let r = sightline::eval::run(&args.log, config, mode, Some(&site), &frames, &mut |e| {
+            if first {
+                bad += 1;
+                if bad <= 20 {
+                    eprintln!("{e}");
+                }
+            }
+        })?;
+        results.push(r);
+    }
+    if args.json {
+        let json = serde_json::json!({
+            "log": args.log.display().to_string(),
+            "frame_rate_hz": args.frame_rate,
+            "display_latency_ms": latency_ms,
+            "hfov_deg": args.hfov_deg,
+            "warmup_s": args.warmup_s,
+            "bad_lines": bad,
+            "runs": results,
+        });
+        println!("{json}");
+    } else {
+        let mut out = std::io::stdout().lock();
+        let _ = writeln!(
+            out,
+            "{}: registration error at {} Hz frames seen {latency_ms:.1} ms after rendering",
+            args.log.display(),
+            args.frame_rate
+        );
+        let _ = writeln!(
+            out,
+            "{:<11} {:<7} {:>8} {:>7} {:>7} {:>7} {:>7} {:>8} | BROAD total / heading / inclination RMSE",
+            "mode", "filter", "typical", "p95", "p99", "peak", "RMS", "frames"
+        );
+        for r in &results {
+            let reg = r.registration.map_or_else(
+                || {
+                    format!(
+                        "{:>8} {:>7} {:>7} {:>7} {:>7} {:>8}",
+                        "-", "-", "-", "-", "-", 0
+                    )
+                },
+                |s| {
+                    format!(
+                        "{:>7.3}° {:>6.3}° {:>6.3}° {:>6.3}° {:>6.3}° {:>8}",
+                        s.typical_deg, s.p95_deg, s.p99_deg, s.peak_deg, s.rms_deg, s.frames
+                    )
+                },
+            );
+            let broad = r.broad.map_or_else(
+                || "-".to_owned(),
+                |b| {
+                    format!(
+                        "{:.2}° / {:.2}° / {:.2}°",
+                        b.total_deg, b.heading_deg, b.inclination_deg
+                    )
+                },
+            );
+            let filter = if r.mode == Mode::Stabilized {
+                r.filter.name()
+            } else {
+                "-"
+            };
+            let _ = writeln!(out, "{:<11} {:<7} {reg} | {broad}", r.mode.name(), filter);
+        }
+    }
+    if let Some(dir) = &args.plots {
+        std::fs::create_dir_all(dir).with_context(|| dir.display().to_string())?;
+        let written = eval_plots(dir, &args.log, &results, &site)?;
+        for w in written {
+            eprintln!("{}", w.display());
+        }
+    }
+    Ok(())
+}
+
+/// The evaluation's plots: Figures 9–11 (heading and roll, fused against the compass),
+/// registration error over time per mode, and, where the log supports them, the latency
+/// curve (Figure 7) and the compass map with the sightings.
+fn eval_plots(
+    dir: &Path,
+    log: &Path,
+    results: &[sightline::eval::RunResult],
+    site: &LandmarkSet,
+) -> Result<Vec<PathBuf>> {
+    use sightline::plot::{Chart, Line, write_png};
+    let mut written = Vec::new();
+    let find = |mode: Mode, filter: FilterKind| {
+        results
+            .iter()
+            .find(|r| r.mode == mode && (mode != Mode::Stabilized || r.filter == filter))
+    };
+    let (Some(raw), Some(fused)) = (
+        find(Mode::Raw, FilterKind::Paper),
+        find(Mode::Stabilized, FilterKind::Paper),
+    ) else {
+        return Ok(written);
+    };
+    // At most the first 60 s: the paper's figures show seconds, not hours.
+    let t0 = fused.frames.first().map_or(0.0, |f| f.t_s);
+    let span = |r: &sightline::eval::RunResult,
+                f: &dyn Fn(&sightline::eval::FrameRecord) -> f64|
+     -> Vec<(f64, f64)> {
+        r.frames
+            .iter()
+            .take_while(|x| x.t_s - t0 <= 60.0)
+            .map(|x| (x.t_s, f(x)))
+            .collect()
+    };
+    let unwrap = |mut v: Vec<(f64, f64)>| {
+        for k in 1..v.len() {
+            let d = (v[k].1 - v[k - 1].1 + 180.0).rem_euclid(360.0) - 180.0;
+            v[k].1 = v[k - 1].1 + d;
+        }
+        v
+    };
+    for (name, title, truth, shown) in [
+        (
+            "heading.png",
+            "Heading: fused (paper filter) against the raw compass (Figures 10–11)",
+            (|x: &sightline::eval::FrameRecord| x.true_heading_deg)
+                as fn(&sightline::eval::FrameRecord) -> f64,
+            (|x: &sightline::eval::FrameRecord| x.heading_deg)
+                as fn(&sightline::eval::FrameRecord) -> f64,
+        ),
+        (
+            "roll.png",
+            "Roll: fused (paper filter) against the raw compass (Figure 9)",
+            |x| x.true_roll_deg,
+            |x| x.roll_deg,
+        ),
+    ] {
+        let (tr, cr, fr) = (
+            unwrap(span(fused, &truth)),
+            unwrap(span(raw, &shown)),
+            unwrap(span(fused, &shown)),
+        );
+        let path = dir.join(name);
+        write_png(
+            &path,
+            &Chart {
+                title,
+                x_label: "time, s",
+                y_label: "degrees",
+                lines: vec![
+                    Line {
+                        label: "truth",
+                        points: &tr,
+                        color: (40, 40, 40),
+                        dots: false,
+                    },
+                    Line {
+                        label: "raw compass (as displayed)",
+                        points: &cr,
+                        color: (220, 60, 40),
+                        dots: false,
+                    },
+                    Line {
+                        label: "fused, predicted to display",
+                        points: &fr,
+                        color: (30, 90, 200),
+                        dots: false,
+                    },
+                ],
+                marker: None,
+            },
+            1000,
+            560,
+        )
+        .map_err(anyhow::Error::msg)?;
+        written.push(path);
+    }
+    let series: Vec<(String, Vec<(f64, f64)>)> = results
+        .iter()
+        .map(|r| {
+            let label = if r.mode == Mode::Stabilized {
+                format!("stabilized ({})", r.filter.name())
+            } else {
+                r.mode.name().to_owned()
+            };
+            (
+                label,
+                r.frames
+                    .iter()
+                    .filter(|f| f.median_error_deg.is_finite())
+                    .map(|f| (f.t_s, f.median_error_deg))
+                    .collect(),
+            )
+        })
+        .collect();
+    if series.iter().any(|s| !s.1.is_empty()) {
+        let colors = [
+            (220, 60, 40),
+            (230, 150, 20),
+            (30, 90, 200),
+            (40, 160, 80),
+            (140, 60, 170),
+        ];
+        let lines = series
+            .iter()
+            .zip(colors)
+            .map(|((l, p), c)| Line {
+                label: l,
+                points: p,
+                color: c,
+                dots: false,
+            })
+            .collect();
+        let path = dir.join("registration.png");
+        write_png(
+            &path,
+            &Chart {
+                title: "Registration error per frame (median over landmarks in view)",
+                x_label: "time, s",
+                y_label: "degrees",
+                lines,
+                marker: None,
+            },
+            1000,
+            560,
+        )
+        .map_err(anyhow::Error::msg)?;
+        written.push(path);
+    }
+    // What calibration can say about this log.
+    let collected = sightline::calib::Collected::from_log(log, &mut |_| {})?;
+    let (_, report) = sightline::calib::calibrate(
+        &collected,
+        Some(site),
+        &sightline::calib::Options::default(),
+    );
+    if let Some(l) = &report.latency {
+        let curve: Vec<(f64, f64)> = l.curve.iter().map(|(s, c)| (s * 1000.0, *c)).collect();
+        let path = dir.join("latency.png");
+        write_png(
+            &path,
+            &Chart {
+                title: "Compass latency against the gyros (Figure 7)",
+                x_label: "shift of the gyro heading, ms",
+                y_label: "mean squared difference, deg²",
+                lines: vec![Line {
+                    label: "compass vs gyro heading",
+                    points: &curve,
+                    color: (30, 90, 200),
+                    dots: false,
+                }],
+                marker: Some((
+                    l.latency_s * 1000.0,
+                    format!("minimum {:.1} ms", l.latency_s * 1000.0),
+                )),
+            },
+            900,
+            560,
+        )
+        .map_err(anyhow::Error::msg)?;
+        written.push(path);
+    }
+    if let Some(m) = &report.map {
+        let map: Vec<(f64, f64)> = m
+            .map
+            .correction_deg
+            .iter()
+            .enumerate()
+            .map(|(k, c)| (k as f64 * m.map.step_deg, *c))
+            .collect();
+        let sightings: Vec<(f64, f64)> = m
+            .sightings
+            .iter()
+            .map(|s| {
+                (
+                    s.measured_rad.to_degrees().rem_euclid(360.0),
+                    (s.true_bearing_rad - s.measured_rad + std::f64::consts::PI)
+                        .rem_euclid(std::f64::consts::TAU)
+                        .to_degrees()
+                        - 180.0,
+                )
+            })
+            .collect();
+        let path = dir.join("compass-map.png");
+        write_png(
+            &path,
+            &Chart {
+                title: "Compass map: correction against measured heading, with the sightings",
+                x_label: "measured heading (after declination), degrees",
+                y_label: "true − measured, degrees",
+                lines: vec![
+                    Line {
+                        label: "map",
+                        points: &map,
+                        color: (30, 90, 200),
+                        dots: false,
+                    },
+                    Line {
+                        label: "sightings",
+                        points: &sightings,
+                        color: (220, 60, 40),
+                        dots: true,
+                    },
+                ],
+                marker: None,
+            },
+            1000,
+            560,
+        )
+        .map_err(anyhow::Error::msg)?;
+        written.push(path);
+    }
+    Ok(written)
 }
 
 #[derive(clap::Args)]
@@ -770,6 +1152,7 @@ fn main() -> std::process::ExitCode {
         Some(Command::Simulate(args)) => simulate(args),
         Some(Command::Replay(args)) => replay(args),
         Some(Command::Calibrate(args)) => calibrate(args),
+        Some(Command::Eval(args)) => eval(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -20,7 +20,8 @@
 //!   refused while they are off and a fresh reference accepted after a long disturbance;
 //!   accelerometer samples far from 1 g refused.
 //! - **Online gyro bias**: learned while the rig rests (gyro steady and small) and, more
-//!   slowly, from the corrections themselves (the integral term of a PI observer).
+//!   slowly, from the compass words' corrections themselves (the integral term of a PI
+//!   observer, 300 s).
 //!
 //! 9-axis input follows the same design with accelerometer and magnetometer at their
 //! own rate instead of compass words: the tilt correction is linear in the specific
@@ -74,8 +75,10 @@ pub struct RobustParams {
     pub rest_time_s: f64,
     /// Time constant of the bias while resting.
     pub bias_rest_tau_s: f64,
-    /// Integral time constant of the bias from the corrections; 0: off (the default:
-    /// on BROAD it mistakes disturbances for bias more often than it finds one).
+    /// Integral time constant of the bias from the compass words' corrections; 0: off.
+    /// (Not fed by a 9-axis IMU's accelerometer and magnetometer: on BROAD it mistook
+    /// their disturbances for bias.) It is what keeps hours of bias random walk from
+    /// pulling the estimate off the compass while the rig keeps moving.
     pub bias_integral_tau_s: f64,
     /// Gains start this many times larger and settle to nominal over `startup_s`.
     pub startup_boost: f64,
@@ -102,7 +105,7 @@ impl Default for RobustParams {
             rest_unsteady_dps: 1.0,
             rest_time_s: 1.5,
             bias_rest_tau_s: 3.0,
-            bias_integral_tau_s: 0.0,
+            bias_integral_tau_s: 300.0,
             startup_boost: 10.0,
             startup_s: 3.0,
         }
@@ -304,11 +307,11 @@ impl RobustFilter {
 
     /// Apply an earth-frame correction rotation `delta_ned` (rotation vector) to the
     /// present estimate, and feed it to the bias integral over the interval `dt_s`.
-    fn apply(&mut self, delta_ned: DVec3, dt_s: f64) {
+    fn apply(&mut self, delta_ned: DVec3, dt_s: f64, integrate: bool) {
         let Some(q) = self.q else { return };
         let q = (DQuat::from_scaled_axis(delta_ned) * q).normalize();
         self.q = Some(q);
-        if dt_s > 0.0 && self.p.bias_integral_tau_s > 0.0 {
+        if integrate && dt_s > 0.0 && self.p.bias_integral_tau_s > 0.0 {
             // The integral term: corrections that keep pointing one way are a bias.
             let delta_body = q.inverse() * delta_ned;
             self.bias_rps -= delta_body / self.p.bias_integral_tau_s;
@@ -387,7 +390,7 @@ impl RobustFilter {
         let tilt_ned = then * (cross.normalize_or_zero() * e_tilt * k_tilt * w_tilt);
         let delta = DVec3::new(tilt_ned.x, tilt_ned.y, 0.0)
             + DVec3::Z * (e_heading * k_heading * w_heading);
-        self.apply(delta, dt);
+        self.apply(delta, dt, true);
     }
 
     /// An accelerometer sample (9-axis), specific force in m/s².
@@ -402,7 +405,7 @@ impl RobustFilter {
         let down_meas = q * (-f / G);
         let cross = down_meas.cross(DVec3::Z);
         let k = (self.boost(t_s) * dt / self.p.accel_tau_s).min(1.0);
-        self.apply(DVec3::new(cross.x, cross.y, 0.0) * k, dt);
+        self.apply(DVec3::new(cross.x, cross.y, 0.0) * k, dt, false);
     }
 
     /// A magnetometer sample (9-axis), µT; `accel` the latest specific force, used to
@@ -432,6 +435,6 @@ impl RobustFilter {
         let w = huber(e, 3.0 * self.p.huber_deg.to_radians());
         self.weight = w;
         let k = (self.boost(t_s) * dt / self.p.mag_tau_s).min(1.0);
-        self.apply(DVec3::Z * (e * k * w), dt);
+        self.apply(DVec3::Z * (e * k * w), dt, false);
     }
 }

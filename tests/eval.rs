@@ -1,0 +1,165 @@
+//! `sightline eval`: the paper's three-mode comparison on the simulated rig with its
+//! calibration applied, the JSON schema, the plots, and BROAD's metric on BROAD.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn sightline() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_sightline"))
+}
+
+fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("sightline-eval-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir.join(name)
+}
+
+fn ok(c: &mut Command) -> std::process::Output {
+    let o = c.output().expect("runs");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    o
+}
+
+/// Calibrate from the calibration scenario of `seed`, then simulate a session of the
+/// same rig; the session log and the profile.
+fn calibrated_session(seed: u64, seconds: u32) -> (PathBuf, PathBuf) {
+    let (cal, profile, session) = (
+        temp(&format!("cal-{seed}.log")),
+        temp(&format!("profile-{seed}.toml")),
+        temp(&format!("session-{seed}.log")),
+    );
+    let seed = seed.to_string();
+    ok(sightline()
+        .args([
+            "simulate",
+            "--scenario",
+            "calibration",
+            "--seed",
+            &seed,
+            "--out",
+        ])
+        .arg(&cal));
+    ok(sightline()
+        .arg("calibrate")
+        .arg(&cal)
+        .arg("--out")
+        .arg(&profile));
+    ok(sightline()
+        .args([
+            "simulate",
+            "--scenario",
+            "session",
+            "--seed",
+            &seed,
+            "--duration",
+        ])
+        .arg(seconds.to_string())
+        .arg("--out")
+        .arg(&session));
+    (session, profile)
+}
+
+fn eval_json(log: &Path, extra: &[&str]) -> serde_json::Value {
+    let o = ok(sightline().arg("eval").arg(log).args(extra).arg("--json"));
+    serde_json::from_slice(&o.stdout).expect("json")
+}
+
+fn run<'a>(j: &'a serde_json::Value, mode: &str, filter: &str) -> &'a serde_json::Value {
+    j["runs"]
+        .as_array()
+        .expect("runs")
+        .iter()
+        .find(|r| r["mode"] == mode && (mode != "stabilized" || r["filter"] == filter))
+        .expect("the run")
+}
+
+fn stat(r: &serde_json::Value, key: &str) -> f64 {
+    r["registration"][key].as_f64().expect(key)
+}
+
+#[test]
+fn the_three_modes_rank_as_in_the_paper_and_stabilized_meets_its_goals() {
+    let (session, profile) = calibrated_session(11, 60);
+    let profile = profile.display().to_string();
+    let j = eval_json(&session, &["--calibration", &profile]);
+    assert_eq!(j["runs"].as_array().map(Vec::len), Some(5));
+    let raw = run(&j, "raw", "");
+    let cal = run(&j, "calibrated", "");
+    let ours = run(&j, "stabilized", "robust");
+    let paper = run(&j, "stabilized", "paper");
+    for key in ["typical_deg", "p95_deg", "p99_deg", "peak_deg", "rms_deg"] {
+        assert!(
+            stat(raw, key) >= stat(cal, key),
+            "{key}: raw below calibrated"
+        );
+        assert!(
+            stat(cal, key) > stat(ours, key),
+            "{key}: calibrated not above stabilized"
+        );
+    }
+    // The paper: raw errors "over ten degrees"; stabilized "typical under 1°, peak
+    // ~2°". Issue 6's goals for ours: typical 0.3° or less, peak 1° or less.
+    assert!(
+        stat(raw, "peak_deg") > 10.0,
+        "raw peak {}",
+        stat(raw, "peak_deg")
+    );
+    assert!(
+        stat(paper, "typical_deg") < 1.0,
+        "paper filter typical {}",
+        stat(paper, "typical_deg")
+    );
+    assert!(
+        stat(ours, "typical_deg") <= 0.3,
+        "ours typical {}",
+        stat(ours, "typical_deg")
+    );
+    assert!(
+        stat(ours, "peak_deg") <= 1.0,
+        "ours peak {}",
+        stat(ours, "peak_deg")
+    );
+    // Every frame of 60 s at 60 Hz is scored but the 2 s start-up and the frames with
+    // no landmark in view.
+    let frames = ours["registration"]["frames"].as_u64().expect("frames");
+    assert!(frames > 3000, "{frames} frames");
+    assert!(ours["broad"]["total_deg"].as_f64().is_some());
+}
+
+#[test]
+fn plots_are_written() {
+    let (session, _) = calibrated_session(12, 20);
+    let dir = temp("plots");
+    ok(sightline()
+        .arg("eval")
+        .arg(&session)
+        .arg("--plots")
+        .arg(&dir));
+    for name in ["heading.png", "roll.png", "registration.png"] {
+        let bytes = std::fs::read(dir.join(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(&bytes[1..4], b"PNG", "{name}");
+        assert!(bytes.len() > 10_000, "{name}: {} bytes", bytes.len());
+    }
+}
+
+#[test]
+fn broad_logs_get_broads_metric_and_no_registration_error() {
+    let log = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/data/broad/12_undisturbed_slow_translation_C.imu.log.gz");
+    let j = eval_json(&log, &[]);
+    for r in j["runs"].as_array().expect("runs") {
+        assert!(
+            r["registration"].is_null(),
+            "no positions, no landmarks: {r}"
+        );
+        let total = r["broad"]["total_deg"].as_f64().expect("BROAD metric");
+        assert!(total.is_finite() && total > 0.0);
+    }
+    let ours = run(&j, "stabilized", "robust")["broad"]["total_deg"]
+        .as_f64()
+        .expect("ours");
+    let raw = run(&j, "raw", "")["broad"]["total_deg"]
+        .as_f64()
+        .expect("raw");
+    assert!(ours < raw, "stabilized {ours}° vs raw {raw}°");
+}
