@@ -22,6 +22,18 @@ use std::path::Path;
 
 use glam::DVec3;
 
+/// What a written profile starts with: its keys explained (comments; readers skip them).
+const PROFILE_HEADER: &str = "\
+# Sightline calibration profile (docs/contracts.md, \"The calibration profile\").
+# declination.deg           true heading = magnetic heading + this, degrees east
+# gyro.bias_dps             subtracted from the gyro rates, deg/s, per axis (x fwd, y right, z down)
+# gyro.scale                multiplies the rates after the bias, per axis
+# latency.compass_ms        a compass word describes the moment this long before its receipt
+# compass_map.step_deg      spacing of the map's samples, degrees
+# compass_map.correction_deg  true minus measured heading (after declination), degrees, at
+#                           measured headings 0, step, 2 step, ...; linear between, periodic
+";
+
 /// The paper's measured compass latency, ms (section 4.2, Figure 7).
 pub const PAPER_COMPASS_LATENCY_MS: f64 = 92.0;
 
@@ -178,10 +190,12 @@ impl Profile {
         Self::from_toml(&text, &path.display().to_string())
     }
 
-    /// The profile as documented TOML.
+    /// The profile as TOML, with a comment saying what each key means.
     #[must_use]
     pub fn to_toml(&self) -> String {
-        toml::to_string(self).unwrap_or_default()
+        let mut out = String::from(PROFILE_HEADER);
+        out.push_str(&toml::to_string(self).unwrap_or_default());
+        out
     }
 
     /// Write the profile.
@@ -279,6 +293,10 @@ mod tests {
         p.compass_map.correction_deg = (0..72).map(|k| (f64::from(k) * 0.1).sin()).collect();
         let text = p.to_toml();
         assert!(text.contains("[declination]") && text.contains("correction_deg"));
+        assert!(
+            text.starts_with("# Sightline calibration profile"),
+            "{text}"
+        );
         let back = Profile::from_toml(&text, "t").expect("parses");
         assert_eq!(back, p);
     }
