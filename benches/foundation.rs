@@ -268,5 +268,14 @@ fn frame(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, geodesy, layout, queries, frame);
+criterion_group! {
+    name = benches;
+    // Criterion's reports draw with plotters, which this crate builds without system
+    // fonts: give it the bundled one.
+    config = {
+        sightline::plot::register_fonts();
+        Criterion::default()
+    };
+    targets = geodesy, layout, queries, frame
+}
 criterion_main!(benches);

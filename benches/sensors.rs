@@ -84,5 +84,14 @@ fn read(c: &mut Criterion) {
     std::fs::remove_dir_all(&dir).ok();
 }
 
-criterion_group!(benches, read);
+criterion_group! {
+    name = benches;
+    // Criterion's reports draw with plotters, which this crate builds without system
+    // fonts: give it the bundled one.
+    config = {
+        sightline::plot::register_fonts();
+        Criterion::default()
+    };
+    targets = read
+}
 criterion_main!(benches);

@@ -160,5 +160,14 @@ fn replays(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, filters, replays);
+criterion_group! {
+    name = benches;
+    // Criterion's reports draw with plotters, which this crate builds without system
+    // fonts: give it the bundled one.
+    config = {
+        sightline::plot::register_fonts();
+        Criterion::default()
+    };
+    targets = filters, replays
+}
 criterion_main!(benches);

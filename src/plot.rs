@@ -36,10 +36,23 @@ pub struct Chart<'a> {
 
 const FONT: &str = "dejavu";
 
-fn register_font() {
+/// Register the bundled DejaVu Sans with plotters under our name and the generic family
+/// names (`sans-serif`, `serif`, `monospace`). Plotters is built without system fonts,
+/// so anything else that draws with it in this process — criterion's benchmark reports —
+/// needs this first.
+pub fn register_fonts() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
-        let _ = plotters::style::register_font(FONT, FontStyle::Normal, crate::text::REGULAR_TTF);
+        for name in [FONT, "sans-serif", "serif", "monospace"] {
+            for style in [
+                FontStyle::Normal,
+                FontStyle::Bold,
+                FontStyle::Italic,
+                FontStyle::Oblique,
+            ] {
+                let _ = plotters::style::register_font(name, style, crate::text::REGULAR_TTF);
+            }
+        }
     });
 }
 
@@ -55,7 +68,7 @@ fn bounds(lines: &[Line<'_>]) -> Option<(f64, f64, f64, f64)> {
 
 /// Draw `chart` into a `width`×`height` RGB image.
 pub fn render(chart: &Chart<'_>, width: u32, height: u32) -> Result<Vec<u8>, String> {
-    register_font();
+    register_fonts();
     let (x0, x1, y0, y1) = bounds(&chart.lines).ok_or("nothing to plot")?;
     let pad = |a: f64, b: f64| {
         let d = (b - a).abs().max(1e-9) * 0.05;
