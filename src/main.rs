@@ -125,23 +125,7 @@ fn calibrate(args: &CalibrateArgs) -> Result<()> {
             .curve_png
             .clone()
             .unwrap_or_else(|| with_ext(".latency.png"));
-        let curve: Vec<(f64, f64)> = l.curve.iter().map(|(s, c)| (s * 1000.0, *c)).collect();
-        let chart = sightline::plot::Chart {
-            title: "Compass latency against the gyros (Azuma et al. 1999, Figure 7)",
-            x_label: "shift of the gyro heading, ms",
-            y_label: "mean squared difference, deg²",
-            lines: vec![sightline::plot::Line {
-                label: "compass vs gyro heading",
-                points: &curve,
-                color: (30, 90, 200),
-                dots: false,
-            }],
-            marker: Some((
-                l.latency_s * 1000.0,
-                format!("minimum {:.1} ms", l.latency_s * 1000.0),
-            )),
-        };
-        sightline::plot::write_png(&png, &chart, 900, 560).map_err(anyhow::Error::msg)?;
+        write_latency_png(&png, l)?;
         let _ = writeln!(
             stdout,
             "  latency curve: {} and {}",
@@ -150,6 +134,27 @@ fn calibrate(args: &CalibrateArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The latency curve as a PNG, as the paper's Figure 7.
+fn write_latency_png(path: &Path, l: &sightline::calib::latency::LatencyEstimate) -> Result<()> {
+    let curve: Vec<(f64, f64)> = l.curve.iter().map(|(s, c)| (s * 1000.0, *c)).collect();
+    let chart = sightline::plot::Chart {
+        title: "Compass latency against the gyros (Azuma et al. 1999, Figure 7)",
+        x_label: "shift of the gyro heading, ms",
+        y_label: "mean squared difference, deg²",
+        lines: vec![sightline::plot::Line {
+            label: "compass vs gyro heading",
+            points: &curve,
+            color: (30, 90, 200),
+            dots: false,
+        }],
+        marker: Some((
+            l.latency_s * 1000.0,
+            format!("minimum {:.1} ms", l.latency_s * 1000.0),
+        )),
+    };
+    sightline::plot::write_png(path, &chart, 900, 560).map_err(anyhow::Error::msg)
 }
 
 #[derive(clap::Args)]
@@ -454,29 +459,8 @@ fn eval_plots(
         &sightline::calib::Options::default(),
     );
     if let Some(l) = &report.latency {
-        let curve: Vec<(f64, f64)> = l.curve.iter().map(|(s, c)| (s * 1000.0, *c)).collect();
         let path = dir.join("latency.png");
-        write_png(
-            &path,
-            &Chart {
-                title: "Compass latency against the gyros (Figure 7)",
-                x_label: "shift of the gyro heading, ms",
-                y_label: "mean squared difference, deg²",
-                lines: vec![Line {
-                    label: "compass vs gyro heading",
-                    points: &curve,
-                    color: (30, 90, 200),
-                    dots: false,
-                }],
-                marker: Some((
-                    l.latency_s * 1000.0,
-                    format!("minimum {:.1} ms", l.latency_s * 1000.0),
-                )),
-            },
-            900,
-            560,
-        )
-        .map_err(anyhow::Error::msg)?;
+        write_latency_png(&path, l)?;
         written.push(path);
     }
     if let Some(m) = &report.map {
