@@ -172,7 +172,8 @@ pub struct Health {
     pub compass_used: u64,
     /// Compass words skipped: E002/E004, fields missing, or not finite.
     pub compass_skipped: u64,
-    /// Samples refused as not finite (a NaN from a device).
+    /// Samples refused as not finite or physically impossible (a NaN or a wild value
+    /// from a device).
     pub rejected_samples: u64,
     /// Receive time of the last gyro sample, s (NaN: none yet).
     pub last_gyro_s: f64,
@@ -318,6 +319,19 @@ pub fn quat_from_accel_mag(specific_force: DVec3, field: DVec3) -> Option<DQuat>
     Some(DQuat::from_mat3(&sensor_from_ned.transpose()).normalize())
 }
 
+/// Body rates beyond this are refused as device faults, rad/s (about 5,700°/s; the
+/// paper's gyros saturate at ±500°/s, MEMS gyros at ±2,000–4,000°/s).
+pub const MAX_RATE_RPS: f64 = 100.0;
+/// Specific forces beyond this are refused, m/s² (about 100 g).
+pub const MAX_SPECIFIC_FORCE_MPS2: f64 = 1000.0;
+/// Fields beyond this are refused, µT (the earth's is 25–65 µT).
+pub const MAX_FIELD_UT: f64 = 10_000.0;
+
+/// Finite, and no component beyond `limit`.
+fn plausible(v: DVec3, limit: f64) -> bool {
+    v.is_finite() && v.abs().max_element() <= limit
+}
+
 /// The hybrid tracker.
 pub struct Tracker {
     config: TrackerConfig,
@@ -423,7 +437,7 @@ impl Tracker {
     pub fn push(&mut self, t_s: f64, sample: &Sample) -> bool {
         match sample {
             Sample::Gyro(g) => {
-                if !(t_s.is_finite() && g.rate_rps.is_finite()) {
+                if !(t_s.is_finite() && plausible(g.rate_rps, MAX_RATE_RPS)) {
                     self.health.rejected_samples += 1;
                     return false;
                 }
@@ -464,7 +478,7 @@ impl Tracker {
                 false
             }
             Sample::Accel(a) => {
-                if !a.specific_force_mps2.is_finite() {
+                if !(t_s.is_finite() && plausible(a.specific_force_mps2, MAX_SPECIFIC_FORCE_MPS2)) {
                     self.health.rejected_samples += 1;
                     return false;
                 }
@@ -480,7 +494,7 @@ impl Tracker {
                 false
             }
             Sample::Mag(m) => {
-                if !m.field_ut.is_finite() {
+                if !(t_s.is_finite() && plausible(m.field_ut, MAX_FIELD_UT)) {
                     self.health.rejected_samples += 1;
                     return false;
                 }
