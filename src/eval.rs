@@ -19,6 +19,7 @@ use std::path::Path;
 use glam::DQuat;
 
 use crate::camera::Camera;
+use crate::fusion::replay::FrameClock;
 use crate::fusion::score::{BroadRmse, BroadScore, orientation_error};
 use crate::fusion::{FilterKind, Mode, Tracker, TrackerConfig};
 use crate::geo::{Geodetic, LocalFrame, STANDARD_REFRACTION_K};
@@ -262,47 +263,27 @@ pub fn run(
     let mut tracker = Tracker::new(config);
     tracker.set_mode(mode);
     let landmarks = site.map(landmark_positions).unwrap_or_default();
-    let period = 1.0 / frames.rate_hz;
+    let mut clock = FrameClock::new(frames.rate_hz);
     let mut pending: VecDeque<Pending> = VecDeque::new();
     let mut prev_truth: Option<(f64, DQuat, Option<Geodetic>)> = None;
-    let mut first_t: Option<f64> = None;
-    let mut next_frame = 0u64;
     let mut movement: Option<bool> = None;
     let (mut errors, mut frames_with_view) = (Vec::new(), 0u64);
     let mut broad = BroadScore::default();
     let mut records = Vec::new();
     let mut scored_from: Option<f64> = None;
     let mut frame_peaks: Vec<(f64, f64)> = Vec::new();
-    while let Some(item) = reader.next_record() {
-        let record = match item {
-            Ok(r) => r,
+    while let Some(item) = reader.next_sample() {
+        let (t, sample) = match item {
+            Ok((_, t, s)) => (t, s),
             Err(e) => {
                 on_error(&e);
                 continue;
             }
         };
-        let t = record.t_s;
-        let t0 = *first_t.get_or_insert(t);
-        let sample = match record.sample() {
-            Ok(s) => s,
-            Err(reason) => {
-                on_error(&LogError::Line {
-                    path: path.display().to_string(),
-                    line: record.line,
-                    reason,
-                });
-                continue;
-            }
-        };
         // Frames rendered before this sample: predicted to their display time.
-        loop {
-            let render_t = t0 + next_frame as f64 * period;
-            if render_t >= t {
-                break;
-            }
+        while let Some(render_t) = clock.next_before(t) {
             let e = tracker.estimate();
-            let ready = e.t_s.is_finite() && (mode != Mode::Stabilized || e.health.initialized);
-            if ready {
+            if e.t_s.is_finite() && (mode != Mode::Stabilized || e.health.initialized) {
                 let t_display_s = render_t + frames.display_latency_s;
                 scored_from.get_or_insert(t_display_s + frames.warmup_s);
                 pending.push_back(Pending {
@@ -311,7 +292,6 @@ pub fn run(
                     position: e.position,
                 });
             }
-            next_frame += 1;
         }
         match &sample {
             Sample::Event(ev) if ev.kind == "movement" => movement = Some(ev.args.trim() == "1"),

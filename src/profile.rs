@@ -267,12 +267,6 @@ impl Profile {
         DVec3::from_array(self.gyro.bias_dps).map(f64::to_radians)
     }
 
-    /// Calibrated gyro rates: (raw − bias) · scale, rad/s.
-    #[must_use]
-    pub fn correct_gyro(&self, raw_rps: DVec3) -> DVec3 {
-        (raw_rps - self.gyro_bias_rps()) * DVec3::from_array(self.gyro.scale)
-    }
-
     /// Compass latency, s.
     #[must_use]
     pub fn compass_latency_s(&self) -> f64 {

@@ -16,8 +16,6 @@
 //!   order up to 4, one harmonic per four sightings, with a ridge that grows with the
 //!   order — by least squares: a smoother map.
 
-use glam::DVec3;
-
 use super::gyro::{Trajectory, turntable_sign};
 use super::{Collected, circular_mean};
 use crate::attitude::wrap_pi;
@@ -219,7 +217,6 @@ fn fourier_fit(points: &[(f64, f64)], order: usize) -> Vec<f64> {
 pub fn estimate_map(
     c: &Collected,
     heading: &Trajectory,
-    _bias: DVec3,
     decl_rad: f64,
     site: Option<&LandmarkSet>,
     standpoint: Option<Geodetic>,

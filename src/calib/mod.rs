@@ -77,29 +77,16 @@ impl Collected {
         let mut c = Self::default();
         let mut still_since: Option<f64> = None;
         let mut last_t = 0.0;
-        while let Some(item) = reader.next_record() {
-            let record = match item {
-                Ok(r) => r,
+        while let Some(item) = reader.next_sample() {
+            let (line, t, sample) = match item {
+                Ok(decoded) => decoded,
                 Err(e) => {
                     c.bad_lines += 1;
                     on_error(&e);
                     continue;
                 }
             };
-            let (t, line) = (record.t_s, record.line);
             last_t = t;
-            let sample = match record.sample() {
-                Ok(s) => s,
-                Err(reason) => {
-                    c.bad_lines += 1;
-                    on_error(&LogError::Line {
-                        path: path.display().to_string(),
-                        line,
-                        reason,
-                    });
-                    continue;
-                }
-            };
             match sample {
                 Sample::Gyro(g) => {
                     if c.gyro.len() < MAX_GYRO_SAMPLES {
@@ -322,7 +309,6 @@ pub fn calibrate(
     let map = compass::estimate_map(
         collected,
         &heading,
-        bias,
         decl_rad,
         site,
         standpoint,

@@ -354,6 +354,9 @@ pub struct Tracker {
     has_tcm2: bool,
     health: Health,
     last_accel: Option<DVec3>,
+    /// The profile's gyro bias (rad/s) and scale, kept converted for the hot path.
+    gyro_bias_rps: DVec3,
+    gyro_scale: DVec3,
 }
 
 impl Tracker {
@@ -367,7 +370,13 @@ impl Tracker {
                 (None, DeclinationSource::Wmm(_)) => (0.0, false),
             };
         let engine = Engine::new(&config);
+        let (gyro_bias_rps, gyro_scale) = (
+            config.profile.gyro_bias_rps(),
+            DVec3::from_array(config.profile.gyro.scale),
+        );
         Self {
+            gyro_bias_rps,
+            gyro_scale,
             config,
             mode: Mode::default(),
             engine,
@@ -428,6 +437,8 @@ impl Tracker {
             Engine::Robust(r) => r.set_latency(latency),
             Engine::Vqf(_) => {}
         }
+        self.gyro_bias_rps = profile.gyro_bias_rps();
+        self.gyro_scale = DVec3::from_array(profile.gyro.scale);
         self.config.profile = profile;
         self.health.declination_rad = self.declination_rad;
     }
@@ -441,7 +452,7 @@ impl Tracker {
                     self.health.rejected_samples += 1;
                     return false;
                 }
-                let rate = self.config.profile.correct_gyro(g.rate_rps);
+                let rate = (g.rate_rps - self.gyro_bias_rps) * self.gyro_scale;
                 match &mut self.engine {
                     Engine::Paper(p) => p.gyro(t_s, rate),
                     Engine::Robust(r) => r.gyro(t_s, rate),

@@ -48,6 +48,39 @@ pub struct ReplaySummary {
     pub health: Health,
 }
 
+/// Display frames: frame k is rendered at t₀ + k/rate, t₀ the time of the first sample.
+/// `replay --frame-rate` and `eval` share it, so their frames are the same frames.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FrameClock {
+    period_s: f64,
+    t0_s: Option<f64>,
+    next: u64,
+}
+
+impl FrameClock {
+    /// Frames at `rate_hz`.
+    #[must_use]
+    pub fn new(rate_hz: f64) -> Self {
+        Self {
+            period_s: 1.0 / rate_hz,
+            t0_s: None,
+            next: 0,
+        }
+    }
+
+    /// The render time of the next frame rendered before a sample received at `t_s`
+    /// (the frame sees only what came earlier); `None` when there is none. Call until
+    /// `None` before taking each sample, in time order.
+    pub fn next_before(&mut self, t_s: f64) -> Option<f64> {
+        let t0 = *self.t0_s.get_or_insert(t_s);
+        let render_t = t0 + self.next as f64 * self.period_s;
+        (render_t < t_s).then(|| {
+            self.next += 1;
+            render_t
+        })
+    }
+}
+
 /// One CSV row for estimate `e` shown at `t_s`.
 fn write_row(out: &mut dyn Write, t_s: f64, e: &Estimate) -> std::io::Result<()> {
     let q = e.predict(t_s);
@@ -109,14 +142,13 @@ pub fn replay(
     let mut movement: Option<bool> = None;
     let mut first_t: Option<f64> = None;
     let mut last_t = 0.0;
-    let mut frame = 0u64;
-    let frame_period = options
+    let mut frames = options
         .frame_rate_hz
         .filter(|r| r.is_finite() && *r > 0.0)
-        .map(|r| 1.0 / r);
-    while let Some(item) = reader.next_record() {
-        let record = match item {
-            Ok(r) => r,
+        .map(FrameClock::new);
+    while let Some(item) = reader.next_sample() {
+        let (t, sample) = match item {
+            Ok((_, t, s)) => (t, s),
             Err(e) => {
                 summary.bad_lines += 1;
                 on_error(&e);
@@ -124,34 +156,16 @@ pub fn replay(
             }
         };
         summary.records += 1;
-        let t = record.t_s;
-        let t0 = *first_t.get_or_insert(t);
+        first_t.get_or_insert(t);
         last_t = t;
-        let sample = match record.sample() {
-            Ok(s) => s,
-            Err(reason) => {
-                summary.bad_lines += 1;
-                on_error(&LogError::Line {
-                    path: path.display().to_string(),
-                    line: record.line,
-                    reason,
-                });
-                continue;
-            }
-        };
         // Frames rendered before this sample arrived see only the data before it.
-        if let (Some(period), Some(o)) = (frame_period, out.as_deref_mut()) {
-            loop {
-                let render_t = t0 + frame as f64 * period;
-                if render_t >= t {
-                    break;
-                }
+        if let (Some(clock), Some(o)) = (frames.as_mut(), out.as_deref_mut()) {
+            while let Some(render_t) = clock.next_before(t) {
                 let e = tracker.estimate();
                 if e.t_s.is_finite() {
                     write_row(o, render_t + options.display_latency_s, &e).map_err(io_err)?;
                     summary.rows += 1;
                 }
-                frame += 1;
             }
         }
         match &sample {
@@ -170,7 +184,7 @@ pub fn replay(
         }
         let stepped = tracker.push(t, &sample);
         if stepped
-            && frame_period.is_none()
+            && frames.is_none()
             && let Some(o) = out.as_deref_mut()
         {
             let e = tracker.estimate();

@@ -310,6 +310,25 @@ impl LogReader {
         }
     }
 
+    /// The next record decoded: (line, time, sample). A line that does not parse or
+    /// whose payload does not decode is an `Err` naming the file and line; reading can
+    /// go on after it.
+    pub fn next_sample(&mut self) -> Option<Result<(u64, f64, Sample), LogError>> {
+        let (line, t_s, decoded) = match self.next_record()? {
+            Ok(r) => (r.line, r.t_s, r.sample()),
+            Err(e) => return Some(Err(e)),
+        };
+        Some(
+            decoded
+                .map(|s| (line, t_s, s))
+                .map_err(|reason| LogError::Line {
+                    path: self.path.clone(),
+                    line,
+                    reason,
+                }),
+        )
+    }
+
     /// The next record, or `None` at the end. A malformed line is an `Err` naming it;
     /// reading can go on after it. Comments and blank lines are skipped.
     pub fn next_record(&mut self) -> Option<Result<Record<'_>, LogError>> {
