@@ -260,6 +260,26 @@ fn frame(c: &mut Criterion) {
             )
         })
     });
+    // The simulated world: the HRL site's models placed with the true pose.
+    let site = sightline::landmarks::bundled_site("hrl-254")
+        .expect("bundled")
+        .expect("loads");
+    let models = sightline::world::ModelLibrary::bundled().expect("bundled models");
+    let mut placed = sightline::world::WorldView::default();
+    placed.place(
+        &models,
+        &site.landmarks,
+        &sightline::geo::LocalFrame::new(hrl()),
+        100_000.0,
+        1.0,
+    );
+    gpu.set_models(&models);
+    let mut world = scene.clone();
+    world.models.clone_from(&placed.instances);
+    eprintln!("world: {} model instances", world.models.len());
+    g.bench_function("draw and wait, with the world's models", |b| {
+        b.iter(|| gpu.draw(black_box(&world), &builder.text).expect("draws"))
+    });
     g.bench_function("cpu reference (tiny-skia)", |b| {
         b.iter(|| {
             black_box(sightline::render::cpu::render_rgba(black_box(&scene), &builder.text).len())

@@ -33,6 +33,9 @@ pub struct FrameStyle {
     pub hud: bool,
     /// Layout tunables.
     pub layout: LayoutParams,
+    /// Margins that labels keep clear of (a panel over the view), pixels: left, top,
+    /// right, bottom (all 0).
+    pub label_inset_px: [f32; 4],
 }
 
 impl Default for FrameStyle {
@@ -47,6 +50,7 @@ impl Default for FrameStyle {
             refraction_k: STANDARD_REFRACTION_K,
             hud: true,
             layout: LayoutParams::default(),
+            label_inset_px: [0.0; 4],
         }
     }
 }
@@ -244,15 +248,16 @@ impl FrameBuilder {
         // Lay out.
         let text = &self.text;
         // Boxes keep off the HUD: the heading tape and readout on top, the status line below.
+        let [left, top, right, bottom] = style.label_inset_px.map(|x| x.max(0.0));
         let area = if style.hud {
             Rect {
-                min: Vec2::new(0.0, HUD_TOP_PX),
-                max: Vec2::new(w, h - HUD_BOTTOM_PX),
+                min: Vec2::new(left, HUD_TOP_PX + top),
+                max: Vec2::new(w - right, h - HUD_BOTTOM_PX - bottom),
             }
         } else {
             Rect {
-                min: Vec2::ZERO,
-                max: Vec2::new(w, h),
+                min: Vec2::new(left, top),
+                max: Vec2::new(w - right, h - bottom),
             }
         };
         self.layout.update(
@@ -505,6 +510,7 @@ impl Scene {
                 focal_px: 1.0,
                 horizon_dip_rad: 0.0,
             },
+            models: Vec::new(),
             quads: Vec::new(),
         }
     }

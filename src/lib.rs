@@ -21,3 +21,4 @@ pub mod profile;
 pub mod render;
 pub mod sensors;
 pub mod text;
+pub mod world;

@@ -8,7 +8,8 @@ use glam::Vec2;
 
 /// DejaVu Sans, as bundled in `assets/fonts`.
 pub const REGULAR_TTF: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
-const BOLD_TTF: &[u8] = include_bytes!("../assets/fonts/DejaVuSans-Bold.ttf");
+/// DejaVu Sans Bold (its licence is in assets/fonts).
+pub const BOLD_TTF: &[u8] = include_bytes!("../assets/fonts/DejaVuSans-Bold.ttf");
 
 /// Which typeface.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]

@@ -68,6 +68,10 @@ pub struct Collected {
     pub bad_lines: u64,
     /// Whether the gyro stream was cut at [`MAX_GYRO_SAMPLES`].
     pub gyro_truncated: bool,
+    /// Start of a `still` period not yet ended by `moving`.
+    pub still_since: Option<f64>,
+    /// Time of the last sample taken, s.
+    pub last_t_s: f64,
 }
 
 impl Collected {
@@ -75,82 +79,102 @@ impl Collected {
     pub fn from_log(path: &Path, on_error: &mut dyn FnMut(&LogError)) -> Result<Self, LogError> {
         let mut reader = LogReader::open(path)?;
         let mut c = Self::default();
-        let mut still_since: Option<f64> = None;
-        let mut last_t = 0.0;
+        let source = path.display().to_string();
         while let Some(item) = reader.next_sample() {
-            let (line, t, sample) = match item {
-                Ok(decoded) => decoded,
+            match item {
+                Ok((line, t, sample)) => c.push(&source, line, t, &sample, on_error),
                 Err(e) => {
                     c.bad_lines += 1;
                     on_error(&e);
-                    continue;
                 }
-            };
-            last_t = t;
-            match sample {
-                Sample::Gyro(g) => {
-                    if c.gyro.len() < MAX_GYRO_SAMPLES {
-                        c.gyro.push((t, g.rate_rps));
-                    } else {
-                        c.gyro_truncated = true;
-                    }
-                }
-                Sample::Tcm2(w) => match (w.usable, w.heading_rad, w.pitch_rad, w.roll_rad) {
-                    (true, Some(h), Some(p), Some(r)) => c.words.push(Word {
-                        t_s: t,
-                        heading_rad: h,
-                        pitch_rad: p,
-                        roll_rad: r,
-                    }),
-                    _ => c.words_skipped += 1,
-                },
-                Sample::Nmea(sentence, fix) => {
-                    if let Some(date) = sentence.rmc_date() {
-                        c.date = Some(date);
-                    }
-                    if let Some(f) = fix
-                        && f.position.is_valid()
-                        && f.position.height_m.is_finite()
-                    {
-                        c.fix_sum += f.position.to_ecef().0;
-                        c.fixes += 1;
-                    }
-                }
-                Sample::Event(e) => {
-                    c.event_times.push(t);
-                    match e.kind.as_str() {
-                        "still" => still_since = Some(t),
-                        "moving" => {
-                            if let Some(t0) = still_since.take() {
-                                c.still.push((t0, t));
-                            }
-                        }
-                        "turntable" => match e.args.trim().parse::<f64>() {
-                            Ok(deg) if deg.is_finite() => c.turntable.push((t, deg, line)),
-                            _ => {
-                                c.bad_lines += 1;
-                                on_error(&LogError::Line {
-                                    path: path.display().to_string(),
-                                    line,
-                                    reason: format!(
-                                        "turntable reading {:?} is not a number",
-                                        e.args
-                                    ),
-                                });
-                            }
-                        },
-                        "sighting" => c.sightings.push((t, e.args.trim().to_owned(), line)),
-                        _ => {}
-                    }
-                }
-                Sample::Accel(_) | Sample::Mag(_) | Sample::Truth(_) | Sample::Unknown => {}
             }
         }
-        // A log that ends still: the period ends with it.
-        if let Some(t0) = still_since {
-            c.still.push((t0, last_t));
-        }
+        c.finish();
         Ok(c)
+    }
+
+    /// Take one sample (from a log, or live from the viewer), `line` naming it in
+    /// errors about `source`. Samples come in time order.
+    pub fn push(
+        &mut self,
+        source: &str,
+        line: u64,
+        t: f64,
+        sample: &Sample,
+        on_error: &mut dyn FnMut(&LogError),
+    ) {
+        self.last_t_s = t;
+        match sample {
+            Sample::Gyro(g) => {
+                if self.gyro.len() < MAX_GYRO_SAMPLES {
+                    self.gyro.push((t, g.rate_rps));
+                } else {
+                    self.gyro_truncated = true;
+                }
+            }
+            Sample::Tcm2(w) => match (w.usable, w.heading_rad, w.pitch_rad, w.roll_rad) {
+                (true, Some(h), Some(p), Some(r)) => self.words.push(Word {
+                    t_s: t,
+                    heading_rad: h,
+                    pitch_rad: p,
+                    roll_rad: r,
+                }),
+                _ => self.words_skipped += 1,
+            },
+            Sample::Nmea(sentence, fix) => {
+                if let Some(date) = sentence.rmc_date() {
+                    self.date = Some(date);
+                }
+                if let Some(f) = fix
+                    && f.position.is_valid()
+                    && f.position.height_m.is_finite()
+                {
+                    self.fix_sum += f.position.to_ecef().0;
+                    self.fixes += 1;
+                }
+            }
+            Sample::Event(e) => {
+                self.event_times.push(t);
+                match e.kind.as_str() {
+                    "still" => self.still_since = Some(t),
+                    "moving" => {
+                        if let Some(t0) = self.still_since.take() {
+                            self.still.push((t0, t));
+                        }
+                    }
+                    "turntable" => match e.args.trim().parse::<f64>() {
+                        Ok(deg) if deg.is_finite() => self.turntable.push((t, deg, line)),
+                        _ => {
+                            self.bad_lines += 1;
+                            on_error(&LogError::Line {
+                                path: source.to_owned(),
+                                line,
+                                reason: format!("turntable reading {:?} is not a number", e.args),
+                            });
+                        }
+                    },
+                    "sighting" => self.sightings.push((t, e.args.trim().to_owned(), line)),
+                    _ => {}
+                }
+            }
+            Sample::Accel(_) | Sample::Mag(_) | Sample::Truth(_) | Sample::Unknown => {}
+        }
+    }
+
+    /// The end of the input: a still period still open ends with it.
+    pub fn finish(&mut self) {
+        if let Some(t0) = self.still_since.take() {
+            self.still.push((t0, self.last_t_s));
+        }
+    }
+
+    /// Forget gyro samples and compass words before `t_s` (a live window); events,
+    /// fixes and counts are kept.
+    pub fn forget_before(&mut self, t_s: f64) {
+        let g = self.gyro.partition_point(|s| s.0 < t_s);
+        self.gyro.drain(..g);
+        let w = self.words.partition_point(|s| s.t_s < t_s);
+        self.words.drain(..w);
     }
 
     /// The mean GPS position, where the log has fixes.
@@ -324,16 +348,7 @@ pub fn calibrate(
         Err(why) => report.notes.push(format!("gyro scale not checked: {why}")),
     }
     // Latency, against the calibrated compass.
-    let calibrated: Vec<(f64, f64)> = collected
-        .words
-        .iter()
-        .filter(|w| w.pitch_rad.abs().max(w.roll_rad.abs()) <= latency::MAX_TILT_DEG.to_radians())
-        .map(|w| {
-            let h = w.heading_rad + decl_rad;
-            (w.t_s, h + profile.compass_map.correction_rad(h))
-        })
-        .collect();
-    match latency::estimate(&heading, &calibrated) {
+    match latency_against(&heading, &collected.words, decl_rad, &profile) {
         Ok(l) => {
             profile.latency.compass_ms = l.latency_s * 1000.0;
             report.latency = Some(l);
@@ -344,6 +359,43 @@ pub fn calibrate(
         )),
     }
     (profile, report)
+}
+
+/// The compass latency by the paper's method from `words` (tilted less than
+/// [`latency::MAX_TILT_DEG`]) against the gyro `heading`, the words corrected by the
+/// declination and `profile`'s map.
+fn latency_against(
+    heading: &gyro::Trajectory,
+    words: &[Word],
+    decl_rad: f64,
+    profile: &Profile,
+) -> Result<latency::LatencyEstimate, String> {
+    let calibrated: Vec<(f64, f64)> = words
+        .iter()
+        .filter(|w| w.pitch_rad.abs().max(w.roll_rad.abs()) <= latency::MAX_TILT_DEG.to_radians())
+        .map(|w| {
+            let h = w.heading_rad + decl_rad;
+            (w.t_s, h + profile.compass_map.correction_rad(h))
+        })
+        .collect();
+    latency::estimate(heading, &calibrated)
+}
+
+/// The compass latency from `gyro` samples and `words` alone (the viewer's "latency
+/// from the last N seconds"), with `profile`'s bias, scale, declination and map.
+pub fn latency_from(
+    gyro: &[(f64, DVec3)],
+    words: &[Word],
+    profile: &Profile,
+) -> Result<latency::LatencyEstimate, String> {
+    let bias = profile.gyro_bias_rps();
+    let scale = DVec3::from_array(profile.gyro.scale);
+    let heading = gyro::heading_trajectory(gyro, words, bias, scale);
+    let decl = profile
+        .declination
+        .as_ref()
+        .map_or(0.0, |d| d.deg.to_radians());
+    latency_against(&heading, words, decl, profile)
 }
 
 impl std::fmt::Display for Report {

@@ -2,7 +2,13 @@
 //! rate and publishes the latest estimate wait-free (a triple buffer) to the render
 //! thread. Commands (mode, gains, profile) arrive through a bounded queue and take
 //! effect between samples. Per sample it neither allocates nor locks: the tracker works
-//! in place and publishing copies one `Estimate` into the buffer.
+//! in place and publishing copies one `Estimate` into the buffer. Each estimate is
+//! published with the wall time it was made, so the render thread knows how old the
+//! newest sample is when its frame is shown.
+//!
+//! An optional tap hands a copy of every sample to the render thread (the panel's plots,
+//! sensor status and live calibration) through a bounded queue; when the reader falls
+//! behind, samples are dropped from the tap (counted), never from the tracker.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -10,9 +16,9 @@ use std::sync::mpsc::{Receiver, SyncSender, TryRecvError, TrySendError, sync_cha
 use std::thread::JoinHandle;
 use std::time::Duration;
 
-use super::{Estimate, Mode, PaperGains, Tracker, TrackerConfig};
+use super::{Estimate, FilterKind, Mode, PaperGains, Tracker, TrackerConfig};
 use crate::profile::Profile;
-use crate::sensors::source::Source;
+use crate::sensors::source::{Source, Timed};
 
 /// What the render thread (or the panel) may ask of the worker.
 #[derive(Clone, Debug, PartialEq)]
@@ -23,6 +29,18 @@ pub enum Command {
     SetGains(PaperGains),
     /// A new calibration profile.
     SetProfile(Box<Profile>),
+    /// Another stabilizing filter: the tracker starts again with it (same profile,
+    /// gains and mode), initializing from the next compass word.
+    SetFilter(FilterKind),
+}
+
+/// An estimate and when it was published.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Published {
+    /// The estimate.
+    pub estimate: Estimate,
+    /// Wall time it was published, s since [`Worker::epoch`].
+    pub wall_s: f64,
 }
 
 /// Counters the worker keeps, readable at any time.
@@ -34,6 +52,8 @@ pub struct WorkerStats {
     pub source_errors: AtomicU64,
     /// Whether the source has ended.
     pub ended: AtomicBool,
+    /// Samples the tap dropped because its reader fell behind.
+    pub tap_dropped: AtomicU64,
 }
 
 /// How the worker ended.
@@ -51,7 +71,8 @@ pub struct WorkerReport {
 
 /// A running fusion worker.
 pub struct Worker {
-    estimates: triple_buffer::Output<Estimate>,
+    estimates: triple_buffer::Output<Published>,
+    epoch: std::time::Instant,
     commands: SyncSender<Command>,
     stop: Arc<AtomicBool>,
     stats: Arc<WorkerStats>,
@@ -68,19 +89,46 @@ impl Worker {
         config: TrackerConfig,
         mode: Mode,
     ) -> std::io::Result<Self> {
+        Self::spawn_with_tap(source, config, mode, None)
+    }
+
+    /// [`Worker::spawn`], also handing every sample to `tap` (dropped and counted when
+    /// it is full).
+    pub fn spawn_with_tap(
+        source: Box<dyn Source>,
+        config: TrackerConfig,
+        mode: Mode,
+        tap: Option<SyncSender<Timed>>,
+    ) -> std::io::Result<Self> {
         let mut tracker = Tracker::new(config);
         tracker.set_mode(mode);
-        let (input, estimates) = triple_buffer::triple_buffer(&tracker.estimate());
+        let epoch = std::time::Instant::now();
+        let (input, estimates) = triple_buffer::triple_buffer(&Published {
+            estimate: tracker.estimate(),
+            wall_s: 0.0,
+        });
         let (commands, inbox) = sync_channel(COMMAND_QUEUE);
         let stop = Arc::new(AtomicBool::new(false));
         let stats = Arc::new(WorkerStats::default());
         let thread = std::thread::Builder::new().name("fusion".into()).spawn({
             let stop = Arc::clone(&stop);
             let stats = Arc::clone(&stats);
-            move || run(source, tracker, input, &inbox, &stop, &stats)
+            move || {
+                let mut out = Publisher { input, epoch };
+                run(
+                    source,
+                    tracker,
+                    &mut out,
+                    &inbox,
+                    tap.as_ref(),
+                    &stop,
+                    &stats,
+                )
+            }
         })?;
         Ok(Self {
             estimates,
+            epoch,
             commands,
             stop,
             stats,
@@ -90,7 +138,24 @@ impl Worker {
 
     /// The newest published estimate (wait-free).
     pub fn latest(&mut self) -> Estimate {
+        self.estimates.read().estimate
+    }
+
+    /// The newest published estimate with its publication time (wait-free).
+    pub fn latest_published(&mut self) -> Published {
         *self.estimates.read()
+    }
+
+    /// The instant wall times are counted from.
+    #[must_use]
+    pub fn epoch(&self) -> std::time::Instant {
+        self.epoch
+    }
+
+    /// Wall time now, s since [`Worker::epoch`].
+    #[must_use]
+    pub fn wall_now_s(&self) -> f64 {
+        self.epoch.elapsed().as_secs_f64()
     }
 
     /// Ask for something; `false` when the queue is full or the worker has stopped.
@@ -126,14 +191,28 @@ impl Drop for Worker {
     }
 }
 
+struct Publisher {
+    input: triple_buffer::Input<Published>,
+    epoch: std::time::Instant,
+}
+
+impl Publisher {
+    fn write(&mut self, estimate: Estimate) {
+        let wall_s = self.epoch.elapsed().as_secs_f64();
+        self.input.write(Published { estimate, wall_s });
+    }
+}
+
 fn run(
     mut source: Box<dyn Source>,
     mut tracker: Tracker,
-    mut out: triple_buffer::Input<Estimate>,
+    out: &mut Publisher,
     inbox: &Receiver<Command>,
+    tap: Option<&SyncSender<Timed>>,
     stop: &AtomicBool,
     stats: &WorkerStats,
 ) -> WorkerReport {
+    let mut tap_dropped = 0u64;
     let mut last_error = None;
     let (mut samples, mut errors) = (0u64, 0u64);
     while !stop.load(Ordering::Relaxed) {
@@ -145,6 +224,16 @@ fn run(
                 }
                 Ok(Command::SetGains(g)) => tracker.set_gains(g),
                 Ok(Command::SetProfile(p)) => tracker.set_profile(*p),
+                Ok(Command::SetFilter(f)) => {
+                    let mode = tracker.mode();
+                    let config = TrackerConfig {
+                        filter: f,
+                        ..tracker.config().clone()
+                    };
+                    tracker = Tracker::new(config);
+                    tracker.set_mode(mode);
+                    out.write(tracker.estimate());
+                }
                 Err(TryRecvError::Empty | TryRecvError::Disconnected) => break,
             }
         }
@@ -154,6 +243,12 @@ fn run(
                 stats.samples.store(samples, Ordering::Relaxed);
                 tracker.push(timed.t_s, &timed.sample);
                 out.write(tracker.estimate());
+                if let Some(tap) = tap
+                    && tap.try_send(timed).is_err()
+                {
+                    tap_dropped += 1;
+                    stats.tap_dropped.store(tap_dropped, Ordering::Relaxed);
+                }
             }
             Some(Err(e)) => {
                 errors += 1;

@@ -2,8 +2,9 @@
 //! offscreen texture, one path for both), an offscreen target that reads back to RGBA
 //! and PNG, and a CPU reference ([`cpu`]) that draws the same scene with tiny-skia.
 //!
-//! Two pipelines: the background (one full-screen triangle computing sky and ground per
-//! pixel from the view) and instanced quads (boxes, glyphs, lines). Shaders live in
+//! Three kinds of pipeline: the background (one full-screen triangle computing sky and
+//! ground per pixel from the view), the simulated world's models (instanced meshes with a
+//! reversed depth buffer) and instanced quads (boxes, glyphs, lines). Shaders live in
 //! `shaders/` and are validated by naga in `tests/shaders.rs`.
 
 pub mod cpu;
@@ -14,6 +15,10 @@ use std::path::Path;
 use scene::{BackgroundKind, Quad, Scene};
 
 use crate::text::{ATLAS_SIZE, Text};
+use crate::world::{MeshVertex, ModelInstance, ModelLibrary};
+
+/// The depth buffer's format (the world's models; everything else ignores it).
+pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 
 /// The offscreen colour format. Blending happens on sRGB-encoded values, as in tiny-skia
 /// and most UI toolkits, so the GPU and CPU paths agree.
@@ -61,15 +66,29 @@ pub struct Renderer {
     instances: wgpu::Buffer,
     instance_capacity: u64,
     atlas_generation: u64,
+    world: wgpu::RenderPipeline,
+    meshes: Option<MeshBuffers>,
+    model_instances: wgpu::Buffer,
+    model_capacity: u64,
+    depth: Option<(u32, u32, wgpu::TextureView)>,
+}
+
+/// The model library on the GPU: one vertex and one index buffer for all meshes.
+struct MeshBuffers {
+    vertices: wgpu::Buffer,
+    indices: wgpu::Buffer,
+    /// Per mesh: first index, index count, base vertex.
+    ranges: Vec<(u32, u32, i32)>,
 }
 
 /// The WGSL sources, by file name, as built into the binary.
-pub const SHADERS: [(&str, &str); 2] = [
+pub const SHADERS: [(&str, &str); 3] = [
     (
         "background.wgsl",
         include_str!("../../shaders/background.wgsl"),
     ),
     ("quads.wgsl", include_str!("../../shaders/quads.wgsl")),
+    ("world.wgsl", include_str!("../../shaders/world.wgsl")),
 ];
 
 impl Renderer {
@@ -84,6 +103,7 @@ impl Renderer {
         };
         let background_module = module(SHADERS[0].0, SHADERS[0].1);
         let quads_module = module(SHADERS[1].0, SHADERS[1].1);
+        let world_module = module(SHADERS[2].0, SHADERS[2].1);
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("sightline globals"),
             entries: &[
@@ -127,7 +147,8 @@ impl Renderer {
                         fragment_entry: &str,
                         buffers: &[Option<wgpu::VertexBufferLayout<'_>>],
                         topology: wgpu::PrimitiveTopology,
-                        blend: Option<wgpu::BlendState>| {
+                        blend: Option<wgpu::BlendState>,
+                        depth_test: bool| {
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some(label),
                 layout: Some(&pipeline_layout),
@@ -141,7 +162,19 @@ impl Renderer {
                     topology,
                     ..wgpu::PrimitiveState::default()
                 },
-                depth_stencil: None,
+                // One pass holds everything, so every pipeline declares the depth buffer;
+                // only the world's models test and write it.
+                depth_stencil: Some(wgpu::DepthStencilState {
+                    format: DEPTH_FORMAT,
+                    depth_write_enabled: Some(depth_test),
+                    depth_compare: Some(if depth_test {
+                        wgpu::CompareFunction::Greater
+                    } else {
+                        wgpu::CompareFunction::Always
+                    }),
+                    stencil: wgpu::StencilState::default(),
+                    bias: wgpu::DepthBiasState::default(),
+                }),
                 // No MSAA: edges are anti-aliased analytically in the shader, so frames are
                 // deterministic and match the CPU reference.
                 multisample: wgpu::MultisampleState::default(),
@@ -166,6 +199,33 @@ impl Renderer {
             &[],
             wgpu::PrimitiveTopology::TriangleList,
             None,
+            false,
+        );
+        let mesh_attributes = wgpu::vertex_attr_array![
+            0 => Float32x3, 1 => Float32x3, 2 => Float32x4
+        ];
+        let model_attributes = wgpu::vertex_attr_array![
+            3 => Float32x3, 4 => Float32x3, 5 => Float32x3, 6 => Float32x3
+        ];
+        let world = pipeline(
+            "sightline world",
+            &world_module,
+            "fs_main",
+            &[
+                Some(wgpu::VertexBufferLayout {
+                    array_stride: std::mem::size_of::<MeshVertex>() as u64,
+                    step_mode: wgpu::VertexStepMode::Vertex,
+                    attributes: &mesh_attributes,
+                }),
+                Some(wgpu::VertexBufferLayout {
+                    array_stride: std::mem::size_of::<ModelInstance>() as u64,
+                    step_mode: wgpu::VertexStepMode::Instance,
+                    attributes: &model_attributes,
+                }),
+            ],
+            wgpu::PrimitiveTopology::TriangleList,
+            Some(premultiplied),
+            true,
         );
         let quad_attributes = wgpu::vertex_attr_array![
             0 => Float32x2, 1 => Float32x2, 2 => Float32x2, 3 => Float32, 4 => Float32,
@@ -184,6 +244,7 @@ impl Renderer {
                 &quad_buffers,
                 wgpu::PrimitiveTopology::TriangleStrip,
                 Some(premultiplied),
+                false,
             )
         });
         let globals = device.create_buffer(&wgpu::BufferDescriptor {
@@ -223,7 +284,14 @@ impl Renderer {
         });
         let instance_capacity = 1024;
         let instances = Self::instance_buffer(device, instance_capacity);
+        let model_capacity = 64;
+        let model_instances = Self::model_buffer(device, model_capacity);
         Self {
+            world,
+            meshes: None,
+            model_instances,
+            model_capacity,
+            depth: None,
             background,
             quads,
             globals,
@@ -242,6 +310,86 @@ impl Renderer {
             usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         })
+    }
+
+    fn model_buffer(device: &wgpu::Device, capacity: u64) -> wgpu::Buffer {
+        device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("sightline model instances"),
+            size: capacity * std::mem::size_of::<ModelInstance>() as u64,
+            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        })
+    }
+
+    /// Upload the models that scenes' [`ModelInstance`]s refer to (once; again to
+    /// replace them).
+    pub fn set_models(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        library: &ModelLibrary,
+    ) {
+        let (mut vertices, mut indices, mut ranges) = (Vec::new(), Vec::new(), Vec::new());
+        for m in &library.meshes {
+            ranges.push((
+                indices.len() as u32,
+                m.indices.len() as u32,
+                vertices.len() as i32,
+            ));
+            vertices.extend_from_slice(&m.vertices);
+            indices.extend_from_slice(&m.indices);
+        }
+        if indices.is_empty() {
+            self.meshes = None;
+            return;
+        }
+        let buffer = |label: &str, bytes: &[u8], usage: wgpu::BufferUsages| {
+            let b = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: (bytes.len() as u64).next_multiple_of(wgpu::COPY_BUFFER_ALIGNMENT),
+                usage: usage | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let mut padded = bytes.to_vec();
+            padded.resize(b.size() as usize, 0);
+            queue.write_buffer(&b, 0, &padded);
+            b
+        };
+        self.meshes = Some(MeshBuffers {
+            vertices: buffer(
+                "sightline model vertices",
+                bytemuck::cast_slice(&vertices),
+                wgpu::BufferUsages::VERTEX,
+            ),
+            indices: buffer(
+                "sightline model indices",
+                bytemuck::cast_slice(&indices),
+                wgpu::BufferUsages::INDEX,
+            ),
+            ranges,
+        });
+    }
+
+    fn depth_view(&mut self, device: &wgpu::Device, width: u32, height: u32) -> wgpu::TextureView {
+        if !matches!(&self.depth, Some((w, h, _)) if *w == width && *h == height) {
+            let texture = device.create_texture(&wgpu::TextureDescriptor {
+                label: Some("sightline depth"),
+                size: wgpu::Extent3d {
+                    width,
+                    height,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: DEPTH_FORMAT,
+                usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+                view_formats: &[],
+            });
+            let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+            self.depth = Some((width, height, view));
+        }
+        self.depth.as_ref().expect("made above").2.clone()
     }
 
     /// Record the drawing of `scene` into `target` (cleared first). Uploads the atlas
@@ -301,6 +449,23 @@ impl Renderer {
         if count > 0 {
             queue.write_buffer(&self.instances, 0, bytemuck::cast_slice(&scene.quads));
         }
+        let models = if self.meshes.is_some() {
+            scene.models.len() as u64
+        } else {
+            0
+        };
+        if models > self.model_capacity {
+            self.model_capacity = models.next_power_of_two();
+            self.model_instances = Self::model_buffer(device, self.model_capacity);
+        }
+        if models > 0 {
+            queue.write_buffer(
+                &self.model_instances,
+                0,
+                bytemuck::cast_slice(&scene.models),
+            );
+        }
+        let depth = self.depth_view(device, scene.width_px.max(1), scene.height_px.max(1));
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("sightline frame"),
             color_attachments: &[Some(wgpu::RenderPassColorAttachment {
@@ -312,7 +477,15 @@ impl Renderer {
                     store: wgpu::StoreOp::Store,
                 },
             })],
-            depth_stencil_attachment: None,
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &depth,
+                // Reversed depth: 0 is infinitely far.
+                depth_ops: Some(wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(0.0),
+                    store: wgpu::StoreOp::Discard,
+                }),
+                stencil_ops: None,
+            }),
             timestamp_writes: None,
             occlusion_query_set: None,
             multiview_mask: None,
@@ -321,6 +494,22 @@ impl Renderer {
         if bg.kind == BackgroundKind::Sky {
             pass.set_pipeline(&self.background);
             pass.draw(0..3, 0..1);
+        }
+        if let (Some(meshes), true) = (&self.meshes, models > 0) {
+            pass.set_pipeline(&self.world);
+            pass.set_vertex_buffer(0, meshes.vertices.slice(..));
+            pass.set_vertex_buffer(
+                1,
+                self.model_instances
+                    .slice(..models * std::mem::size_of::<ModelInstance>() as u64),
+            );
+            pass.set_index_buffer(meshes.indices.slice(..), wgpu::IndexFormat::Uint32);
+            for (k, instance) in scene.models.iter().enumerate() {
+                if let Some(&(first, count, base)) = meshes.ranges.get(instance.model as usize) {
+                    let k = k as u32;
+                    pass.draw_indexed(first..first + count, base, k..k + 1);
+                }
+            }
         }
         if count > 0 {
             pass.set_vertex_buffer(
@@ -345,6 +534,10 @@ impl Renderer {
         }
     }
 }
+
+/// Something drawn over a frame into the same target (device, queue, encoder, target).
+pub type Overlay<'a> =
+    dyn FnMut(&wgpu::Device, &wgpu::Queue, &mut wgpu::CommandEncoder, &wgpu::TextureView) + 'a;
 
 /// A GPU of its own with an offscreen target: headless frames for `sightline render`,
 /// tests and benchmarks.
@@ -421,10 +614,27 @@ impl Offscreen {
     /// Draw `scene` and wait for the GPU to finish, without reading back (what a
     /// benchmark of the drawing alone measures).
     pub fn draw(&mut self, scene: &Scene, text: &Text) -> Result<(), RenderError> {
-        self.submit(scene, text, false)
+        self.submit(scene, text, false, &mut |_, _, _, _| {})
     }
 
-    fn submit(&mut self, scene: &Scene, text: &Text, copy: bool) -> Result<(), RenderError> {
+    /// Upload the models the scenes' world refers to.
+    pub fn set_models(&mut self, library: &ModelLibrary) {
+        self.renderer.set_models(&self.device, &self.queue, library);
+    }
+
+    /// The device and queue (for drawing more over a frame, e.g. the panel).
+    #[must_use]
+    pub fn device_queue(&self) -> (&wgpu::Device, &wgpu::Queue) {
+        (&self.device, &self.queue)
+    }
+
+    fn submit(
+        &mut self,
+        scene: &Scene,
+        text: &Text,
+        copy: bool,
+        overlay: &mut Overlay<'_>,
+    ) -> Result<(), RenderError> {
         let (w, h) = (scene.width_px, scene.height_px);
         self.target(w, h);
         let (_, _, texture, buffer) = self.target.as_ref().expect("made above");
@@ -436,6 +646,7 @@ impl Offscreen {
             });
         self.renderer
             .render(&self.device, &self.queue, &mut encoder, &view, scene, text);
+        overlay(&self.device, &self.queue, &mut encoder, &view);
         if copy {
             encoder.copy_texture_to_buffer(
                 wgpu::TexelCopyTextureInfo {
@@ -468,7 +679,18 @@ impl Offscreen {
 
     /// Draw `scene` and read it back as tightly packed RGBA8 rows.
     pub fn render_rgba(&mut self, scene: &Scene, text: &Text) -> Result<Vec<u8>, RenderError> {
-        self.submit(scene, text, true)?;
+        self.render_rgba_with(scene, text, &mut |_, _, _, _| {})
+    }
+
+    /// Draw `scene`, then whatever `overlay` records into the same target (the panel),
+    /// and read it back as tightly packed RGBA8 rows.
+    pub fn render_rgba_with(
+        &mut self,
+        scene: &Scene,
+        text: &Text,
+        overlay: &mut Overlay<'_>,
+    ) -> Result<Vec<u8>, RenderError> {
+        self.submit(scene, text, true, overlay)?;
         let (w, h) = (scene.width_px, scene.height_px);
         let (_, _, _, buffer) = self.target.as_ref().expect("made by submit");
         let slice = buffer.slice(..);

@@ -136,7 +136,11 @@ pub struct Scene {
     pub height_px: u32,
     /// What lies behind.
     pub background: Background,
-    /// Drawn in order over the background.
+    /// The simulated world's models, drawn with depth over the background and with its
+    /// pose (`background.ned_from_camera`), under the quads. Empty when the truth is
+    /// not known. The CPU reference does not draw them.
+    pub models: Vec<crate::world::ModelInstance>,
+    /// Drawn in order over the background and the models.
     pub quads: Vec<Quad>,
 }
 

@@ -523,6 +523,7 @@ pub struct Rig {
     prev_omega: DVec3,
     step: u64,
     steps: u64,
+    truth_cursor: usize,
     /// Counts so far.
     pub summary: SimSummary,
 }
@@ -576,6 +577,7 @@ impl Rig {
             prev_omega: DVec3::ZERO,
             step: 0,
             steps,
+            truth_cursor: 0,
             summary: SimSummary {
                 duration_s: 0.0,
                 ..SimSummary::default()
@@ -637,10 +639,37 @@ impl Rig {
         self.plan.duration_s
     }
 
+    /// The true orientation (`ned_from_sensor`) at any time, forward or back: what the
+    /// truth stream samples, for a viewer that draws the world at display time.
+    pub fn true_orientation_at(&mut self, t_s: f64) -> DQuat {
+        if self
+            .plan
+            .segments
+            .get(self.truth_cursor)
+            .is_some_and(|s| s.t0_s > t_s)
+        {
+            self.truth_cursor = 0;
+        }
+        let mut cursor = self.truth_cursor;
+        let q = Self::pose(&self.plan, &self.jitter, t_s, &mut cursor);
+        self.truth_cursor = cursor;
+        q
+    }
+
+    /// The eye's true position.
+    #[must_use]
+    pub fn eye(&self) -> Geodetic {
+        self.frame.origin
+    }
+
     fn orientation(&mut self, t: f64) -> DQuat {
-        let (pose, weight) = self.plan.pose_at(t, &mut self.cursor);
+        Self::pose(&self.plan, &self.jitter, t, &mut self.cursor)
+    }
+
+    fn pose(plan: &Plan, jitter: &Jitter, t: f64, cursor: &mut usize) -> DQuat {
+        let (pose, weight) = plan.pose_at(t, cursor);
         let j = if weight > 0.0 {
-            self.jitter.at(t).map(|a| a * weight)
+            jitter.at(t).map(|a| a * weight)
         } else {
             [0.0; 3]
         };

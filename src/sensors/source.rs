@@ -312,6 +312,16 @@ impl DeviceSource {
             .collect()
     }
 
+    /// Each device's status as its reader thread keeps it: handles that stay valid
+    /// after the source has moved to the fusion worker (the panel reads them).
+    #[must_use]
+    pub fn status_handles(&self) -> Vec<(DeviceConfig, Arc<Mutex<DeviceStatus>>)> {
+        self.readers
+            .iter()
+            .map(|r| (r.config.clone(), Arc::clone(&r.status)))
+            .collect()
+    }
+
     /// Seconds on the session clock the samples are stamped with.
     #[must_use]
     pub fn now_s(&self) -> f64 {

@@ -1,0 +1,325 @@
+//! The simulated world: the landmarks' 3D models (glTF binaries in `assets/models`, read
+//! with the `gltf` crate) and where they stand as seen from the eye. When the truth is
+//! known the viewer draws this world with the TRUE pose and the labels with the TRACKED
+//! pose, so registration error shows as the gap between a model and its label, as in the
+//! paper's figures.
+//!
+//! Plain data: meshes in metres and instances in the eye's NED frame. Knows geodesy and
+//! landmarks; knows nothing of GPUs (the renderer uploads what is here).
+
+use std::path::Path;
+
+use glam::{DMat3, DVec3, Mat3, Vec3};
+
+use crate::geo::{self, LocalFrame};
+use crate::landmarks::{Landmark, LandmarkClass};
+
+/// The bundled models, by name: what `assets/models` holds (`tools/make_models.py`).
+pub const BUNDLED: [(&str, &[u8]); 5] = [
+    ("building", include_bytes!("../assets/models/building.glb")),
+    ("tower", include_bytes!("../assets/models/tower.glb")),
+    ("chapel", include_bytes!("../assets/models/chapel.glb")),
+    ("windsock", include_bytes!("../assets/models/windsock.glb")),
+    ("generic", include_bytes!("../assets/models/generic.glb")),
+];
+
+/// What can go wrong reading a model.
+#[derive(Debug, thiserror::Error)]
+pub enum WorldError {
+    /// The file could not be read or is not glTF.
+    #[error("{path}: {reason}")]
+    Model {
+        /// The file (or bundled model's name).
+        path: String,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+/// One vertex of a model: position and normal in the model's glTF frame (metres, +Y
+/// up), and its material's base colour (sRGB-encoded, straight alpha).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct MeshVertex {
+    /// Position, metres.
+    pub position: [f32; 3],
+    /// Unit normal.
+    pub normal: [f32; 3],
+    /// Base colour.
+    pub color: [f32; 4],
+}
+
+/// A model as triangles.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mesh {
+    /// Its name (the file stem).
+    pub name: String,
+    /// Vertices.
+    pub vertices: Vec<MeshVertex>,
+    /// Triangles, three indices each.
+    pub indices: Vec<u32>,
+    /// Height of its highest vertex above its base, metres (where the anchor goes).
+    pub top_m: f32,
+}
+
+impl Mesh {
+    /// Read a glTF binary (`.glb`, or `.gltf` with its buffers embedded). Every
+    /// triangle primitive of every mesh of the default scene's nodes is taken, with its
+    /// node transforms and its material's base colour.
+    pub fn from_glb(name: &str, bytes: &[u8]) -> Result<Self, WorldError> {
+        let err = |reason: String| WorldError::Model {
+            path: name.to_owned(),
+            reason,
+        };
+        let gltf = gltf::Gltf::from_slice(bytes).map_err(|e| err(e.to_string()))?;
+        let blob = gltf.blob.as_deref();
+        let doc = &gltf.document;
+        let scene = doc
+            .default_scene()
+            .or_else(|| doc.scenes().next())
+            .ok_or_else(|| err("no scene".into()))?;
+        let mut mesh = Self {
+            name: name.to_owned(),
+            vertices: Vec::new(),
+            indices: Vec::new(),
+            top_m: 0.0,
+        };
+        let mut stack: Vec<(gltf::Node<'_>, glam::Mat4)> =
+            scene.nodes().map(|n| (n, glam::Mat4::IDENTITY)).collect();
+        while let Some((node, parent)) = stack.pop() {
+            let local = glam::Mat4::from_cols_array_2d(&node.transform().matrix());
+            let world = parent * local;
+            for child in node.children() {
+                stack.push((child, world));
+            }
+            let Some(m) = node.mesh() else { continue };
+            let normal_matrix = Mat3::from_mat4(world).inverse().transpose();
+            for p in m.primitives() {
+                if p.mode() != gltf::mesh::Mode::Triangles {
+                    continue;
+                }
+                let reader = p.reader(|b| match b.source() {
+                    gltf::buffer::Source::Bin => blob,
+                    gltf::buffer::Source::Uri(_) => None,
+                });
+                let positions: Vec<[f32; 3]> = reader
+                    .read_positions()
+                    .ok_or_else(|| err("a primitive without positions".into()))?
+                    .collect();
+                let normals: Option<Vec<[f32; 3]>> = reader.read_normals().map(Iterator::collect);
+                let color = p.material().pbr_metallic_roughness().base_color_factor();
+                let base = mesh.vertices.len() as u32;
+                for (k, pos) in positions.iter().enumerate() {
+                    let position = world.transform_point3(Vec3::from_array(*pos));
+                    if !position.is_finite() {
+                        return Err(err(format!("vertex {k} is not finite")));
+                    }
+                    let normal = normals
+                        .as_ref()
+                        .and_then(|n| n.get(k))
+                        .map_or(Vec3::Y, |n| {
+                            (normal_matrix * Vec3::from_array(*n)).normalize_or_zero()
+                        });
+                    mesh.vertices.push(MeshVertex {
+                        position: position.to_array(),
+                        normal: normal.to_array(),
+                        color,
+                    });
+                }
+                match reader.read_indices() {
+                    Some(ix) => {
+                        for i in ix.into_u32() {
+                            if i as usize >= positions.len() {
+                                return Err(err(format!(
+                                    "index {i} beyond the primitive's {} vertices",
+                                    positions.len()
+                                )));
+                            }
+                            mesh.indices.push(base + i);
+                        }
+                    }
+                    None => mesh
+                        .indices
+                        .extend((0..positions.len() as u32).map(|i| base + i)),
+                }
+            }
+        }
+        if mesh.indices.is_empty() {
+            return Err(err("no triangles".into()));
+        }
+        let (lo, hi) = mesh
+            .vertices
+            .iter()
+            .fold((f32::MAX, f32::MIN), |(lo, hi), v| {
+                (lo.min(v.position[1]), hi.max(v.position[1]))
+            });
+        mesh.top_m = hi - lo.min(0.0);
+        Ok(mesh)
+    }
+}
+
+/// The models a world may use, by name.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct ModelLibrary {
+    /// The meshes; instances refer to them by position here.
+    pub meshes: Vec<Mesh>,
+}
+
+impl ModelLibrary {
+    /// The bundled models.
+    pub fn bundled() -> Result<Self, WorldError> {
+        let meshes = BUNDLED
+            .iter()
+            .map(|(name, bytes)| Mesh::from_glb(name, bytes))
+            .collect::<Result<_, _>>()?;
+        Ok(Self { meshes })
+    }
+
+    /// Every `.glb` in `dir`, named by file stem; the bundled ones are kept for names
+    /// the folder lacks.
+    pub fn with_dir(mut self, dir: &Path) -> Result<Self, WorldError> {
+        let err = |reason: String| WorldError::Model {
+            path: dir.display().to_string(),
+            reason,
+        };
+        let mut paths: Vec<_> = std::fs::read_dir(dir)
+            .map_err(|e| err(e.to_string()))?
+            .filter_map(Result::ok)
+            .map(|e| e.path())
+            .filter(|p| p.extension().is_some_and(|x| x == "glb"))
+            .collect();
+        paths.sort();
+        for path in paths {
+            let name = path
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let bytes = std::fs::read(&path).map_err(|e| WorldError::Model {
+                path: path.display().to_string(),
+                reason: e.to_string(),
+            })?;
+            let mesh = Mesh::from_glb(&path.display().to_string(), &bytes)?;
+            let mesh = Mesh { name, ..mesh };
+            match self.meshes.iter_mut().find(|m| m.name == mesh.name) {
+                Some(slot) => *slot = mesh,
+                None => self.meshes.push(mesh),
+            }
+        }
+        Ok(self)
+    }
+
+    /// The index of the model named `name`.
+    #[must_use]
+    pub fn find(&self, name: &str) -> Option<u32> {
+        self.meshes
+            .iter()
+            .position(|m| m.name == name)
+            .map(|k| k as u32)
+    }
+
+    /// The model for a landmark: the one its file names, else its class's, else the
+    /// generic one. `None` for classes that are not objects (places, water, peaks,
+    /// standpoints), and when the library has no generic model.
+    #[must_use]
+    pub fn for_landmark(&self, landmark: &Landmark) -> Option<u32> {
+        if let Some(m) = landmark.model.as_deref().and_then(|n| self.find(n)) {
+            return Some(m);
+        }
+        let by_class = match landmark.class {
+            LandmarkClass::Place
+            | LandmarkClass::Water
+            | LandmarkClass::Peak
+            | LandmarkClass::Standpoint => return None,
+            LandmarkClass::Building => "building",
+            LandmarkClass::Tower | LandmarkClass::Airfield | LandmarkClass::Lighthouse => "tower",
+            LandmarkClass::Chapel => "chapel",
+            LandmarkClass::Windsock => "windsock",
+            LandmarkClass::Pier | LandmarkClass::Landmark => "generic",
+        };
+        self.find(by_class).or_else(|| self.find("generic"))
+    }
+}
+
+/// One model placed in the world, relative to the eye.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct ModelInstance {
+    /// Rotates (and scales) glTF model axes into NED: columns are the model's +X, +Y,
+    /// +Z in NED.
+    pub ned_from_model: [[f32; 3]; 3],
+    /// The model's origin (its base) in the eye's NED frame, metres.
+    pub origin_ned_m: [f32; 3],
+    /// Which mesh of the library.
+    pub model: u32,
+}
+
+/// What the world looks like from one eye: the models of the landmarks, each standing
+/// upright on the local vertical below its anchor, its top at the anchor.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct WorldView {
+    /// The models, nearest last (painter's order does not matter: there is a depth
+    /// buffer).
+    pub instances: Vec<ModelInstance>,
+}
+
+impl WorldView {
+    /// Place the models of `landmarks` as seen from `eye` (a `LocalFrame` at the true
+    /// position), leaving out those hidden by the earth's curvature and those farther
+    /// than `max_range_m`.
+    pub fn place(
+        &mut self,
+        library: &ModelLibrary,
+        landmarks: &[Landmark],
+        eye: &LocalFrame,
+        max_range_m: f64,
+        scale: f64,
+    ) {
+        self.instances.clear();
+        let horizon_m = geo::horizon_distance_m(eye.origin.height_m, geo::STANDARD_REFRACTION_K);
+        for l in landmarks {
+            let Some(model) = library.for_landmark(l) else {
+                continue;
+            };
+            let top_ned = eye.to_ned(&l.position);
+            let range = top_ned.length();
+            if !(range.is_finite()
+                && range <= max_range_m
+                && range
+                    <= horizon_m
+                        + geo::horizon_distance_m(l.position.height_m, geo::STANDARD_REFRACTION_K))
+            {
+                continue;
+            }
+            // The landmark's own vertical, in the eye's NED frame (it tilts by the
+            // central angle between the two: 0.09° at 10 km).
+            let up_ecef = l.position.up_in_ecef();
+            let up = (eye.ned_from_ecef * up_ecef).normalize_or_zero();
+            // glTF's +Z (toward the viewer) points at the eye, so each model shows the
+            // side its file calls front; +X completes a right-handed frame.
+            let toward_eye = {
+                let h = -top_ned - up * (-top_ned).dot(up);
+                h.try_normalize().unwrap_or(DVec3::X)
+            };
+            let x = up.cross(toward_eye);
+            let m = DMat3::from_cols(x, up, toward_eye) * scale;
+            let top = f64::from(library.meshes[model as usize].top_m) * scale;
+            let origin = top_ned - up * top;
+            let m = m.as_mat3();
+            self.instances.push(ModelInstance {
+                ned_from_model: [
+                    m.x_axis.to_array(),
+                    m.y_axis.to_array(),
+                    m.z_axis.to_array(),
+                ],
+                origin_ned_m: origin.as_vec3().to_array(),
+                model,
+            });
+        }
+        // Farthest first, so translucent haze blends over what is behind (and equal
+        // depths resolve the same way every frame).
+        self.instances.sort_by(|a, b| {
+            let d = |i: &ModelInstance| Vec3::from_array(i.origin_ned_m).length_squared();
+            d(b).total_cmp(&d(a))
+        });
+    }
+}
