@@ -288,6 +288,69 @@ fn frame(c: &mut Criterion) {
     g.finish();
 }
 
+/// The whole viewer frame headless, as the window draws it: the session's pose, labels,
+/// the world, the HUD, the egui panel and plots, drawn and read back.
+fn viewer_frame(c: &mut Criterion) {
+    use sightline::display::{DisplayConfig, DisplayKind};
+    use sightline::fusion::{Mode, TrackerConfig};
+    use sightline::live::{Live, SourceSpec};
+    use sightline::sensors::simulate::{Rig, RigParams, Scenario};
+    use sightline::ui::{HeadlessViewer, Viewer, raw_input};
+    let site = sightline::landmarks::bundled_site("hrl-254")
+        .expect("bundled")
+        .expect("loads");
+    let params = RigParams::default();
+    let profile = Rig::new(Scenario::Session, &site, &params, 1, None).ideal_profile();
+    let mut g = c.benchmark_group("viewer frame 1280x720, HRL site, simulated rig");
+    g.sample_size(30);
+    for kind in [
+        DisplayKind::Hmd,
+        DisplayKind::Handheld,
+        DisplayKind::Monitor,
+    ] {
+        let spec = SourceSpec::Sim {
+            scenario: Scenario::Session,
+            seed: 1,
+            duration_s: Some(3600.0),
+            params: Box::new(params.clone()),
+        };
+        let tracker = TrackerConfig {
+            profile: profile.clone(),
+            ..TrackerConfig::default()
+        };
+        let live = Live::start(&spec, site.clone(), tracker, Mode::Stabilized, 1.0 / 60.0)
+            .expect("starts");
+        let models = sightline::world::ModelLibrary::bundled().expect("models");
+        let mut viewer = Viewer::new(live, DisplayConfig::new(kind), models, 60.0);
+        let Ok(mut gpu) = HeadlessViewer::new(&mut viewer) else {
+            eprintln!("no GPU adapter: skipping the viewer benchmark");
+            return;
+        };
+        let start = std::time::Instant::now();
+        g.bench_function(format!("{kind:?}: frame, draw and read back"), |b| {
+            b.iter(|| {
+                let input = raw_input(1280, 720, start.elapsed().as_secs_f64(), Vec::new());
+                black_box(
+                    gpu.frame(&mut viewer, input, 1280, 720, 1.0 / 60.0)
+                        .expect("renders")
+                        .1
+                        .len(),
+                )
+            })
+        });
+        g.bench_function(format!("{kind:?}: frame only (CPU)"), |b| {
+            b.iter(|| {
+                let input = raw_input(1280, 720, start.elapsed().as_secs_f64(), Vec::new());
+                let mut f = viewer.frame(input, 1280, 720, 1.0 / 60.0);
+                f.textures.clear();
+                black_box(f.egui.len())
+            })
+        });
+        viewer.live.stop();
+    }
+    g.finish();
+}
+
 criterion_group! {
     name = benches;
     // Criterion's reports draw with plotters, which this crate builds without system
@@ -296,6 +359,6 @@ criterion_group! {
         sightline::plot::register_fonts();
         Criterion::default()
     };
-    targets = geodesy, layout, queries, frame
+    targets = geodesy, layout, queries, frame, viewer_frame
 }
 criterion_main!(benches);

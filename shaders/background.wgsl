@@ -10,9 +10,13 @@ struct Globals {
     ned_from_camera_0: vec4<f32>,
     ned_from_camera_1: vec4<f32>,
     ned_from_camera_2: vec4<f32>,
+    // xy: the camera image's size in pixels.
+    image_size: vec4<f32>,
 };
 
 @group(0) @binding(0) var<uniform> globals: Globals;
+// The handheld camera's picture (fs_camera).
+@group(0) @binding(2) var camera_image: texture_2d<f32>;
 
 struct Varyings {
     @builtin(position) position: vec4<f32>,
@@ -55,4 +59,14 @@ fn sky_color(sin_elevation: f32, sin_dip: f32) -> vec3<f32> {
 fn fs_main(v: Varyings) -> @location(0) vec4<f32> {
     let sin_elevation = -v.ray.z * inverseSqrt(dot(v.ray, v.ray));
     return vec4<f32>(sky_color(sin_elevation, globals.viewport_focal_dip.w), 1.0);
+}
+
+// The handheld camera's picture, stretched to the target, nearest texel (one load per
+// pixel: cheap on a software rasterizer). The image is sRGB-encoded like the target.
+@fragment
+fn fs_camera(v: Varyings) -> @location(0) vec4<f32> {
+    let size = globals.image_size.xy;
+    let texel = vec2<i32>(v.position.xy * size / globals.viewport_focal_dip.xy);
+    let clamped = clamp(texel, vec2<i32>(0, 0), vec2<i32>(size) - vec2<i32>(1, 1));
+    return vec4<f32>(textureLoad(camera_image, clamped, 0).rgb, 1.0);
 }

@@ -5,9 +5,11 @@
 //! The layers below `render` (`geo`, `attitude`, `camera`, `landmarks`, `layout`, `text`)
 //! know nothing of windows, GPUs or egui and are usable as a library.
 
+pub mod app;
 pub mod attitude;
 pub mod calib;
 pub mod camera;
+pub mod display;
 pub mod eval;
 pub mod frame;
 pub mod fusion;
@@ -15,10 +17,13 @@ pub mod geo;
 pub mod headless;
 pub mod landmarks;
 pub mod layout;
+pub mod live;
+pub mod pacing;
 pub mod params;
 pub mod plot;
 pub mod profile;
 pub mod render;
 pub mod sensors;
 pub mod text;
+pub mod ui;
 pub mod world;

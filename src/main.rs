@@ -6,6 +6,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 
+mod cli_view;
+
 use sightline::attitude::EulerZyx;
 use sightline::camera::{Camera, View};
 use sightline::frame::{FrameStyle, HudText};
@@ -18,7 +20,7 @@ use sightline::profile::Profile;
 use sightline::render::scene::BackgroundKind;
 use sightline::sensors::decode::{self, StreamKind};
 use sightline::sensors::log::LogError;
-use sightline::sensors::serial::{DeviceConfig, DeviceKind, DeviceStatus};
+use sightline::sensors::serial::{DeviceConfig, DeviceStatus};
 use sightline::sensors::simulate::{RigParams, Scenario};
 
 #[derive(Parser)]
@@ -34,6 +36,9 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// The viewer (what `sightline` alone runs): the labels over the world, stable as
+    /// the head moves, with the panel (Tab), the modes (1, 2, 3) and live calibration.
+    View(Box<cli_view::ViewArgs>),
     /// Render one frame headless: a PNG and, if asked, the labels as JSON.
     Render(RenderArgs),
     /// Decoded records of a raw NMEA/TCM2 capture or a session log, as JSON lines.
@@ -558,6 +563,26 @@ struct ReplayArgs {
     /// Print the summary as JSON on standard output.
     #[arg(long)]
     json: bool,
+    /// Render the view headless at the display rate (--frame-rate, default 60 Hz) into
+    /// this folder as PNGs: labels with the tracked pose over the world drawn with the
+    /// log's truth. Instead of the CSV.
+    #[arg(long)]
+    frames: Option<PathBuf>,
+    /// With --frames: the landmarks (default: the bundled HRL Bldg. 254 site).
+    #[arg(long)]
+    landmarks: Option<PathBuf>,
+    /// With --frames: the display.
+    #[arg(long, value_enum, default_value_t = sightline::display::DisplayKind::Monitor)]
+    display: sightline::display::DisplayKind,
+    /// With --frames: image size, WIDTHxHEIGHT pixels.
+    #[arg(long, default_value = "1280x720", value_parser = parse_size)]
+    size: (u32, u32),
+    /// With --frames: start this many seconds into the log.
+    #[arg(long, default_value_t = 0.0)]
+    start_s: f64,
+    /// With --frames: at most this many frames.
+    #[arg(long, default_value_t = 600)]
+    max_frames: u64,
 }
 
 fn replay(args: &ReplayArgs) -> Result<()> {
@@ -626,6 +651,39 @@ fn replay(args: &ReplayArgs) -> Result<()> {
             eprintln!("(further bad lines counted, not shown)");
         }
     };
+    if let Some(dir) = &args.frames {
+        let site = load_landmarks(args.landmarks.as_deref())?;
+        let display = sightline::display::DisplayConfig::new(args.display);
+        if !(args.start_s.is_finite() && args.start_s >= 0.0) {
+            bail!(
+                "--start-s {}: must be a non-negative number of seconds",
+                args.start_s
+            );
+        }
+        let s = sightline::display::write_log_frames(
+            &args.log,
+            dir,
+            config,
+            args.mode,
+            &site,
+            &display,
+            args.size,
+            options.frame_rate_hz.unwrap_or(60.0),
+            args.start_s,
+            args.max_frames,
+            &mut on_error,
+        )?;
+        eprintln!(
+            "{}: {} frames ({} with the truth's world) into {} on {}; {} bad lines",
+            args.log.display(),
+            s.frames,
+            s.with_truth,
+            dir.display(),
+            s.adapter,
+            s.bad_lines
+        );
+        return Ok(());
+    }
     let mut sink: Option<Box<dyn std::io::Write>> = match args.out.as_deref() {
         Some(p) if p == Path::new("-") => Some(Box::new(std::io::BufWriter::with_capacity(
             1 << 16,
@@ -769,24 +827,8 @@ fn simulate(args: &SimulateArgs) -> Result<()> {
 
 #[derive(clap::Args)]
 struct RecordArgs {
-    /// The GPS receiver's port (NMEA 0183).
-    #[arg(long)]
-    gps: Option<String>,
-    /// GPS baud rate (4800, 9600, 38400, ...).
-    #[arg(long, default_value_t = DeviceKind::Gps.default_baud())]
-    gps_baud: u32,
-    /// The TCM2 compass/tilt sensor's port.
-    #[arg(long)]
-    compass: Option<String>,
-    /// Compass baud rate (the TCM2 runs at 9600 8N1).
-    #[arg(long, default_value_t = DeviceKind::Compass.default_baud())]
-    compass_baud: u32,
-    /// The gyro/IMU's port (lines `gyro gx gy gz`, `accel …`, `mag …`).
-    #[arg(long)]
-    imu: Option<String>,
-    /// IMU baud rate (up to 921600).
-    #[arg(long, default_value_t = DeviceKind::Imu.default_baud())]
-    imu_baud: u32,
+    #[command(flatten)]
+    devices: cli_view::DeviceArgs,
     /// The session log to write (`.gz` for gzip).
     #[arg(long)]
     out: PathBuf,
@@ -796,23 +838,7 @@ struct RecordArgs {
 }
 
 fn record(args: &RecordArgs) -> Result<()> {
-    let mut devices = Vec::new();
-    for (kind, port, baud) in [
-        (DeviceKind::Gps, &args.gps, args.gps_baud),
-        (DeviceKind::Compass, &args.compass, args.compass_baud),
-        (DeviceKind::Imu, &args.imu, args.imu_baud),
-    ] {
-        if let Some(port) = port {
-            if baud == 0 || baud > 4_000_000 {
-                bail!("--{}-baud {baud}: not a serial baud rate", kind.name());
-            }
-            devices.push(DeviceConfig {
-                kind,
-                port: port.clone(),
-                baud,
-            });
-        }
-    }
+    let devices = args.devices.devices()?;
     if devices.is_empty() {
         bail!("give at least one of --gps, --compass, --imu");
     }
@@ -972,7 +998,7 @@ struct RenderArgs {
     no_hud: bool,
 }
 
-fn parse_size(s: &str) -> Result<(u32, u32), String> {
+pub(crate) fn parse_size(s: &str) -> Result<(u32, u32), String> {
     let (w, h) = s
         .split_once(['x', 'X'])
         .ok_or_else(|| format!("{s:?}: expected WIDTHxHEIGHT, e.g. 1280x720"))?;
@@ -986,7 +1012,7 @@ fn parse_size(s: &str) -> Result<(u32, u32), String> {
     Ok((parse(w)?, parse(h)?))
 }
 
-fn load_landmarks(path: Option<&Path>) -> Result<LandmarkSet> {
+pub(crate) fn load_landmarks(path: Option<&Path>) -> Result<LandmarkSet> {
     match path {
         Some(p) => Ok(landmarks::load_geojson(p)?),
         None => landmarks::bundled_site("hrl-254")
@@ -1096,40 +1122,21 @@ fn render(args: &RenderArgs) -> Result<()> {
     Ok(())
 }
 
-/// The main job until the live viewer lands: the default site's view to a PNG.
+/// The main job: the viewer with its defaults (the HRL site, the simulated rig,
+/// stabilized).
 fn default_view() -> Result<()> {
-    let out = PathBuf::from("sightline-view.png");
-    let args = RenderArgs {
-        landmarks: None,
-        gazetteer: None,
-        lat: None,
-        lon: None,
-        height: None,
-        // Toward the Malibu Civic Center: the Lifeguard Station, Serra Retreat Chapel and
-        // the Jon Douglas Realty Building, as in the paper's figures.
-        heading: 135.0,
-        pitch: -4.0,
-        roll: 0.0,
-        hfov_deg: 40.0,
-        size: (1280, 720),
-        out: out.clone(),
-        labels_out: Some(PathBuf::from("sightline-view.labels.json")),
-        background: BackgroundKind::Sky,
-        max_labels: 10,
-        max_range_m: 100_000.0,
-        refraction_k: sightline::geo::STANDARD_REFRACTION_K,
-        renderer: RendererKind::Gpu,
-        no_hud: false,
-    };
-    render(&args)?;
-    println!("{}", std::fs::canonicalize(&out).unwrap_or(out).display());
-    Ok(())
+    let cli = Cli::parse_from(["sightline", "view"]);
+    match cli.command {
+        Some(Command::View(args)) => cli_view::view(&args),
+        _ => unreachable!("`view` parses as the view command"),
+    }
 }
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         None => default_view(),
+        Some(Command::View(args)) => cli_view::view(args),
         Some(Command::Render(args)) => render(args),
         Some(Command::Decode(args)) => decode(args),
         Some(Command::Record(args)) => record(args),

@@ -323,3 +323,88 @@ impl WorldView {
         });
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geo::Geodetic;
+
+    #[test]
+    fn the_bundled_models_load_with_their_heights() {
+        let lib = ModelLibrary::bundled().expect("bundled models load");
+        // Heights as tools/make_models.py builds them, metres.
+        for (name, top) in [
+            ("building", 14.0),
+            ("tower", 45.0),
+            ("chapel", 28.0),
+            // The sock hangs at 5.6 m with a 0.45 m mouth.
+            ("windsock", 6.05),
+            ("generic", 15.0),
+        ] {
+            let m = &lib.meshes[lib.find(name).expect(name) as usize];
+            assert!((m.top_m - top).abs() < 1e-3, "{name}: {}", m.top_m);
+            assert_eq!(m.indices.len() % 3, 0);
+            assert!(m.vertices.iter().all(|v| {
+                let n = Vec3::from_array(v.normal);
+                (n.length() - 1.0).abs() < 1e-4
+            }));
+        }
+    }
+
+    #[test]
+    fn a_broken_model_is_an_error_naming_it() {
+        let e = Mesh::from_glb("tower.glb", b"glTF not really").expect_err("garbage");
+        assert!(e.to_string().starts_with("tower.glb: "), "{e}");
+        let empty = br#"{"asset":{"version":"2.0"},"scenes":[{"nodes":[]}],"scene":0}"#;
+        let e = Mesh::from_glb("empty.gltf", empty).expect_err("no triangles");
+        assert!(e.to_string().contains("no triangles"), "{e}");
+    }
+
+    #[test]
+    fn models_stand_on_the_ground_below_their_anchor_and_face_the_eye() {
+        let lib = ModelLibrary::bundled().expect("models");
+        let eye = Geodetic::from_degrees(34.0452, -118.6938, 161.7);
+        let tower = Landmark {
+            id: "t".into(),
+            name: "T".into(),
+            class: LandmarkClass::Tower,
+            priority: 5,
+            model: None,
+            description: None,
+            // 2 km east, top 60 m above sea level.
+            position: LocalFrame::new(eye).to_geodetic(DVec3::new(0.0, 2000.0, -60.0 + 161.7)),
+            approximate: false,
+        };
+        let place = Landmark {
+            class: LandmarkClass::Place,
+            ..tower.clone()
+        };
+        let mut view = WorldView::default();
+        view.place(
+            &lib,
+            &[tower.clone(), place],
+            &LocalFrame::new(eye),
+            100_000.0,
+            1.0,
+        );
+        assert_eq!(view.instances.len(), 1, "places get no model");
+        let i = view.instances[0];
+        assert_eq!(i.model, lib.find("tower").expect("tower"));
+        let top = Vec3::from_array(i.origin_ned_m)
+            + Mat3::from_cols_array_2d(&i.ned_from_model) * Vec3::new(0.0, 45.0, 0.0);
+        let anchor = LocalFrame::new(eye).to_ned(&tower.position).as_vec3();
+        // The model's top is the anchor (f32 at 2 km: millimetres).
+        assert!((top - anchor).length() < 0.01, "{top} vs {anchor}");
+        // glTF +Z (the model's front) points back toward the eye (west).
+        let front = Mat3::from_cols_array_2d(&i.ned_from_model) * Vec3::Z;
+        assert!(front.y < -0.99, "{front}");
+        // Beyond the horizon: hidden (from 161.7 m the sea horizon is ~48 km; a 60 m
+        // tower 200 km away is far below it).
+        let far = Landmark {
+            position: Geodetic::from_degrees(34.0452, -116.5, 60.0),
+            ..tower
+        };
+        view.place(&lib, &[far], &LocalFrame::new(eye), 1e6, 1.0);
+        assert!(view.instances.is_empty());
+    }
+}

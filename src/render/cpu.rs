@@ -113,6 +113,11 @@ pub fn render_rgba(scene: &Scene, text: &Text) -> Vec<u8> {
                     }
                 }
             }
+            k if k == QuadKind::Fill as u32 => {
+                if let Some(rect) = tiny_skia::Rect::from_ltrb(q.a[0], q.a[1], q.b[0], q.b[1]) {
+                    pixmap.fill_rect(rect, &paint(q.color), Transform::identity(), None);
+                }
+            }
             k if k == QuadKind::Line as u32 => {
                 let mut pb = PathBuilder::new();
                 pb.move_to(q.a[0], q.a[1]);

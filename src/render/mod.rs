@@ -53,13 +53,33 @@ pub enum RenderError {
 struct Globals {
     viewport_focal_dip: [f32; 4],
     ned_from_camera: [[f32; 4]; 3],
+    /// The camera image's width and height, pixels (zw unused).
+    image_size: [f32; 4],
+}
+
+/// A fragment-stage 2D texture read texel by texel (no sampler).
+fn texture_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::FRAGMENT,
+        ty: wgpu::BindingType::Texture {
+            sample_type: wgpu::TextureSampleType::Float { filterable: false },
+            view_dimension: wgpu::TextureViewDimension::D2,
+            multisampled: false,
+        },
+        count: None,
+    }
 }
 
 /// The GPU renderer: pipelines, the glyph atlas texture and the instance buffer.
 pub struct Renderer {
     background: wgpu::RenderPipeline,
-    /// By [`QuadKind`]: boxes, glyphs, lines.
-    quads: [wgpu::RenderPipeline; 3],
+    camera_pipeline: wgpu::RenderPipeline,
+    layout: wgpu::BindGroupLayout,
+    atlas_view: wgpu::TextureView,
+    camera: (u32, u32, wgpu::Texture),
+    /// By [`QuadKind`]: boxes, glyphs, lines, fills.
+    quads: [wgpu::RenderPipeline; 4],
     globals: wgpu::Buffer,
     atlas: wgpu::Texture,
     bind_group: wgpu::BindGroup,
@@ -117,16 +137,9 @@ impl Renderer {
                     },
                     count: None,
                 },
-                wgpu::BindGroupLayoutEntry {
-                    binding: 1,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Float { filterable: false },
-                        view_dimension: wgpu::TextureViewDimension::D2,
-                        multisampled: false,
-                    },
-                    count: None,
-                },
+                // The glyph atlas and the camera picture, both read with textureLoad.
+                texture_entry(1),
+                texture_entry(2),
             ],
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -201,6 +214,15 @@ impl Renderer {
             None,
             false,
         );
+        let camera_pipeline = pipeline(
+            "sightline camera image",
+            &background_module,
+            "fs_camera",
+            &[],
+            wgpu::PrimitiveTopology::TriangleList,
+            None,
+            false,
+        );
         let mesh_attributes = wgpu::vertex_attr_array![
             0 => Float32x3, 1 => Float32x3, 2 => Float32x4
         ];
@@ -236,7 +258,7 @@ impl Renderer {
             step_mode: wgpu::VertexStepMode::Instance,
             attributes: &quad_attributes,
         })];
-        let quads = ["fs_box", "fs_glyph", "fs_line"].map(|entry| {
+        let quads = ["fs_box", "fs_glyph", "fs_line", "fs_fill"].map(|entry| {
             pipeline(
                 entry,
                 &quads_module,
@@ -268,25 +290,17 @@ impl Renderer {
             view_formats: &[],
         });
         let atlas_view = atlas.create_view(&wgpu::TextureViewDescriptor::default());
-        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("sightline globals"),
-            layout: &layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: globals.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: wgpu::BindingResource::TextureView(&atlas_view),
-                },
-            ],
-        });
+        let camera = Self::camera_texture(device, 1, 1);
+        let bind_group = Self::bind_group(device, &layout, &globals, &atlas_view, &camera);
         let instance_capacity = 1024;
         let instances = Self::instance_buffer(device, instance_capacity);
         let model_capacity = 64;
         let model_instances = Self::model_buffer(device, model_capacity);
         Self {
+            camera_pipeline,
+            layout,
+            atlas_view,
+            camera: (1, 1, camera),
             world,
             meshes: None,
             model_instances,
@@ -310,6 +324,96 @@ impl Renderer {
             usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         })
+    }
+
+    fn camera_texture(device: &wgpu::Device, width: u32, height: u32) -> wgpu::Texture {
+        device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("sightline camera image"),
+            size: wgpu::Extent3d {
+                width,
+                height,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: OFFSCREEN_FORMAT,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+        })
+    }
+
+    fn bind_group(
+        device: &wgpu::Device,
+        layout: &wgpu::BindGroupLayout,
+        globals: &wgpu::Buffer,
+        atlas: &wgpu::TextureView,
+        camera: &wgpu::Texture,
+    ) -> wgpu::BindGroup {
+        let camera_view = camera.create_view(&wgpu::TextureViewDescriptor::default());
+        device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("sightline globals"),
+            layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: globals.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::TextureView(atlas),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: wgpu::BindingResource::TextureView(&camera_view),
+                },
+            ],
+        })
+    }
+
+    /// The handheld camera's newest picture (tightly packed RGBA8, sRGB-encoded), drawn
+    /// behind scenes whose background is [`BackgroundKind::Camera`].
+    pub fn set_camera_image(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        width: u32,
+        height: u32,
+        rgba: &[u8],
+    ) {
+        if width == 0 || height == 0 || rgba.len() != (width * height * 4) as usize {
+            return;
+        }
+        if (self.camera.0, self.camera.1) != (width, height) {
+            let texture = Self::camera_texture(device, width, height);
+            self.bind_group = Self::bind_group(
+                device,
+                &self.layout,
+                &self.globals,
+                &self.atlas_view,
+                &texture,
+            );
+            self.camera = (width, height, texture);
+        }
+        queue.write_texture(
+            wgpu::TexelCopyTextureInfo {
+                texture: &self.camera.2,
+                mip_level: 0,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            rgba,
+            wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(width * 4),
+                rows_per_image: None,
+            },
+            wgpu::Extent3d {
+                width,
+                height,
+                depth_or_array_layers: 1,
+            },
+        );
     }
 
     fn model_buffer(device: &wgpu::Device, capacity: u64) -> wgpu::Buffer {
@@ -417,6 +521,7 @@ impl Renderer {
                 m.y_axis.extend(0.0).to_array(),
                 m.z_axis.extend(0.0).to_array(),
             ],
+            image_size: [self.camera.0 as f32, self.camera.1 as f32, 0.0, 0.0],
         };
         queue.write_buffer(&self.globals, 0, bytemuck::bytes_of(&globals));
         if self.atlas_generation != text.generation() {
@@ -491,9 +596,16 @@ impl Renderer {
             multiview_mask: None,
         });
         pass.set_bind_group(0, &self.bind_group, &[]);
-        if bg.kind == BackgroundKind::Sky {
-            pass.set_pipeline(&self.background);
-            pass.draw(0..3, 0..1);
+        match bg.kind {
+            BackgroundKind::Sky => {
+                pass.set_pipeline(&self.background);
+                pass.draw(0..3, 0..1);
+            }
+            BackgroundKind::Camera => {
+                pass.set_pipeline(&self.camera_pipeline);
+                pass.draw(0..3, 0..1);
+            }
+            BackgroundKind::Black => {}
         }
         if let (Some(meshes), true) = (&self.meshes, models > 0) {
             pass.set_pipeline(&self.world);
@@ -548,6 +660,8 @@ pub struct Offscreen {
     target: Option<(u32, u32, wgpu::Texture, wgpu::Buffer)>,
     /// The adapter's name and backend, for reports.
     pub adapter: String,
+    /// Whether the adapter is a software rasterizer (llvmpipe, lavapipe, WARP).
+    pub software: bool,
 }
 
 /// Bytes per row of a readback, padded to wgpu's 256-byte copy alignment.
@@ -581,6 +695,7 @@ impl Offscreen {
             renderer,
             target: None,
             adapter: format!("{} ({:?})", info.name, info.backend),
+            software: info.device_type == wgpu::DeviceType::Cpu,
         })
     }
 
@@ -615,6 +730,12 @@ impl Offscreen {
     /// benchmark of the drawing alone measures).
     pub fn draw(&mut self, scene: &Scene, text: &Text) -> Result<(), RenderError> {
         self.submit(scene, text, false, &mut |_, _, _, _| {})
+    }
+
+    /// The handheld camera's newest picture (see [`Renderer::set_camera_image`]).
+    pub fn set_camera_image(&mut self, width: u32, height: u32, rgba: &[u8]) {
+        self.renderer
+            .set_camera_image(&self.device, &self.queue, width, height, rgba);
     }
 
     /// Upload the models the scenes' world refers to.

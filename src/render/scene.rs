@@ -15,6 +15,10 @@ pub enum BackgroundKind {
     /// A plain sky and ground meeting at the true horizon (dip included).
     #[default]
     Sky,
+    /// The handheld camera's picture (`Renderer::set_camera_image`), scaled to fill the
+    /// target. The CPU reference draws it black.
+    #[value(skip)]
+    Camera,
 }
 
 /// The background and what it needs to know of the view.
@@ -40,6 +44,8 @@ pub enum QuadKind {
     Glyph = 1,
     /// A line from `a` to `b`, `width` pixels wide, round-free butt ends.
     Line = 2,
+    /// A plain rectangle from `a` to `b` (whole pixels), no edge: a panel's backdrop.
+    Fill = 3,
 }
 
 /// One instance of the quad pipeline (also the GPU's vertex layout).
@@ -86,6 +92,22 @@ impl Quad {
             color: fill,
             border_color: border,
             kind: QuadKind::Box as u32,
+            pad: [0; 3],
+        }
+    }
+
+    /// A plain rectangle (see [`QuadKind::Fill`]).
+    #[must_use]
+    pub fn fill(min: Vec2, max: Vec2, color: Rgba) -> Self {
+        Self {
+            a: min.round().to_array(),
+            b: max.round().to_array(),
+            uv: [0.0; 2],
+            radius_or_width: 0.0,
+            border_px: 0.0,
+            color,
+            border_color: [0.0; 4],
+            kind: QuadKind::Fill as u32,
             pad: [0; 3],
         }
     }

@@ -1,0 +1,425 @@
+//! The viewer without a window: the full view (world, labels, HUD, the egui panel and
+//! plots) rendered headless on the software rasterizer through the same path as the
+//! window; the keys and panel actions against a running session; live calibration from a
+//! simulated calibration run replayed fast.
+
+use std::time::{Duration, Instant};
+
+use sightline::display::{DisplayConfig, DisplayKind};
+use sightline::fusion::{FilterKind, Mode, PaperGains, TrackerConfig};
+use sightline::landmarks::{self, LandmarkSet};
+use sightline::live::{Capture, Live, SourceSpec};
+use sightline::sensors::simulate::{Rig, RigParams, Scenario};
+use sightline::ui::{HeadlessViewer, UiAction, Viewer, key_press, raw_input};
+use sightline::world::ModelLibrary;
+
+const W: u32 = 1280;
+const H: u32 = 720;
+
+fn hrl() -> LandmarkSet {
+    landmarks::bundled_site("hrl-254")
+        .expect("bundled")
+        .expect("loads")
+}
+
+/// A simulated rig with its ideal calibration (so the test measures the tracker and the
+/// viewer, not the calibration).
+fn sim_viewer(display: DisplayKind, seed: u64) -> Viewer {
+    let site = hrl();
+    let params = RigParams::default();
+    let profile = Rig::new(Scenario::Session, &site, &params, seed, None).ideal_profile();
+    let spec = SourceSpec::Sim {
+        scenario: Scenario::Session,
+        seed,
+        duration_s: Some(600.0),
+        params: Box::new(params),
+    };
+    let tracker = TrackerConfig {
+        profile,
+        ..TrackerConfig::default()
+    };
+    let live = Live::start(&spec, site, tracker, Mode::Stabilized, 1.0 / 60.0).expect("starts");
+    Viewer::new(
+        live,
+        DisplayConfig::new(display),
+        ModelLibrary::bundled().expect("models"),
+        60.0,
+    )
+}
+
+/// Run `frames` frames at 60 Hz of wall time (the session runs on the wall clock),
+/// pressing `keys` at the given frames; the last frame's pixels.
+fn run(
+    viewer: &mut Viewer,
+    gpu: &mut HeadlessViewer,
+    frames: u32,
+    keys: &[(u32, egui::Key)],
+) -> Vec<u8> {
+    run_measured(viewer, gpu, frames, keys).0
+}
+
+/// [`run`], also returning each frame's typical (median) registration error, degrees.
+fn run_measured(
+    viewer: &mut Viewer,
+    gpu: &mut HeadlessViewer,
+    frames: u32,
+    keys: &[(u32, egui::Key)],
+) -> (Vec<u8>, Vec<f64>) {
+    let start = Instant::now();
+    let mut last = Vec::new();
+    let mut typical = Vec::new();
+    for k in 0..frames {
+        let due = start + Duration::from_secs_f64(f64::from(k) / 60.0);
+        std::thread::sleep(due.saturating_duration_since(Instant::now()));
+        let events = keys
+            .iter()
+            .filter(|(at, _)| *at == k)
+            .flat_map(|(_, key)| key_press(*key))
+            .collect();
+        let input = raw_input(W, H, start.elapsed().as_secs_f64(), events);
+        let (_, rgba) = gpu.frame(viewer, input, W, H, 1.0 / 60.0).expect("renders");
+        last = rgba;
+        if let Some(r) = viewer.live.registration {
+            typical.push(r.frame_typical_deg);
+        }
+    }
+    (last, typical)
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    assert!(!v.is_empty(), "no frame had landmarks in the true view");
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn mean_rgb(rgba: &[u8], x0: u32, x1: u32, y0: u32, y1: u32) -> [f64; 3] {
+    let mut sum = [0.0; 3];
+    let mut n = 0.0;
+    for y in y0..y1 {
+        for x in x0..x1 {
+            let i = ((y * W + x) * 4) as usize;
+            for c in 0..3 {
+                sum[c] += f64::from(rgba[i + c]);
+            }
+            n += 1.0;
+        }
+    }
+    sum.map(|s| s / n)
+}
+
+#[test]
+fn the_full_view_renders_headless_with_the_panel_and_the_keys_work() {
+    let mut viewer = sim_viewer(DisplayKind::Monitor, 1);
+    let Ok(mut gpu) = HeadlessViewer::new(&mut viewer) else {
+        panic!("no GPU adapter: install Mesa's software rasterizer (mesa-vulkan-drivers)");
+    };
+    // Two seconds for the filter to settle (eval's warm-up), then one measured.
+    let _ = run(&mut viewer, &mut gpu, 120, &[]);
+    let (rgba, stabilized) = run_measured(&mut viewer, &mut gpu, 60, &[]);
+    let out = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("viewer-monitor.png");
+    sightline::render::write_png(&out, W, H, &rgba).expect("writes");
+
+    // The panel's backdrop on the left: dark, near PANEL_BACKDROP (0.07 of full scale,
+    // ~18 counts; text and widgets brighten it a little).
+    let panel = mean_rgb(&rgba, 10, 300, 100, 700);
+    assert!(
+        panel.iter().all(|&c| c < 70.0),
+        "panel backdrop {panel:?} ({})",
+        out.display()
+    );
+    // The sky in the middle, above the horizon: the sky shader's blue (DESIGN: sky above
+    // the true horizon, brighter and bluer than the ground).
+    let mut sky = 0;
+    let mut area = 0;
+    for y in 62..200 {
+        for x in 380..900 {
+            let i = ((y * W + x) * 4) as usize;
+            let (r, b) = (rgba[i], rgba[i + 2]);
+            sky += usize::from(b > 150 && b > r.saturating_add(20));
+            area += 1;
+        }
+    }
+    assert!(
+        sky * 3 > area,
+        "{sky} of {area} pixels sky-blue ({})",
+        out.display()
+    );
+
+    // Labels: the HRL site from its patio has landmarks in view, some labelled.
+    assert!(
+        viewer.labels().iter().any(|l| l.shown),
+        "no label shown ({})",
+        out.display()
+    );
+    // The registration error, measured against the rig's truth at display time: the
+    // stabilized mode's goal (typical ≤ 0.3°, docs/results.md) with margin for a loaded
+    // test machine.
+    let stabilized = median(stabilized);
+    assert!(stabilized < 1.0, "stabilized typical {stabilized:.2}°");
+    assert!(viewer.stats.frames == 180);
+
+    // Keys: 1 is raw (the paper's first demonstration mode), Tab hides the panel.
+    let (rgba, raw) = run_measured(
+        &mut viewer,
+        &mut gpu,
+        60,
+        &[(0, egui::Key::Num1), (0, egui::Key::Tab)],
+    );
+    assert_eq!(viewer.live.mode, Mode::Raw);
+    assert!(!viewer.panel.visible);
+    let left = mean_rgb(&rgba, 10, 300, 100, 700);
+    assert!(
+        left.iter().sum::<f64>() > panel.iter().sum::<f64>() + 60.0,
+        "with the panel hidden the left shows the world: {left:?} vs {panel:?}"
+    );
+    // Raw mode: the compass alone, with the rig's 25° distortion uncorrected — the
+    // labels swim off their landmarks (the paper: "over ten degrees"; our sim's raw
+    // median is 4.6°, docs/results.md). Seed 1 looks past landmarks where the distortion
+    // is several degrees.
+    let raw = median(raw[10..].to_vec());
+    eprintln!("typical registration error: stabilized {stabilized:.2}°, raw {raw:.2}°");
+    assert!(
+        raw > 3.0 * stabilized && raw > 1.0,
+        "raw typical {raw:.2}° against stabilized {stabilized:.2}°"
+    );
+    let _ = run(&mut viewer, &mut gpu, 2, &[(0, egui::Key::Num3)]);
+    assert_eq!(viewer.live.mode, Mode::Stabilized);
+    viewer.live.stop();
+}
+
+#[test]
+fn the_hmd_display_is_black_behind_high_contrast_labels() {
+    let mut viewer = sim_viewer(DisplayKind::Hmd, 2);
+    let mut gpu = HeadlessViewer::new(&mut viewer).expect("adapter");
+    let rgba = run(&mut viewer, &mut gpu, 30, &[]);
+    // Optical see-through: black is transparent, so nothing but labels and the HUD is
+    // drawn; most of the image is exactly black.
+    let black = rgba
+        .chunks_exact(4)
+        .filter(|p| p[0] == 0 && p[1] == 0 && p[2] == 0)
+        .count();
+    assert!(
+        black as f64 > 0.6 * f64::from(W * H),
+        "{black} black pixels of {}",
+        W * H
+    );
+    assert!(!viewer.panel.visible, "the HMD starts without the panel");
+    assert!((viewer.display.hfov_deg - 30.0).abs() < 1e-12);
+    viewer.live.stop();
+}
+
+#[test]
+fn panel_actions_reach_the_session() {
+    let mut viewer = sim_viewer(DisplayKind::Monitor, 3);
+    // Let the session start.
+    std::thread::sleep(Duration::from_millis(300));
+    viewer.live.poll();
+    assert!(!viewer.act(&UiAction::SetFilter(FilterKind::Paper), W, H));
+    assert_eq!(viewer.live.filter, FilterKind::Paper);
+    let gains = PaperGains {
+        compass: 0.1,
+        gyro: 0.9,
+    };
+    viewer.act(&UiAction::SetGains(gains), W, H);
+    assert_eq!(viewer.live.gains, gains);
+    // Out-of-range gains are clamped to the paper's 0..=1.
+    viewer.act(
+        &UiAction::SetGains(PaperGains {
+            compass: 7.0,
+            gyro: -1.0,
+        }),
+        W,
+        H,
+    );
+    assert_eq!(
+        viewer.live.gains,
+        PaperGains {
+            compass: 1.0,
+            gyro: 0.0
+        }
+    );
+    // Save and load the profile.
+    let path = std::env::temp_dir().join(format!("sightline-viewer-{}.toml", std::process::id()));
+    viewer.act(&UiAction::SaveProfile(path.clone()), W, H);
+    let saved = sightline::profile::Profile::load(&path).expect("saved profile loads");
+    assert_eq!(saved, viewer.live.profile);
+    let mut other = saved.clone();
+    other.latency.compass_ms = 80.0;
+    other.save(&path).expect("saves");
+    viewer.act(&UiAction::LoadProfile(path.clone()), W, H);
+    assert!((viewer.live.profile.latency.compass_ms - 80.0).abs() < 1e-9);
+    let _ = std::fs::remove_file(&path);
+    // A profile that does not load is a message, and the session keeps its profile.
+    viewer.act(
+        &UiAction::LoadProfile("/nonexistent/profile.toml".into()),
+        W,
+        H,
+    );
+    assert!((viewer.live.profile.latency.compass_ms - 80.0).abs() < 1e-9);
+    assert!(
+        viewer
+            .panel
+            .messages
+            .iter()
+            .any(|m| m.contains("nonexistent")),
+        "{:?}",
+        viewer.panel.messages
+    );
+    // Playback.
+    viewer.act(&UiAction::Pause(true), W, H);
+    assert!(viewer.live.playback().expect("sim has playback").paused());
+    viewer.act(&UiAction::Speed(2.0), W, H);
+    assert!((viewer.live.playback().expect("playback").speed() - 2.0).abs() < 1e-12);
+    viewer.act(&UiAction::Pause(false), W, H);
+    // The window's own requests come back to it.
+    assert!(viewer.act(&UiAction::Screenshot, W, H));
+    assert!(viewer.act(&UiAction::ToggleFullscreen, W, H));
+    viewer.live.stop();
+}
+
+/// A simulated calibration run written to a log, replayed in real time at 64×.
+fn fast_log(scenario: Scenario, seed: u64, duration_s: Option<f64>) -> (std::path::PathBuf, Live) {
+    let site = hrl();
+    let path = std::env::temp_dir().join(format!(
+        "sightline-viewer-{:?}-{seed}-{}.log",
+        scenario,
+        std::process::id()
+    ));
+    sightline::sensors::simulate::simulate(
+        scenario,
+        &site,
+        &RigParams::default(),
+        seed,
+        duration_s,
+        &path,
+    )
+    .expect("simulates");
+    let live = Live::start(
+        &SourceSpec::Log(path.clone()),
+        site,
+        TrackerConfig::default(),
+        Mode::Stabilized,
+        1.0 / 60.0,
+    )
+    .expect("starts");
+    live.playback().expect("a log has playback").set_speed(64.0);
+    (path, live)
+}
+
+#[test]
+fn live_calibration_from_a_calibration_run_finds_the_rigs_latency_and_bias() {
+    let (path, mut live) = fast_log(Scenario::Calibration, 5, None);
+    // The calibration scenario is about 300 s: under 5 s at 64×.
+    let deadline = Instant::now() + Duration::from_mins(1);
+    while !live.worker_counts().3 {
+        assert!(Instant::now() < deadline, "the log did not finish");
+        live.poll();
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    live.poll();
+    assert_eq!(live.worker_counts().2, 0, "the tap dropped samples");
+    let site = live.site.clone();
+    live.calibration
+        .calibrate_in_background(&site)
+        .expect("starts");
+    let deadline = Instant::now() + Duration::from_mins(2);
+    while live.calibration.calibrating() {
+        assert!(Instant::now() < deadline, "calibration did not finish");
+        live.poll();
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // The rig's truth (RigParams::default): latency 92 ms, bias [0.3, -0.2, 0.15] °/s.
+    // The offline calibration of the same run is within 1 ms and 0.01 °/s
+    // (tools/calibration_accuracy.py); the live one reads the same samples.
+    let p = &live.profile;
+    assert!(
+        (p.latency.compass_ms - 92.0).abs() < 3.0,
+        "latency {}",
+        p.latency.compass_ms
+    );
+    for (b, want) in p.gyro.bias_dps.iter().zip([0.3, -0.2, 0.15]) {
+        assert!((b - want).abs() < 0.02, "bias {:?}", p.gyro.bias_dps);
+    }
+    assert_eq!(p.compass_map.correction_deg.len(), 72);
+    assert!(
+        live.last_report
+            .as_deref()
+            .is_some_and(|r| r.contains("compass latency"))
+    );
+    live.stop();
+    let _ = std::fs::remove_file(path);
+}
+
+#[test]
+fn a_bias_capture_while_the_head_moves_is_refused() {
+    let (path, mut live) = fast_log(Scenario::Session, 6, Some(60.0));
+    // Some seconds in: the session scenario pans and nods.
+    while live.now_s < 5.0 {
+        live.poll();
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let until_s = live.now_s + 5.0;
+    live.start_capture(Capture::Bias { until_s })
+        .expect("starts");
+    let before = live.profile.gyro.bias_dps;
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while live.calibration.capture.is_some() {
+        assert!(Instant::now() < deadline, "the capture did not end");
+        live.poll();
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    assert!(
+        live.profile.gyro.bias_dps.map(f64::to_bits) == before.map(f64::to_bits),
+        "a moving capture must not become the bias"
+    );
+    assert!(
+        live.calibration
+            .messages
+            .iter()
+            .any(|m| m.contains("moved")),
+        "{:?}",
+        live.calibration.messages
+    );
+    live.stop();
+    let _ = std::fs::remove_file(path);
+}
+
+#[test]
+fn the_handheld_camera_folder_is_drawn_behind_the_labels() {
+    // Two frames of a "camera": solid colours, written as PNGs (and one broken file,
+    // skipped and counted).
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("camera-folder");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("mkdir");
+    let (cw, ch) = (320, 180);
+    let solid = |rgb: [u8; 3]| -> Vec<u8> {
+        (0..cw * ch)
+            .flat_map(|_| [rgb[0], rgb[1], rgb[2], 255])
+            .collect()
+    };
+    sightline::render::write_png(&dir.join("000.png"), cw, ch, &solid([200, 40, 40])).expect("png");
+    sightline::render::write_png(&dir.join("001.png"), cw, ch, &solid([200, 40, 40])).expect("png");
+    std::fs::write(dir.join("002.png"), b"not a png").expect("writes");
+    let mut viewer = sim_viewer(DisplayKind::Handheld, 4);
+    let feed = sightline::display::ImageSequence::start(&dir, 30.0).expect("starts");
+    assert_eq!(feed.files, 3);
+    let bad = std::sync::Arc::clone(&feed.bad_files);
+    viewer.set_camera(feed);
+    let mut gpu = HeadlessViewer::new(&mut viewer).expect("adapter");
+    let rgba = run(&mut viewer, &mut gpu, 20, &[]);
+    // Most of the frame is the camera's red (labels and the HUD cover the rest); no sky.
+    let red = rgba
+        .chunks_exact(4)
+        .filter(|p| p[0] == 200 && p[1] == 40 && p[2] == 40)
+        .count();
+    assert!(red as f64 > 0.5 * f64::from(W * H), "{red} camera pixels");
+    assert!(bad.load(std::sync::atomic::Ordering::Relaxed) >= 1);
+    // An empty folder is an error naming it.
+    let empty = dir.join("empty");
+    std::fs::create_dir_all(&empty).expect("mkdir");
+    let e = sightline::display::ImageSequence::start(&empty, 30.0)
+        .err()
+        .expect("no images");
+    assert!(e.contains("empty") && e.contains("no PNG"), "{e}");
+    viewer.live.stop();
+}
