@@ -236,6 +236,11 @@ impl FrameBuilder {
             if !camera.contains(anchor) {
                 continue;
             }
+            // Under a panel: not labelled (its leader would point at nothing visible).
+            let [inset_left, _, inset_right, _] = style.label_inset_px;
+            if (anchor.x as f32) < inset_left || (anchor.x as f32) > w - inset_right {
+                continue;
+            }
             let l = &landmarks[i as usize];
             self.candidates.push(Candidate {
                 key: i,
@@ -467,7 +472,8 @@ impl FrameBuilder {
             Vec2::new(readout.min.x + 6.0, readout.min.y + 15.0),
             &mut self.glyphs,
         );
-        // Status line.
+        // Status line, clear of a panel on the left.
+        let x0 = self.style.label_inset_px[0].max(0.0);
         self.scratch = format!(
             "{}   pitch {:+.1}°  roll {:+.1}°   {}",
             hud.mode,
@@ -477,8 +483,8 @@ impl FrameBuilder {
         );
         let tw = self.text.width(Face::Regular, 12.0, &self.scratch);
         scene.quads.push(Quad::rounded_box(
-            Vec2::new(0.0, h - 22.0),
-            Vec2::new(tw + 16.0, h),
+            Vec2::new(x0, h - 22.0),
+            Vec2::new(x0 + tw + 16.0, h),
             0.0,
             PANEL,
             0.0,
@@ -488,7 +494,7 @@ impl FrameBuilder {
             Face::Regular,
             12.0,
             &self.scratch,
-            Vec2::new(8.0, h - 7.0),
+            Vec2::new(x0 + 8.0, h - 7.0),
             &mut self.glyphs,
         );
         for g in &self.glyphs {
