@@ -3,8 +3,9 @@
 //! With `Fifo` presentation a real display blocks the render thread until its vertical
 //! blank, so frames follow the display. Some presenters do not block (Xvfb, some
 //! compositors): then the pacer sleeps to its own 60 Hz (or the monitor's rate)
-//! deadlines. `Auto` watches the first frames: when they come much faster than the
-//! display's period, presenting does not block and the pacer's clock takes over.
+//! deadlines. `Auto` watches the frames after the first few (start-up is slow: shaders,
+//! glyphs): whenever the last [`AUTO_FRAMES`] came much faster than the display's
+//! period, presenting does not block, and the pacer's clock takes over for good.
 //!
 //! Knows nothing of windows; time is passed in, so it is tested without one.
 
@@ -23,8 +24,10 @@ pub enum PaceMode {
     Timer,
 }
 
-/// Frames watched before `Auto` decides.
+/// Frames watched before `Auto` decides (and the window it keeps watching).
 pub const AUTO_FRAMES: u32 = 30;
+/// Start-up frames `Auto` ignores.
+pub const AUTO_SKIP: u32 = 10;
 
 /// The pacer.
 #[derive(Clone, Debug)]
@@ -34,7 +37,7 @@ pub struct Pacer {
     mode: PaceMode,
     decided: Option<bool>,
     watched: u32,
-    watched_s: f64,
+    recent_s: VecDeque<f64>,
     last: Option<Instant>,
     next_deadline: Option<Instant>,
 }
@@ -57,7 +60,7 @@ impl Pacer {
                 PaceMode::Timer => Some(true),
             },
             watched: 0,
-            watched_s: 0.0,
+            recent_s: VecDeque::with_capacity(AUTO_FRAMES as usize),
             last: None,
             next_deadline: None,
         }
@@ -78,12 +81,20 @@ impl Pacer {
     /// A frame was presented at `now`.
     pub fn presented(&mut self, now: Instant) {
         if let Some(last) = self.last
-            && self.decided.is_none()
+            && self.mode == PaceMode::Auto
+            && self.decided != Some(true)
         {
             self.watched += 1;
-            self.watched_s += (now - last).as_secs_f64();
-            if self.watched >= AUTO_FRAMES {
-                let mean = self.watched_s / f64::from(self.watched);
+            if self.watched > AUTO_SKIP {
+                if self.recent_s.len() == AUTO_FRAMES as usize {
+                    self.recent_s.pop_front();
+                }
+                self.recent_s.push_back((now - last).as_secs_f64());
+            }
+            if self.recent_s.len() == AUTO_FRAMES as usize {
+                let mean = self.recent_s.iter().sum::<f64>() / f64::from(AUTO_FRAMES);
+                // A display that blocks never shows frames this much faster than its
+                // rate; one that does not, does as soon as a frame is quick.
                 self.decided = Some(mean < 0.75 * self.period_s);
             }
         }
@@ -218,7 +229,7 @@ mod tests {
         let mut p = Pacer::new(60.0, PaceMode::Auto);
         let t0 = Instant::now();
         // Frames every 2 ms: presenting clearly does not wait for a 16.7 ms vblank.
-        for k in 0..=AUTO_FRAMES {
+        for k in 0..=AUTO_SKIP + AUTO_FRAMES {
             assert_eq!(p.wait(t0), Duration::ZERO, "no sleeping before deciding");
             p.presented(t0 + Duration::from_millis(2 * u64::from(k)));
         }
@@ -237,11 +248,30 @@ mod tests {
     fn auto_leaves_a_blocking_display_alone() {
         let mut p = Pacer::new(60.0, PaceMode::Auto);
         let t0 = Instant::now();
-        for k in 0..=AUTO_FRAMES {
+        for k in 0..=AUTO_SKIP + AUTO_FRAMES + 100 {
             p.presented(t0 + Duration::from_micros(16_667 * u64::from(k)));
         }
         assert_eq!(p.self_paced(), Some(false));
         assert_eq!(p.wait(t0), Duration::ZERO);
+    }
+
+    #[test]
+    fn auto_takes_over_after_a_slow_start() {
+        // Xvfb with a slow start-up: 40 frames of 30 ms (shaders, glyphs, a loaded
+        // machine) look like a blocking display at first; then frames of 3 ms show that
+        // presenting does not block.
+        let mut p = Pacer::new(60.0, PaceMode::Auto);
+        let mut t = Instant::now();
+        for _ in 0..=AUTO_SKIP + AUTO_FRAMES {
+            t += Duration::from_millis(30);
+            p.presented(t);
+        }
+        assert_eq!(p.self_paced(), Some(false));
+        for _ in 0..AUTO_FRAMES {
+            t += Duration::from_millis(3);
+            p.presented(t);
+        }
+        assert_eq!(p.self_paced(), Some(true));
     }
 
     #[test]

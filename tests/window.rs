@@ -53,10 +53,13 @@ fn the_window_runs_hundreds_of_paced_frames_under_xvfb() {
         "Xvfb reports no rate: 60 Hz ({stats})"
     );
     let mean = stats["mean_interval_s"].as_f64().expect("mean interval");
-    // Paced: never faster than the display. (Slower is possible on a 2-core software
-    // rasterizer, and shows as missed frames, counted below.)
+    // Paced: not faster than the display. The pacer watches the first 40 frames
+    // (pacing::AUTO_SKIP + AUTO_FRAMES) before its clock takes over; even if those came
+    // at 5 ms the mean of 300 would be (40 × 5 + 260 × 16.7) / 300 = 15.1 ms, 0.9 of
+    // the period. Unpaced, Xvfb runs these frames at 3–8 ms. (Slower than the display
+    // is possible on a 2-core software rasterizer, and shows as missed frames.)
     assert!(
-        mean >= 0.95 * period,
+        mean >= 0.85 * period,
         "frames came faster than 60 Hz: {stats}"
     );
     let missed = stats["missed"].as_u64().expect("missed");
