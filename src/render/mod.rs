@@ -57,6 +57,36 @@ struct Globals {
     image_size: [f32; 4],
 }
 
+/// Replace all of a 2D texture's texels (tightly packed rows).
+fn write_texture(
+    queue: &wgpu::Queue,
+    texture: &wgpu::Texture,
+    texels: &[u8],
+    width: u32,
+    height: u32,
+    bytes_per_texel: u32,
+) {
+    queue.write_texture(
+        wgpu::TexelCopyTextureInfo {
+            texture,
+            mip_level: 0,
+            origin: wgpu::Origin3d::ZERO,
+            aspect: wgpu::TextureAspect::All,
+        },
+        texels,
+        wgpu::TexelCopyBufferLayout {
+            offset: 0,
+            bytes_per_row: Some(width * bytes_per_texel),
+            rows_per_image: None,
+        },
+        wgpu::Extent3d {
+            width,
+            height,
+            depth_or_array_layers: 1,
+        },
+    );
+}
+
 /// A fragment-stage 2D texture read texel by texel (no sampler).
 fn texture_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
     wgpu::BindGroupLayoutEntry {
@@ -293,9 +323,10 @@ impl Renderer {
         let camera = Self::camera_texture(device, 1, 1);
         let bind_group = Self::bind_group(device, &layout, &globals, &atlas_view, &camera);
         let instance_capacity = 1024;
-        let instances = Self::instance_buffer(device, instance_capacity);
+        let instances = Self::instance_buffer::<Quad>(device, "sightline quads", instance_capacity);
         let model_capacity = 64;
-        let model_instances = Self::model_buffer(device, model_capacity);
+        let model_instances =
+            Self::instance_buffer::<ModelInstance>(device, "sightline models", model_capacity);
         Self {
             camera_pipeline,
             layout,
@@ -317,10 +348,11 @@ impl Renderer {
         }
     }
 
-    fn instance_buffer(device: &wgpu::Device, capacity: u64) -> wgpu::Buffer {
+    /// A vertex buffer for `capacity` instances of `T`.
+    fn instance_buffer<T>(device: &wgpu::Device, label: &str, capacity: u64) -> wgpu::Buffer {
         device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("sightline quads"),
-            size: capacity * std::mem::size_of::<Quad>() as u64,
+            label: Some(label),
+            size: capacity * std::mem::size_of::<T>() as u64,
             usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         })
@@ -395,34 +427,7 @@ impl Renderer {
             );
             self.camera = (width, height, texture);
         }
-        queue.write_texture(
-            wgpu::TexelCopyTextureInfo {
-                texture: &self.camera.2,
-                mip_level: 0,
-                origin: wgpu::Origin3d::ZERO,
-                aspect: wgpu::TextureAspect::All,
-            },
-            rgba,
-            wgpu::TexelCopyBufferLayout {
-                offset: 0,
-                bytes_per_row: Some(width * 4),
-                rows_per_image: None,
-            },
-            wgpu::Extent3d {
-                width,
-                height,
-                depth_or_array_layers: 1,
-            },
-        );
-    }
-
-    fn model_buffer(device: &wgpu::Device, capacity: u64) -> wgpu::Buffer {
-        device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("sightline model instances"),
-            size: capacity * std::mem::size_of::<ModelInstance>() as u64,
-            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        })
+        write_texture(queue, &self.camera.2, rgba, width, height, 4);
     }
 
     /// Upload the models that scenes' [`ModelInstance`]s refer to (once; again to
@@ -525,31 +530,21 @@ impl Renderer {
         };
         queue.write_buffer(&self.globals, 0, bytemuck::bytes_of(&globals));
         if self.atlas_generation != text.generation() {
-            queue.write_texture(
-                wgpu::TexelCopyTextureInfo {
-                    texture: &self.atlas,
-                    mip_level: 0,
-                    origin: wgpu::Origin3d::ZERO,
-                    aspect: wgpu::TextureAspect::All,
-                },
+            write_texture(
+                queue,
+                &self.atlas,
                 text.atlas_pixels(),
-                wgpu::TexelCopyBufferLayout {
-                    offset: 0,
-                    bytes_per_row: Some(ATLAS_SIZE),
-                    rows_per_image: None,
-                },
-                wgpu::Extent3d {
-                    width: ATLAS_SIZE,
-                    height: ATLAS_SIZE,
-                    depth_or_array_layers: 1,
-                },
+                ATLAS_SIZE,
+                ATLAS_SIZE,
+                1,
             );
             self.atlas_generation = text.generation();
         }
         let count = scene.quads.len() as u64;
         if count > self.instance_capacity {
             self.instance_capacity = count.next_power_of_two();
-            self.instances = Self::instance_buffer(device, self.instance_capacity);
+            self.instances =
+                Self::instance_buffer::<Quad>(device, "sightline quads", self.instance_capacity);
         }
         if count > 0 {
             queue.write_buffer(&self.instances, 0, bytemuck::cast_slice(&scene.quads));
@@ -561,7 +556,11 @@ impl Renderer {
         };
         if models > self.model_capacity {
             self.model_capacity = models.next_power_of_two();
-            self.model_instances = Self::model_buffer(device, self.model_capacity);
+            self.model_instances = Self::instance_buffer::<ModelInstance>(
+                device,
+                "sightline models",
+                self.model_capacity,
+            );
         }
         if models > 0 {
             queue.write_buffer(
