@@ -1,6 +1,5 @@
 // Quads: rounded boxes, glyphs from the atlas and line segments, one instance each,
-// drawn as a 4-vertex strip by one of four pipelines (fs_box, fs_glyph, fs_line,
-// fs_fill). Colours are sRGB-encoded with straight alpha; the output
+// drawn as a 4-vertex strip by one of three pipelines (fs_box, fs_glyph, fs_line). Colours are sRGB-encoded with straight alpha; the output
 // is premultiplied for (One, OneMinusSrcAlpha) blending, which is what the CPU
 // reference (tiny-skia, src/render/cpu.rs) does too.
 
@@ -41,7 +40,6 @@ struct Varyings {
 const KIND_BOX: u32 = 0u;
 const KIND_GLYPH: u32 = 1u;
 const KIND_LINE: u32 = 2u;
-const KIND_FILL: u32 = 3u;
 
 @vertex
 fn vs_main(@builtin(vertex_index) index: u32, q: Instance) -> Varyings {
@@ -58,7 +56,7 @@ fn vs_main(@builtin(vertex_index) index: u32, q: Instance) -> Varyings {
         let across = -half_w + corner.y * 2.0 * half_w;
         p = q.a + dir * along + normal * across;
         local = vec2<f32>(along, across);
-    } else if q.kind == KIND_GLYPH || q.kind == KIND_FILL {
+    } else if q.kind == KIND_GLYPH {
         p = mix(q.a, q.b, corner);
         local = p;
     } else {
@@ -119,11 +117,4 @@ fn fs_line(v: Varyings) -> @location(0) vec4<f32> {
         * clamp(v.local.x + 0.5, 0.0, 1.0) * clamp(len - v.local.x + 0.5, 0.0, 1.0);
     let a = v.color.a * coverage;
     return vec4<f32>(v.color.rgb * a, a);
-}
-
-// A plain rectangle (a panel's backdrop): no edge, no distance field — on a software
-// rasterizer a large box through fs_box costs several milliseconds more.
-@fragment
-fn fs_fill(v: Varyings) -> @location(0) vec4<f32> {
-    return vec4<f32>(v.color.rgb * v.color.a, v.color.a);
 }

@@ -518,6 +518,7 @@ impl Scene {
             },
             models: Vec::new(),
             quads: Vec::new(),
+            clip: None,
         }
     }
 }

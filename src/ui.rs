@@ -23,8 +23,8 @@ use crate::live::{BIAS_CAPTURE_S, Capture, Live, Plots, REST_CAPTURE_S};
 use crate::pacing::FrameStats;
 use crate::render::scene::Scene;
 
-/// The panels' backdrop: dark, nearly opaque (sRGB, straight alpha).
-const PANEL_BACKDROP: crate::render::scene::Rgba = [0.07, 0.075, 0.085, 0.93];
+/// The panels' backdrop: dark, opaque (sRGB).
+const PANEL_BACKDROP: crate::render::scene::Rgba = [0.07, 0.075, 0.085, 1.0];
 
 /// The panel's own state (what is not the session's).
 #[derive(Clone, Debug, PartialEq)]
@@ -1006,9 +1006,9 @@ impl Viewer {
         };
         let mut panel_actions = Vec::new();
         let mut panel_rects = Vec::new();
-        // egui draws the widgets only; the panels' backdrops are quads of our own pass:
-        // on a software rasterizer every pixel egui fills samples its sRGB font texture,
-        // which costs about ten times what one of our quads does.
+        // egui draws the widgets only; the panels' backdrop is our pass's clear colour
+        // outside its clip: on a software rasterizer every pixel egui fills samples its
+        // sRGB font texture.
         let frame = egui::Frame::side_top_panel(&ctx.global_style()).fill(Color32::TRANSPARENT);
         ctx.root_ui(|ui| {
             if self.panel.visible {
@@ -1055,13 +1055,22 @@ impl Viewer {
         let output = ctx.end_pass();
         let ppp = output.pixels_per_point;
         self.panel_rects = panel_rects.iter().map(|r| *r * ppp).collect();
+        // The panels cover the sides: the view is drawn only between them, and the
+        // clear colour behind them is their backdrop (on a software rasterizer, sky and
+        // fills under a panel would cost milliseconds for pixels nobody sees).
+        let (mut left, mut right) = (0u32, width);
         for r in &self.panel_rects {
-            scene.quads.push(crate::render::scene::Quad::fill(
-                glam::Vec2::new(r.min.x, r.min.y),
-                glam::Vec2::new(r.max.x, r.max.y),
-                PANEL_BACKDROP,
-            ));
+            if r.min.x <= 1.0 {
+                left = left.max(r.max.x.ceil() as u32);
+            } else {
+                right = right.min(r.min.x.floor().max(0.0) as u32);
+            }
         }
+        scene.clip = (left > 0 || right < width).then_some(crate::render::scene::Clip {
+            min: [left.min(right), 0],
+            max: [right, height],
+            outside: PANEL_BACKDROP,
+        });
         let mut requests = Vec::new();
         for a in &actions {
             if self.act(a, camera.width_px, camera.height_px) {

@@ -135,3 +135,47 @@ fn every_shown_label_has_white_ink_inside_its_box_and_none_outside_them() {
         }
     }
 }
+
+#[test]
+fn a_clipped_scene_draws_only_inside_and_is_its_colour_outside_on_both_paths() {
+    use sightline::frame::FrameBuilder;
+    use sightline::landmarks::LandmarkDb;
+    use sightline::render::scene::{Clip, Scene};
+    let (set, view) = site_view("hrl-254", 135.0, -4.0, 0.0, SIZE);
+    let db = LandmarkDb::new(set.landmarks.clone());
+    let mut builder = FrameBuilder::new(FrameStyle::default());
+    let mut scene = Scene::empty();
+    builder.build(&view, &db, &hud(), 0.0, &mut scene, None);
+    // The viewer's panels: 100 px on the left, 80 on the right.
+    let outside = [0.07, 0.075, 0.085, 1.0];
+    scene.clip = Some(Clip {
+        min: [100, 0],
+        max: [SIZE.0 - 80, SIZE.1],
+        outside,
+    });
+    let mut gpu = sightline::render::Offscreen::new().expect("adapter");
+    let g = gpu.render_rgba(&scene, &builder.text).expect("renders");
+    let c = sightline::render::cpu::render_rgba(&scene, &builder.text);
+    let (fraction, _) = compare(&g, &c, GPU_VS_CPU.per_pixel);
+    assert!(fraction <= GPU_VS_CPU.max_fraction, "{fraction}");
+    // Outside: exactly the colour (the clear; 0.07 × 255 = 17.85 → 18, and so on).
+    let want = [18, 19, 22, 255];
+    for y in [0, SIZE.1 / 2, SIZE.1 - 1] {
+        for x in [0, 99, SIZE.0 - 80, SIZE.0 - 1] {
+            let i = ((y * SIZE.0 + x) * 4) as usize;
+            assert_eq!(g[i..i + 4], want, "gpu at {x},{y}");
+            assert_eq!(c[i..i + 4], want, "cpu at {x},{y}");
+        }
+    }
+    // Inside, below the heading tape and above the horizon (pitch -4°: about 46 px
+    // above the centre): mostly sky, bluer than the backdrop (labels cover some).
+    let (mut sky, mut n) = (0, 0);
+    for y in 64..80 {
+        for x in 100..SIZE.0 - 80 {
+            let i = ((y * SIZE.0 + x) * 4) as usize;
+            sky += usize::from(g[i + 2] > 150);
+            n += 1;
+        }
+    }
+    assert!(sky * 2 > n, "{sky} of {n} sky pixels inside the clip");
+}

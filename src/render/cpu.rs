@@ -113,11 +113,6 @@ pub fn render_rgba(scene: &Scene, text: &Text) -> Vec<u8> {
                     }
                 }
             }
-            k if k == QuadKind::Fill as u32 => {
-                if let Some(rect) = tiny_skia::Rect::from_ltrb(q.a[0], q.a[1], q.b[0], q.b[1]) {
-                    pixmap.fill_rect(rect, &paint(q.color), Transform::identity(), None);
-                }
-            }
             k if k == QuadKind::Line as u32 => {
                 let mut pb = PathBuilder::new();
                 pb.move_to(q.a[0], q.a[1]);
@@ -167,6 +162,20 @@ pub fn render_rgba(scene: &Scene, text: &Text) -> Vec<u8> {
                         let dst_a = f32::from(data[i + 3]) / 255.0;
                         data[i + 3] = ((a + dst_a * (1.0 - a)) * 255.0).round() as u8;
                     }
+                }
+            }
+        }
+    }
+    // Outside the clip: its colour (the GPU path clears there and draws nothing).
+    if let Some(c) = scene.clip {
+        let outside = c.outside.map(|x| (x.clamp(0.0, 1.0) * 255.0).round() as u8);
+        let data = pixmap.data_mut();
+        for y in 0..h {
+            for x in 0..w {
+                if x < c.min[0] || x >= c.max[0] || y < c.min[1] || y >= c.max[1] {
+                    let i = ((y * w + x) * 4) as usize;
+                    data[i..i + 3].copy_from_slice(&outside[..3]);
+                    data[i + 3] = 255;
                 }
             }
         }

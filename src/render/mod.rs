@@ -108,8 +108,8 @@ pub struct Renderer {
     layout: wgpu::BindGroupLayout,
     atlas_view: wgpu::TextureView,
     camera: (u32, u32, wgpu::Texture),
-    /// By [`QuadKind`]: boxes, glyphs, lines, fills.
-    quads: [wgpu::RenderPipeline; 4],
+    /// By [`QuadKind`]: boxes, glyphs, lines.
+    quads: [wgpu::RenderPipeline; 3],
     globals: wgpu::Buffer,
     atlas: wgpu::Texture,
     bind_group: wgpu::BindGroup,
@@ -288,7 +288,7 @@ impl Renderer {
             step_mode: wgpu::VertexStepMode::Instance,
             attributes: &quad_attributes,
         })];
-        let quads = ["fs_box", "fs_glyph", "fs_line", "fs_fill"].map(|entry| {
+        let quads = ["fs_box", "fs_glyph", "fs_line"].map(|entry| {
             pipeline(
                 entry,
                 &quads_module,
@@ -577,7 +577,11 @@ impl Renderer {
                 depth_slice: None,
                 resolve_target: None,
                 ops: wgpu::Operations {
-                    load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                    // Outside the clip: its colour, by the clear alone.
+                    load: wgpu::LoadOp::Clear(scene.clip.map_or(wgpu::Color::BLACK, |c| {
+                        let [r, g, b, _] = c.outside.map(f64::from);
+                        wgpu::Color { r, g, b, a: 1.0 }
+                    })),
                     store: wgpu::StoreOp::Store,
                 },
             })],
@@ -595,6 +599,11 @@ impl Renderer {
             multiview_mask: None,
         });
         pass.set_bind_group(0, &self.bind_group, &[]);
+        if let Some(c) = scene.clip {
+            let (x0, y0) = (c.min[0].min(scene.width_px), c.min[1].min(scene.height_px));
+            let (x1, y1) = (c.max[0].min(scene.width_px), c.max[1].min(scene.height_px));
+            pass.set_scissor_rect(x0, y0, x1.saturating_sub(x0), y1.saturating_sub(y0));
+        }
         match bg.kind {
             BackgroundKind::Sky => {
                 pass.set_pipeline(&self.background);

@@ -44,8 +44,6 @@ pub enum QuadKind {
     Glyph = 1,
     /// A line from `a` to `b`, `width` pixels wide, round-free butt ends.
     Line = 2,
-    /// A plain rectangle from `a` to `b` (whole pixels), no edge: a panel's backdrop.
-    Fill = 3,
 }
 
 /// One instance of the quad pipeline (also the GPU's vertex layout).
@@ -92,22 +90,6 @@ impl Quad {
             color: fill,
             border_color: border,
             kind: QuadKind::Box as u32,
-            pad: [0; 3],
-        }
-    }
-
-    /// A plain rectangle (see [`QuadKind::Fill`]).
-    #[must_use]
-    pub fn fill(min: Vec2, max: Vec2, color: Rgba) -> Self {
-        Self {
-            a: min.round().to_array(),
-            b: max.round().to_array(),
-            uv: [0.0; 2],
-            radius_or_width: 0.0,
-            border_px: 0.0,
-            color,
-            border_color: [0.0; 4],
-            kind: QuadKind::Fill as u32,
             pad: [0; 3],
         }
     }
@@ -164,6 +146,20 @@ pub struct Scene {
     pub models: Vec<crate::world::ModelInstance>,
     /// Drawn in order over the background and the models.
     pub quads: Vec<Quad>,
+    /// Where anything is drawn; outside it the target is one colour (the viewer's
+    /// panels). `None`: the whole target.
+    pub clip: Option<Clip>,
+}
+
+/// The part of the target a scene draws into.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Clip {
+    /// Top-left corner, pixels.
+    pub min: [u32; 2],
+    /// Bottom-right corner (exclusive), pixels.
+    pub max: [u32; 2],
+    /// The colour outside (opaque).
+    pub outside: Rgba,
 }
 
 /// The background colour seen along a ray whose elevation above the horizontal has sine
