@@ -57,6 +57,31 @@ struct Globals {
     image_size: [f32; 4],
 }
 
+/// A plain 2D texture: one mip level, one sample.
+fn texture_2d(
+    device: &wgpu::Device,
+    label: &str,
+    width: u32,
+    height: u32,
+    format: wgpu::TextureFormat,
+    usage: wgpu::TextureUsages,
+) -> wgpu::Texture {
+    device.create_texture(&wgpu::TextureDescriptor {
+        label: Some(label),
+        size: wgpu::Extent3d {
+            width,
+            height,
+            depth_or_array_layers: 1,
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage,
+        view_formats: &[],
+    })
+}
+
 /// Replace all of a 2D texture's texels (tightly packed rows).
 fn write_texture(
     queue: &wgpu::Queue,
@@ -305,20 +330,14 @@ impl Renderer {
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let atlas = device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("sightline glyph atlas"),
-            size: wgpu::Extent3d {
-                width: ATLAS_SIZE,
-                height: ATLAS_SIZE,
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: wgpu::TextureFormat::R8Unorm,
-            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-            view_formats: &[],
-        });
+        let atlas = texture_2d(
+            device,
+            "sightline glyph atlas",
+            ATLAS_SIZE,
+            ATLAS_SIZE,
+            wgpu::TextureFormat::R8Unorm,
+            wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        );
         let atlas_view = atlas.create_view(&wgpu::TextureViewDescriptor::default());
         let camera = Self::camera_texture(device, 1, 1);
         let bind_group = Self::bind_group(device, &layout, &globals, &atlas_view, &camera);
@@ -359,20 +378,14 @@ impl Renderer {
     }
 
     fn camera_texture(device: &wgpu::Device, width: u32, height: u32) -> wgpu::Texture {
-        device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("sightline camera image"),
-            size: wgpu::Extent3d {
-                width,
-                height,
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: OFFSCREEN_FORMAT,
-            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-            view_formats: &[],
-        })
+        texture_2d(
+            device,
+            "sightline camera image",
+            width,
+            height,
+            OFFSCREEN_FORMAT,
+            wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        )
     }
 
     fn bind_group(
@@ -481,20 +494,14 @@ impl Renderer {
 
     fn depth_view(&mut self, device: &wgpu::Device, width: u32, height: u32) -> wgpu::TextureView {
         if !matches!(&self.depth, Some((w, h, _)) if *w == width && *h == height) {
-            let texture = device.create_texture(&wgpu::TextureDescriptor {
-                label: Some("sightline depth"),
-                size: wgpu::Extent3d {
-                    width,
-                    height,
-                    depth_or_array_layers: 1,
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format: DEPTH_FORMAT,
-                usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
-                view_formats: &[],
-            });
+            let texture = texture_2d(
+                device,
+                "sightline depth",
+                width,
+                height,
+                DEPTH_FORMAT,
+                wgpu::TextureUsages::RENDER_ATTACHMENT,
+            );
             let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
             self.depth = Some((width, height, view));
         }
@@ -709,20 +716,14 @@ impl Offscreen {
 
     fn target(&mut self, width: u32, height: u32) -> &(u32, u32, wgpu::Texture, wgpu::Buffer) {
         if !matches!(&self.target, Some((w, h, _, _)) if *w == width && *h == height) {
-            let texture = self.device.create_texture(&wgpu::TextureDescriptor {
-                label: Some("sightline offscreen"),
-                size: wgpu::Extent3d {
-                    width,
-                    height,
-                    depth_or_array_layers: 1,
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format: OFFSCREEN_FORMAT,
-                usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-                view_formats: &[],
-            });
+            let texture = texture_2d(
+                &self.device,
+                "sightline offscreen",
+                width,
+                height,
+                OFFSCREEN_FORMAT,
+                wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            );
             let buffer = self.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("sightline readback"),
                 size: u64::from(padded_bytes_per_row(width)) * u64::from(height),
