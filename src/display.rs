@@ -222,9 +222,9 @@ pub fn write_log_frames(
     tracker.set_mode(mode);
     let mut clock = crate::fusion::replay::FrameClock::new(rate_hz);
     let period = 1.0 / rate_hz;
-    // Frames wait for the truth of their display time.
-    let mut pending = std::collections::VecDeque::<(f64, DQuat, Geodetic)>::new();
-    let mut prev_truth: Option<(f64, DQuat, Option<Geodetic>)> = None;
+    // Frames wait for the truth of their display time (as eval scores them).
+    let mut matcher = crate::eval::TruthMatcher::default();
+    let mut matched = Vec::new();
     let mut has_truth = false;
     let mut summary = FramesSummary {
         frames: 0,
@@ -260,52 +260,43 @@ pub fn write_log_frames(
         };
         while let Some(render_t) = clock.next_before(t) {
             let e = tracker.estimate();
-            let t_display = render_t + period;
-            if e.t_s.is_finite() && t_display >= start_s {
-                let frame = (
-                    t_display,
-                    e.predict(t_display),
-                    e.position.unwrap_or(fallback),
-                );
+            let t_display_s = render_t + period;
+            if e.t_s.is_finite() && t_display_s >= start_s {
+                let frame = crate::eval::DisplayFrame {
+                    t_display_s,
+                    q: e.predict(t_display_s),
+                    position: Some(e.position.unwrap_or(fallback)),
+                };
                 if has_truth {
-                    pending.push_back(frame);
+                    matcher.frame(frame);
                 } else {
-                    draw(
-                        ViewPose {
-                            displayed: frame.1,
-                            position: frame.2,
-                            truth: None,
-                        },
-                        &mut summary,
-                    )?;
+                    // A log without truth (so far): drawn at once, the sky following
+                    // the tracked pose.
+                    let pose = ViewPose {
+                        displayed: frame.q,
+                        position: e.position.unwrap_or(fallback),
+                        truth: None,
+                    };
+                    draw(pose, &mut summary)?;
                 }
             }
         }
         if let Sample::Truth(truth) = &sample {
             has_truth = true;
-            if let Some((tp, qp, pp)) = prev_truth {
-                while let Some(&(td, q, pos)) = pending.front() {
-                    if td > t {
-                        break;
-                    }
-                    pending.pop_front();
-                    if td < tp || t <= tp || summary.frames >= max_frames {
-                        continue;
-                    }
-                    let a = (td - tp) / (t - tp);
-                    let true_q = qp.slerp(truth.ned_from_sensor, a);
-                    let true_pos = truth.position.or(pp).unwrap_or(pos);
-                    draw(
-                        ViewPose {
-                            displayed: q,
-                            position: pos,
-                            truth: Some((true_q, true_pos)),
-                        },
-                        &mut summary,
-                    )?;
+            matched.clear();
+            matcher.truth(t, truth.ned_from_sensor, truth.position, &mut matched);
+            for m in &matched {
+                if summary.frames >= max_frames {
+                    break;
                 }
+                let position = m.frame.position.unwrap_or(fallback);
+                let pose = ViewPose {
+                    displayed: m.frame.q,
+                    position,
+                    truth: Some((m.true_q, m.true_position.unwrap_or(position))),
+                };
+                draw(pose, &mut summary)?;
             }
-            prev_truth = Some((t, truth.ned_from_sensor, truth.position));
         }
         tracker.push(t, &sample);
     }

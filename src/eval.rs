@@ -203,12 +203,84 @@ pub struct FrameRecord {
     pub roll_deg: f64,
 }
 
-/// A frame waiting for the truth of its display time.
-#[derive(Clone, Copy, Debug)]
-struct Pending {
-    t_display_s: f64,
-    q: DQuat,
-    position: Option<Geodetic>,
+/// A display frame: when it is seen, the pose it is drawn with and the position the
+/// system uses.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DisplayFrame {
+    /// Display time, s.
+    pub t_display_s: f64,
+    /// The drawn `ned_from_sensor` (predicted to the display time).
+    pub q: DQuat,
+    /// The position used, if any.
+    pub position: Option<Geodetic>,
+}
+
+/// A display frame with the truth of its moment.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MatchedFrame {
+    /// The frame.
+    pub frame: DisplayFrame,
+    /// The true orientation at its display time (slerped between truth samples).
+    pub true_q: DQuat,
+    /// The true position (the later sample's, else the earlier's).
+    pub true_position: Option<Geodetic>,
+}
+
+/// Display frames waiting for the truth of their display time: a log's truth comes
+/// after the frames it describes are made, so each frame waits for the first truth
+/// sample at or after its display time and is slerped from the one before. Frames
+/// before the first truth sample are dropped. What `eval` scores and
+/// `replay --frames` draws.
+#[derive(Clone, Debug, Default)]
+pub struct TruthMatcher {
+    pending: VecDeque<DisplayFrame>,
+    prev: Option<(f64, DQuat, Option<Geodetic>)>,
+}
+
+impl TruthMatcher {
+    /// A frame made, to be matched.
+    pub fn frame(&mut self, frame: DisplayFrame) {
+        self.pending.push_back(frame);
+    }
+
+    /// A truth sample at `t_s`: the frames it completes, in order, appended to `out`.
+    pub fn truth(
+        &mut self,
+        t_s: f64,
+        q: DQuat,
+        position: Option<Geodetic>,
+        out: &mut Vec<MatchedFrame>,
+    ) {
+        if let Some((tp, qp, pp)) = self.prev {
+            while let Some(f) = self.pending.front().copied() {
+                if f.t_display_s > t_s {
+                    break;
+                }
+                self.pending.pop_front();
+                if f.t_display_s < tp || t_s <= tp {
+                    continue;
+                }
+                let a = (f.t_display_s - tp) / (t_s - tp);
+                out.push(MatchedFrame {
+                    frame: f,
+                    true_q: qp.slerp(q, a),
+                    true_position: position.or(pp),
+                });
+            }
+        } else {
+            // Frames shown before the first truth sample cannot be matched.
+            while self.pending.front().is_some_and(|f| f.t_display_s <= t_s) {
+                self.pending.pop_front();
+            }
+        }
+        self.prev = Some((t_s, q, position));
+    }
+
+    /// Whether a truth sample has been seen.
+    #[must_use]
+    pub fn has_truth(&self) -> bool {
+        self.prev.is_some()
+    }
 }
 
 /// The landmarks' positions, in the order of the set.
@@ -264,8 +336,8 @@ pub fn run(
     tracker.set_mode(mode);
     let landmarks = site.map(landmark_positions).unwrap_or_default();
     let mut clock = FrameClock::new(frames.rate_hz);
-    let mut pending: VecDeque<Pending> = VecDeque::new();
-    let mut prev_truth: Option<(f64, DQuat, Option<Geodetic>)> = None;
+    let mut matcher = TruthMatcher::default();
+    let mut matched = Vec::new();
     let mut movement: Option<bool> = None;
     let (mut errors, mut frames_with_view) = (Vec::new(), 0u64);
     let mut broad = BroadScore::default();
@@ -286,7 +358,7 @@ pub fn run(
             if e.t_s.is_finite() && (mode != Mode::Stabilized || e.health.initialized) {
                 let t_display_s = render_t + frames.display_latency_s;
                 scored_from.get_or_insert(t_display_s + frames.warmup_s);
-                pending.push_back(Pending {
+                matcher.frame(DisplayFrame {
                     t_display_s,
                     q: e.predict(t_display_s),
                     position: e.position,
@@ -297,56 +369,42 @@ pub fn run(
             Sample::Event(ev) if ev.kind == "movement" => movement = Some(ev.args.trim() == "1"),
             Sample::Truth(truth) => {
                 // Score the frames whose display time this truth sample passes.
-                if let Some((tp, qp, pp)) = prev_truth {
-                    while let Some(f) = pending.front().copied() {
-                        if f.t_display_s > t {
-                            break;
-                        }
-                        pending.pop_front();
-                        if f.t_display_s < tp || t <= tp {
-                            continue;
-                        }
-                        let a = (f.t_display_s - tp) / (t - tp);
-                        let true_q = qp.slerp(truth.ned_from_sensor, a);
-                        let scored = movement.unwrap_or(true)
-                            && scored_from.is_some_and(|t| f.t_display_s >= t);
-                        if scored {
-                            broad.add(orientation_error(f.q, true_q));
-                        }
-                        let mut median = f64::NAN;
-                        if let (Some(tpos), Some(pos)) = (truth.position.or(pp), f.position)
-                            && !landmarks.is_empty()
-                        {
-                            let mut e =
-                                frame_errors(&landmarks, &frames.camera, true_q, &tpos, f.q, &pos);
-                            if !e.is_empty() && scored {
-                                frames_with_view += 1;
-                                e.sort_by(f64::total_cmp);
-                                median = percentile(&e, 0.5);
-                                frame_peaks.push((f.t_display_s, e[e.len() - 1]));
-                                errors.extend_from_slice(&e);
-                            }
-                        }
-                        let (te, ee) = (
-                            crate::attitude::EulerZyx::from_quat(true_q),
-                            crate::attitude::EulerZyx::from_quat(f.q),
-                        );
-                        records.push(FrameRecord {
-                            t_s: f.t_display_s,
-                            median_error_deg: median,
-                            true_heading_deg: te.yaw_rad.to_degrees(),
-                            heading_deg: ee.yaw_rad.to_degrees(),
-                            true_roll_deg: te.roll_rad.to_degrees(),
-                            roll_deg: ee.roll_rad.to_degrees(),
-                        });
+                matched.clear();
+                matcher.truth(t, truth.ned_from_sensor, truth.position, &mut matched);
+                for m in &matched {
+                    let (f, true_q) = (m.frame, m.true_q);
+                    let scored =
+                        movement.unwrap_or(true) && scored_from.is_some_and(|t| f.t_display_s >= t);
+                    if scored {
+                        broad.add(orientation_error(f.q, true_q));
                     }
-                } else {
-                    // Frames shown before the first truth sample cannot be scored.
-                    while pending.front().is_some_and(|f| f.t_display_s <= t) {
-                        pending.pop_front();
+                    let mut median = f64::NAN;
+                    if let (Some(tpos), Some(pos)) = (m.true_position, f.position)
+                        && !landmarks.is_empty()
+                    {
+                        let mut e =
+                            frame_errors(&landmarks, &frames.camera, true_q, &tpos, f.q, &pos);
+                        if !e.is_empty() && scored {
+                            frames_with_view += 1;
+                            e.sort_by(f64::total_cmp);
+                            median = percentile(&e, 0.5);
+                            frame_peaks.push((f.t_display_s, e[e.len() - 1]));
+                            errors.extend_from_slice(&e);
+                        }
                     }
+                    let (te, ee) = (
+                        crate::attitude::EulerZyx::from_quat(true_q),
+                        crate::attitude::EulerZyx::from_quat(f.q),
+                    );
+                    records.push(FrameRecord {
+                        t_s: f.t_display_s,
+                        median_error_deg: median,
+                        true_heading_deg: te.yaw_rad.to_degrees(),
+                        heading_deg: ee.yaw_rad.to_degrees(),
+                        true_roll_deg: te.roll_rad.to_degrees(),
+                        roll_deg: ee.roll_rad.to_degrees(),
+                    });
                 }
-                prev_truth = Some((t, truth.ned_from_sensor, truth.position));
             }
             _ => {}
         }

@@ -423,3 +423,42 @@ fn the_handheld_camera_folder_is_drawn_behind_the_labels() {
     assert!(e.contains("empty") && e.contains("no PNG"), "{e}");
     viewer.live.stop();
 }
+
+#[test]
+fn replay_frames_draw_a_logs_view_with_its_truth() {
+    let site = hrl();
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("replay-frames");
+    let _ = std::fs::remove_dir_all(&dir);
+    let log = dir.with_extension("log");
+    sightline::sensors::simulate::simulate(
+        Scenario::Session,
+        &site,
+        &RigParams::default(),
+        7,
+        Some(5.0),
+        &log,
+    )
+    .expect("simulates");
+    let summary = sightline::display::write_log_frames(
+        &log,
+        &dir,
+        TrackerConfig::default(),
+        Mode::Stabilized,
+        &site,
+        &DisplayConfig::new(DisplayKind::Monitor),
+        (320, 180),
+        60.0,
+        2.0,
+        12,
+        &mut |e| panic!("{e}"),
+    )
+    .expect("renders");
+    // 12 frames from 2 s into a 5 s log with 200 Hz truth: every one has its truth.
+    assert_eq!(summary.frames, 12);
+    assert_eq!(summary.with_truth, 12);
+    let (w, h, _) =
+        sightline::render::read_png(&dir.join("frame-00011.png")).expect("the last frame");
+    assert_eq!((w, h), (320, 180));
+    assert!(!dir.join("frame-00012.png").exists());
+    let _ = std::fs::remove_file(log);
+}
