@@ -12,15 +12,15 @@ use std::path::Path;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use glam::Vec2;
-use sightline::attitude::EulerZyx;
-use sightline::camera::{Camera, View};
-use sightline::frame::{FrameBuilder, FrameStyle, HudText};
-use sightline::geo::{Geodetic, LocalFrame, STANDARD_REFRACTION_K};
-use sightline::landmarks::{self, Landmark, LandmarkClass, LandmarkDb, ViewQuery};
-use sightline::layout::{Candidate, LabelLayout, Rect};
-use sightline::render::Offscreen;
-use sightline::render::scene::Scene;
-use sightline::sensors::simulate::Rng;
+use sightline_core::attitude::EulerZyx;
+use sightline_core::camera::{Camera, View};
+use sightline_core::geo::{Geodetic, LocalFrame, STANDARD_REFRACTION_K};
+use sightline_core::landmarks::{self, Landmark, LandmarkClass, LandmarkDb, ViewQuery};
+use sightline_core::layout::{Candidate, LabelLayout, Rect};
+use sightline_core::sensors::simulate::Rng;
+use sightline_render::Offscreen;
+use sightline_render::overlay::{FrameBuilder, FrameStyle, HudText};
+use sightline_render::scene::Scene;
 
 fn hrl() -> Geodetic {
     landmarks::bundled_site("hrl-254")
@@ -242,7 +242,7 @@ fn frame(c: &mut Criterion) {
         b.iter(|| gpu.draw(black_box(&scene), &builder.text).expect("draws"))
     });
     let mut black = scene.clone();
-    black.background.kind = sightline::render::scene::BackgroundKind::Black;
+    black.background.kind = sightline_render::scene::BackgroundKind::Black;
     g.bench_function("draw and wait, black background", |b| {
         b.iter(|| gpu.draw(black_box(&black), &builder.text).expect("draws"))
     });
@@ -261,19 +261,19 @@ fn frame(c: &mut Criterion) {
         })
     });
     // The simulated world: the HRL site's models placed with the true pose.
-    let site = sightline::landmarks::bundled_site("hrl-254")
+    let site = sightline_core::landmarks::bundled_site("hrl-254")
         .expect("bundled")
         .expect("loads");
-    let models = sightline::world::ModelLibrary::bundled().expect("bundled models");
-    let mut placed = sightline::world::WorldView::default();
+    let models = sightline_render::world::ModelLibrary::bundled().expect("bundled models");
+    let mut placed = sightline_render::world::WorldView::default();
     placed.place(
         &models,
         &site.landmarks,
-        &sightline::geo::LocalFrame::new(hrl()),
+        &sightline_core::geo::LocalFrame::new(hrl()),
         100_000.0,
         1.0,
     );
-    gpu.set_models(&models);
+    gpu.set_models(&models.meshes);
     let mut world = scene.clone();
     world.models.clone_from(&placed.instances);
     eprintln!("world: {} model instances", world.models.len());
@@ -282,7 +282,7 @@ fn frame(c: &mut Criterion) {
     });
     g.bench_function("cpu reference (tiny-skia)", |b| {
         b.iter(|| {
-            black_box(sightline::render::cpu::render_rgba(black_box(&scene), &builder.text).len())
+            black_box(sightline_render::cpu::render_rgba(black_box(&scene), &builder.text).len())
         })
     });
     g.finish();
@@ -291,12 +291,12 @@ fn frame(c: &mut Criterion) {
 /// The whole viewer frame headless, as the window draws it: the session's pose, labels,
 /// the world, the HUD, the egui panel and plots, drawn and read back.
 fn viewer_frame(c: &mut Criterion) {
-    use sightline::display::{DisplayConfig, DisplayKind};
-    use sightline::fusion::{Mode, TrackerConfig};
-    use sightline::live::{Live, SourceSpec};
-    use sightline::sensors::simulate::{Rig, RigParams, Scenario};
-    use sightline::ui::{HeadlessViewer, Viewer, raw_input};
-    let site = sightline::landmarks::bundled_site("hrl-254")
+    use sightline_core::fusion::{Mode, TrackerConfig};
+    use sightline_core::live::{Live, SourceSpec};
+    use sightline_core::sensors::simulate::{Rig, RigParams, Scenario};
+    use sightline_viewer::display::{DisplayConfig, DisplayKind};
+    use sightline_viewer::ui::{HeadlessViewer, Viewer, raw_input};
+    let site = sightline_core::landmarks::bundled_site("hrl-254")
         .expect("bundled")
         .expect("loads");
     let params = RigParams::default();
@@ -320,7 +320,7 @@ fn viewer_frame(c: &mut Criterion) {
         };
         let live = Live::start(&spec, site.clone(), tracker, Mode::Stabilized, 1.0 / 60.0)
             .expect("starts");
-        let models = sightline::world::ModelLibrary::bundled().expect("models");
+        let models = sightline_render::world::ModelLibrary::bundled().expect("models");
         let mut viewer = Viewer::new(live, DisplayConfig::new(kind), models, 60.0);
         let Ok(mut gpu) = HeadlessViewer::new(&mut viewer) else {
             eprintln!("no GPU adapter: skipping the viewer benchmark");
@@ -356,7 +356,7 @@ criterion_group! {
     // Criterion's reports draw with plotters, which this crate builds without system
     // fonts: give it the bundled one.
     config = {
-        sightline::plot::register_fonts();
+        sightline_core::plot::register_fonts();
         Criterion::default()
     };
     targets = geodesy, layout, queries, frame, viewer_frame

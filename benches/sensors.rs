@@ -10,7 +10,7 @@ use std::hint::black_box;
 use std::path::Path;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use sightline::sensors::log::{LogReader, LogWriter};
+use sightline_core::sensors::log::{LogReader, LogWriter};
 
 /// A 1 kHz gyro log with a 16 Hz compass word, `seconds` long.
 fn write_log(path: &Path, seconds: u32) -> u64 {
@@ -89,7 +89,7 @@ criterion_group! {
     // Criterion's reports draw with plotters, which this crate builds without system
     // fonts: give it the bundled one.
     config = {
-        sightline::plot::register_fonts();
+        sightline_core::plot::register_fonts();
         Criterion::default()
     };
     targets = read

@@ -13,12 +13,12 @@ use std::hint::black_box;
 use std::path::{Path, PathBuf};
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use sightline::fusion::replay::{ReplayOptions, replay};
-use sightline::fusion::{DeclinationSource, FilterKind, Mode, Tracker, TrackerConfig};
-use sightline::landmarks;
-use sightline::sensors::log::{LogReader, Sample};
-use sightline::sensors::simulate::{Rig, RigParams, Scenario, simulate};
-use sightline::sensors::source::{Pace, SimSource, Source};
+use sightline_core::fusion::replay::{ReplayOptions, replay};
+use sightline_core::fusion::{DeclinationSource, FilterKind, Mode, Tracker, TrackerConfig};
+use sightline_core::landmarks;
+use sightline_core::sensors::log::{LogReader, Sample};
+use sightline_core::sensors::simulate::{Rig, RigParams, Scenario, simulate};
+use sightline_core::sensors::source::{Pace, SimSource, Source};
 
 fn broad_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/broad")
@@ -165,7 +165,7 @@ criterion_group! {
     // Criterion's reports draw with plotters, which this crate builds without system
     // fonts: give it the bundled one.
     config = {
-        sightline::plot::register_fonts();
+        sightline_core::plot::register_fonts();
         Criterion::default()
     };
     targets = filters, replays

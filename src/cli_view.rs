@@ -4,17 +4,17 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 
-use sightline::app::{self, WindowOptions};
-use sightline::display::{DisplayConfig, DisplayKind};
-use sightline::fusion::{DeclinationSource, FilterKind, Mode, PaperGains, TrackerConfig};
-use sightline::geo::CalendarDate;
-use sightline::live::{self, Live, SourceSpec};
-use sightline::pacing::PaceMode;
-use sightline::profile::Profile;
-use sightline::sensors::serial::{DeviceConfig, DeviceKind};
-use sightline::sensors::simulate::{RigParams, Scenario};
-use sightline::ui::{HeadlessViewer, Viewer, raw_input};
-use sightline::world::ModelLibrary;
+use sightline_core::fusion::{DeclinationSource, FilterKind, Mode, PaperGains, TrackerConfig};
+use sightline_core::geo::CalendarDate;
+use sightline_core::live::{self, Live, SourceSpec};
+use sightline_core::profile::Profile;
+use sightline_core::sensors::serial::{DeviceConfig, DeviceKind};
+use sightline_core::sensors::simulate::{RigParams, Scenario};
+use sightline_render::world::ModelLibrary;
+use sightline_viewer::display::{DisplayConfig, DisplayKind};
+use sightline_viewer::pacing::PaceMode;
+use sightline_viewer::ui::{HeadlessViewer, Viewer, raw_input};
+use sightline_viewer::window::{self, WindowOptions};
 
 /// Serial devices, as `record` and `view` take them.
 #[derive(clap::Args, Clone, Debug, Default)]
@@ -76,7 +76,7 @@ pub struct ViewArgs {
     #[command(flatten)]
     pub devices: DeviceArgs,
     /// The simulated rig's scenario.
-    #[arg(long, value_enum, default_value_t = Scenario::Session)]
+    #[arg(long, value_parser = crate::choice::<Scenario>(), default_value_t = Scenario::Session)]
     pub scenario: Scenario,
     /// The simulated rig's seed (its hardware and motion).
     #[arg(long, default_value_t = 1)]
@@ -95,10 +95,10 @@ pub struct ViewArgs {
     #[arg(long)]
     pub uncalibrated: bool,
     /// The mode shown at start (keys 1, 2, 3 switch).
-    #[arg(long, value_enum, default_value_t = Mode::Stabilized)]
+    #[arg(long, value_parser = crate::choice::<Mode>(), default_value_t = Mode::Stabilized)]
     pub mode: Mode,
     /// The stabilizing filter.
-    #[arg(long, value_enum, default_value_t = FilterKind::Robust)]
+    #[arg(long, value_parser = crate::choice::<FilterKind>(), default_value_t = FilterKind::Robust)]
     pub filter: FilterKind,
     /// The paper filter's compass gain g_c.
     #[arg(long, default_value_t = PaperGains::default().compass)]
@@ -107,7 +107,7 @@ pub struct ViewArgs {
     #[arg(long, default_value_t = PaperGains::default().gyro)]
     pub gain_gyro: f64,
     /// The display: an optical see-through HMD, a handheld camera, or a monitor.
-    #[arg(long, value_enum, default_value_t = DisplayKind::Monitor)]
+    #[arg(long, value_parser = crate::choice::<DisplayKind>(), default_value_t = DisplayKind::Monitor)]
     pub display: DisplayKind,
     /// Horizontal field of view, degrees (default: the display's).
     #[arg(long)]
@@ -122,7 +122,7 @@ pub struct ViewArgs {
     #[arg(long)]
     pub monitor: Option<usize>,
     /// Who paces frames: vsync, our own clock, or decided from the first frames.
-    #[arg(long, value_enum, default_value_t = PaceMode::Auto)]
+    #[arg(long, value_parser = crate::choice::<PaceMode>(), default_value_t = PaceMode::Auto)]
     pub pace: PaceMode,
     /// The display's rate, Hz (default: the monitor's, else 60).
     #[arg(long)]
@@ -160,7 +160,7 @@ pub struct ViewArgs {
 
 fn source_and_profile(
     args: &ViewArgs,
-    site: &sightline::landmarks::LandmarkSet,
+    site: &sightline_core::landmarks::LandmarkSet,
 ) -> Result<(SourceSpec, Profile)> {
     let devices = args.devices.devices()?;
     let given = match &args.profile {
@@ -263,7 +263,7 @@ pub fn view(args: &ViewArgs) -> Result<()> {
     let mut viewer = Viewer::new(live, display.clone(), models, rate_hz);
     viewer.set_model_scale(args.model_scale);
     if let Some(dir) = &args.camera_dir {
-        let feed = sightline::display::ImageSequence::start(dir, args.camera_fps)
+        let feed = sightline_viewer::display::ImageSequence::start(dir, args.camera_fps)
             .map_err(|e| anyhow::anyhow!("--camera-dir: {e}"))?;
         viewer.set_camera(feed);
     }
@@ -311,7 +311,7 @@ pub fn view(args: &ViewArgs) -> Result<()> {
         stats_out: args.stats_out.clone(),
         screenshot_dir: args.screenshot_dir.clone(),
     };
-    let stats = app::run(viewer, options)?;
+    let stats = window::run(viewer, options)?;
     if stats.frames == 0 {
         bail!("the window showed no frame");
     }
@@ -343,7 +343,7 @@ fn headless(
             (1.0 / rate_hz) as f32,
         )?;
         let path = dir.join(format!("frame-{k:05}.png"));
-        sightline::render::write_png(&path, w, h, &rgba)?;
+        sightline_render::write_png(&path, w, h, &rgba)?;
     }
     let json = serde_json::to_string_pretty(&viewer.stats)?;
     eprintln!(

@@ -8,20 +8,23 @@ use clap::{Parser, Subcommand};
 
 mod cli_view;
 
-use sightline::attitude::EulerZyx;
-use sightline::camera::{Camera, View};
-use sightline::frame::{FrameStyle, HudText};
-use sightline::fusion::replay::ReplayOptions;
-use sightline::fusion::{self, DeclinationSource, FilterKind, Mode, PaperGains, TrackerConfig};
-use sightline::geo::{CalendarDate, Geodetic};
-use sightline::headless::{self, RendererKind};
-use sightline::landmarks::{self, LandmarkSet};
-use sightline::profile::Profile;
-use sightline::render::scene::BackgroundKind;
-use sightline::sensors::decode::{self, StreamKind};
-use sightline::sensors::log::LogError;
-use sightline::sensors::serial::{DeviceConfig, DeviceStatus};
-use sightline::sensors::simulate::{RigParams, Scenario};
+use sightline_core::attitude::EulerZyx;
+use sightline_core::camera::{Camera, View};
+use sightline_core::fusion::replay::ReplayOptions;
+use sightline_core::fusion::{
+    self, DeclinationSource, FilterKind, Mode, PaperGains, TrackerConfig,
+};
+use sightline_core::geo::{CalendarDate, Geodetic};
+use sightline_core::landmarks::{self, LandmarkSet};
+use sightline_core::params::Choice;
+use sightline_core::profile::Profile;
+use sightline_core::sensors::decode::{self, StreamKind};
+use sightline_core::sensors::log::LogError;
+use sightline_core::sensors::serial::{DeviceConfig, DeviceStatus};
+use sightline_core::sensors::simulate::{RigParams, Scenario};
+use sightline_render::headless::{self, RendererKind};
+use sightline_render::overlay::{FrameStyle, HudText};
+use sightline_render::scene::BackgroundKind;
 
 #[derive(Parser)]
 #[command(
@@ -88,7 +91,7 @@ struct CalibrateArgs {
 
 fn calibrate(args: &CalibrateArgs) -> Result<()> {
     let site = load_landmarks(args.landmarks.as_deref())?;
-    let mut options = sightline::calib::Options::default();
+    let mut options = sightline_core::calib::Options::default();
     if let Some(s) = &args.gyro_scale {
         if s.len() != 3 || s.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
             bail!("--gyro-scale {s:?}: three positive numbers X,Y,Z");
@@ -102,13 +105,13 @@ fn calibrate(args: &CalibrateArgs) -> Result<()> {
         options.declination_deg = Some(d);
     }
     let mut shown = 0u32;
-    let collected = sightline::calib::Collected::from_log(&args.log, &mut |e| {
+    let collected = sightline_core::calib::Collected::from_log(&args.log, &mut |e| {
         shown += 1;
         if shown <= 20 {
             eprintln!("{e}");
         }
     })?;
-    let (profile, report) = sightline::calib::calibrate(&collected, Some(&site), &options);
+    let (profile, report) = sightline_core::calib::calibrate(&collected, Some(&site), &options);
     profile.save(&args.out)?;
     // A closed pipe (`| head`) ends the report quietly.
     let mut stdout = std::io::stdout().lock();
@@ -124,7 +127,7 @@ fn calibrate(args: &CalibrateArgs) -> Result<()> {
             .curve_csv
             .clone()
             .unwrap_or_else(|| with_ext(".latency.csv"));
-        std::fs::write(&csv, sightline::calib::latency::curve_csv(&l.curve))
+        std::fs::write(&csv, sightline_core::calib::latency::curve_csv(&l.curve))
             .with_context(|| csv.display().to_string())?;
         let png = args
             .curve_png
@@ -142,13 +145,16 @@ fn calibrate(args: &CalibrateArgs) -> Result<()> {
 }
 
 /// The latency curve as a PNG, as the paper's Figure 7.
-fn write_latency_png(path: &Path, l: &sightline::calib::latency::LatencyEstimate) -> Result<()> {
+fn write_latency_png(
+    path: &Path,
+    l: &sightline_core::calib::latency::LatencyEstimate,
+) -> Result<()> {
     let curve: Vec<(f64, f64)> = l.curve.iter().map(|(s, c)| (s * 1000.0, *c)).collect();
-    let chart = sightline::plot::Chart {
+    let chart = sightline_core::plot::Chart {
         title: "Compass latency against the gyros (Azuma et al. 1999, Figure 7)",
         x_label: "shift of the gyro heading, ms",
         y_label: "mean squared difference, deg²",
-        lines: vec![sightline::plot::Line {
+        lines: vec![sightline_core::plot::Line {
             label: "compass vs gyro heading",
             points: &curve,
             color: (30, 90, 200),
@@ -159,7 +165,7 @@ fn write_latency_png(path: &Path, l: &sightline::calib::latency::LatencyEstimate
             format!("minimum {:.1} ms", l.latency_s * 1000.0),
         )),
     };
-    sightline::plot::write_png(path, &chart, 900, 560).map_err(anyhow::Error::msg)
+    sightline_core::plot::write_png(path, &chart, 900, 560).map_err(anyhow::Error::msg)
 }
 
 #[derive(clap::Args)]
@@ -194,7 +200,7 @@ struct EvalArgs {
 }
 
 fn eval(args: &EvalArgs) -> Result<()> {
-    use sightline::eval::{FrameModel, runs};
+    use sightline_core::eval::{FrameModel, runs};
     let site = load_landmarks(args.landmarks.as_deref())?;
     let profile = match &args.calibration {
         Some(p) => Profile::load(p)?,
@@ -213,7 +219,7 @@ fn eval(args: &EvalArgs) -> Result<()> {
     let frames = FrameModel {
         rate_hz: args.frame_rate,
         display_latency_s: latency_ms / 1000.0,
-        camera: sightline::camera::Camera {
+        camera: sightline_core::camera::Camera {
             width_px: 1280,
             height_px: 720,
             hfov_rad: args.hfov_deg.to_radians(),
@@ -232,14 +238,15 @@ fn eval(args: &EvalArgs) -> Result<()> {
             ..TrackerConfig::default()
         };
         let first = results.is_empty();
-        let r = sightline::eval::run(&args.log, config, mode, Some(&site), &frames, &mut |e| {
-            if first {
-                bad += 1;
-                if bad <= 20 {
-                    eprintln!("{e}");
+        let r =
+            sightline_core::eval::run(&args.log, config, mode, Some(&site), &frames, &mut |e| {
+                if first {
+                    bad += 1;
+                    if bad <= 20 {
+                        eprintln!("{e}");
+                    }
                 }
-            }
-        })?;
+            })?;
         results.push(r);
     }
     if args.json {
@@ -314,10 +321,10 @@ fn eval(args: &EvalArgs) -> Result<()> {
 fn eval_plots(
     dir: &Path,
     log: &Path,
-    results: &[sightline::eval::RunResult],
+    results: &[sightline_core::eval::RunResult],
     site: &LandmarkSet,
 ) -> Result<Vec<PathBuf>> {
-    use sightline::plot::{Chart, Line, write_png};
+    use sightline_core::plot::{Chart, Line, write_png};
     let mut written = Vec::new();
     let find = |mode: Mode, filter: FilterKind| {
         results
@@ -332,8 +339,8 @@ fn eval_plots(
     };
     // At most the first 60 s: the paper's figures show seconds, not hours.
     let t0 = fused.frames.first().map_or(0.0, |f| f.t_s);
-    let span = |r: &sightline::eval::RunResult,
-                f: &dyn Fn(&sightline::eval::FrameRecord) -> f64|
+    let span = |r: &sightline_core::eval::RunResult,
+                f: &dyn Fn(&sightline_core::eval::FrameRecord) -> f64|
      -> Vec<(f64, f64)> {
         r.frames
             .iter()
@@ -352,10 +359,10 @@ fn eval_plots(
         (
             "heading.png",
             "Heading: fused (paper filter) against the raw compass (Figures 10–11)",
-            (|x: &sightline::eval::FrameRecord| x.true_heading_deg)
-                as fn(&sightline::eval::FrameRecord) -> f64,
-            (|x: &sightline::eval::FrameRecord| x.heading_deg)
-                as fn(&sightline::eval::FrameRecord) -> f64,
+            (|x: &sightline_core::eval::FrameRecord| x.true_heading_deg)
+                as fn(&sightline_core::eval::FrameRecord) -> f64,
+            (|x: &sightline_core::eval::FrameRecord| x.heading_deg)
+                as fn(&sightline_core::eval::FrameRecord) -> f64,
         ),
         (
             "roll.png",
@@ -457,11 +464,11 @@ fn eval_plots(
         written.push(path);
     }
     // What calibration can say about this log.
-    let collected = sightline::calib::Collected::from_log(log, &mut |_| {})?;
-    let (_, report) = sightline::calib::calibrate(
+    let collected = sightline_core::calib::Collected::from_log(log, &mut |_| {})?;
+    let (_, report) = sightline_core::calib::calibrate(
         &collected,
         Some(site),
-        &sightline::calib::Options::default(),
+        &sightline_core::calib::Options::default(),
     );
     if let Some(l) = &report.latency {
         let path = dir.join("latency.png");
@@ -529,10 +536,10 @@ struct ReplayArgs {
     #[arg(long)]
     calibration: Option<PathBuf>,
     /// Which estimate to write.
-    #[arg(long, value_enum, default_value_t = Mode::Stabilized)]
+    #[arg(long, value_parser = crate::choice::<Mode>(), default_value_t = Mode::Stabilized)]
     mode: Mode,
     /// The stabilized engine.
-    #[arg(long, value_enum, default_value_t = FilterKind::Robust)]
+    #[arg(long, value_parser = crate::choice::<FilterKind>(), default_value_t = FilterKind::Robust)]
     filter: FilterKind,
     /// The paper filter's compass gain g_c.
     #[arg(long, default_value_t = PaperGains::default().compass)]
@@ -572,8 +579,8 @@ struct ReplayArgs {
     #[arg(long)]
     landmarks: Option<PathBuf>,
     /// With --frames: the display.
-    #[arg(long, value_enum, default_value_t = sightline::display::DisplayKind::Monitor)]
-    display: sightline::display::DisplayKind,
+    #[arg(long, value_parser = crate::choice::<sightline_viewer::display::DisplayKind>(), default_value_t = sightline_viewer::display::DisplayKind::Monitor)]
+    display: sightline_viewer::display::DisplayKind,
     /// With --frames: image size, WIDTHxHEIGHT pixels.
     #[arg(long, default_value = "1280x720", value_parser = parse_size)]
     size: (u32, u32),
@@ -606,7 +613,7 @@ fn replay(args: &ReplayArgs) -> Result<()> {
     }
     let declination = match args.declination_deg {
         Some(d) if d.is_finite() && d.abs() <= 180.0 => {
-            profile.declination = Some(sightline::profile::Declination { deg: d });
+            profile.declination = Some(sightline_core::profile::Declination { deg: d });
             DeclinationSource::Fixed(d.to_radians())
         }
         Some(d) => bail!("--declination-deg {d}: must lie in ±180"),
@@ -653,14 +660,14 @@ fn replay(args: &ReplayArgs) -> Result<()> {
     };
     if let Some(dir) = &args.frames {
         let site = load_landmarks(args.landmarks.as_deref())?;
-        let display = sightline::display::DisplayConfig::new(args.display);
+        let display = sightline_viewer::display::DisplayConfig::new(args.display);
         if !(args.start_s.is_finite() && args.start_s >= 0.0) {
             bail!(
                 "--start-s {}: must be a non-negative number of seconds",
                 args.start_s
             );
         }
-        let s = sightline::display::write_log_frames(
+        let s = sightline_viewer::display::write_log_frames(
             &args.log,
             dir,
             config,
@@ -752,7 +759,7 @@ fn replay(args: &ReplayArgs) -> Result<()> {
 #[derive(clap::Args)]
 struct SimulateArgs {
     /// What the rig does.
-    #[arg(long, value_enum, default_value_t = Scenario::Session)]
+    #[arg(long, value_parser = crate::choice::<Scenario>(), default_value_t = Scenario::Session)]
     scenario: Scenario,
     /// The site (landmark file); default: the bundled HRL Bldg. 254 site.
     #[arg(long)]
@@ -793,7 +800,7 @@ fn simulate(args: &SimulateArgs) -> Result<()> {
     }
     let site = load_landmarks(args.site.as_deref())?;
     let out = args.out.as_deref().context("--out is required")?;
-    let summary = sightline::sensors::simulate::simulate(
+    let summary = sightline_core::sensors::simulate::simulate(
         args.scenario,
         &site,
         &params,
@@ -803,7 +810,7 @@ fn simulate(args: &SimulateArgs) -> Result<()> {
     )?;
     if let Some(path) = &args.ideal_profile {
         // The same seed builds the same rig.
-        let rig = sightline::sensors::simulate::Rig::new(
+        let rig = sightline_core::sensors::simulate::Rig::new(
             args.scenario,
             &site,
             &params,
@@ -860,7 +867,7 @@ fn record(args: &RecordArgs) -> Result<()> {
                 stop.store(true, std::sync::atomic::Ordering::Relaxed);
             })?;
     }
-    let summary = sightline::sensors::record::record(
+    let summary = sightline_core::sensors::record::record(
         &devices,
         &args.out,
         args.duration,
@@ -913,7 +920,7 @@ struct DecodeArgs {
     file: PathBuf,
     /// What the file holds; default: a session log if it starts like one, else raw
     /// NMEA sentences with TCM2 words recognised by their look.
-    #[arg(long, value_enum)]
+    #[arg(long, value_parser = crate::choice::<StreamKind>())]
     stream: Option<StreamKind>,
 }
 
@@ -979,7 +986,7 @@ struct RenderArgs {
     #[arg(long)]
     labels_out: Option<PathBuf>,
     /// Background: sky (plain sky and ground) or black (optical see-through).
-    #[arg(long, value_enum, default_value_t = BackgroundKind::Sky)]
+    #[arg(long, value_parser = crate::choice::<BackgroundKind>(), default_value_t = BackgroundKind::Sky)]
     background: BackgroundKind,
     /// Most labels to show.
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u16).range(1..=1000))]
@@ -988,10 +995,10 @@ struct RenderArgs {
     #[arg(long, default_value_t = 100_000.0)]
     max_range_m: f64,
     /// Atmospheric refraction coefficient (0 for bare geometry).
-    #[arg(long, default_value_t = sightline::geo::STANDARD_REFRACTION_K)]
+    #[arg(long, default_value_t = sightline_core::geo::STANDARD_REFRACTION_K)]
     refraction_k: f64,
     /// Which renderer: gpu (wgpu; Mesa's software rasterizer without a GPU) or cpu.
-    #[arg(long, value_enum, default_value_t = RendererKind::Gpu)]
+    #[arg(long, value_parser = crate::choice::<RendererKind>(), default_value_t = RendererKind::Gpu)]
     renderer: RendererKind,
     /// Leave out the heading tape and status line.
     #[arg(long)]
@@ -1105,7 +1112,7 @@ fn render(args: &RenderArgs) -> Result<()> {
         status: set.title.clone().unwrap_or_else(|| set.source.clone()),
     };
     let frame = headless::render_view(&set, &view, style, &hud, args.renderer)?;
-    sightline::render::write_png(&args.out, frame.width_px, frame.height_px, &frame.rgba)?;
+    sightline_render::write_png(&args.out, frame.width_px, frame.height_px, &frame.rgba)?;
     if let Some(path) = &args.labels_out {
         let doc = headless::labels_json(&view, args.refraction_k, &frame.labels);
         let text = serde_json::to_string_pretty(&doc)?;
@@ -1130,6 +1137,14 @@ fn default_view() -> Result<()> {
         Some(Command::View(args)) => cli_view::view(&args),
         _ => unreachable!("`view` parses as the view command"),
     }
+}
+
+/// A clap parser for a core type picked by name ([`Choice`]): the names it offers are
+/// the type's own.
+pub(crate) fn choice<T: Choice + Send + Sync>() -> impl clap::builder::TypedValueParser<Value = T> {
+    use clap::builder::TypedValueParser as _;
+    clap::builder::PossibleValuesParser::new(T::CHOICES.iter().map(|c| c.name()))
+        .map(|name| T::from_name(&name).expect("clap offers only the type's names"))
 }
 
 fn main() -> std::process::ExitCode {

@@ -6,9 +6,9 @@
 mod support;
 
 use serde_json::Value;
-use sightline::frame::{FrameBuilder, FrameStyle, HudText, LabelRecord};
-use sightline::landmarks::LandmarkDb;
-use sightline::render::scene::Scene;
+use sightline_core::landmarks::LandmarkDb;
+use sightline_render::overlay::{FrameBuilder, FrameStyle, HudText, LabelRecord};
+use sightline_render::scene::Scene;
 
 type M3 = [[f64; 3]; 3];
 
@@ -102,7 +102,7 @@ fn anchors_match_an_independent_projection_to_half_a_pixel() {
     let mut worst: f64 = 0.0;
     for (site, data) in fixture["sites"].as_object().expect("sites") {
         let rows = data["landmarks"].as_array().expect("landmarks");
-        for k in [0.0, sightline::geo::STANDARD_REFRACTION_K] {
+        for k in [0.0, sightline_core::geo::STANDARD_REFRACTION_K] {
             for heading in (0..360).step_by(20) {
                 for &(pitch, roll) in &[(0.0, 0.0), (-5.0, 10.0), (4.0, -25.0)] {
                     let pose = (f64::from(heading), pitch, roll);

@@ -9,9 +9,9 @@
 
 use std::path::{Path, PathBuf};
 
-use sightline::fusion::replay::{ReplayOptions, replay};
-use sightline::fusion::{DeclinationSource, FilterKind, Mode, TrackerConfig};
-use sightline::profile::Profile;
+use sightline_core::fusion::replay::{ReplayOptions, replay};
+use sightline_core::fusion::{DeclinationSource, FilterKind, Mode, TrackerConfig};
+use sightline_core::profile::Profile;
 
 const TRIALS: [&str; 4] = [
     "02_undisturbed_slow_rotation_B",

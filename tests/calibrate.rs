@@ -5,12 +5,12 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use sightline::calib::{Collected, Options, Report, calibrate};
-use sightline::fusion::Mode;
-use sightline::fusion::replay::ReplayOptions;
-use sightline::landmarks::{self, LandmarkSet};
-use sightline::profile::Profile;
-use sightline::sensors::simulate::{Rig, RigParams, Scenario, simulate};
+use sightline_core::calib::{Collected, Options, Report, calibrate};
+use sightline_core::fusion::Mode;
+use sightline_core::fusion::replay::ReplayOptions;
+use sightline_core::landmarks::{self, LandmarkSet};
+use sightline_core::profile::Profile;
+use sightline_core::sensors::simulate::{Rig, RigParams, Scenario, simulate};
 
 fn temp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("sightline-cal-{}", std::process::id()));
@@ -150,12 +150,12 @@ fn calibration_lowers_the_errors_of_replay() {
     )
     .expect("simulates");
     let with = |p: Profile, mode| {
-        let config = sightline::fusion::TrackerConfig {
-            filter: sightline::fusion::FilterKind::Paper,
+        let config = sightline_core::fusion::TrackerConfig {
+            filter: sightline_core::fusion::FilterKind::Paper,
             profile: p,
             ..Default::default()
         };
-        sightline::fusion::replay::replay(
+        sightline_core::fusion::replay::replay(
             &session,
             config,
             mode,

@@ -52,7 +52,7 @@ fn render_writes_the_png_and_the_labels_json_of_design_md() {
         .status()
         .expect("runs");
     assert!(status.success());
-    let (w, h, _) = sightline::render::read_png(&png).expect("a PNG");
+    let (w, h, _) = sightline_render::read_png(&png).expect("a PNG");
     assert_eq!((w, h), (640, 360));
     let doc: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("parses");

@@ -4,9 +4,9 @@
 
 mod support;
 
-use sightline::frame::{FrameStyle, HudText};
-use sightline::headless::{RendererKind, render_view};
-use sightline::render::scene::BackgroundKind;
+use sightline_render::headless::{RendererKind, render_view};
+use sightline_render::overlay::{FrameStyle, HudText};
+use sightline_render::scene::BackgroundKind;
 use support::{GPU_VS_CPU, check_golden, compare, site_view};
 
 struct Case {
@@ -46,7 +46,7 @@ fn hud() -> HudText {
     }
 }
 
-fn render(case: &Case, renderer: RendererKind) -> sightline::headless::HeadlessFrame {
+fn render(case: &Case, renderer: RendererKind) -> sightline_render::headless::HeadlessFrame {
     let (set, view) = site_view(case.site, case.pose.0, case.pose.1, case.pose.2, SIZE);
     let style = FrameStyle {
         background: case.background,
@@ -90,7 +90,7 @@ fn the_gpu_and_the_cpu_reference_agree() {
     }
 }
 
-fn pixel(frame: &sightline::headless::HeadlessFrame, x: u32, y: u32) -> [u8; 4] {
+fn pixel(frame: &sightline_render::headless::HeadlessFrame, x: u32, y: u32) -> [u8; 4] {
     let i = ((y * frame.width_px + x) * 4) as usize;
     frame.rgba[i..i + 4].try_into().expect("4 bytes")
 }
@@ -138,9 +138,9 @@ fn every_shown_label_has_white_ink_inside_its_box_and_none_outside_them() {
 
 #[test]
 fn a_clipped_scene_draws_only_inside_and_is_its_colour_outside_on_both_paths() {
-    use sightline::frame::FrameBuilder;
-    use sightline::landmarks::LandmarkDb;
-    use sightline::render::scene::{Clip, Scene};
+    use sightline_core::landmarks::LandmarkDb;
+    use sightline_render::overlay::FrameBuilder;
+    use sightline_render::scene::{Clip, Scene};
     let (set, view) = site_view("hrl-254", 135.0, -4.0, 0.0, SIZE);
     let db = LandmarkDb::new(set.landmarks.clone());
     let mut builder = FrameBuilder::new(FrameStyle::default());
@@ -153,9 +153,9 @@ fn a_clipped_scene_draws_only_inside_and_is_its_colour_outside_on_both_paths() {
         max: [SIZE.0 - 80, SIZE.1],
         outside,
     });
-    let mut gpu = sightline::render::Offscreen::new().expect("adapter");
+    let mut gpu = sightline_render::Offscreen::new().expect("adapter");
     let g = gpu.render_rgba(&scene, &builder.text).expect("renders");
-    let c = sightline::render::cpu::render_rgba(&scene, &builder.text);
+    let c = sightline_render::cpu::render_rgba(&scene, &builder.text);
     let (fraction, _) = compare(&g, &c, GPU_VS_CPU.per_pixel);
     assert!(fraction <= GPU_VS_CPU.max_fraction, "{fraction}");
     // Outside: exactly the colour (the clear; 0.07 × 255 = 17.85 → 18, and so on).

@@ -2,7 +2,7 @@
 //! (`tests/fixtures/geo`: pymap3d 3.2.0 for WGS84, pygeomag 1.1.0 for WMM2025).
 
 use serde_json::Value;
-use sightline::geo::{self, CalendarDate, Ecef, Geodetic, LocalFrame};
+use sightline_core::geo::{self, CalendarDate, Ecef, Geodetic, LocalFrame};
 
 fn vectors() -> Value {
     let text = include_str!("fixtures/geo/vectors.json");

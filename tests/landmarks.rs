@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use sightline::landmarks::{self, LandmarkClass, LandmarkError, parse_geojson};
+use sightline_core::landmarks::{self, LandmarkClass, LandmarkError, parse_geojson};
 
 #[test]
 fn the_paper_sites_load_with_a_standpoint_and_15_to_50_landmarks() {

@@ -4,7 +4,7 @@
 
 use glam::Vec2;
 use proptest::prelude::*;
-use sightline::layout::{ANCHOR_MARK_PX, Candidate, LabelLayout, LayoutParams, Placed, Rect};
+use sightline_core::layout::{ANCHOR_MARK_PX, Candidate, LabelLayout, LayoutParams, Placed, Rect};
 
 const VIEWPORT: Vec2 = Vec2::new(1280.0, 720.0);
 

@@ -64,8 +64,8 @@ use std::fmt::Write as _;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
 use serde_json::Value;
-use sightline::sensors::FixQuality;
-use sightline::sensors::nmea::{self, Data, NmeaError, Sentence};
+use sightline_core::sensors::FixQuality;
+use sightline_core::sensors::nmea::{self, Data, NmeaError, Sentence};
 
 const DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/nmea/");
 

@@ -9,8 +9,8 @@ use std::process::Command;
 
 use glam::DQuat;
 
-use sightline::attitude::EulerZyx;
-use sightline::fusion::replay::CSV_HEADER;
+use sightline_core::attitude::EulerZyx;
+use sightline_core::fusion::replay::CSV_HEADER;
 
 fn sightline() -> Command {
     Command::new(env!("CARGO_BIN_EXE_sightline"))

@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 
 use nix::fcntl::OFlag;
 use nix::pty::{PtyMaster, grantpt, posix_openpt, ptsname_r, unlockpt};
-use sightline::sensors::log::{LogReader, Sample};
+use sightline_core::sensors::log::{LogReader, Sample};
 
 /// A pseudo-terminal whose slave end is reachable at `link` (as a udev symlink would be).
 fn plug(link: &Path) -> PtyMaster {
@@ -27,7 +27,7 @@ fn plug(link: &Path) -> PtyMaster {
 }
 
 fn nmea(body: &str) -> String {
-    format!("{}\r\n", sightline::sensors::framed(body))
+    format!("{}\r\n", sightline_core::sensors::framed(body))
 }
 
 fn temp_dir() -> PathBuf {
@@ -74,7 +74,7 @@ fn record_from_ptys_survives_a_device_vanishing_and_returning() {
             let _ =
                 compass.write_all(format!("$C{:.1}P1.0R-2.0*00\n", f64::from(k % 360)).as_bytes());
             let body = format!("C{:.1}P1.0R-2.0T21.0", f64::from(k % 360));
-            let word = format!("{}\n", sightline::sensors::framed(&body));
+            let word = format!("{}\n", sightline_core::sensors::framed(&body));
             let _ = compass.write_all(word.as_bytes());
         }
         let gps_plugged = !unplugged || replugged;

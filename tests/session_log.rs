@@ -4,7 +4,7 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use sightline::sensors::log::{LogError, LogReader, LogWriter, Sample};
+use sightline_core::sensors::log::{LogError, LogReader, LogWriter, Sample};
 
 fn temp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("sightline-log-{}-{name}", std::process::id()));

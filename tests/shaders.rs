@@ -29,14 +29,14 @@ fn every_shader_validates() {
     }
     assert_eq!(
         checked,
-        sightline::render::SHADERS.len(),
+        sightline_render::SHADERS.len(),
         "every shader on disk is built in"
     );
 }
 
 #[test]
 fn the_built_in_shaders_are_the_files() {
-    for (name, source) in sightline::render::SHADERS {
+    for (name, source) in sightline_render::SHADERS {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("shaders")
             .join(name);

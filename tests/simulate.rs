@@ -4,11 +4,11 @@
 
 use std::path::{Path, PathBuf};
 
-use sightline::attitude::EulerZyx;
-use sightline::geo::LocalFrame;
-use sightline::landmarks;
-use sightline::sensors::log::{LogReader, Sample};
-use sightline::sensors::simulate::{RigParams, Scenario, simulate};
+use sightline_core::attitude::EulerZyx;
+use sightline_core::geo::LocalFrame;
+use sightline_core::landmarks;
+use sightline_core::sensors::log::{LogReader, Sample};
+use sightline_core::sensors::simulate::{RigParams, Scenario, simulate};
 
 fn temp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("sightline-sim-{}", std::process::id()));
@@ -169,7 +169,7 @@ fn the_calibration_scenario_has_its_events_and_physics() {
             }
             let off = frame.to_ned(&p);
             assert!(off.x.hypot(off.y) < 12.0, "{off}");
-            assert_eq!(fix.quality, sightline::sensors::FixQuality::Dgps);
+            assert_eq!(fix.quality, sightline_core::sensors::FixQuality::Dgps);
             fixes += 1;
         }
     }

@@ -6,10 +6,10 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use sightline::landmarks;
-use sightline::sensors::log::{LogReader, Sample};
-use sightline::sensors::simulate::{Rig, RigParams, Scenario, simulate};
-use sightline::sensors::source::{LogSource, Pace, Playback, SimSource, Source, Timed};
+use sightline_core::landmarks;
+use sightline_core::sensors::log::{LogReader, Sample};
+use sightline_core::sensors::simulate::{Rig, RigParams, Scenario, simulate};
+use sightline_core::sensors::source::{LogSource, Pace, Playback, SimSource, Source, Timed};
 
 fn temp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("sightline-src-{}", std::process::id()));
@@ -148,8 +148,8 @@ fn seeking_jumps_forward_and_back() {
 fn devices_are_a_source_too() {
     use nix::fcntl::OFlag;
     use nix::pty::{grantpt, posix_openpt, ptsname_r, unlockpt};
-    use sightline::sensors::serial::{DeviceConfig, DeviceKind};
-    use sightline::sensors::source::DeviceSource;
+    use sightline_core::sensors::serial::{DeviceConfig, DeviceKind};
+    use sightline_core::sensors::source::DeviceSource;
     let open = || {
         let m = posix_openpt(OFlag::O_RDWR | OFlag::O_NOCTTY | OFlag::O_CLOEXEC).expect("pty");
         grantpt(&m).expect("grantpt");

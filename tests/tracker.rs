@@ -8,14 +8,14 @@ mod support;
 
 use glam::{DQuat, DVec3};
 
-use sightline::attitude::{EulerZyx, Tcm2Angles, wrap_pi};
-use sightline::fusion::score::orientation_error;
-use sightline::fusion::worker::{Command, Worker};
-use sightline::fusion::{DeclinationSource, FilterKind, Mode, Tracker, TrackerConfig};
-use sightline::profile::Profile;
-use sightline::sensors::log::Sample;
-use sightline::sensors::source::{Pace, SimSource, Source};
-use sightline::sensors::{CompassReading, GyroSample};
+use sightline_core::attitude::{EulerZyx, Tcm2Angles, wrap_pi};
+use sightline_core::fusion::score::orientation_error;
+use sightline_core::fusion::worker::{Command, Worker};
+use sightline_core::fusion::{DeclinationSource, FilterKind, Mode, Tracker, TrackerConfig};
+use sightline_core::profile::Profile;
+use sightline_core::sensors::log::Sample;
+use sightline_core::sensors::source::{Pace, SimSource, Source};
+use sightline_core::sensors::{CompassReading, GyroSample};
 
 /// The paper's rates: gyros at 1 kHz, compass at 16 Hz, 92 ms late (section 4.2–4.3).
 const GYRO_HZ: f64 = 1000.0;

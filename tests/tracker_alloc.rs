@@ -9,7 +9,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 mod support;
 
-use sightline::fusion::{FilterKind, Tracker, TrackerConfig};
+use sightline_core::fusion::{FilterKind, Tracker, TrackerConfig};
 
 struct Counting;
 

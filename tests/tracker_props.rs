@@ -7,9 +7,9 @@
 use glam::DVec3;
 use proptest::prelude::*;
 
-use sightline::fusion::{DeclinationSource, FilterKind, Mode, Tracker, TrackerConfig};
-use sightline::sensors::log::Sample;
-use sightline::sensors::{AccelSample, CompassReading, GyroSample, MagSample};
+use sightline_core::fusion::{DeclinationSource, FilterKind, Mode, Tracker, TrackerConfig};
+use sightline_core::sensors::log::Sample;
+use sightline_core::sensors::{AccelSample, CompassReading, GyroSample, MagSample};
 
 /// A value a broken device might send.
 fn wild() -> impl Strategy<Value = f64> {

@@ -5,13 +5,13 @@
 
 use std::time::{Duration, Instant};
 
-use sightline::display::{DisplayConfig, DisplayKind};
-use sightline::fusion::{FilterKind, Mode, PaperGains, TrackerConfig};
-use sightline::landmarks::{self, LandmarkSet};
-use sightline::live::{Capture, Live, SourceSpec};
-use sightline::sensors::simulate::{Rig, RigParams, Scenario};
-use sightline::ui::{HeadlessViewer, UiAction, Viewer, key_press, raw_input};
-use sightline::world::ModelLibrary;
+use sightline_core::fusion::{FilterKind, Mode, PaperGains, TrackerConfig};
+use sightline_core::landmarks::{self, LandmarkSet};
+use sightline_core::live::{Capture, Live, SourceSpec};
+use sightline_core::sensors::simulate::{Rig, RigParams, Scenario};
+use sightline_render::world::ModelLibrary;
+use sightline_viewer::display::{DisplayConfig, DisplayKind};
+use sightline_viewer::ui::{HeadlessViewer, UiAction, Viewer, key_press, raw_input};
 
 const W: u32 = 1280;
 const H: u32 = 720;
@@ -117,7 +117,7 @@ fn the_full_view_renders_headless_with_the_panel_and_the_keys_work() {
     let _ = run(&mut viewer, &mut gpu, 120, &[]);
     let (rgba, stabilized) = run_measured(&mut viewer, &mut gpu, 60, &[]);
     let out = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("viewer-monitor.png");
-    sightline::render::write_png(&out, W, H, &rgba).expect("writes");
+    sightline_render::write_png(&out, W, H, &rgba).expect("writes");
 
     // The panel's backdrop on the left: dark, near PANEL_BACKDROP (0.07 of full scale,
     // ~18 counts; text and widgets brighten it a little).
@@ -241,7 +241,7 @@ fn panel_actions_reach_the_session() {
     // Save and load the profile.
     let path = std::env::temp_dir().join(format!("sightline-viewer-{}.toml", std::process::id()));
     viewer.act(&UiAction::SaveProfile(path.clone()), W, H);
-    let saved = sightline::profile::Profile::load(&path).expect("saved profile loads");
+    let saved = sightline_core::profile::Profile::load(&path).expect("saved profile loads");
     assert_eq!(saved, viewer.live.profile);
     let mut other = saved.clone();
     other.latency.compass_ms = 80.0;
@@ -285,7 +285,7 @@ fn fast_log(scenario: Scenario, seed: u64, duration_s: Option<f64>) -> (std::pat
         scenario,
         std::process::id()
     ));
-    sightline::sensors::simulate::simulate(
+    sightline_core::sensors::simulate::simulate(
         scenario,
         &site,
         &RigParams::default(),
@@ -397,11 +397,11 @@ fn the_handheld_camera_folder_is_drawn_behind_the_labels() {
             .flat_map(|_| [rgb[0], rgb[1], rgb[2], 255])
             .collect()
     };
-    sightline::render::write_png(&dir.join("000.png"), cw, ch, &solid([200, 40, 40])).expect("png");
-    sightline::render::write_png(&dir.join("001.png"), cw, ch, &solid([200, 40, 40])).expect("png");
+    sightline_render::write_png(&dir.join("000.png"), cw, ch, &solid([200, 40, 40])).expect("png");
+    sightline_render::write_png(&dir.join("001.png"), cw, ch, &solid([200, 40, 40])).expect("png");
     std::fs::write(dir.join("002.png"), b"not a png").expect("writes");
     let mut viewer = sim_viewer(DisplayKind::Handheld, 4);
-    let feed = sightline::display::ImageSequence::start(&dir, 30.0).expect("starts");
+    let feed = sightline_viewer::display::ImageSequence::start(&dir, 30.0).expect("starts");
     assert_eq!(feed.files, 3);
     let bad = std::sync::Arc::clone(&feed.bad_files);
     viewer.set_camera(feed);
@@ -417,7 +417,7 @@ fn the_handheld_camera_folder_is_drawn_behind_the_labels() {
     // An empty folder is an error naming it.
     let empty = dir.join("empty");
     std::fs::create_dir_all(&empty).expect("mkdir");
-    let e = sightline::display::ImageSequence::start(&empty, 30.0)
+    let e = sightline_viewer::display::ImageSequence::start(&empty, 30.0)
         .err()
         .expect("no images");
     assert!(e.contains("empty") && e.contains("no PNG"), "{e}");
@@ -430,7 +430,7 @@ fn replay_frames_draw_a_logs_view_with_its_truth() {
     let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("replay-frames");
     let _ = std::fs::remove_dir_all(&dir);
     let log = dir.with_extension("log");
-    sightline::sensors::simulate::simulate(
+    sightline_core::sensors::simulate::simulate(
         Scenario::Session,
         &site,
         &RigParams::default(),
@@ -439,7 +439,7 @@ fn replay_frames_draw_a_logs_view_with_its_truth() {
         &log,
     )
     .expect("simulates");
-    let summary = sightline::display::write_log_frames(
+    let summary = sightline_viewer::display::write_log_frames(
         &log,
         &dir,
         TrackerConfig::default(),
@@ -457,7 +457,7 @@ fn replay_frames_draw_a_logs_view_with_its_truth() {
     assert_eq!(summary.frames, 12);
     assert_eq!(summary.with_truth, 12);
     let (w, h, _) =
-        sightline::render::read_png(&dir.join("frame-00011.png")).expect("the last frame");
+        sightline_render::read_png(&dir.join("frame-00011.png")).expect("the last frame");
     assert_eq!((w, h), (320, 180));
     assert!(!dir.join("frame-00012.png").exists());
     let _ = std::fs::remove_file(log);

@@ -5,9 +5,9 @@
 
 use std::path::{Path, PathBuf};
 
-use sightline::attitude::EulerZyx;
-use sightline::camera::{Camera, View};
-use sightline::landmarks::{self, LandmarkSet};
+use sightline_core::attitude::EulerZyx;
+use sightline_core::camera::{Camera, View};
+use sightline_core::landmarks::{self, LandmarkSet};
 
 /// A bundled site and a view from its standpoint.
 pub fn site_view(
@@ -96,11 +96,11 @@ pub fn check_golden(name: &str, width: u32, height: u32, rgba: &[u8]) {
     let new = golden_dir().join(format!("{name}.new.png"));
     let diff_path = golden_dir().join(format!("{name}.diff.png"));
     if std::env::var_os("UPDATE_GOLDENS").is_some() {
-        sightline::render::write_png(&path, width, height, rgba).expect("write golden");
+        sightline_render::write_png(&path, width, height, rgba).expect("write golden");
         return;
     }
-    let Ok((w, h, want)) = sightline::render::read_png(&path) else {
-        sightline::render::write_png(&new, width, height, rgba).expect("write new");
+    let Ok((w, h, want)) = sightline_render::read_png(&path) else {
+        sightline_render::write_png(&new, width, height, rgba).expect("write new");
         panic!(
             "{} is missing: wrote {}; run with UPDATE_GOLDENS=1 to accept",
             path.display(),
@@ -110,8 +110,8 @@ pub fn check_golden(name: &str, width: u32, height: u32, rgba: &[u8]) {
     assert_eq!((w, h), (width, height), "{name}: size");
     let (fraction, diff) = compare(rgba, &want, GOLDEN.per_pixel);
     if fraction > GOLDEN.max_fraction {
-        sightline::render::write_png(&new, width, height, rgba).expect("write new");
-        sightline::render::write_png(&diff_path, width, height, &diff).expect("write diff");
+        sightline_render::write_png(&new, width, height, rgba).expect("write new");
+        sightline_render::write_png(&diff_path, width, height, &diff).expect("write diff");
         panic!(
             "{name}: {:.3} % of pixels differ by more than {} counts (allowed {:.3} %); see {} and {}",
             100.0 * fraction,
@@ -127,8 +127,8 @@ pub fn check_golden(name: &str, width: u32, height: u32, rgba: &[u8]) {
 
 /// The simulated rig at the HRL site running the `session` scenario for `seconds`:
 /// the rig, ready to step (for a `SimSource`).
-pub fn session_rig(seed: u64, seconds: f64) -> sightline::sensors::simulate::Rig {
-    use sightline::sensors::simulate::{Rig, RigParams, Scenario};
+pub fn session_rig(seed: u64, seconds: f64) -> sightline_core::sensors::simulate::Rig {
+    use sightline_core::sensors::simulate::{Rig, RigParams, Scenario};
     let site = landmarks::bundled_site("hrl-254")
         .expect("bundled")
         .expect("loads");
@@ -146,10 +146,10 @@ pub fn session_samples(
     seed: u64,
     seconds: f64,
 ) -> (
-    Vec<(f64, sightline::sensors::log::Sample)>,
-    sightline::profile::Profile,
+    Vec<(f64, sightline_core::sensors::log::Sample)>,
+    sightline_core::profile::Profile,
 ) {
-    use sightline::sensors::source::{Pace, SimSource, Source};
+    use sightline_core::sensors::source::{Pace, SimSource, Source};
     let rig = session_rig(seed, seconds);
     let profile = rig.ideal_profile();
     let mut source = SimSource::new(rig, Pace::AsFastAsPossible);

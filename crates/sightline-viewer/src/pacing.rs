@@ -13,7 +13,7 @@ use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
 /// Who paces frames.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum PaceMode {
     /// Decide from the first frames.
     #[default]
@@ -23,6 +23,12 @@ pub enum PaceMode {
     /// Sleep to our own deadlines.
     Timer,
 }
+
+sightline_core::choices!(PaceMode {
+    Auto => "auto",
+    Vsync => "vsync",
+    Timer => "timer",
+});
 
 /// Frames watched before `Auto` decides (and the window it keeps watching).
 pub const AUTO_FRAMES: u32 = 30;

@@ -9,7 +9,7 @@ use super::log::{LogError, LogReader, Record, Sample};
 use super::{CompassReading, nmea, tcm2};
 
 /// What a file holds.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum StreamKind {
     /// Raw NMEA 0183 sentences, one per line.
     Nmea,
@@ -18,6 +18,12 @@ pub enum StreamKind {
     /// A session log.
     Log,
 }
+
+crate::choices!(StreamKind {
+    Nmea => "nmea",
+    Tcm2 => "tcm2",
+    Log => "log",
+});
 
 fn vec3(v: glam::DVec3) -> Value {
     json!([v.x, v.y, v.z])

@@ -28,6 +28,20 @@ use crate::sensors::serial::{DeviceConfig, DeviceStatus};
 use crate::sensors::simulate::{Rig, RigParams, Scenario};
 use crate::sensors::source::{DeviceSource, LogSource, Pace, Playback, SimSource, Source, Timed};
 
+/// Why a session could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum LiveError {
+    /// The log could not be opened.
+    #[error(transparent)]
+    Log(#[from] crate::sensors::log::LogError),
+    /// A serial reader thread could not start.
+    #[error("starting the serial readers: {0}")]
+    Devices(std::io::Error),
+    /// The fusion worker's thread could not start.
+    #[error("starting the fusion worker: {0}")]
+    Worker(std::io::Error),
+}
+
 /// Where samples come from.
 #[derive(Clone, Debug, PartialEq)]
 pub enum SourceSpec {
@@ -566,8 +580,7 @@ impl Live {
         tracker: TrackerConfig,
         mode: Mode,
         display_latency_s: f64,
-    ) -> anyhow::Result<Self> {
-        use anyhow::Context as _;
+    ) -> Result<Self, LiveError> {
         let (source, playback, truth, devices): (Box<dyn Source>, _, _, _) = match spec {
             SourceSpec::Sim {
                 scenario,
@@ -596,7 +609,7 @@ impl Live {
                 )
             }
             SourceSpec::Devices(devices) => {
-                let source = DeviceSource::start(devices).context("starting the serial readers")?;
+                let source = DeviceSource::start(devices).map_err(LiveError::Devices)?;
                 let handles = source.status_handles();
                 (Box::new(source), None, Truth::None, handles)
             }
@@ -606,7 +619,7 @@ impl Live {
         let profile = tracker.profile.clone();
         let (filter, gains) = (tracker.filter, tracker.gains);
         let worker = Worker::spawn_with_tap(source, tracker, mode, Some(tap_tx))
-            .context("starting the fusion worker")?;
+            .map_err(LiveError::Worker)?;
         let landmark_positions = site.landmarks.iter().map(|l| l.position).collect();
         Ok(Self {
             worker,

@@ -4,13 +4,13 @@
 
 use glam::{DMat3, DVec3, Mat3, Vec2};
 
-use crate::attitude::EulerZyx;
-use crate::camera::View;
-use crate::geo::{self, STANDARD_REFRACTION_K};
-use crate::landmarks::{Landmark, LandmarkClass, LandmarkDb, ViewQuery};
-use crate::layout::{Candidate, LabelLayout, LayoutParams, Placed, Rect};
-use crate::render::scene::{Background, BackgroundKind, Quad, Rgba, Scene};
+use crate::scene::{Background, BackgroundKind, Quad, Rgba, Scene};
 use crate::text::{Face, GlyphQuad, Text};
+use sightline_core::attitude::EulerZyx;
+use sightline_core::camera::View;
+use sightline_core::geo::{self, STANDARD_REFRACTION_K};
+use sightline_core::landmarks::{Landmark, LandmarkClass, LandmarkDb, ViewQuery};
+use sightline_core::layout::{Candidate, LabelLayout, LayoutParams, Placed, Rect};
 
 /// Look and limits of a frame; every field has its unit and default.
 #[derive(Clone, Debug, PartialEq)]

@@ -50,7 +50,7 @@ pub fn register_fonts() {
                 FontStyle::Italic,
                 FontStyle::Oblique,
             ] {
-                let _ = plotters::style::register_font(name, style, crate::text::REGULAR_TTF);
+                let _ = plotters::style::register_font(name, style, crate::fonts::REGULAR_TTF);
             }
         }
     });

@@ -154,7 +154,7 @@ impl RigParams {
 }
 
 /// Which motion and events.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Scenario {
     /// A still period, a turntable sweep in 5° steps (`turntable` events; the table's
     /// zero is not north), landmark sightings (`sighting` events), head swings.
@@ -164,6 +164,12 @@ pub enum Scenario {
     /// Five hours of looking around with slowly drifting compass distortion (soak).
     Long,
 }
+
+crate::choices!(Scenario {
+    Calibration => "calibration",
+    Session => "session",
+    Long => "long",
+});
 
 /// A deterministic generator (SplitMix64) with Gaussian draws.
 #[derive(Clone, Debug)]
@@ -872,7 +878,7 @@ pub fn simulate(
     out: &std::path::Path,
 ) -> Result<SimSummary, LogError> {
     let mut rig = Rig::new(scenario, site, params, seed, duration_s);
-    let scenario_name = format!("{scenario:?}").to_lowercase();
+    let scenario_name = scenario.to_string();
     let mut w = LogWriter::create(
         out,
         &[

@@ -31,7 +31,7 @@ use crate::profile::Profile;
 use crate::sensors::log::Sample;
 
 /// What the tracker reports (the paper's demonstration modes, section 5).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Mode {
     /// The compass alone, declination applied (16 Hz, with its latency).
@@ -46,20 +46,16 @@ pub enum Mode {
 impl Mode {
     /// All three, in the paper's order.
     pub const ALL: [Mode; 3] = [Mode::Raw, Mode::Calibrated, Mode::Stabilized];
-
-    /// Its name on the command line.
-    #[must_use]
-    pub fn name(self) -> &'static str {
-        match self {
-            Mode::Raw => "raw",
-            Mode::Calibrated => "calibrated",
-            Mode::Stabilized => "stabilized",
-        }
-    }
 }
 
+crate::choices!(Mode {
+    Raw => "raw",
+    Calibrated => "calibrated",
+    Stabilized => "stabilized",
+});
+
 /// Which engine runs the stabilized mode.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum FilterKind {
     /// The paper's constant-gain filter over the TCM2 angles, equations (1) and (2).
@@ -75,17 +71,13 @@ pub enum FilterKind {
 impl FilterKind {
     /// All three.
     pub const ALL: [FilterKind; 3] = [FilterKind::Paper, FilterKind::Robust, FilterKind::Vqf];
-
-    /// Its name on the command line.
-    #[must_use]
-    pub fn name(self) -> &'static str {
-        match self {
-            FilterKind::Paper => "paper",
-            FilterKind::Robust => "robust",
-            FilterKind::Vqf => "vqf",
-        }
-    }
 }
+
+crate::choices!(FilterKind {
+    Paper => "paper",
+    Robust => "robust",
+    Vqf => "vqf",
+});
 
 /// The paper's two gains (section 4.3): trust in the compass and in the gyros, 0..=1.
 #[derive(Clone, Copy, Debug, PartialEq)]

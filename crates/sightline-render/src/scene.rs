@@ -1,5 +1,5 @@
 //! The draw list one frame is made of: a background and quads in painter's order. Plain
-//! data, built by [`crate::frame`] and drawn by the GPU renderer or the CPU reference.
+//! data, built by [`crate::overlay`] and [`crate::world`] and drawn by the GPU renderer or the CPU reference.
 
 use glam::{Mat3, Vec2};
 
@@ -7,7 +7,7 @@ use glam::{Mat3, Vec2};
 pub type Rgba = [f32; 4];
 
 /// What lies behind the labels.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum BackgroundKind {
     /// Black: transparent on an optical see-through display.
@@ -17,9 +17,14 @@ pub enum BackgroundKind {
     Sky,
     /// The handheld camera's picture (`Renderer::set_camera_image`), scaled to fill the
     /// target. The CPU reference draws it black.
-    #[value(skip)]
     Camera,
 }
+
+sightline_core::choices!(BackgroundKind {
+    Black => "black",
+    Sky => "sky";
+    Camera => "camera"
+});
 
 /// The background and what it needs to know of the view.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -143,7 +148,7 @@ pub struct Scene {
     /// The simulated world's models, drawn with depth over the background and with its
     /// pose (`background.ned_from_camera`), under the quads. Empty when the truth is
     /// not known. The CPU reference does not draw them.
-    pub models: Vec<crate::world::ModelInstance>,
+    pub models: Vec<ModelInstance>,
     /// Drawn in order over the background and the models.
     pub quads: Vec<Quad>,
     /// Where anything is drawn; outside it the target is one colour (the viewer's
@@ -186,4 +191,43 @@ pub fn sky_color(sin_elevation: f32, sin_dip: f32) -> [f32; 3] {
     } else {
         mix(SHORE, NADIR, (-s / 0.3).clamp(0.0, 1.0))
     }
+}
+
+/// One vertex of a model: position and normal in the model's glTF frame (metres, +Y
+/// up), and its material's base colour (sRGB-encoded, straight alpha).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct MeshVertex {
+    /// Position, metres.
+    pub position: [f32; 3],
+    /// Unit normal.
+    pub normal: [f32; 3],
+    /// Base colour.
+    pub color: [f32; 4],
+}
+
+/// A model as triangles.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mesh {
+    /// Its name (the file stem).
+    pub name: String,
+    /// Vertices.
+    pub vertices: Vec<MeshVertex>,
+    /// Triangles, three indices each.
+    pub indices: Vec<u32>,
+    /// Height of its highest vertex above its base, metres (where the anchor goes).
+    pub top_m: f32,
+}
+
+/// One model placed in the world, relative to the eye.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct ModelInstance {
+    /// Rotates (and scales) glTF model axes into NED: columns are the model's +X, +Y,
+    /// +Z in NED.
+    pub ned_from_model: [[f32; 3]; 3],
+    /// The model's origin (its base) in the eye's NED frame, metres.
+    pub origin_ned_m: [f32; 3],
+    /// Which mesh of the library.
+    pub model: u32,
 }

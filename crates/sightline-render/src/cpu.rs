@@ -5,7 +5,7 @@
 
 use tiny_skia::{FillRule, Paint, PathBuilder, Pixmap, Stroke, Transform};
 
-use super::scene::{BackgroundKind, QuadKind, Rgba, Scene, sky_color};
+use crate::scene::{BackgroundKind, QuadKind, Rgba, Scene, sky_color};
 use crate::text::{ATLAS_SIZE, Text};
 
 fn paint(color: Rgba) -> Paint<'static> {

@@ -14,17 +14,17 @@ use std::sync::Arc;
 
 use egui::{Color32, RichText};
 
-use crate::camera::Camera;
 use crate::display::{Composer, DisplayConfig, ViewPose};
-use crate::frame::{HudText, LabelRecord};
-use crate::fusion::{FilterKind, Mode, PaperGains};
-use crate::landmarks::LandmarkDb;
-use crate::live::{BIAS_CAPTURE_S, Capture, Live, Plots, REST_CAPTURE_S};
 use crate::pacing::FrameStats;
-use crate::render::scene::Scene;
+use sightline_core::camera::Camera;
+use sightline_core::fusion::{FilterKind, Mode, PaperGains};
+use sightline_core::landmarks::LandmarkDb;
+use sightline_core::live::{BIAS_CAPTURE_S, Capture, Live, Plots, REST_CAPTURE_S};
+use sightline_render::overlay::{HudText, LabelRecord};
+use sightline_render::scene::Scene;
 
 /// The panels' backdrop: dark, opaque (sRGB).
-const PANEL_BACKDROP: crate::render::scene::Rgba = [0.07, 0.075, 0.085, 1.0];
+const PANEL_BACKDROP: sightline_render::scene::Rgba = [0.07, 0.075, 0.085, 1.0];
 
 /// The panel's own state (what is not the session's).
 #[derive(Clone, Debug, PartialEq)]
@@ -117,11 +117,15 @@ pub fn fonts() -> egui::FontDefinitions {
     let mut defs = egui::FontDefinitions::empty();
     defs.font_data.insert(
         "DejaVuSans".into(),
-        Arc::new(egui::FontData::from_static(crate::text::REGULAR_TTF)),
+        Arc::new(egui::FontData::from_static(
+            sightline_render::text::REGULAR_TTF,
+        )),
     );
     defs.font_data.insert(
         "DejaVuSans-Bold".into(),
-        Arc::new(egui::FontData::from_static(crate::text::BOLD_TTF)),
+        Arc::new(egui::FontData::from_static(
+            sightline_render::text::BOLD_TTF,
+        )),
     );
     for family in [egui::FontFamily::Proportional, egui::FontFamily::Monospace] {
         defs.families
@@ -396,7 +400,7 @@ pub fn panel_ui(
 
 fn sensors_ui(ui: &mut egui::Ui, live: &Live) {
     let now = live.now_s;
-    let row = |ui: &mut egui::Ui, name: &str, s: &crate::live::StreamStatus| {
+    let row = |ui: &mut egui::Ui, name: &str, s: &sightline_core::live::StreamStatus| {
         let age = s.age_s(now);
         let stale = age.is_none_or(|a| a > 2.0);
         let text = format!(
@@ -743,7 +747,7 @@ impl Viewer {
     pub fn new(
         live: Live,
         display: DisplayConfig,
-        models: crate::world::ModelLibrary,
+        models: sightline_render::world::ModelLibrary,
         rate_hz: f64,
     ) -> Self {
         let ctx = egui::Context::default();
@@ -787,7 +791,7 @@ impl Viewer {
 
     /// Show the handheld camera's pictures behind the labels (instead of the world).
     pub fn set_camera(&mut self, camera: crate::display::ImageSequence) {
-        self.composer.builder.style.background = crate::render::scene::BackgroundKind::Camera;
+        self.composer.builder.style.background = sightline_render::scene::BackgroundKind::Camera;
         self.camera = Some(camera);
     }
 
@@ -798,7 +802,7 @@ impl Viewer {
 
     /// The models (for uploading to the GPU).
     #[must_use]
-    pub fn models(&self) -> &crate::world::ModelLibrary {
+    pub fn models(&self) -> &sightline_render::world::ModelLibrary {
         &self.composer.models
     }
 
@@ -1066,7 +1070,7 @@ impl Viewer {
                 right = right.min(r.min.x.floor().max(0.0) as u32);
             }
         }
-        scene.clip = (left > 0 || right < width).then_some(crate::render::scene::Clip {
+        scene.clip = (left > 0 || right < width).then_some(sightline_render::scene::Clip {
             min: [left.min(right), 0],
             max: [right, height],
             outside: PANEL_BACKDROP,
@@ -1095,7 +1099,7 @@ impl Viewer {
 
     /// The text of the HUD's mode, as shown.
     #[must_use]
-    pub fn text(&self) -> &crate::text::Text {
+    pub fn text(&self) -> &sightline_render::text::Text {
         &self.composer.builder.text
     }
 }
@@ -1186,17 +1190,17 @@ impl EguiPainter {
 /// Render viewer frames off-screen (the same path as the window, into a texture):
 /// tests, `view --headless`, screenshots of a session without a window.
 pub struct HeadlessViewer {
-    gpu: crate::render::Offscreen,
+    gpu: sightline_render::Offscreen,
     egui: EguiPainter,
 }
 
 impl HeadlessViewer {
     /// A GPU of its own, with the viewer's models uploaded.
-    pub fn new(viewer: &mut Viewer) -> Result<Self, crate::render::RenderError> {
-        let mut gpu = crate::render::Offscreen::new()?;
+    pub fn new(viewer: &mut Viewer) -> Result<Self, sightline_render::RenderError> {
+        let mut gpu = sightline_render::Offscreen::new()?;
         viewer.adapted_to(gpu.software);
-        gpu.set_models(viewer.models());
-        let egui = EguiPainter::new(gpu.device_queue().0, crate::render::OFFSCREEN_FORMAT);
+        gpu.set_models(&viewer.models().meshes);
+        let egui = EguiPainter::new(gpu.device_queue().0, sightline_render::OFFSCREEN_FORMAT);
         viewer.adapter = gpu.adapter.clone();
         viewer.pacing = "headless".into();
         Ok(Self { gpu, egui })
@@ -1210,7 +1214,7 @@ impl HeadlessViewer {
         width: u32,
         height: u32,
         dt_s: f32,
-    ) -> Result<(ViewerFrame, Vec<u8>), crate::render::RenderError> {
+    ) -> Result<(ViewerFrame, Vec<u8>), sightline_render::RenderError> {
         let started = std::time::Instant::now();
         let mut frame = viewer.frame(input, width, height, dt_s);
         if let Some(image) = &frame.camera_image {

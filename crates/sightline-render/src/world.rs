@@ -11,16 +11,30 @@ use std::path::Path;
 
 use glam::{DMat3, DVec3, Mat3, Vec3};
 
-use crate::geo::{self, LocalFrame};
-use crate::landmarks::{Landmark, LandmarkClass};
+use sightline_core::geo::{self, LocalFrame};
+use sightline_core::landmarks::{Landmark, LandmarkClass};
+
+use crate::scene::{Mesh, MeshVertex, ModelInstance};
 
 /// The bundled models, by name: what `assets/models` holds (`tools/make_models.py`).
 pub const BUNDLED: [(&str, &[u8]); 5] = [
-    ("building", include_bytes!("../assets/models/building.glb")),
-    ("tower", include_bytes!("../assets/models/tower.glb")),
-    ("chapel", include_bytes!("../assets/models/chapel.glb")),
-    ("windsock", include_bytes!("../assets/models/windsock.glb")),
-    ("generic", include_bytes!("../assets/models/generic.glb")),
+    (
+        "building",
+        include_bytes!("../../../assets/models/building.glb"),
+    ),
+    ("tower", include_bytes!("../../../assets/models/tower.glb")),
+    (
+        "chapel",
+        include_bytes!("../../../assets/models/chapel.glb"),
+    ),
+    (
+        "windsock",
+        include_bytes!("../../../assets/models/windsock.glb"),
+    ),
+    (
+        "generic",
+        include_bytes!("../../../assets/models/generic.glb"),
+    ),
 ];
 
 /// What can go wrong reading a model.
@@ -36,126 +50,98 @@ pub enum WorldError {
     },
 }
 
-/// One vertex of a model: position and normal in the model's glTF frame (metres, +Y
-/// up), and its material's base colour (sRGB-encoded, straight alpha).
-#[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
-pub struct MeshVertex {
-    /// Position, metres.
-    pub position: [f32; 3],
-    /// Unit normal.
-    pub normal: [f32; 3],
-    /// Base colour.
-    pub color: [f32; 4],
-}
-
-/// A model as triangles.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Mesh {
-    /// Its name (the file stem).
-    pub name: String,
-    /// Vertices.
-    pub vertices: Vec<MeshVertex>,
-    /// Triangles, three indices each.
-    pub indices: Vec<u32>,
-    /// Height of its highest vertex above its base, metres (where the anchor goes).
-    pub top_m: f32,
-}
-
-impl Mesh {
-    /// Read a glTF binary (`.glb`, or `.gltf` with its buffers embedded). Every
-    /// triangle primitive of every mesh of the default scene's nodes is taken, with its
-    /// node transforms and its material's base colour.
-    pub fn from_glb(name: &str, bytes: &[u8]) -> Result<Self, WorldError> {
-        let err = |reason: String| WorldError::Model {
-            path: name.to_owned(),
-            reason,
-        };
-        let gltf = gltf::Gltf::from_slice(bytes).map_err(|e| err(e.to_string()))?;
-        let blob = gltf.blob.as_deref();
-        let doc = &gltf.document;
-        let scene = doc
-            .default_scene()
-            .or_else(|| doc.scenes().next())
-            .ok_or_else(|| err("no scene".into()))?;
-        let mut mesh = Self {
-            name: name.to_owned(),
-            vertices: Vec::new(),
-            indices: Vec::new(),
-            top_m: 0.0,
-        };
-        let mut stack: Vec<(gltf::Node<'_>, glam::Mat4)> =
-            scene.nodes().map(|n| (n, glam::Mat4::IDENTITY)).collect();
-        while let Some((node, parent)) = stack.pop() {
-            let local = glam::Mat4::from_cols_array_2d(&node.transform().matrix());
-            let world = parent * local;
-            for child in node.children() {
-                stack.push((child, world));
-            }
-            let Some(m) = node.mesh() else { continue };
-            let normal_matrix = Mat3::from_mat4(world).inverse().transpose();
-            for p in m.primitives() {
-                if p.mode() != gltf::mesh::Mode::Triangles {
-                    continue;
-                }
-                let reader = p.reader(|b| match b.source() {
-                    gltf::buffer::Source::Bin => blob,
-                    gltf::buffer::Source::Uri(_) => None,
-                });
-                let positions: Vec<[f32; 3]> = reader
-                    .read_positions()
-                    .ok_or_else(|| err("a primitive without positions".into()))?
-                    .collect();
-                let normals: Option<Vec<[f32; 3]>> = reader.read_normals().map(Iterator::collect);
-                let color = p.material().pbr_metallic_roughness().base_color_factor();
-                let base = mesh.vertices.len() as u32;
-                for (k, pos) in positions.iter().enumerate() {
-                    let position = world.transform_point3(Vec3::from_array(*pos));
-                    if !position.is_finite() {
-                        return Err(err(format!("vertex {k} is not finite")));
-                    }
-                    let normal = normals
-                        .as_ref()
-                        .and_then(|n| n.get(k))
-                        .map_or(Vec3::Y, |n| {
-                            (normal_matrix * Vec3::from_array(*n)).normalize_or_zero()
-                        });
-                    mesh.vertices.push(MeshVertex {
-                        position: position.to_array(),
-                        normal: normal.to_array(),
-                        color,
-                    });
-                }
-                match reader.read_indices() {
-                    Some(ix) => {
-                        for i in ix.into_u32() {
-                            if i as usize >= positions.len() {
-                                return Err(err(format!(
-                                    "index {i} beyond the primitive's {} vertices",
-                                    positions.len()
-                                )));
-                            }
-                            mesh.indices.push(base + i);
-                        }
-                    }
-                    None => mesh
-                        .indices
-                        .extend((0..positions.len() as u32).map(|i| base + i)),
-                }
-            }
+/// Read a glTF binary (`.glb`, or `.gltf` with its buffers embedded). Every
+/// triangle primitive of every mesh of the default scene's nodes is taken, with its
+/// node transforms and its material's base colour.
+pub fn mesh_from_glb(name: &str, bytes: &[u8]) -> Result<Mesh, WorldError> {
+    let err = |reason: String| WorldError::Model {
+        path: name.to_owned(),
+        reason,
+    };
+    let gltf = gltf::Gltf::from_slice(bytes).map_err(|e| err(e.to_string()))?;
+    let blob = gltf.blob.as_deref();
+    let doc = &gltf.document;
+    let scene = doc
+        .default_scene()
+        .or_else(|| doc.scenes().next())
+        .ok_or_else(|| err("no scene".into()))?;
+    let mut mesh = Mesh {
+        name: name.to_owned(),
+        vertices: Vec::new(),
+        indices: Vec::new(),
+        top_m: 0.0,
+    };
+    let mut stack: Vec<(gltf::Node<'_>, glam::Mat4)> =
+        scene.nodes().map(|n| (n, glam::Mat4::IDENTITY)).collect();
+    while let Some((node, parent)) = stack.pop() {
+        let local = glam::Mat4::from_cols_array_2d(&node.transform().matrix());
+        let world = parent * local;
+        for child in node.children() {
+            stack.push((child, world));
         }
-        if mesh.indices.is_empty() {
-            return Err(err("no triangles".into()));
-        }
-        let (lo, hi) = mesh
-            .vertices
-            .iter()
-            .fold((f32::MAX, f32::MIN), |(lo, hi), v| {
-                (lo.min(v.position[1]), hi.max(v.position[1]))
+        let Some(m) = node.mesh() else { continue };
+        let normal_matrix = Mat3::from_mat4(world).inverse().transpose();
+        for p in m.primitives() {
+            if p.mode() != gltf::mesh::Mode::Triangles {
+                continue;
+            }
+            let reader = p.reader(|b| match b.source() {
+                gltf::buffer::Source::Bin => blob,
+                gltf::buffer::Source::Uri(_) => None,
             });
-        mesh.top_m = hi - lo.min(0.0);
-        Ok(mesh)
+            let positions: Vec<[f32; 3]> = reader
+                .read_positions()
+                .ok_or_else(|| err("a primitive without positions".into()))?
+                .collect();
+            let normals: Option<Vec<[f32; 3]>> = reader.read_normals().map(Iterator::collect);
+            let color = p.material().pbr_metallic_roughness().base_color_factor();
+            let base = mesh.vertices.len() as u32;
+            for (k, pos) in positions.iter().enumerate() {
+                let position = world.transform_point3(Vec3::from_array(*pos));
+                if !position.is_finite() {
+                    return Err(err(format!("vertex {k} is not finite")));
+                }
+                let normal = normals
+                    .as_ref()
+                    .and_then(|n| n.get(k))
+                    .map_or(Vec3::Y, |n| {
+                        (normal_matrix * Vec3::from_array(*n)).normalize_or_zero()
+                    });
+                mesh.vertices.push(MeshVertex {
+                    position: position.to_array(),
+                    normal: normal.to_array(),
+                    color,
+                });
+            }
+            match reader.read_indices() {
+                Some(ix) => {
+                    for i in ix.into_u32() {
+                        if i as usize >= positions.len() {
+                            return Err(err(format!(
+                                "index {i} beyond the primitive's {} vertices",
+                                positions.len()
+                            )));
+                        }
+                        mesh.indices.push(base + i);
+                    }
+                }
+                None => mesh
+                    .indices
+                    .extend((0..positions.len() as u32).map(|i| base + i)),
+            }
+        }
     }
+    if mesh.indices.is_empty() {
+        return Err(err("no triangles".into()));
+    }
+    let (lo, hi) = mesh
+        .vertices
+        .iter()
+        .fold((f32::MAX, f32::MIN), |(lo, hi), v| {
+            (lo.min(v.position[1]), hi.max(v.position[1]))
+        });
+    mesh.top_m = hi - lo.min(0.0);
+    Ok(mesh)
 }
 
 /// The models a world may use, by name.
@@ -170,7 +156,7 @@ impl ModelLibrary {
     pub fn bundled() -> Result<Self, WorldError> {
         let meshes = BUNDLED
             .iter()
-            .map(|(name, bytes)| Mesh::from_glb(name, bytes))
+            .map(|(name, bytes)| mesh_from_glb(name, bytes))
             .collect::<Result<_, _>>()?;
         Ok(Self { meshes })
     }
@@ -198,7 +184,7 @@ impl ModelLibrary {
                 path: path.display().to_string(),
                 reason: e.to_string(),
             })?;
-            let mesh = Mesh::from_glb(&path.display().to_string(), &bytes)?;
+            let mesh = mesh_from_glb(&path.display().to_string(), &bytes)?;
             let mesh = Mesh { name, ..mesh };
             match self.meshes.iter_mut().find(|m| m.name == mesh.name) {
                 Some(slot) => *slot = mesh,
@@ -238,19 +224,6 @@ impl ModelLibrary {
         };
         self.find(by_class).or_else(|| self.find("generic"))
     }
-}
-
-/// One model placed in the world, relative to the eye.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
-pub struct ModelInstance {
-    /// Rotates (and scales) glTF model axes into NED: columns are the model's +X, +Y,
-    /// +Z in NED.
-    pub ned_from_model: [[f32; 3]; 3],
-    /// The model's origin (its base) in the eye's NED frame, metres.
-    pub origin_ned_m: [f32; 3],
-    /// Which mesh of the library.
-    pub model: u32,
 }
 
 /// What the world looks like from one eye: the models of the landmarks, each standing
@@ -327,7 +300,7 @@ impl WorldView {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geo::Geodetic;
+    use sightline_core::geo::Geodetic;
 
     #[test]
     fn the_bundled_models_load_with_their_heights() {
@@ -353,10 +326,10 @@ mod tests {
 
     #[test]
     fn a_broken_model_is_an_error_naming_it() {
-        let e = Mesh::from_glb("tower.glb", b"glTF not really").expect_err("garbage");
+        let e = mesh_from_glb("tower.glb", b"glTF not really").expect_err("garbage");
         assert!(e.to_string().starts_with("tower.glb: "), "{e}");
         let empty = br#"{"asset":{"version":"2.0"},"scenes":[{"nodes":[]}],"scene":0}"#;
-        let e = Mesh::from_glb("empty.gltf", empty).expect_err("no triangles");
+        let e = mesh_from_glb("empty.gltf", empty).expect_err("no triangles");
         assert!(e.to_string().contains("no triangles"), "{e}");
     }
 

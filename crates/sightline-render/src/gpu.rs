@@ -1,21 +1,15 @@
 //! Rendering: a [`Scene`] drawn into any `wgpu::TextureView` (the window's surface or an
 //! offscreen texture, one path for both), an offscreen target that reads back to RGBA
-//! and PNG, and a CPU reference ([`cpu`]) that draws the same scene with tiny-skia.
+//! and PNG; [`crate::cpu`] draws the same scene with tiny-skia. Knows the scene and the
+//! glyph atlas only: no landmarks, layout or geodesy.
 //!
 //! Three kinds of pipeline: the background (one full-screen triangle computing sky and
 //! ground per pixel from the view), the simulated world's models (instanced meshes with a
 //! reversed depth buffer) and instanced quads (boxes, glyphs, lines). Shaders live in
 //! `shaders/` and are validated by naga in `tests/shaders.rs`.
 
-pub mod cpu;
-pub mod scene;
-
-use std::path::Path;
-
-use scene::{BackgroundKind, Quad, Scene};
-
+use crate::scene::{BackgroundKind, Mesh, MeshVertex, ModelInstance, Quad, Scene};
 use crate::text::{ATLAS_SIZE, Text};
-use crate::world::{MeshVertex, ModelInstance, ModelLibrary};
 
 /// The depth buffer's format (the world's models; everything else ignores it).
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
@@ -39,13 +33,8 @@ pub enum RenderError {
     #[error("reading the frame back from the GPU failed: {0}")]
     Readback(String),
     /// Writing the PNG failed.
-    #[error("{path}: {reason}")]
-    Png {
-        /// The file.
-        path: String,
-        /// What went wrong.
-        reason: String,
-    },
+    #[error(transparent)]
+    Png(#[from] sightline_core::image::ImageError),
 }
 
 #[repr(C)]
@@ -160,10 +149,10 @@ struct MeshBuffers {
 pub const SHADERS: [(&str, &str); 3] = [
     (
         "background.wgsl",
-        include_str!("../../shaders/background.wgsl"),
+        include_str!("../../../shaders/background.wgsl"),
     ),
-    ("quads.wgsl", include_str!("../../shaders/quads.wgsl")),
-    ("world.wgsl", include_str!("../../shaders/world.wgsl")),
+    ("quads.wgsl", include_str!("../../../shaders/quads.wgsl")),
+    ("world.wgsl", include_str!("../../../shaders/world.wgsl")),
 ];
 
 impl Renderer {
@@ -445,14 +434,9 @@ impl Renderer {
 
     /// Upload the models that scenes' [`ModelInstance`]s refer to (once; again to
     /// replace them).
-    pub fn set_models(
-        &mut self,
-        device: &wgpu::Device,
-        queue: &wgpu::Queue,
-        library: &ModelLibrary,
-    ) {
+    pub fn set_models(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, meshes: &[Mesh]) {
         let (mut vertices, mut indices, mut ranges) = (Vec::new(), Vec::new(), Vec::new());
-        for m in &library.meshes {
+        for m in meshes {
             ranges.push((
                 indices.len() as u32,
                 m.indices.len() as u32,
@@ -748,8 +732,8 @@ impl Offscreen {
     }
 
     /// Upload the models the scenes' world refers to.
-    pub fn set_models(&mut self, library: &ModelLibrary) {
-        self.renderer.set_models(&self.device, &self.queue, library);
+    pub fn set_models(&mut self, meshes: &[Mesh]) {
+        self.renderer.set_models(&self.device, &self.queue, meshes);
     }
 
     /// The device and queue (for drawing more over a frame, e.g. the panel).
@@ -847,48 +831,4 @@ impl Offscreen {
         buffer.unmap();
         Ok(rgba)
     }
-}
-
-/// Write tightly packed RGBA8 rows as a PNG.
-pub fn write_png(path: &Path, width: u32, height: u32, rgba: &[u8]) -> Result<(), RenderError> {
-    let err = |reason: String| RenderError::Png {
-        path: path.display().to_string(),
-        reason,
-    };
-    let file = std::fs::File::create(path).map_err(|e| err(e.to_string()))?;
-    let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), width, height);
-    encoder.set_color(png::ColorType::Rgba);
-    encoder.set_depth(png::BitDepth::Eight);
-    encoder.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
-    let mut writer = encoder.write_header().map_err(|e| err(e.to_string()))?;
-    writer
-        .write_image_data(rgba)
-        .map_err(|e| err(e.to_string()))?;
-    writer.finish().map_err(|e| err(e.to_string()))
-}
-
-/// Read a PNG as RGBA8 (for golden comparisons): width, height, pixels.
-pub fn read_png(path: &Path) -> Result<(u32, u32, Vec<u8>), RenderError> {
-    let err = |reason: String| RenderError::Png {
-        path: path.display().to_string(),
-        reason,
-    };
-    let file = std::fs::File::open(path).map_err(|e| err(e.to_string()))?;
-    let mut decoder = png::Decoder::new(std::io::BufReader::new(file));
-    decoder.set_transformations(
-        png::Transformations::normalize_to_color8() | png::Transformations::ALPHA,
-    );
-    let mut reader = decoder.read_info().map_err(|e| err(e.to_string()))?;
-    let size = reader
-        .output_buffer_size()
-        .ok_or_else(|| err("image too large".into()))?;
-    let mut buf = vec![0; size];
-    let info = reader
-        .next_frame(&mut buf)
-        .map_err(|e| err(e.to_string()))?;
-    buf.truncate(info.buffer_size());
-    if info.color_type != png::ColorType::Rgba {
-        return Err(err(format!("expected RGBA, decoded {:?}", info.color_type)));
-    }
-    Ok((info.width, info.height, buf))
 }

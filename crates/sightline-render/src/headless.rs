@@ -2,14 +2,14 @@
 //! reference), with the records of the labels in view. What `sightline render`, the
 //! golden tests and the frame benchmark share.
 
-use crate::camera::View;
-use crate::frame::{FrameBuilder, FrameStyle, HudText, LabelRecord};
-use crate::landmarks::{LandmarkDb, LandmarkSet};
-use crate::render::scene::Scene;
-use crate::render::{Offscreen, RenderError, cpu};
+use crate::overlay::{FrameBuilder, FrameStyle, HudText, LabelRecord};
+use crate::scene::Scene;
+use crate::{Offscreen, RenderError, cpu};
+use sightline_core::camera::View;
+use sightline_core::landmarks::{LandmarkDb, LandmarkSet};
 
 /// Which renderer draws a headless frame.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum RendererKind {
     /// wgpu on whatever adapter there is (a GPU, or Mesa's software rasterizer).
     #[default]
@@ -17,6 +17,11 @@ pub enum RendererKind {
     /// The tiny-skia CPU reference.
     Cpu,
 }
+
+sightline_core::choices!(RendererKind {
+    Gpu => "gpu",
+    Cpu => "cpu",
+});
 
 /// A rendered frame.
 #[derive(Clone, Debug)]

@@ -175,14 +175,17 @@ impl LandmarkDb {
 
 /// The landmark files built into the binary (the paper's three sites), by site name.
 pub const BUNDLED_SITES: [(&str, &str); 3] = [
-    ("hrl-254", include_str!("../../landmarks/hrl-254.geojson")),
+    (
+        "hrl-254",
+        include_str!("../../../../landmarks/hrl-254.geojson"),
+    ),
     (
         "malibu-bluffs",
-        include_str!("../../landmarks/malibu-bluffs.geojson"),
+        include_str!("../../../../landmarks/malibu-bluffs.geojson"),
     ),
     (
         "webster-field",
-        include_str!("../../landmarks/webster-field.geojson"),
+        include_str!("../../../../landmarks/webster-field.geojson"),
     ),
 ];
 

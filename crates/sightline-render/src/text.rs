@@ -6,10 +6,7 @@ use std::collections::HashMap;
 
 use glam::Vec2;
 
-/// DejaVu Sans, as bundled in `assets/fonts`.
-pub const REGULAR_TTF: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
-/// DejaVu Sans Bold (its licence is in assets/fonts).
-pub const BOLD_TTF: &[u8] = include_bytes!("../assets/fonts/DejaVuSans-Bold.ttf");
+pub use sightline_core::fonts::{BOLD_TTF, REGULAR_TTF};
 
 /// Which typeface.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]

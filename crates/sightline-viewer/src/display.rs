@@ -5,15 +5,15 @@
 
 use glam::{DQuat, Mat3};
 
-use crate::camera::{Camera, View};
-use crate::frame::{FrameBuilder, FrameStyle, HudText, LabelRecord};
-use crate::geo::{self, Geodetic, LocalFrame};
-use crate::landmarks::LandmarkDb;
-use crate::render::scene::{BackgroundKind, Scene};
-use crate::world::{ModelLibrary, WorldView};
+use sightline_core::camera::{Camera, View};
+use sightline_core::geo::{self, Geodetic, LocalFrame};
+use sightline_core::landmarks::LandmarkDb;
+use sightline_render::overlay::{FrameBuilder, FrameStyle, HudText, LabelRecord};
+use sightline_render::scene::{BackgroundKind, Scene};
+use sightline_render::world::{ModelLibrary, WorldView};
 
 /// How the view is shown.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum DisplayKind {
     /// Optical see-through HMD: black background (transparent on such a display),
     /// high-contrast labels, fullscreen, the HMD's field of view; the world is the real
@@ -27,6 +27,12 @@ pub enum DisplayKind {
     #[default]
     Monitor,
 }
+
+sightline_core::choices!(DisplayKind {
+    Hmd => "hmd",
+    Handheld => "handheld",
+    Monitor => "monitor",
+});
 
 /// What a display kind implies; every field states its unit and default.
 #[derive(Clone, Debug, PartialEq)]
@@ -169,6 +175,31 @@ impl Composer {
     }
 }
 
+/// Why [`write_log_frames`] stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum FramesError {
+    /// The folder could not be made.
+    #[error("creating {path}: {source}")]
+    Folder {
+        /// The folder.
+        path: String,
+        /// What the system said.
+        source: std::io::Error,
+    },
+    /// The log could not be read.
+    #[error(transparent)]
+    Log(#[from] sightline_core::sensors::log::LogError),
+    /// A frame could not be rendered or written.
+    #[error(transparent)]
+    Render(#[from] sightline_render::RenderError),
+    /// The bundled models did not load.
+    #[error(transparent)]
+    Models(#[from] sightline_render::world::WorldError),
+    /// A PNG could not be written.
+    #[error(transparent)]
+    Image(#[from] sightline_core::image::ImageError),
+}
+
 /// What [`write_log_frames`] did.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FramesSummary {
@@ -191,22 +222,24 @@ pub struct FramesSummary {
 pub fn write_log_frames(
     log: &std::path::Path,
     dir: &std::path::Path,
-    tracker: crate::fusion::TrackerConfig,
-    mode: crate::fusion::Mode,
-    site: &crate::landmarks::LandmarkSet,
+    tracker: sightline_core::fusion::TrackerConfig,
+    mode: sightline_core::fusion::Mode,
+    site: &sightline_core::landmarks::LandmarkSet,
     display: &DisplayConfig,
     size: (u32, u32),
     rate_hz: f64,
     start_s: f64,
     max_frames: u64,
-    on_error: &mut dyn FnMut(&crate::sensors::log::LogError),
-) -> Result<FramesSummary, anyhow::Error> {
-    use crate::sensors::log::{LogReader, Sample};
-    use anyhow::Context as _;
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let mut gpu = crate::render::Offscreen::new()?;
+    on_error: &mut dyn FnMut(&sightline_core::sensors::log::LogError),
+) -> Result<FramesSummary, FramesError> {
+    use sightline_core::sensors::log::{LogReader, Sample};
+    std::fs::create_dir_all(dir).map_err(|source| FramesError::Folder {
+        path: dir.display().to_string(),
+        source,
+    })?;
+    let mut gpu = sightline_render::Offscreen::new()?;
     let models = ModelLibrary::bundled()?;
-    gpu.set_models(&models);
+    gpu.set_models(&models.meshes);
     let mut composer = Composer::new(display.style.clone(), models, display.world);
     let db = LandmarkDb::new(site.landmarks.clone());
     let camera = Camera {
@@ -218,12 +251,12 @@ pub fn write_log_frames(
         .default_standpoint()
         .map_or_else(|| Geodetic::from_degrees(0.0, 0.0, 0.0), |s| s.position);
     let mut reader = LogReader::open(log)?;
-    let mut tracker = crate::fusion::Tracker::new(tracker);
+    let mut tracker = sightline_core::fusion::Tracker::new(tracker);
     tracker.set_mode(mode);
-    let mut clock = crate::fusion::replay::FrameClock::new(rate_hz);
+    let mut clock = sightline_core::fusion::replay::FrameClock::new(rate_hz);
     let period = 1.0 / rate_hz;
     // Frames wait for the truth of their display time (as eval scores them).
-    let mut matcher = crate::eval::TruthMatcher::default();
+    let mut matcher = sightline_core::eval::TruthMatcher::default();
     let mut matched = Vec::new();
     let mut has_truth = false;
     let mut summary = FramesSummary {
@@ -233,7 +266,7 @@ pub fn write_log_frames(
         adapter: gpu.adapter.clone(),
     };
     let mut scene = Scene::empty();
-    let mut draw = |pose: ViewPose, summary: &mut FramesSummary| -> Result<(), anyhow::Error> {
+    let mut draw = |pose: ViewPose, summary: &mut FramesSummary| -> Result<(), FramesError> {
         let hud = HudText {
             mode: mode.name().to_uppercase(),
             status: log.display().to_string(),
@@ -241,7 +274,7 @@ pub fn write_log_frames(
         composer.compose(&db, camera, &pose, &hud, period as f32, &mut scene, None);
         let rgba = gpu.render_rgba(&scene, &composer.builder.text)?;
         let path = dir.join(format!("frame-{:05}.png", summary.frames));
-        crate::render::write_png(&path, size.0, size.1, &rgba)?;
+        sightline_render::write_png(&path, size.0, size.1, &rgba)?;
         summary.frames += 1;
         summary.with_truth += u64::from(pose.truth.is_some());
         Ok(())
@@ -262,7 +295,7 @@ pub fn write_log_frames(
             let e = tracker.estimate();
             let t_display_s = render_t + period;
             if e.t_s.is_finite() && t_display_s >= start_s {
-                let frame = crate::eval::DisplayFrame {
+                let frame = sightline_core::eval::DisplayFrame {
                     t_display_s,
                     q: e.predict(t_display_s),
                     position: Some(e.position.unwrap_or(fallback)),
@@ -364,7 +397,7 @@ impl ImageSequence {
                 while !stop2.load(Ordering::Relaxed) {
                     let k = index % paths.len();
                     index += 1;
-                    let Ok((width, height, rgba)) = crate::render::read_png(&paths[k]) else {
+                    let Ok((width, height, rgba)) = sightline_render::read_png(&paths[k]) else {
                         bad2.fetch_add(1, Ordering::Relaxed);
                         if bad2.load(Ordering::Relaxed) as usize >= paths.len()
                             && index >= paths.len()

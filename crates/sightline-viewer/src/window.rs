@@ -10,15 +10,69 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
 
-use anyhow::{Context as _, Result, anyhow};
 use winit::application::ApplicationHandler;
 use winit::event::{StartCause, WindowEvent};
 use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
 use winit::window::{Fullscreen, Window, WindowId};
 
 use crate::pacing::{FrameStats, PaceMode, Pacer};
-use crate::render::Renderer;
 use crate::ui::{EguiPainter, UiAction, Viewer};
+use sightline_render::Renderer;
+
+/// Why the window could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum WindowError {
+    /// No display server to open a window on.
+    #[error(
+        "no display to open a window on (set DISPLAY or WAYLAND_DISPLAY, or run under xvfb-run; `sightline render` and `replay --headless` need none): {0}"
+    )]
+    NoDisplay(#[source] winit::error::EventLoopError),
+    /// The event loop failed while running.
+    #[error("running the window's event loop: {0}")]
+    EventLoop(#[source] winit::error::EventLoopError),
+    /// The monitor asked for is not there.
+    #[error("--monitor {asked}: there are {count} monitors (0..{count})")]
+    NoMonitor {
+        /// The index asked for.
+        asked: usize,
+        /// How many there are.
+        count: usize,
+    },
+    /// The window could not be created.
+    #[error("creating the window: {0}")]
+    Create(#[source] winit::error::OsError),
+    /// The GPU could not draw into the window.
+    #[error("{what}: {reason}")]
+    Gpu {
+        /// What was being set up.
+        what: &'static str,
+        /// What wgpu said.
+        reason: String,
+    },
+    /// A frame could not be rendered or written.
+    #[error(transparent)]
+    Render(#[from] sightline_render::RenderError),
+    /// The statistics could not be written.
+    #[error("writing {path}: {source}")]
+    Write {
+        /// The file.
+        path: String,
+        /// What the system said.
+        source: std::io::Error,
+    },
+    /// A PNG could not be written.
+    #[error(transparent)]
+    Image(#[from] sightline_core::image::ImageError),
+}
+
+type Result<T, E = WindowError> = std::result::Result<T, E>;
+
+fn gpu_error(what: &'static str, e: impl std::fmt::Display) -> WindowError {
+    WindowError::Gpu {
+        what,
+        reason: e.to_string(),
+    }
+}
 
 /// How the window is opened and run.
 #[derive(Clone, Debug, PartialEq)]
@@ -67,7 +121,7 @@ struct Gpu {
     egui_state: egui_winit::State,
     /// An off-screen GPU that gets every egui texture too, for screenshots (`None`
     /// when the machine cannot make a second device).
-    shot: Option<(crate::render::Offscreen, EguiPainter)>,
+    shot: Option<(sightline_render::Offscreen, EguiPainter)>,
 }
 
 struct App {
@@ -79,15 +133,13 @@ struct App {
     last_frame: Option<Instant>,
     started: Instant,
     screenshot: bool,
-    error: Option<anyhow::Error>,
+    error: Option<WindowError>,
 }
 
 /// Open the window and run the viewer until it is closed (or `max_frames`); the frame
 /// statistics at the end.
 pub fn run(viewer: Viewer, options: WindowOptions) -> Result<FrameStats> {
-    let event_loop = EventLoop::new().context(
-        "no display to open a window on (set DISPLAY or WAYLAND_DISPLAY, or run under xvfb-run; `sightline render` and `replay --frames` need none)",
-    )?;
+    let event_loop = EventLoop::new().map_err(WindowError::NoDisplay)?;
     event_loop.set_control_flow(ControlFlow::Poll);
     let mut app = App {
         viewer,
@@ -102,7 +154,7 @@ pub fn run(viewer: Viewer, options: WindowOptions) -> Result<FrameStats> {
     };
     event_loop
         .run_app(&mut app)
-        .context("running the window's event loop")?;
+        .map_err(WindowError::EventLoop)?;
     if let Some(e) = app.error {
         return Err(e);
     }
@@ -110,7 +162,10 @@ pub fn run(viewer: Viewer, options: WindowOptions) -> Result<FrameStats> {
     let json = serde_json::to_string_pretty(&stats).unwrap_or_default();
     eprintln!("sightline: frame statistics: {json}");
     if let Some(path) = &app.options.stats_out {
-        std::fs::write(path, json + "\n").with_context(|| format!("writing {}", path.display()))?;
+        std::fs::write(path, json + "\n").map_err(|source| WindowError::Write {
+            path: path.display().to_string(),
+            source,
+        })?;
     }
     let App { viewer, .. } = app;
     viewer.live.stop();
@@ -121,12 +176,9 @@ impl App {
     fn init(&mut self, event_loop: &ActiveEventLoop) -> Result<()> {
         let monitors: Vec<_> = event_loop.available_monitors().collect();
         let monitor = match self.options.monitor {
-            Some(k) => Some(monitors.get(k).cloned().ok_or_else(|| {
-                anyhow!(
-                    "--monitor {k}: there are {} monitors (0..{})",
-                    monitors.len(),
-                    monitors.len()
-                )
+            Some(k) => Some(monitors.get(k).cloned().ok_or(WindowError::NoMonitor {
+                asked: k,
+                count: monitors.len(),
             })?),
             None => event_loop
                 .primary_monitor()
@@ -152,7 +204,7 @@ impl App {
         let window = Arc::new(
             event_loop
                 .create_window(attributes)
-                .context("creating the window")?,
+                .map_err(WindowError::Create)?,
         );
         let instance =
             wgpu::Instance::new(wgpu::InstanceDescriptor::new_with_display_handle_from_env(
@@ -160,12 +212,17 @@ impl App {
             ));
         let surface = instance
             .create_surface(Arc::clone(&window))
-            .context("creating the window's GPU surface")?;
+            .map_err(|e| gpu_error("creating the window's GPU surface", e))?;
         let adapter = pollster::block_on(wgpu::util::initialize_adapter_from_env_or_default(
             &instance,
             Some(&surface),
         ))
-        .context("no GPU adapter for the window (install Mesa's software rasterizer)")?;
+        .map_err(|e| {
+            gpu_error(
+                "no GPU adapter for the window (install Mesa's software rasterizer)",
+                e,
+            )
+        })?;
         let info = adapter.get_info();
         self.viewer
             .adapted_to(info.device_type == wgpu::DeviceType::Cpu);
@@ -174,11 +231,14 @@ impl App {
             required_limits: wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits()),
             ..wgpu::DeviceDescriptor::default()
         }))
-        .context("GPU device for the window")?;
+        .map_err(|e| gpu_error("GPU device for the window", e))?;
         let size = window.inner_size();
         let mut config = surface
             .get_default_config(&adapter, size.width.max(1), size.height.max(1))
-            .ok_or_else(|| anyhow!("the adapter cannot present to this window"))?;
+            .ok_or_else(|| WindowError::Gpu {
+                what: "the surface",
+                reason: "the adapter cannot present to this window".into(),
+            })?;
         // Blending happens on sRGB-encoded values (as in the offscreen path), so the
         // surface takes them as they are: a non-sRGB format.
         let caps = surface.get_capabilities(&adapter);
@@ -192,7 +252,7 @@ impl App {
         config.desired_maximum_frame_latency = 1;
         surface.configure(&device, &config);
         let mut renderer = Renderer::new(&device, config.format);
-        renderer.set_models(&device, &queue, self.viewer.models());
+        renderer.set_models(&device, &queue, &self.viewer.models().meshes);
         let egui = EguiPainter::new(&device, config.format);
         let egui_state = egui_winit::State::new(
             self.viewer.ctx.clone(),
@@ -203,9 +263,9 @@ impl App {
             Some(device.limits().max_texture_dimension_2d as usize),
         );
         self.viewer.adapter = format!("{} ({:?}), {:?}", info.name, info.backend, config.format);
-        let shot = crate::render::Offscreen::new().ok().map(|mut o| {
-            o.set_models(self.viewer.models());
-            let painter = EguiPainter::new(o.device_queue().0, crate::render::OFFSCREEN_FORMAT);
+        let shot = sightline_render::Offscreen::new().ok().map(|mut o| {
+            o.set_models(&self.viewer.models().meshes);
+            let painter = EguiPainter::new(o.device_queue().0, sightline_render::OFFSCREEN_FORMAT);
             (o, painter)
         });
         self.gpu = Some(Gpu {
@@ -325,7 +385,7 @@ impl App {
             ));
             match save_screenshot(gpu.shot.as_mut(), &path, w, h, &frame, self.viewer.text()) {
                 Ok(()) => eprintln!("sightline: screenshot {}", path.display()),
-                Err(e) => eprintln!("sightline: screenshot failed: {e:#}"),
+                Err(e) => eprintln!("sightline: screenshot failed: {e}"),
             }
         }
         finish(gpu, &mut frame);
@@ -356,19 +416,22 @@ impl App {
 /// The same frame again, off-screen, to a PNG (a window's surface cannot be read back on
 /// every platform).
 fn save_screenshot(
-    shot: Option<&mut (crate::render::Offscreen, EguiPainter)>,
+    shot: Option<&mut (sightline_render::Offscreen, EguiPainter)>,
     path: &std::path::Path,
     w: u32,
     h: u32,
     frame: &crate::ui::ViewerFrame,
-    text: &crate::text::Text,
+    text: &sightline_render::text::Text,
 ) -> Result<()> {
-    let (gpu, egui) = shot.ok_or_else(|| anyhow!("no off-screen GPU for screenshots"))?;
+    let (gpu, egui) = shot.ok_or_else(|| WindowError::Gpu {
+        what: "screenshot",
+        reason: "no off-screen GPU for screenshots".into(),
+    })?;
     let rgba =
         gpu.render_rgba_with(&frame.scene, text, &mut |device, queue, encoder, target| {
             egui.paint(device, queue, encoder, target, [w, h], frame);
         })?;
-    crate::render::write_png(path, w, h, &rgba)?;
+    sightline_render::write_png(path, w, h, &rgba)?;
     Ok(())
 }
 

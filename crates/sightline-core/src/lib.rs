@@ -1,0 +1,25 @@
+//! Sightline's core: everything of a motion-stabilized outdoor AR viewer (after Azuma,
+//! Hoff, Neely and Sarfaty, *A Motion-Stabilized Outdoor Augmented Reality System*, IEEE
+//! VR 1999) that needs no GPU, window, GUI or command line — geodesy, attitude math, the
+//! calibration profile, the pinhole camera, landmarks and label layout, sensors and
+//! sources, the hybrid tracker, calibration, evaluation, plots and the live session.
+//!
+//! A server, a batch job or another language can use it without pulling a GPU stack: its
+//! manifest names no wgpu, winit, egui or clap, and `sightline-render` and
+//! `sightline-viewer` sit on top of it (ARCHITECTURE.md).
+
+pub mod attitude;
+pub mod calib;
+pub mod camera;
+pub mod eval;
+pub mod fonts;
+pub mod fusion;
+pub mod geo;
+pub mod image;
+pub mod landmarks;
+pub mod layout;
+pub mod live;
+pub mod params;
+pub mod plot;
+pub mod profile;
+pub mod sensors;
