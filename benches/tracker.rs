@@ -16,7 +16,8 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use sightline_core::fusion::replay::{ReplayOptions, replay};
 use sightline_core::fusion::{DeclinationSource, FilterKind, Mode, Tracker, TrackerConfig};
 use sightline_core::landmarks;
-use sightline_core::sensors::log::{LogReader, Sample};
+use sightline_core::sensors::Sample;
+use sightline_core::sensors::log::LogReader;
 use sightline_core::sensors::simulate::{Rig, RigParams, Scenario, simulate};
 use sightline_core::sensors::source::{Pace, SimSource, Source};
 
@@ -87,7 +88,7 @@ fn filters(c: &mut Criterion) {
         Pace::AsFastAsPossible,
     );
     let mut samples = Vec::new();
-    while let Some(s) = source.next_sample() {
+    while let Some(s) = source.next_blocking() {
         let s = s.expect("decodes");
         samples.push((s.t_s, s.sample));
     }
@@ -115,6 +116,7 @@ fn replays(c: &mut Criterion) {
         1,
         Some(120.0),
         &sim,
+        &mut sightline_core::progress::Quiet,
     )
     .expect("simulates");
     let mut logs = vec![("simulated session, 120 s".to_owned(), sim)];

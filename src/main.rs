@@ -807,6 +807,7 @@ fn simulate(args: &SimulateArgs) -> Result<()> {
         args.seed,
         args.duration,
         out,
+        &mut sightline_core::progress::Quiet,
     )?;
     if let Some(path) = &args.ideal_profile {
         // The same seed builds the same rig.
@@ -894,8 +895,8 @@ fn status_line(device: &DeviceConfig, s: &DeviceStatus, now_s: f64) -> String {
     let age = s
         .age_s(now_s)
         .map_or_else(|| "never".to_owned(), |a| format!("{a:.2} s ago"));
-    let error = s.last_error.as_ref().map_or_else(String::new, |(t, e)| {
-        format!(", last error at {t:.1} s: {e}")
+    let error = s.last_error.as_ref().map_or_else(String::new, |e| {
+        format!(", last error at {:.1} s: {}", e.t_s, e.message)
     });
     format!(
         "{:>7} {}: {}, {:.1} lines/s, {} lines, last {age}, {} bad, {} dropped, {} reconnects{error}",

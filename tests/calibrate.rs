@@ -31,7 +31,16 @@ fn calibration_log(seed: u64, latency_s: f64) -> (PathBuf, Profile) {
         ..RigParams::default()
     };
     let path = temp(&format!("cal-{seed}-{latency_s}.log"));
-    simulate(Scenario::Calibration, &site(), &params, seed, None, &path).expect("simulates");
+    simulate(
+        Scenario::Calibration,
+        &site(),
+        &params,
+        seed,
+        None,
+        &path,
+        &mut sightline_core::progress::Quiet,
+    )
+    .expect("simulates");
     let ideal = Rig::new(Scenario::Calibration, &site(), &params, seed, None).ideal_profile();
     (path, ideal)
 }
@@ -147,6 +156,7 @@ fn calibration_lowers_the_errors_of_replay() {
         7,
         Some(40.0),
         &session,
+        &mut sightline_core::progress::Quiet,
     )
     .expect("simulates");
     let with = |p: Profile, mode| {

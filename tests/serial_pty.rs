@@ -10,7 +10,8 @@ use std::time::{Duration, Instant};
 
 use nix::fcntl::OFlag;
 use nix::pty::{PtyMaster, grantpt, posix_openpt, ptsname_r, unlockpt};
-use sightline_core::sensors::log::{LogReader, Sample};
+use sightline_core::sensors::Sample;
+use sightline_core::sensors::log::LogReader;
 
 /// A pseudo-terminal whose slave end is reachable at `link` (as a udev symlink would be).
 fn plug(link: &Path) -> PtyMaster {

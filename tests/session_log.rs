@@ -4,7 +4,8 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use sightline_core::sensors::log::{LogError, LogReader, LogWriter, Sample};
+use sightline_core::sensors::Sample;
+use sightline_core::sensors::log::{LogError, LogReader, LogWriter};
 
 fn temp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("sightline-log-{}-{name}", std::process::id()));
@@ -111,7 +112,7 @@ fn payloads_decode_by_stream() {
                 assert!(t.position.is_some());
                 "truth"
             }
-            Sample::Unknown => "unknown",
+            Sample::Unknown { .. } => "unknown",
         });
     }
     assert_eq!(

@@ -7,7 +7,8 @@ use std::path::{Path, PathBuf};
 use sightline_core::attitude::EulerZyx;
 use sightline_core::geo::LocalFrame;
 use sightline_core::landmarks;
-use sightline_core::sensors::log::{LogReader, Sample};
+use sightline_core::sensors::Sample;
+use sightline_core::sensors::log::LogReader;
 use sightline_core::sensors::simulate::{RigParams, Scenario, simulate};
 
 fn temp(name: &str) -> PathBuf {
@@ -37,9 +38,36 @@ fn the_same_seed_gives_the_same_log() {
         .expect("loads");
     let p = RigParams::default();
     let (a, b, c) = (temp("a.log"), temp("b.log"), temp("c.log"));
-    simulate(Scenario::Session, &site, &p, 7, Some(20.0), &a).expect("simulates");
-    simulate(Scenario::Session, &site, &p, 7, Some(20.0), &b).expect("simulates");
-    simulate(Scenario::Session, &site, &p, 8, Some(20.0), &c).expect("simulates");
+    simulate(
+        Scenario::Session,
+        &site,
+        &p,
+        7,
+        Some(20.0),
+        &a,
+        &mut sightline_core::progress::Quiet,
+    )
+    .expect("simulates");
+    simulate(
+        Scenario::Session,
+        &site,
+        &p,
+        7,
+        Some(20.0),
+        &b,
+        &mut sightline_core::progress::Quiet,
+    )
+    .expect("simulates");
+    simulate(
+        Scenario::Session,
+        &site,
+        &p,
+        8,
+        Some(20.0),
+        &c,
+        &mut sightline_core::progress::Quiet,
+    )
+    .expect("simulates");
     let read = |p: &Path| std::fs::read(p).expect("read");
     assert_eq!(read(&a), read(&b));
     assert_ne!(read(&a), read(&c));
@@ -52,7 +80,16 @@ fn the_calibration_scenario_has_its_events_and_physics() {
         .expect("loads");
     let params = RigParams::default();
     let path = temp("cal.log.gz");
-    simulate(Scenario::Calibration, &site, &params, 3, None, &path).expect("simulates");
+    simulate(
+        Scenario::Calibration,
+        &site,
+        &params,
+        3,
+        None,
+        &path,
+        &mut sightline_core::progress::Quiet,
+    )
+    .expect("simulates");
     let all = samples(&path);
 
     let events: Vec<(f64, String, String)> = all
@@ -185,8 +222,16 @@ fn the_long_scenario_drifts_its_distortion_and_parameters_override_by_name() {
     let params = RigParams::default()
         .with_overrides(&["gyro_rate_hz=200".into(), "compass_latency_s=0.12".into()])
         .expect("known names");
-    let summary =
-        simulate(Scenario::Long, &site, &params, 1, Some(60.0), &path).expect("simulates");
+    let summary = simulate(
+        Scenario::Long,
+        &site,
+        &params,
+        1,
+        Some(60.0),
+        &path,
+        &mut sightline_core::progress::Quiet,
+    )
+    .expect("simulates");
     assert!(
         (summary.gyro as f64 - 60.0 * 200.0).abs() <= 1.0,
         "{summary:?}"
@@ -223,7 +268,16 @@ fn the_compass_words_describe_the_moment_one_latency_before_their_receipt() {
         ])
         .expect("known names");
     let path = temp("latency.log");
-    simulate(Scenario::Session, &site, &params, 5, Some(60.0), &path).expect("simulates");
+    simulate(
+        Scenario::Session,
+        &site,
+        &params,
+        5,
+        Some(60.0),
+        &path,
+        &mut sightline_core::progress::Quiet,
+    )
+    .expect("simulates");
     let all = samples(&path);
     let truth: Vec<(f64, f64)> = all
         .iter()

@@ -7,9 +7,11 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use sightline_core::landmarks;
-use sightline_core::sensors::log::{LogReader, Sample};
+use sightline_core::sensors::Sample;
+use sightline_core::sensors::Timed;
+use sightline_core::sensors::log::LogReader;
 use sightline_core::sensors::simulate::{Rig, RigParams, Scenario, simulate};
-use sightline_core::sensors::source::{LogSource, Pace, Playback, SimSource, Source, Timed};
+use sightline_core::sensors::source::{LogSource, Pace, Playback, SimSource, Source};
 
 fn temp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("sightline-src-{}", std::process::id()));
@@ -19,7 +21,7 @@ fn temp(name: &str) -> PathBuf {
 
 fn drain(source: &mut dyn Source) -> Vec<Timed> {
     let mut out = Vec::new();
-    while let Some(s) = source.next_sample() {
+    while let Some(s) = source.next_blocking() {
         out.push(s.expect("decodes"));
     }
     out
@@ -37,6 +39,7 @@ fn simulated_log(name: &str, seconds: f64) -> PathBuf {
         9,
         Some(seconds),
         &path,
+        &mut sightline_core::progress::Quiet,
     )
     .expect("simulates");
     path
@@ -107,7 +110,10 @@ fn a_paced_source_follows_the_wall_clock_its_speed_and_its_pause() {
     let path = simulated_log("pause.log", 3.0);
     let playback = Arc::new(Playback::default());
     let mut source = LogSource::open(&path, Pace::RealTime(playback.clone())).expect("opens");
-    let worker = std::thread::spawn(move || drain(&mut source).len());
+    let worker = std::thread::Builder::new()
+        .name("drain".into())
+        .spawn(move || drain(&mut source).len())
+        .expect("spawns");
     std::thread::sleep(Duration::from_millis(300));
     playback.set_paused(true);
     std::thread::sleep(Duration::from_millis(50));
@@ -129,18 +135,18 @@ fn seeking_jumps_forward_and_back() {
     let path = simulated_log("seek.log", 8.0);
     let playback = Arc::new(Playback::default());
     let mut source = LogSource::open(&path, Pace::RealTime(playback.clone())).expect("opens");
-    let first = source.next_sample().expect("a sample").expect("decodes");
+    let first = source.next_blocking().expect("a sample").expect("decodes");
     assert!(first.t_s < 0.01);
     playback.seek(6.0);
     let start = Instant::now();
-    let after = source.next_sample().expect("a sample").expect("decodes");
+    let after = source.next_blocking().expect("a sample").expect("decodes");
     assert!(after.t_s >= 6.0 && after.t_s < 6.01, "{}", after.t_s);
     assert!(
         start.elapsed() < Duration::from_secs(3),
         "a seek does not wait out the skipped time"
     );
     playback.seek(1.0);
-    let back = source.next_sample().expect("a sample").expect("decodes");
+    let back = source.next_blocking().expect("a sample").expect("decodes");
     assert!(back.t_s >= 1.0 && back.t_s < 1.01, "{}", back.t_s);
 }
 
@@ -181,7 +187,7 @@ fn devices_are_a_source_too() {
     imu.write_all(b"accel 0 0 -9.81\n").expect("write");
     let mut got = Vec::new();
     while got.len() < 3 {
-        got.push(source.next_sample().expect("running").expect("decodes"));
+        got.push(source.next_blocking().expect("running").expect("decodes"));
     }
     assert!(matches!(got[0].sample, Sample::Gyro(_)));
     assert!(matches!(got[1].sample, Sample::Nmea(_, Some(_))));
@@ -189,4 +195,98 @@ fn devices_are_a_source_too() {
     assert!(got.windows(2).all(|w| w[1].t_s >= w[0].t_s));
     assert!(source.describe().contains("gps"));
     assert!(source.status().iter().all(|(_, s)| s.connected));
+}
+
+#[test]
+fn seeking_the_simulated_rig_forward_and_back_replays_its_own_samples() {
+    let site = landmarks::bundled_site("hrl-254")
+        .expect("bundled")
+        .expect("loads");
+    let rig = || {
+        Rig::new(
+            Scenario::Session,
+            &site,
+            &RigParams::default(),
+            4,
+            Some(8.0),
+        )
+    };
+    let reference = drain(&mut SimSource::new(rig(), Pace::AsFastAsPossible));
+    let at = |t: f64| {
+        reference
+            .iter()
+            .position(|s| s.t_s >= t)
+            .expect("within the run")
+    };
+    let playback = Arc::new(Playback::default());
+    let mut source = SimSource::new(rig(), Pace::RealTime(playback.clone()));
+    let first = source.next_blocking().expect("a sample").expect("decodes");
+    assert_eq!(first, reference[0]);
+    playback.seek(6.0);
+    let start = Instant::now();
+    let after = source.next_blocking().expect("a sample").expect("decodes");
+    assert!(
+        start.elapsed() < Duration::from_secs(3),
+        "a seek does not wait out the skipped time"
+    );
+    assert_eq!(after, reference[at(6.0)], "forward: the rig run on to 6 s");
+    playback.seek(1.0);
+    let k = at(1.0);
+    for (n, expected) in reference[k..k + 200].iter().enumerate() {
+        let got = source.next_blocking().expect("a sample").expect("decodes");
+        assert_eq!(&got, expected, "back: sample {n} after the seek to 1 s");
+    }
+}
+
+#[test]
+fn the_fusion_worker_stops_within_100_ms_with_every_device_silent() {
+    use nix::fcntl::OFlag;
+    use nix::pty::{grantpt, posix_openpt, ptsname_r, unlockpt};
+    use sightline_core::fusion::worker::Worker;
+    use sightline_core::fusion::{Mode, TrackerConfig};
+    use sightline_core::sensors::serial::{DeviceConfig, DeviceKind};
+    use sightline_core::sensors::source::DeviceSource;
+    // Three real serial ports (pseudo-terminals) whose devices never say a word: what
+    // the viewer sees with every device unplugged from its adapter.
+    let ports: Vec<_> = [DeviceKind::Gps, DeviceKind::Compass, DeviceKind::Imu]
+        .into_iter()
+        .map(|kind| {
+            let m = posix_openpt(OFlag::O_RDWR | OFlag::O_NOCTTY | OFlag::O_CLOEXEC).expect("pty");
+            grantpt(&m).expect("grantpt");
+            unlockpt(&m).expect("unlockpt");
+            let port = ptsname_r(&m).expect("name");
+            (
+                m,
+                DeviceConfig {
+                    kind,
+                    port,
+                    baud: kind.default_baud(),
+                },
+            )
+        })
+        .collect();
+    let devices: Vec<DeviceConfig> = ports.iter().map(|(_, d)| d.clone()).collect();
+    let source = DeviceSource::start(&devices).expect("starts");
+    let worker = Worker::spawn(Box::new(source), TrackerConfig::default(), Mode::Stabilized)
+        .expect("spawns");
+    std::thread::sleep(Duration::from_millis(300));
+    // Stopped from a thread of its own, so that a worker stuck on its source fails the
+    // test instead of hanging it.
+    let (tx, rx) = std::sync::mpsc::sync_channel(1);
+    std::thread::Builder::new()
+        .name("stopper".into())
+        .spawn(move || {
+            let asked = Instant::now();
+            let report = worker.stop();
+            let _ = tx.send((asked.elapsed(), report));
+        })
+        .expect("spawns");
+    let (took, report) = rx
+        .recv_timeout(Duration::from_secs(5))
+        .expect("the worker stops at all");
+    let report = report.expect("the worker's thread joins");
+    // The bound: 100 ms from the stop request to the joined thread.
+    assert!(took < Duration::from_millis(100), "stopping took {took:?}");
+    assert_eq!(report.samples, 0, "the devices said nothing");
+    drop(ports);
 }

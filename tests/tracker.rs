@@ -13,7 +13,7 @@ use sightline_core::fusion::score::orientation_error;
 use sightline_core::fusion::worker::{Command, Worker};
 use sightline_core::fusion::{DeclinationSource, FilterKind, Mode, Tracker, TrackerConfig};
 use sightline_core::profile::Profile;
-use sightline_core::sensors::log::Sample;
+use sightline_core::sensors::Sample;
 use sightline_core::sensors::source::{Pace, SimSource, Source};
 use sightline_core::sensors::{CompassReading, GyroSample};
 

@@ -8,7 +8,7 @@ use glam::DVec3;
 use proptest::prelude::*;
 
 use sightline_core::fusion::{DeclinationSource, FilterKind, Mode, Tracker, TrackerConfig};
-use sightline_core::sensors::log::Sample;
+use sightline_core::sensors::Sample;
 use sightline_core::sensors::{AccelSample, CompassReading, GyroSample, MagSample};
 
 /// A value a broken device might send.

@@ -292,6 +292,7 @@ fn fast_log(scenario: Scenario, seed: u64, duration_s: Option<f64>) -> (std::pat
         seed,
         duration_s,
         &path,
+        &mut sightline_core::progress::Quiet,
     )
     .expect("simulates");
     let live = Live::start(
@@ -437,6 +438,7 @@ fn replay_frames_draw_a_logs_view_with_its_truth() {
         7,
         Some(5.0),
         &log,
+        &mut sightline_core::progress::Quiet,
     )
     .expect("simulates");
     let summary = sightline_viewer::display::write_log_frames(

@@ -146,7 +146,7 @@ pub fn session_samples(
     seed: u64,
     seconds: f64,
 ) -> (
-    Vec<(f64, sightline_core::sensors::log::Sample)>,
+    Vec<(f64, sightline_core::sensors::Sample)>,
     sightline_core::profile::Profile,
 ) {
     use sightline_core::sensors::source::{Pace, SimSource, Source};
@@ -154,7 +154,7 @@ pub fn session_samples(
     let profile = rig.ideal_profile();
     let mut source = SimSource::new(rig, Pace::AsFastAsPossible);
     let mut samples = Vec::new();
-    while let Some(s) = source.next_sample() {
+    while let Some(s) = source.next_blocking() {
         let s = s.expect("decodes");
         samples.push((s.t_s, s.sample));
     }

@@ -24,7 +24,8 @@ use crate::fusion::score::{BroadRmse, BroadScore, orientation_error};
 use crate::fusion::{FilterKind, Mode, Tracker, TrackerConfig};
 use crate::geo::{Geodetic, LocalFrame, STANDARD_REFRACTION_K};
 use crate::landmarks::LandmarkSet;
-use crate::sensors::log::{LogError, LogReader, Sample};
+use crate::sensors::Sample;
+use crate::sensors::log::{LogError, LogReader};
 
 /// How frames are made.
 #[derive(Clone, Copy, Debug, PartialEq)]

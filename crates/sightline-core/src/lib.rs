@@ -22,4 +22,5 @@ pub mod live;
 pub mod params;
 pub mod plot;
 pub mod profile;
+pub mod progress;
 pub mod sensors;

@@ -23,10 +23,11 @@ use crate::fusion::{Estimate, FilterKind, Mode, PaperGains, TrackerConfig};
 use crate::geo::Geodetic;
 use crate::landmarks::LandmarkSet;
 use crate::profile::Profile;
-use crate::sensors::log::Sample;
+use crate::sensors::Sample;
+use crate::sensors::Timed;
 use crate::sensors::serial::{DeviceConfig, DeviceStatus};
 use crate::sensors::simulate::{Rig, RigParams, Scenario};
-use crate::sensors::source::{DeviceSource, LogSource, Pace, Playback, SimSource, Source, Timed};
+use crate::sensors::source::{DeviceSource, LogSource, Pace, Playback, SimSource, Source};
 
 /// Why a session could not start.
 #[derive(Debug, thiserror::Error)]
@@ -113,7 +114,7 @@ impl Truth {
                     }
                 }
                 while !*ended && ring.back().is_none_or(|b| b.0 < t_s) {
-                    match reader.next_sample() {
+                    match reader.next_blocking() {
                         Some(Ok(Timed {
                             t_s: t,
                             sample: Sample::Truth(truth),
@@ -822,7 +823,7 @@ impl Live {
             }
             Sample::Accel(_) | Sample::Mag(_) => self.status.imu.saw(t),
             Sample::Truth(_) => self.status.truth.saw(t),
-            Sample::Event(_) | Sample::Unknown => {}
+            Sample::Event(_) | Sample::Unknown { .. } => {}
         }
         self.calibration.push(t, &timed.sample);
     }
@@ -949,15 +950,19 @@ pub fn calibrate_simulated_rig(
     params: &RigParams,
     seed: u64,
 ) -> (Profile, calib::Report) {
-    let rig = Rig::new(Scenario::Calibration, site, params, seed, None);
-    let mut source = SimSource::new(rig, Pace::AsFastAsPossible);
+    let mut rig = Rig::new(Scenario::Calibration, site, params, seed, None);
     let mut collected = Collected::default();
+    let mut samples = Vec::new();
     let mut line = 0;
-    while let Some(item) = source.next_sample() {
-        line += 1;
-        match item {
-            Ok(t) => collected.push("simulated calibration", line, t.t_s, &t.sample, &mut |_| {}),
-            Err(_) => collected.bad_lines += 1,
+    loop {
+        samples.clear();
+        let more = rig.step(&mut samples);
+        for s in &samples {
+            line += 1;
+            collected.push("simulated calibration", line, s.t_s, &s.sample, &mut |_| {});
+        }
+        if !more {
+            break;
         }
     }
     collected.finish();

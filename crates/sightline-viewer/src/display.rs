@@ -232,7 +232,8 @@ pub fn write_log_frames(
     max_frames: u64,
     on_error: &mut dyn FnMut(&sightline_core::sensors::log::LogError),
 ) -> Result<FramesSummary, FramesError> {
-    use sightline_core::sensors::log::{LogReader, Sample};
+    use sightline_core::sensors::Sample;
+    use sightline_core::sensors::log::LogReader;
     std::fs::create_dir_all(dir).map_err(|source| FramesError::Folder {
         path: dir.display().to_string(),
         source,

@@ -457,7 +457,7 @@ fn sensors_ui(ui: &mut egui::Ui, live: &Live) {
             s.reconnects,
             s.last_error
                 .as_ref()
-                .map_or_else(String::new, |(_, e)| format!("; {e}"))
+                .map_or_else(String::new, |e| format!("; {}", e.message))
         );
         ui.label(if s.connected {
             RichText::new(text)

@@ -22,7 +22,9 @@ use crate::attitude::wrap_pi;
 use crate::geo::{CalendarDate, Ecef, Geodetic};
 use crate::landmarks::LandmarkSet;
 use crate::profile::{Declination, Gyro, Profile};
-use crate::sensors::log::{LogError, LogReader, Sample};
+use crate::sensors::Sample;
+use crate::sensors::codec::PayloadError;
+use crate::sensors::log::{LogError, LogReader};
 
 /// Most gyro samples kept for one calibration (an hour at 1 kHz); a longer log is
 /// calibrated from its first hour.
@@ -149,7 +151,11 @@ impl Collected {
                             on_error(&LogError::Line {
                                 path: source.to_owned(),
                                 line,
-                                reason: format!("turntable reading {:?} is not a number", e.args),
+                                reason: PayloadError::EventArgs {
+                                    kind: e.kind.clone(),
+                                    args: e.args.clone(),
+                                }
+                                .into(),
                             });
                         }
                     },
@@ -157,7 +163,7 @@ impl Collected {
                     _ => {}
                 }
             }
-            Sample::Accel(_) | Sample::Mag(_) | Sample::Truth(_) | Sample::Unknown => {}
+            Sample::Accel(_) | Sample::Mag(_) | Sample::Truth(_) | Sample::Unknown { .. } => {}
         }
     }
 

@@ -28,7 +28,7 @@ use glam::{DQuat, DVec3};
 use crate::attitude::{Tcm2Angles, wrap_pi};
 use crate::geo::{CalendarDate, Geodetic};
 use crate::profile::Profile;
-use crate::sensors::log::Sample;
+use crate::sensors::Sample;
 
 /// What the tracker reports (the paper's demonstration modes, section 5).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
@@ -536,7 +536,7 @@ impl Tracker {
                 }
                 false
             }
-            Sample::Truth(_) | Sample::Event(_) | Sample::Unknown => false,
+            Sample::Truth(_) | Sample::Event(_) | Sample::Unknown { .. } => false,
         }
     }
 

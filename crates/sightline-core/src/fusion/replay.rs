@@ -12,7 +12,8 @@ use std::path::Path;
 use super::score::{BroadRmse, BroadScore, orientation_error};
 use super::{Estimate, Health, Mode, Tracker, TrackerConfig};
 use crate::attitude::EulerZyx;
-use crate::sensors::log::{LogError, LogReader, Sample};
+use crate::sensors::Sample;
+use crate::sensors::log::{LogError, LogReader};
 
 /// The CSV header (DESIGN.md, `replay --out`).
 pub const CSV_HEADER: &str =

@@ -14,11 +14,12 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender, TryRecvError, TrySendError, sync_channel};
 use std::thread::JoinHandle;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use super::{Estimate, FilterKind, Mode, PaperGains, Tracker, TrackerConfig};
 use crate::profile::Profile;
-use crate::sensors::source::{Source, Timed};
+use crate::sensors::Timed;
+use crate::sensors::source::{Next, Source, SourceError};
 
 /// What the render thread (or the panel) may ask of the worker.
 #[derive(Clone, Debug, PartialEq)]
@@ -57,14 +58,14 @@ pub struct WorkerStats {
 }
 
 /// How the worker ended.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Debug)]
 pub struct WorkerReport {
     /// Samples taken.
     pub samples: u64,
     /// Records that did not decode.
     pub source_errors: u64,
     /// The last of those errors.
-    pub last_error: Option<String>,
+    pub last_error: Option<SourceError>,
     /// The last estimate.
     pub last: Estimate,
 }
@@ -78,6 +79,10 @@ pub struct Worker {
     stats: Arc<WorkerStats>,
     thread: Option<JoinHandle<WorkerReport>>,
 }
+
+/// The longest the worker waits on its source before it looks at its commands and its
+/// stop flag again: a silent device or a paused log never holds it longer.
+pub const SOURCE_WAIT: Duration = Duration::from_millis(20);
 
 /// Depth of the command queue: commands beyond it are refused, not queued.
 pub const COMMAND_QUEUE: usize = 16;
@@ -173,8 +178,8 @@ impl Worker {
         &self.stats
     }
 
-    /// Stop and wait for the thread (it stops at its next sample, or at once when the
-    /// source has ended).
+    /// Stop and wait for the thread: it stops within [`SOURCE_WAIT`] and a sample,
+    /// whatever its source is doing.
     #[must_use]
     pub fn stop(mut self) -> Option<WorkerReport> {
         self.stop.store(true, Ordering::Relaxed);
@@ -237,8 +242,8 @@ fn run(
                 Err(TryRecvError::Empty | TryRecvError::Disconnected) => break,
             }
         }
-        match source.next_sample() {
-            Some(Ok(timed)) => {
+        match source.next_sample(Instant::now() + SOURCE_WAIT) {
+            Next::Sample(timed) => {
                 samples += 1;
                 stats.samples.store(samples, Ordering::Relaxed);
                 tracker.push(timed.t_s, &timed.sample);
@@ -250,12 +255,13 @@ fn run(
                     stats.tap_dropped.store(tap_dropped, Ordering::Relaxed);
                 }
             }
-            Some(Err(e)) => {
+            Next::Error(e) => {
                 errors += 1;
                 stats.source_errors.store(errors, Ordering::Relaxed);
                 last_error = Some(e);
             }
-            None => {
+            Next::Idle => {}
+            Next::Ended => {
                 stats.ended.store(true, Ordering::Relaxed);
                 // Keep answering commands (a mode switch still changes what is shown).
                 std::thread::sleep(Duration::from_millis(5));

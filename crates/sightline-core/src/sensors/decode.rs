@@ -5,7 +5,8 @@ use std::io::{BufRead, Write};
 
 use serde_json::{Map, Value, json};
 
-use super::log::{LogError, LogReader, Record, Sample};
+use super::Sample;
+use super::log::{LogError, LogReader, Record};
 use super::{CompassReading, nmea, tcm2};
 
 /// What a file holds.
@@ -49,7 +50,11 @@ pub fn compass_json(r: &CompassReading) -> Map<String, Value> {
     m
 }
 
-fn result_json(line: u64, stream: &str, fields: Result<Map<String, Value>, String>) -> Value {
+fn result_json<E: std::fmt::Display>(
+    line: u64,
+    stream: &str,
+    fields: Result<Map<String, Value>, E>,
+) -> Value {
     let mut out = Map::new();
     out.insert("line".into(), json!(line));
     out.insert("ok".into(), json!(fields.is_ok()));
@@ -64,7 +69,7 @@ fn result_json(line: u64, stream: &str, fields: Result<Map<String, Value>, Strin
         }
         Err(e) => {
             out.insert("type".into(), Value::Null);
-            out.insert("error".into(), json!(e));
+            out.insert("error".into(), json!(e.to_string()));
         }
     }
     Value::Object(out)
@@ -131,7 +136,7 @@ pub fn decode_record(record: &Record<'_>) -> Value {
                 m
             }
             Sample::Event(e) => object(json!({"type": "event", "event": e.kind, "args": e.args})),
-            Sample::Unknown => object(json!({"type": null, "payload": record.payload})),
+            Sample::Unknown { .. } => object(json!({"type": null, "payload": record.payload})),
         };
         m.insert("t_s".into(), json!(record.t_s));
         m
@@ -198,7 +203,7 @@ pub fn decode_file(
                     }
                     decode_raw_line(line, text, stream)
                 }
-                Err(_) => result_json(line, "raw", Err("not UTF-8 text".into())),
+                Err(_) => result_json(line, "raw", Err("not UTF-8 text")),
             };
             emit(v, out)?;
         }

@@ -19,10 +19,8 @@ use std::io::{BufRead, BufReader, BufWriter, Read, Write};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use glam::{DQuat, DVec3};
-
-use super::{AccelSample, CompassReading, Event, GpsFix, GyroSample, MagSample, Truth, nmea, tcm2};
-use crate::geo::Geodetic;
+use super::codec::{self, PayloadError};
+use super::{Sample, Timed};
 
 /// The first line of every log.
 pub const MAGIC: &str = "#sightline-log 1";
@@ -55,8 +53,36 @@ pub enum LogError {
         /// 1-based line number.
         line: u64,
         /// What is wrong.
-        reason: String,
+        reason: LineError,
     },
+}
+
+/// What is wrong with one line of a log.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum LineError {
+    /// Not `<t> <stream> <payload>`.
+    #[error("expected `<t> <stream> <payload>`, found {0:?}")]
+    Shape(String),
+    /// The time is not a number.
+    #[error("time {0:?} is not a number of seconds")]
+    Time(String),
+    /// No stream name after the time.
+    #[error("missing stream name")]
+    NoStream,
+    /// The time goes back.
+    #[error("time {t_s} s goes back from {last_s} s (times must not decrease)")]
+    Backwards {
+        /// This line's time, s.
+        t_s: f64,
+        /// The last good line's, s.
+        last_s: f64,
+    },
+    /// Bytes that are not UTF-8.
+    #[error("not UTF-8 text: {0}")]
+    NotUtf8(String),
+    /// The payload does not decode.
+    #[error(transparent)]
+    Payload(#[from] PayloadError),
 }
 
 /// One record, borrowed from the reader's line buffer.
@@ -72,120 +98,11 @@ pub struct Record<'a> {
     pub payload: &'a str,
 }
 
-/// A record's payload, decoded by its stream.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Sample {
-    /// An NMEA sentence (and the position fix it carries, if any).
-    Nmea(nmea::Sentence, Option<GpsFix>),
-    /// A TCM2 compass/tilt word.
-    Tcm2(CompassReading),
-    /// A gyro sample.
-    Gyro(GyroSample),
-    /// An accelerometer sample.
-    Accel(AccelSample),
-    /// A magnetometer sample.
-    Mag(MagSample),
-    /// Ground truth.
-    Truth(Truth),
-    /// An event.
-    Event(Event),
-    /// A stream this version does not know: kept, ignored.
-    Unknown,
-}
-
-/// Three finite numbers separated by white space (the gyro, accel and mag payloads).
-pub fn parse_vec3(payload: &str) -> Result<DVec3, String> {
-    let mut it = payload.split_ascii_whitespace();
-    let mut v = [0.0; 3];
-    for (k, slot) in v.iter_mut().enumerate() {
-        let text = it
-            .next()
-            .ok_or_else(|| format!("expected 3 numbers, found {k}"))?;
-        *slot = text
-            .parse::<f64>()
-            .ok()
-            .filter(|x| x.is_finite())
-            .ok_or_else(|| format!("value {} {text:?} is not a finite number", k + 1))?;
-    }
-    if it.next().is_some() {
-        return Err("expected 3 numbers, found more".into());
-    }
-    Ok(DVec3::from_array(v))
-}
-
 impl Record<'_> {
-    /// Decode the payload by its stream. The error says what is wrong (the caller adds
-    /// the file and line).
-    pub fn sample(&self) -> Result<Sample, String> {
-        let t_s = self.t_s;
-        match self.stream {
-            "nmea" => {
-                let sentence = nmea::parse(self.payload).map_err(|e| e.to_string())?;
-                let fix = sentence.fix(t_s);
-                Ok(Sample::Nmea(sentence, fix))
-            }
-            "tcm2" => tcm2::parse(self.payload, t_s)
-                .map(Sample::Tcm2)
-                .map_err(|e| e.to_string()),
-            "gyro" => parse_vec3(self.payload).map(|dps| {
-                Sample::Gyro(GyroSample {
-                    t_s,
-                    rate_rps: dps * std::f64::consts::PI / 180.0,
-                })
-            }),
-            "accel" => parse_vec3(self.payload).map(|a| {
-                Sample::Accel(AccelSample {
-                    t_s,
-                    specific_force_mps2: a,
-                })
-            }),
-            "mag" => parse_vec3(self.payload).map(|b| Sample::Mag(MagSample { t_s, field_ut: b })),
-            "truth" => parse_truth(self.payload, t_s).map(Sample::Truth),
-            "event" => {
-                let text = self.payload.trim();
-                let (kind, args) = text.split_once(' ').unwrap_or((text, ""));
-                if kind.is_empty() {
-                    return Err("an event needs a word".into());
-                }
-                Ok(Sample::Event(Event {
-                    t_s,
-                    kind: kind.to_owned(),
-                    args: args.trim().to_owned(),
-                }))
-            }
-            _ => Ok(Sample::Unknown),
-        }
+    /// Decode the payload by its stream (the caller adds the file and line to an error).
+    pub fn sample(&self) -> Result<Sample, PayloadError> {
+        codec::decode(self.t_s, self.stream, self.payload)
     }
-}
-
-fn parse_truth(payload: &str, t_s: f64) -> Result<Truth, String> {
-    let values: Vec<f64> = payload
-        .split_ascii_whitespace()
-        .map(|v| {
-            v.parse::<f64>()
-                .ok()
-                .filter(|x| x.is_finite())
-                .ok_or_else(|| format!("{v:?} is not a finite number"))
-        })
-        .collect::<Result<_, _>>()?;
-    if values.len() != 4 && values.len() != 7 {
-        return Err(format!(
-            "truth needs qw qx qy qz [lat_deg lon_deg height_m], found {} numbers",
-            values.len()
-        ));
-    }
-    let q = DQuat::from_xyzw(values[1], values[2], values[3], values[0]);
-    let norm = q.length();
-    if (norm - 1.0).abs() > 1e-3 {
-        return Err(format!("the quaternion's norm is {norm}, not 1"));
-    }
-    let position =
-        (values.len() == 7).then(|| Geodetic::from_degrees(values[4], values[5], values[6]));
-    Ok(Truth {
-        t_s,
-        ned_from_sensor: q / norm,
-        position,
-    })
 }
 
 /// A gzip decoder over `inner` (multi-member, as `gzip` concatenations produce): what
@@ -297,7 +214,7 @@ impl LogReader {
                 Err(LogError::Line {
                     path: self.path.clone(),
                     line: self.line + 1,
-                    reason: format!("not UTF-8 text: {e}"),
+                    reason: LineError::NotUtf8(e.to_string()),
                 })
             }
             Err(source) => {
@@ -324,7 +241,7 @@ impl LogReader {
                 .map_err(|reason| LogError::Line {
                     path: self.path.clone(),
                     line,
-                    reason,
+                    reason: reason.into(),
                 }),
         )
     }
@@ -355,10 +272,10 @@ impl LogReader {
             }
             let line = self.line;
             let reason = match split_record(text) {
-                Ok((t_s, _, _)) if t_s < self.last_t_s => format!(
-                    "time {t_s} s goes back from {} s (times must not decrease)",
-                    self.last_t_s
-                ),
+                Ok((t_s, _, _)) if t_s < self.last_t_s => LineError::Backwards {
+                    t_s,
+                    last_s: self.last_t_s,
+                },
                 Ok((t_s, stream, payload)) => {
                     self.last_t_s = t_s;
                     break (line, t_s, stream, payload);
@@ -384,12 +301,12 @@ impl LogReader {
 type Span = (usize, usize);
 
 /// `<t> <stream> <payload>`: the time and the byte ranges of stream and payload.
-fn split_record(text: &str) -> Result<(f64, Span, Span), String> {
+fn split_record(text: &str) -> Result<(f64, Span, Span), LineError> {
     let Some((t_text, rest)) = text.split_once(' ') else {
-        return Err(format!("expected `<t> <stream> <payload>`, found {text:?}"));
+        return Err(LineError::Shape(text.to_owned()));
     };
     let Some(t_s) = t_text.parse::<f64>().ok().filter(|t| t.is_finite()) else {
-        return Err(format!("time {t_text:?} is not a number of seconds"));
+        return Err(LineError::Time(t_text.to_owned()));
     };
     let stream_start = t_text.len() + 1;
     let (stream_len, payload_start) = match rest.find(' ') {
@@ -397,7 +314,7 @@ fn split_record(text: &str) -> Result<(f64, Span, Span), String> {
         None => (rest.len(), text.len()),
     };
     if stream_len == 0 {
-        return Err("missing stream name".into());
+        return Err(LineError::NoStream);
     }
     Ok((
         t_s,
@@ -427,6 +344,7 @@ pub struct LogWriter {
     last_flush: Instant,
     last_t_s: f64,
     line: String,
+    payload: String,
 }
 
 impl LogWriter {
@@ -452,6 +370,7 @@ impl LogWriter {
             last_flush: Instant::now(),
             last_t_s: f64::NEG_INFINITY,
             line: String::with_capacity(256),
+            payload: String::with_capacity(256),
         };
         w.raw(&format!("{MAGIC}\n"))?;
         for (k, v) in header {
@@ -499,6 +418,16 @@ impl LogWriter {
         self.line = line;
         result?;
         self.flush_if_due()
+    }
+
+    /// Append one typed sample, encoded as its stream logs it ([`codec::encode`]).
+    pub fn write_sample(&mut self, timed: &Timed) -> Result<(), LogError> {
+        let mut payload = std::mem::take(&mut self.payload);
+        payload.clear();
+        codec::encode(&timed.sample, &mut payload);
+        let result = self.write(timed.t_s, codec::stream(&timed.sample), &payload);
+        self.payload = payload;
+        result
     }
 
     /// Flush if [`FLUSH_INTERVAL`] has passed since the last flush (a recorder calls this

@@ -7,6 +7,7 @@
 //!
 //! Knows geodesy; knows nothing of calibration, fusion, layout or GPUs.
 
+pub mod codec;
 pub mod decode;
 pub mod log;
 pub mod nmea;
@@ -140,4 +141,39 @@ pub struct Event {
     pub kind: String,
     /// The rest of the line, as written.
     pub args: String,
+}
+
+/// A sample as a source hands it out: decoded by its stream.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Sample {
+    /// An NMEA sentence (and the position fix it carries, if any).
+    Nmea(nmea::Sentence, Option<GpsFix>),
+    /// A TCM2 compass/tilt word.
+    Tcm2(CompassReading),
+    /// A gyro sample.
+    Gyro(GyroSample),
+    /// An accelerometer sample.
+    Accel(AccelSample),
+    /// A magnetometer sample.
+    Mag(MagSample),
+    /// Ground truth.
+    Truth(Truth),
+    /// An event.
+    Event(Event),
+    /// A stream this version does not know: kept as it was, ignored.
+    Unknown {
+        /// The stream's name.
+        stream: String,
+        /// The payload as written.
+        payload: String,
+    },
+}
+
+/// A sample and its time, seconds on the session's clock.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Timed {
+    /// Time, seconds (its receive time).
+    pub t_s: f64,
+    /// What was received.
+    pub sample: Sample,
 }

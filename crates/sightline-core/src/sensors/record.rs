@@ -1,19 +1,17 @@
 //! The recorder: serial devices to a session log (`sightline record`).
 //!
 //! Lines from the device threads arrive slightly out of order (each thread stamps its
-//! own line at reception); the device source holds them for [`REORDER_S`] and hands them
-//! out in time order, so the log's times never decrease.
+//! own line at reception); the device source holds them for
+//! [`super::source::REORDER_S`] and hands them out in time order, so the log's times
+//! never decrease.
 
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use super::log::{LogError, LogWriter};
 use super::serial::{DeviceConfig, DeviceStatus};
 use super::source::{DeviceSource, LineWait};
-
-/// How long a line may wait for earlier-stamped lines from other devices, seconds.
-pub const REORDER_S: f64 = 0.05;
 
 /// What a recording did.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -68,7 +66,7 @@ pub fn record(
         if stop.load(Ordering::Relaxed) || duration_s.is_some_and(|d| now >= d) {
             break;
         }
-        match source.next_line(Duration::from_millis(10)) {
+        match source.next_line(Instant::now() + Duration::from_millis(10)) {
             LineWait::Line(line) => {
                 writer.write(line.t_s, line.stream, &line.payload)?;
                 records += 1;

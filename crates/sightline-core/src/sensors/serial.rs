@@ -14,6 +14,7 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use super::codec::PayloadError;
 use super::{nmea, tcm2};
 
 /// What is on the other end of a port.
@@ -113,8 +114,17 @@ pub struct DeviceStatus {
     pub last_line_s: Option<f64>,
     /// Good lines per second over the last second or so.
     pub rate_hz: f64,
-    /// The last error (opening, reading, or a bad line), with its time.
-    pub last_error: Option<(f64, String)>,
+    /// The last error (opening, reading, or a bad line).
+    pub last_error: Option<DeviceError>,
+}
+
+/// An error a device reader met.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DeviceError {
+    /// Session time, s.
+    pub t_s: f64,
+    /// What happened, naming the port or the line's fault.
+    pub message: String,
 }
 
 impl DeviceStatus {
@@ -128,24 +138,44 @@ impl DeviceStatus {
 /// Longest line accepted; longer input is garbage (NMEA allows 82 characters).
 pub const MAX_LINE: usize = 1024;
 
+/// Why a received line is not a line of its device's protocol.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum LineError {
+    /// Longer than [`MAX_LINE`].
+    #[error("line longer than {MAX_LINE} bytes")]
+    TooLong,
+    /// An IMU line whose first word is not a stream the IMU sends.
+    #[error("unknown IMU line {0:?}")]
+    UnknownImuLine(String),
+    /// The payload does not decode.
+    #[error("{stream}: {reason}")]
+    Payload {
+        /// The stream it would be.
+        stream: &'static str,
+        /// What is wrong.
+        reason: PayloadError,
+    },
+}
+
 /// Classify one received line: its stream and payload, or why it is not the device's.
-pub fn classify(kind: DeviceKind, line: &str) -> Result<(&'static str, String), String> {
+pub fn classify(kind: DeviceKind, line: &str) -> Result<(&'static str, String), LineError> {
+    let bad = |stream, reason| LineError::Payload { stream, reason };
     match kind {
         DeviceKind::Gps => nmea::parse(line)
             .map(|_| ("nmea", line.to_owned()))
-            .map_err(|e| e.to_string()),
+            .map_err(|e| bad("nmea", e.into())),
         DeviceKind::Compass => tcm2::parse(line, 0.0)
             .map(|_| ("tcm2", line.to_owned()))
-            .map_err(|e| e.to_string()),
+            .map_err(|e| bad("tcm2", e.into())),
         DeviceKind::Imu => {
             let (word, rest) = line.split_once(' ').unwrap_or((line, ""));
             let stream = match word {
                 "gyro" => "gyro",
                 "accel" => "accel",
                 "mag" => "mag",
-                other => return Err(format!("unknown IMU line {other:?}")),
+                other => return Err(LineError::UnknownImuLine(other.to_owned())),
             };
-            super::log::parse_vec3(rest).map_err(|e| format!("{stream}: {e}"))?;
+            super::codec::parse_vec3(rest).map_err(|e| bad(stream, e))?;
             let numbers: Vec<&str> = rest.split_ascii_whitespace().collect();
             Ok((stream, numbers.join(" ")))
         }
@@ -252,7 +282,10 @@ fn run(
                 let msg = format!("{}: cannot open: {e}", config.port);
                 update(status, |s| {
                     s.connected = false;
-                    s.last_error = Some((clock.now_s(), msg));
+                    s.last_error = Some(DeviceError {
+                        t_s: clock.now_s(),
+                        message: msg,
+                    });
                 });
                 std::thread::sleep(Duration::from_millis(200));
                 continue;
@@ -272,8 +305,10 @@ fn run(
             let n = match port.read(&mut buf) {
                 Ok(0) => {
                     update(status, |s| {
-                        s.last_error =
-                            Some((clock.now_s(), format!("{}: end of input", config.port)));
+                        s.last_error = Some(DeviceError {
+                            t_s: clock.now_s(),
+                            message: format!("{}: end of input", config.port),
+                        });
                     });
                     break 'read;
                 }
@@ -286,7 +321,10 @@ fn run(
                 Err(e) => {
                     // Unplugged (EIO), or worse: close and try to reopen.
                     update(status, |s| {
-                        s.last_error = Some((clock.now_s(), format!("{}: {e}", config.port)));
+                        s.last_error = Some(DeviceError {
+                            t_s: clock.now_s(),
+                            message: format!("{}: {e}", config.port),
+                        });
                     });
                     break 'read;
                 }
@@ -304,7 +342,7 @@ fn run(
                 let text = String::from_utf8_lossy(&line);
                 let text = text.trim_end_matches('\r').trim();
                 let result = if overlong {
-                    Err(format!("line longer than {MAX_LINE} bytes"))
+                    Err(LineError::TooLong)
                 } else if text.is_empty() {
                     line.clear();
                     continue;
@@ -335,7 +373,10 @@ fn run(
                     }
                     Err(reason) => update(status, |s| {
                         s.bad_lines += 1;
-                        s.last_error = Some((t_s, reason));
+                        s.last_error = Some(DeviceError {
+                            t_s,
+                            message: reason.to_string(),
+                        });
                     }),
                 }
             }

@@ -1,35 +1,78 @@
 //! Sources: serial devices, a session log and the simulated rig behind one interface that
 //! yields time-ordered samples — what the fusion worker drains.
 //!
-//! A log or the simulator can run as fast as possible (replay, evaluation) or paced to
-//! the wall clock (the viewer), with pause, seek and speed.
+//! Every source answers by a deadline ([`Source::next_sample`]): a sample, nothing yet
+//! (idle), the end, or an error naming where. So a consumer is never stuck on a silent
+//! device or a paused log: the fusion worker stops within one wait whatever its source
+//! is doing. A log or the simulator can run as fast as possible (replay, evaluation) or
+//! paced to the wall clock (the viewer), with pause, seek and speed.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use super::log::{LogReader, Record, Sample};
-use super::serial::{DeviceConfig, DeviceReader, DeviceStatus, RawLine, SessionClock};
-use super::simulate::{Rig, SimRecord};
+use super::Timed;
+use super::codec::{self, PayloadError};
+use super::log::{LogError, LogReader};
+use super::serial::{DeviceConfig, DeviceKind, DeviceReader, DeviceStatus, RawLine, SessionClock};
+use super::simulate::Rig;
 
-/// A sample and its time, seconds.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Timed {
-    /// Time, seconds on the source's clock.
-    pub t_s: f64,
-    /// What was received.
-    pub sample: Sample,
+/// How long a device line may wait for earlier-stamped lines from other devices, seconds:
+/// each reader thread stamps its own lines at reception, so lines reach the consumer
+/// slightly out of order; held this long, they are handed out in time order.
+pub const REORDER_S: f64 = 0.05;
+
+/// A record a source could not decode; the source goes on after it.
+#[derive(Debug, thiserror::Error)]
+pub enum SourceError {
+    /// A log's line (the error names the file and line).
+    #[error(transparent)]
+    Log(#[from] LogError),
+    /// A device's line that passed its reader but did not decode.
+    #[error("{device}: {reason}")]
+    Device {
+        /// The device's kind (`gps`, `compass`, `imu`).
+        device: &'static str,
+        /// What is wrong.
+        reason: PayloadError,
+    },
+}
+
+/// What a source gave by the deadline.
+#[derive(Debug)]
+pub enum Next {
+    /// The next sample in time order.
+    Sample(Timed),
+    /// Nothing by the deadline: a paced source waiting for its time, a paused one, a
+    /// silent device. Ask again.
+    Idle,
+    /// The source has ended; nothing more will come.
+    Ended,
+    /// A record that did not decode; the source goes on after it.
+    Error(SourceError),
 }
 
 /// Something that yields samples in time order.
 pub trait Source: Send {
-    /// The next sample, or `None` when the source has ended. A record that does not
-    /// decode is an `Err` naming where it was; the source goes on after it.
-    fn next_sample(&mut self) -> Option<Result<Timed, String>>;
+    /// The next sample, waiting at most until about `deadline`.
+    fn next_sample(&mut self, deadline: Instant) -> Next;
 
     /// What it is, for the status panel.
     fn describe(&self) -> String;
+
+    /// The next sample however long it takes, `None` once the source has ended: for
+    /// consumers that run a recorded or simulated source as fast as it goes.
+    fn next_blocking(&mut self) -> Option<Result<Timed, SourceError>> {
+        loop {
+            match self.next_sample(Instant::now() + Duration::from_millis(100)) {
+                Next::Sample(s) => return Some(Ok(s)),
+                Next::Error(e) => return Some(Err(e)),
+                Next::Ended => return None,
+                Next::Idle => {}
+            }
+        }
+    }
 }
 
 /// Shared playback controls for a paced source (the panel holds a clone).
@@ -111,6 +154,7 @@ pub enum Pace {
 /// Maps source time to wall time for [`Pace::RealTime`].
 struct Pacer {
     pace: Pace,
+    /// (wall instant, source time, speed) the mapping started from.
     anchor: Option<(Instant, f64, f64)>,
 }
 
@@ -126,31 +170,38 @@ impl Pacer {
         }
     }
 
-    /// Wait until sample time `t_s` is due (returns at once when not paced).
-    fn wait_for(&mut self, t_s: f64) {
+    /// Wait until sample time `t_s` is due, but not past `deadline`: whether it is due
+    /// (at once when not paced).
+    fn due(&mut self, t_s: f64, deadline: Instant) -> bool {
         let Pace::RealTime(p) = &self.pace else {
-            return;
+            return true;
         };
         p.position_bits.store(t_s.to_bits(), Ordering::Relaxed);
         loop {
+            let now = Instant::now();
             if p.paused() {
                 self.anchor = None;
-                std::thread::sleep(Duration::from_millis(5));
+                if now >= deadline {
+                    return false;
+                }
+                std::thread::sleep((deadline - now).min(Duration::from_millis(5)));
                 continue;
             }
             let speed = p.speed();
-            let (wall, t0, s) = *self.anchor.get_or_insert((Instant::now(), t_s, speed));
+            let (wall, t0, s) = *self.anchor.get_or_insert((now, t_s, speed));
             if (s - speed).abs() > 1e-12 {
                 self.anchor = None;
                 continue;
             }
             let due = wall + Duration::from_secs_f64(((t_s - t0) / speed).max(0.0));
-            let now = Instant::now();
             if due <= now {
-                return;
+                return true;
+            }
+            if deadline <= now {
+                return false;
             }
             // Sleep in short slices so pause and speed changes take effect promptly.
-            std::thread::sleep((due - now).min(Duration::from_millis(20)));
+            std::thread::sleep((due.min(deadline) - now).min(Duration::from_millis(20)));
         }
     }
 
@@ -159,22 +210,31 @@ impl Pacer {
     }
 }
 
+/// Records skipped or simulator steps taken between looks at the clock while seeking.
+const SEEK_SLICE: u32 = 4096;
+
 /// A session log as a source.
 pub struct LogSource {
     path: std::path::PathBuf,
     reader: LogReader,
     pacer: Pacer,
     last_t_s: f64,
+    /// The next sample, read but not yet due.
+    pending: Option<Timed>,
+    /// A seek in progress: records before this time are skipped.
+    skip_until: Option<f64>,
 }
 
 impl LogSource {
     /// Open a log.
-    pub fn open(path: &std::path::Path, pace: Pace) -> Result<Self, super::log::LogError> {
+    pub fn open(path: &std::path::Path, pace: Pace) -> Result<Self, LogError> {
         Ok(Self {
             path: path.to_owned(),
             reader: LogReader::open(path)?,
             pacer: Pacer::new(pace),
             last_t_s: f64::NEG_INFINITY,
+            pending: None,
+            skip_until: None,
         })
     }
 
@@ -183,40 +243,72 @@ impl LogSource {
     pub fn meta(&self, key: &str) -> Option<&str> {
         self.reader.meta(key)
     }
+
+    /// Read the next sample to hand out into `pending`; `Some` when there is something
+    /// else to say (the end, an error, or the deadline passed while seeking).
+    fn read(&mut self, deadline: Instant) -> Option<Next> {
+        let mut skipped = 0u32;
+        loop {
+            let record = match self.reader.next_record() {
+                None => return Some(Next::Ended),
+                Some(Err(e)) => return Some(Next::Error(e.into())),
+                Some(Ok(r)) => r,
+            };
+            if let Some(target) = self.skip_until {
+                if record.t_s < target {
+                    skipped += 1;
+                    if skipped.is_multiple_of(SEEK_SLICE) && Instant::now() >= deadline {
+                        return Some(Next::Idle);
+                    }
+                    continue;
+                }
+                self.skip_until = None;
+            }
+            let (t_s, line) = (record.t_s, record.line);
+            let decoded = record.sample();
+            self.last_t_s = t_s;
+            return match decoded {
+                Ok(sample) => {
+                    self.pending = Some(Timed { t_s, sample });
+                    None
+                }
+                Err(reason) => Some(Next::Error(SourceError::Log(LogError::Line {
+                    path: self.path.display().to_string(),
+                    line,
+                    reason: reason.into(),
+                }))),
+            };
+        }
+    }
 }
 
 impl Source for LogSource {
-    fn next_sample(&mut self) -> Option<Result<Timed, String>> {
-        let mut skip_until = None;
+    fn next_sample(&mut self, deadline: Instant) -> Next {
         if let Some(target) = self.pacer.seek_request() {
             if target < self.last_t_s {
                 // Back: read again from the start (logs stream; there is no index).
                 match LogReader::open(&self.path) {
                     Ok(r) => self.reader = r,
-                    Err(e) => return Some(Err(e.to_string())),
+                    Err(e) => return Next::Error(e.into()),
                 }
+                self.last_t_s = f64::NEG_INFINITY;
             }
-            skip_until = Some(target);
+            self.pending = None;
+            self.skip_until = Some(target);
             self.pacer.reset();
         }
-        loop {
-            let record = match self.reader.next_record()? {
-                Ok(r) => r,
-                Err(e) => return Some(Err(e.to_string())),
-            };
-            if skip_until.is_some_and(|t| record.t_s < t) {
-                continue;
-            }
-            let (t_s, line) = (record.t_s, record.line);
-            let sample = record.sample();
-            self.last_t_s = t_s;
-            self.pacer.wait_for(t_s);
-            return Some(
-                sample
-                    .map(|sample| Timed { t_s, sample })
-                    .map_err(|e| format!("{}:{line}: {e}", self.path.display())),
-            );
+        if self.pending.is_none()
+            && let Some(next) = self.read(deadline)
+        {
+            return next;
         }
+        let Some(t_s) = self.pending.as_ref().map(|p| p.t_s) else {
+            return Next::Idle;
+        };
+        if !self.pacer.due(t_s, deadline) {
+            return Next::Idle;
+        }
+        self.pending.take().map_or(Next::Idle, Next::Sample)
     }
 
     fn describe(&self) -> String {
@@ -224,23 +316,17 @@ impl Source for LogSource {
     }
 }
 
-fn decode(t_s: f64, stream: &str, payload: &str) -> Result<Timed, String> {
-    let record = Record {
-        line: 0,
-        t_s,
-        stream,
-        payload,
-    };
-    record.sample().map(|sample| Timed { t_s, sample })
-}
-
-/// The simulated rig as a source (the same samples `sightline simulate` writes).
+/// The simulated rig as a source: its typed samples, what `sightline simulate` writes.
+/// A seek rebuilds the rig (the same seed is the same run) when it goes back, and runs
+/// it forward unpaced to the time asked for.
 pub struct SimSource {
     rig: Rig,
-    buffer: std::collections::VecDeque<SimRecord>,
-    scratch: Vec<SimRecord>,
+    buffer: std::collections::VecDeque<Timed>,
+    scratch: Vec<Timed>,
     pacer: Pacer,
     done: bool,
+    /// A seek in progress: samples before this time are stepped over.
+    fast_forward_to: Option<f64>,
 }
 
 impl SimSource {
@@ -253,23 +339,68 @@ impl SimSource {
             scratch: Vec::with_capacity(8),
             pacer: Pacer::new(pace),
             done: false,
+            fast_forward_to: None,
+        }
+    }
+
+    /// Step the rig once into the buffer; `false` once it has ended.
+    fn step(&mut self) -> bool {
+        if self.done {
+            return false;
+        }
+        self.scratch.clear();
+        self.done = !self.rig.step(&mut self.scratch);
+        self.buffer.extend(self.scratch.drain(..));
+        true
+    }
+
+    /// Go on with a seek: whether it is done (else the deadline passed first).
+    fn fast_forward(&mut self, target: f64, deadline: Instant) -> bool {
+        let mut steps = 0u32;
+        loop {
+            while self.buffer.front().is_some_and(|s| s.t_s < target) {
+                self.buffer.pop_front();
+            }
+            if !self.buffer.is_empty() || !self.step() {
+                return true;
+            }
+            steps += 1;
+            if steps.is_multiple_of(SEEK_SLICE) && Instant::now() >= deadline {
+                return false;
+            }
         }
     }
 }
 
 impl Source for SimSource {
-    fn next_sample(&mut self) -> Option<Result<Timed, String>> {
-        while self.buffer.is_empty() {
-            if self.done {
-                return None;
+    fn next_sample(&mut self, deadline: Instant) -> Next {
+        if let Some(target) = self.pacer.seek_request() {
+            if target < self.rig.time_s() {
+                self.rig = self.rig.restarted();
+                self.done = false;
             }
-            self.scratch.clear();
-            self.done = !self.rig.step(&mut self.scratch);
-            self.buffer.extend(self.scratch.drain(..));
+            self.buffer.clear();
+            self.fast_forward_to = Some(target);
+            self.pacer.reset();
         }
-        let (t_s, stream, payload) = self.buffer.pop_front()?;
-        self.pacer.wait_for(t_s);
-        Some(decode(t_s, stream, &payload))
+        if let Some(target) = self.fast_forward_to {
+            if !self.fast_forward(target, deadline) {
+                return Next::Idle;
+            }
+            self.fast_forward_to = None;
+        }
+        while self.buffer.is_empty() {
+            if !self.step() {
+                return Next::Ended;
+            }
+        }
+        let Some(t_s) = self.buffer.front().map(|s| s.t_s) else {
+            return Next::Ended;
+        };
+        if !self.pacer.due(t_s, deadline) {
+            return Next::Idle;
+        }
+        self.buffer.pop_front().map_or(Next::Ended, Next::Sample)
     }
 
     fn describe(&self) -> String {
@@ -278,11 +409,12 @@ impl Source for SimSource {
 }
 
 /// Serial devices as a source: lines in reception order across devices (held for
-/// [`super::record::REORDER_S`] so a slower thread's earlier line is not overtaken).
+/// [`REORDER_S`] so a slower thread's earlier line is not overtaken).
 pub struct DeviceSource {
     readers: Vec<DeviceReader>,
     rx: Receiver<RawLine>,
     clock: SessionClock,
+    /// Lines received and not yet handed out, in the order they arrived.
     pending: Vec<RawLine>,
 }
 
@@ -341,13 +473,12 @@ pub enum LineWait {
 }
 
 impl DeviceSource {
-    /// The next line in time order, waiting at most about `wait`. A line is handed out
-    /// once [`super::record::REORDER_S`] has passed since its reception, so that no
-    /// other device's earlier line can still arrive after it.
-    pub fn next_line(&mut self, wait: Duration) -> LineWait {
-        let until = std::time::Instant::now() + wait;
+    /// The next line in time order, waiting until about `deadline`. A line is handed out
+    /// once [`REORDER_S`] has passed since its reception, so that no other device's
+    /// earlier line can still arrive after it; lines of one time keep their order.
+    pub fn next_line(&mut self, deadline: Instant) -> LineWait {
         loop {
-            let ready_before = self.clock.now_s() - super::record::REORDER_S;
+            let ready_before = self.clock.now_s() - REORDER_S;
             if let Some(k) = self
                 .pending
                 .iter()
@@ -356,9 +487,9 @@ impl DeviceSource {
                 .min_by(|a, b| a.1.t_s.total_cmp(&b.1.t_s))
                 .map(|(k, _)| k)
             {
-                return LineWait::Line(self.pending.swap_remove(k));
+                return LineWait::Line(self.pending.remove(k));
             }
-            let left = until.saturating_duration_since(std::time::Instant::now());
+            let left = deadline.saturating_duration_since(Instant::now());
             if left.is_zero() {
                 return LineWait::Idle;
             }
@@ -389,19 +520,28 @@ impl DeviceSource {
     }
 }
 
+/// A device line decoded.
+fn decode(line: &RawLine) -> Result<Timed, SourceError> {
+    codec::decode(line.t_s, line.stream, &line.payload)
+        .map(|sample| Timed {
+            t_s: line.t_s,
+            sample,
+        })
+        .map_err(|reason| SourceError::Device {
+            device: DeviceKind::name(line.kind),
+            reason,
+        })
+}
+
 impl Source for DeviceSource {
-    fn next_sample(&mut self) -> Option<Result<Timed, String>> {
-        loop {
-            match self.next_line(Duration::from_millis(100)) {
-                LineWait::Line(line) => {
-                    return Some(
-                        decode(line.t_s, line.stream, &line.payload)
-                            .map_err(|e| format!("{}: {e}", line.kind.name())),
-                    );
-                }
-                LineWait::Idle => {}
-                LineWait::Ended => return None,
-            }
+    fn next_sample(&mut self, deadline: Instant) -> Next {
+        match self.next_line(deadline) {
+            LineWait::Line(line) => match decode(&line) {
+                Ok(t) => Next::Sample(t),
+                Err(e) => Next::Error(e),
+            },
+            LineWait::Idle => Next::Idle,
+            LineWait::Ended => Next::Ended,
         }
     }
 

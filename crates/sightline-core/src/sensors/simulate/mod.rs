@@ -18,12 +18,17 @@ use std::f64::consts::{PI, TAU};
 
 use glam::{DQuat, DVec3};
 
-use super::CompassReading;
+mod plan;
+
+use plan::{Jitter, wrap};
+pub use plan::{Plan, Rng, plan};
+
 use super::log::{LogError, LogWriter};
-use super::tcm2;
+use super::{CompassReading, Event, FixQuality, GyroSample, Sample, Timed, Truth, nmea};
 use crate::attitude::EulerZyx;
 use crate::geo::{Geodetic, LocalFrame};
 use crate::landmarks::LandmarkSet;
+use crate::progress::Progress;
 
 /// The rig's physical parameters; every field states its unit and default.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -171,301 +176,6 @@ crate::choices!(Scenario {
     Long => "long",
 });
 
-/// A deterministic generator (SplitMix64) with Gaussian draws.
-#[derive(Clone, Debug)]
-pub struct Rng(u64);
-
-impl Rng {
-    /// A generator for `seed`.
-    #[must_use]
-    pub fn new(seed: u64) -> Self {
-        Self(seed ^ 0x5EED_5EED_5EED_5EED)
-    }
-
-    /// Uniform in [0, 1).
-    pub fn uniform(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    /// Standard normal (Box–Muller).
-    pub fn gauss(&mut self) -> f64 {
-        let u1 = self.uniform().max(1e-300);
-        let u2 = self.uniform();
-        (-2.0 * u1.ln()).sqrt() * (TAU * u2).cos()
-    }
-}
-
-/// One stretch of motion: from `from` at `t0_s` to `to` at `t1_s` by minimum jerk.
-/// Angles are (yaw, pitch, roll) of `ned_from_sensor`, radians.
-#[derive(Clone, Copy, Debug, PartialEq)]
-struct Segment {
-    t0_s: f64,
-    t1_s: f64,
-    from: [f64; 3],
-    to: [f64; 3],
-    /// Wind jitter on top (a head or a hand, not a table).
-    jitter: bool,
-    /// Start of the run of segments with this `jitter`, s, and whether the run before it
-    /// had jitter: the jitter fades between the two over half a second.
-    run_start_s: f64,
-    run_from: bool,
-}
-
-/// The motion plan and the events of a scenario.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct Plan {
-    segments: Vec<Segment>,
-    /// Events: (time, "word args").
-    pub events: Vec<(f64, String)>,
-    /// Total length, s.
-    pub duration_s: f64,
-}
-
-fn min_jerk(s: f64) -> f64 {
-    let s = s.clamp(0.0, 1.0);
-    s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
-}
-
-/// An angle wrapped into [−π, π), radians.
-fn wrap(d: f64) -> f64 {
-    (d + PI).rem_euclid(TAU) - PI
-}
-
-struct Planner<'a> {
-    plan: Plan,
-    /// Moves are a head's (with wind jitter), not a table's.
-    head: bool,
-    t: f64,
-    pose: [f64; 3],
-    rng: &'a mut Rng,
-    max_rate: f64,
-}
-
-impl Planner<'_> {
-    /// Move to `to` (yaw wrapped the short way) at most at the peak rate, then hold.
-    fn go(&mut self, to: [f64; 3], hold_s: f64) {
-        let mut target = to;
-        target[0] = self.pose[0] + wrap(to[0] - self.pose[0]);
-        let dist = (0..3)
-            .map(|k| (target[k] - self.pose[k]).abs())
-            .fold(0.0, f64::max);
-        // A minimum-jerk move peaks at 1.875 × its mean rate. Heads take a quarter of a
-        // second even for small turns (saccade-like head movements, ~0.25–0.5 s), which
-        // also bounds the angular acceleration the lever arm turns into tilt error.
-        let move_s = (1.875 * dist / self.max_rate).max(0.25);
-        let t0 = self.t;
-        self.plan.segments.push(Segment {
-            t0_s: t0,
-            t1_s: t0 + move_s,
-            from: self.pose,
-            to: target,
-            jitter: self.head,
-            run_start_s: 0.0,
-            run_from: false,
-        });
-        self.t += move_s;
-        self.pose = target;
-        self.stay(hold_s, self.head);
-    }
-
-    fn stay(&mut self, hold_s: f64, jitter: bool) {
-        if hold_s <= 0.0 {
-            return;
-        }
-        self.plan.segments.push(Segment {
-            t0_s: self.t,
-            t1_s: self.t + hold_s,
-            from: self.pose,
-            to: self.pose,
-            jitter,
-            run_start_s: 0.0,
-            run_from: false,
-        });
-        self.t += hold_s;
-    }
-
-    /// Hold the pose, with wind jitter (a head or a handheld camera).
-    fn hold(&mut self, hold_s: f64) {
-        self.stay(hold_s, true);
-    }
-
-    /// Hold the pose exactly (the rig rests on a table or a tripod).
-    fn rest(&mut self, hold_s: f64) {
-        self.stay(hold_s, false);
-    }
-
-    fn event(&mut self, text: String) {
-        self.plan.events.push((self.t, text));
-    }
-
-    /// A pan at a random rate up to the peak, with a random nod.
-    fn look_around(&mut self, headings: &[f64]) {
-        let h = headings[(self.rng.uniform() * headings.len() as f64) as usize % headings.len()];
-        let pitch = (self.rng.gauss() * 4.0).clamp(-12.0, 12.0).to_radians();
-        let roll = (self.rng.gauss() * 2.0).to_radians();
-        let rate = self.max_rate * (0.3 + 0.7 * self.rng.uniform());
-        let saved = self.max_rate;
-        self.max_rate = rate;
-        let yaw = h + self.rng.gauss() * 0.02;
-        let hold_s = 0.5 + 2.5 * self.rng.uniform();
-        self.go([yaw, pitch, roll], hold_s);
-        self.max_rate = saved;
-    }
-}
-
-/// The bearings (radians, true) and elevations of a site's landmarks from its standpoint.
-fn landmark_directions(site: &LandmarkSet, eye: &Geodetic) -> Vec<(String, f64, f64)> {
-    let frame = LocalFrame::new(*eye);
-    site.landmarks
-        .iter()
-        .map(|l| {
-            let o = frame.observe(&l.position, crate::geo::STANDARD_REFRACTION_K);
-            (l.id.clone(), o.bearing_rad, o.elevation_rad)
-        })
-        .collect()
-}
-
-/// Plan a scenario at a site.
-#[must_use]
-pub fn plan(
-    scenario: Scenario,
-    site: &LandmarkSet,
-    eye: &Geodetic,
-    params: &RigParams,
-    rng: &mut Rng,
-    duration_s: Option<f64>,
-) -> Plan {
-    let dirs = landmark_directions(site, eye);
-    let headings: Vec<f64> = if dirs.is_empty() {
-        (0..12).map(|k| f64::from(k) * 30f64.to_radians()).collect()
-    } else {
-        dirs.iter().map(|d| d.1).collect()
-    };
-    let first = headings.first().copied().unwrap_or(0.0);
-    let mut p = Planner {
-        plan: Plan::default(),
-        head: scenario != Scenario::Calibration,
-        t: 0.0,
-        pose: [first, 0.0, 0.0],
-        rng,
-        max_rate: params.max_pan_dps.to_radians(),
-    };
-    match scenario {
-        Scenario::Calibration => {
-            p.event("still".into());
-            p.rest(10.0);
-            p.event("moving".into());
-            // The turntable: level, 5° steps, its zero at an unknown heading.
-            let zero = p.rng.uniform() * TAU;
-            p.max_rate = 30f64.to_radians();
-            for step in 0..72 {
-                let reading = f64::from(step) * 5.0;
-                p.go([zero + reading.to_radians(), 0.0, 0.0], 0.0);
-                p.rest(0.6);
-                p.event(format!("turntable {reading:.1}"));
-                p.rest(1.5);
-            }
-            p.max_rate = params.max_pan_dps.to_radians();
-            // Off the table: a head again.
-            p.head = true;
-            // Sightings: each landmark centred in the crosshair, held still.
-            for (id, bearing, elevation) in &dirs {
-                p.go([*bearing, *elevation, 0.0], 0.0);
-                p.event(format!("sighting {id}"));
-                p.hold(2.0);
-            }
-            // Head swings, for the latency estimate.
-            for k in 0..12 {
-                let side = if k % 2 == 0 { 1.0 } else { -1.0 };
-                p.go([first + side * 40f64.to_radians(), 0.0, 0.0], 0.3);
-            }
-            p.hold(2.0);
-        }
-        Scenario::Session | Scenario::Long => {
-            let length = duration_s.unwrap_or(if scenario == Scenario::Long {
-                5.0 * 3600.0
-            } else {
-                120.0
-            });
-            p.hold(2.0);
-            while p.t < length {
-                p.look_around(&headings);
-            }
-        }
-    }
-    let mut plan = p.plan;
-    let mut run = (0.0, plan.segments.first().is_some_and(|s| s.jitter));
-    let mut previous: Option<bool> = None;
-    for seg in &mut plan.segments {
-        if previous.is_some_and(|j| j != seg.jitter) {
-            run = (seg.t0_s, !seg.jitter);
-        } else if previous.is_none() {
-            run = (seg.t0_s, seg.jitter);
-        }
-        (seg.run_start_s, seg.run_from) = run;
-        previous = Some(seg.jitter);
-    }
-    plan.duration_s = duration_s.unwrap_or(plan.segments.last().map_or(0.0, |s| s.t1_s));
-    plan
-}
-
-impl Plan {
-    /// Orientation (yaw, pitch, roll) at `t_s` without jitter, and how much of the wind
-    /// jitter applies (0..1). The jitter fades in and out over half a second where a
-    /// head meets a table, so the orientation stays smooth (a step would be an
-    /// impossible acceleration of the sensor).
-    fn pose_at(&self, t_s: f64, cursor: &mut usize) -> ([f64; 3], f64) {
-        while *cursor + 1 < self.segments.len() && self.segments[*cursor].t1_s <= t_s {
-            *cursor += 1;
-        }
-        let Some(seg) = self.segments.get(*cursor) else {
-            return ([0.0; 3], 0.0);
-        };
-        let s = if seg.t1_s > seg.t0_s {
-            min_jerk((t_s - seg.t0_s) / (seg.t1_s - seg.t0_s))
-        } else {
-            1.0
-        };
-        let pose = [0, 1, 2].map(|k| seg.from[k] + (seg.to[k] - seg.from[k]) * s);
-        let now = f64::from(u8::from(seg.jitter));
-        let before = f64::from(u8::from(seg.run_from));
-        let weight = before + (now - before) * min_jerk((t_s - seg.run_start_s) / 0.5);
-        (pose, weight)
-    }
-}
-
-/// Wind jitter: a sum of a few slow sines per axis (deterministic per seed), radians.
-struct Jitter {
-    waves: Vec<[f64; 3]>,
-}
-
-impl Jitter {
-    fn new(rng: &mut Rng, rms_rad: f64) -> Self {
-        let waves = (0..9)
-            .map(|_| {
-                [
-                    0.3 + 2.5 * rng.uniform(),
-                    rng.uniform() * TAU,
-                    rms_rad * (2.0f64 / 3.0).sqrt(),
-                ]
-            })
-            .collect();
-        Self { waves }
-    }
-
-    fn at(&self, t: f64) -> [f64; 3] {
-        let mut out = [0.0; 3];
-        for (k, w) in self.waves.iter().enumerate() {
-            out[k % 3] += w[2] * (TAU * w[0] * t + w[1]).sin();
-        }
-        out
-    }
-}
-
 /// What `simulate` wrote.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct SimSummary {
@@ -493,20 +203,40 @@ pub fn distortion_rad(h: f64, pp_deg: f64, phases: [f64; 2], drift_rad: f64) -> 
         + 0.45 * (2.0 * h + phases[1] + 0.5 * drift_rad).sin())
 }
 
-fn ddmm(deg: f64, pos: char, neg: char, width: usize) -> (String, char) {
-    let hemi = if deg >= 0.0 { pos } else { neg };
-    let d = deg.abs();
-    let whole = d.floor();
-    let minutes = (d - whole) * 60.0;
-    (format!("{whole:0width$.0}{minutes:07.4}"), hemi)
+/// A value rounded to the nearest multiple of `step`: what a device's output resolution
+/// leaves of it (the TCM2's 0.1°, a receiver's 0.0001′).
+fn resolved(v: f64, step: f64) -> f64 {
+    (v / step).round() * step
 }
 
-/// One record of the simulated rig: (time, stream, payload), as the log stores it.
-pub type SimRecord = (f64, &'static str, String);
+/// What a rig is made from: the same spec is the same run.
+#[derive(Clone, Debug)]
+pub struct RigSpec {
+    /// What the rig does.
+    pub scenario: Scenario,
+    /// The site (the eye at its first standpoint).
+    pub site: LandmarkSet,
+    /// Its physical parameters.
+    pub params: RigParams,
+    /// Its seed (hardware and motion).
+    pub seed: u64,
+    /// Its length, s (`None`: the scenario's own).
+    pub duration_s: Option<f64>,
+}
+
+/// A point of the rig's past: what the late compass and the fluid tilt sensor see.
+#[derive(Clone, Copy, Debug)]
+struct Past {
+    t_s: f64,
+    ned_from_sensor: DQuat,
+    /// The sensor's acceleration in its own frame, m/s².
+    accel_mps2: DVec3,
+}
 
 /// The simulated rig, stepped one gyro sample at a time: what `simulate` writes to a log
 /// and what the simulated source hands to the tracker live.
 pub struct Rig {
+    spec: RigSpec,
     params: RigParams,
     plan: Plan,
     jitter: Jitter,
@@ -515,9 +245,8 @@ pub struct Rig {
     cursor: usize,
     bias_dps: DVec3,
     scale: DVec3,
-    /// (time, true orientation, sensor acceleration in the body frame), for the late
-    /// compass.
-    history: std::collections::VecDeque<(f64, DQuat, DVec3)>,
+    /// The recent past, for the late compass.
+    history: std::collections::VecDeque<Past>,
     tilt: Option<(f64, f64)>,
     next_compass_s: f64,
     next_gps_s: f64,
@@ -562,7 +291,15 @@ impl Rig {
         let mut hardware = Rng::new(seed ^ 0x5EED_0FC0_4A55);
         let phases = [hardware.uniform() * TAU, hardware.uniform() * TAU];
         let steps = (plan.duration_s * params.gyro_rate_hz).ceil() as u64;
+        let spec = RigSpec {
+            scenario,
+            site: site.clone(),
+            params: params.clone(),
+            seed,
+            duration_s,
+        };
         let mut rig = Self {
+            spec,
             bias_dps: DVec3::from_array(params.gyro_bias_dps),
             scale: DVec3::ONE + DVec3::from_array(params.gyro_scale_error),
             next_compass_s: params.compass_latency_s,
@@ -591,6 +328,25 @@ impl Rig {
         };
         rig.prev_q = rig.orientation(0.0);
         rig
+    }
+
+    /// The same rig from its start (what a seek back replays).
+    #[must_use]
+    pub fn restarted(&self) -> Self {
+        let s = &self.spec;
+        Self::new(s.scenario, &s.site, &s.params, s.seed, s.duration_s)
+    }
+
+    /// What it was made from.
+    #[must_use]
+    pub fn spec(&self) -> &RigSpec {
+        &self.spec
+    }
+
+    /// The time of the next step's samples, s.
+    #[must_use]
+    pub fn time_s(&self) -> f64 {
+        self.step as f64 / self.params.gyro_rate_hz
     }
 
     /// The parameters in force (the `long` scenario sets its drift).
@@ -687,27 +443,37 @@ impl Rig {
         .to_quat()
     }
 
-    /// Advance one gyro sample, appending its records (in time order) to `out`. `false`
+    /// An event of the plan, received at `t_s`.
+    fn event(&mut self, t_s: f64, out: &mut Vec<Timed>) {
+        let e = &self.plan.events[self.next_event];
+        self.next_event += 1;
+        out.push(Timed {
+            t_s,
+            sample: Sample::Event(Event { t_s, ..e.clone() }),
+        });
+    }
+
+    /// Advance one gyro sample, appending its samples (in time order) to `out`. `false`
     /// once the scenario is over (then the remaining events have been appended).
-    pub fn step(&mut self, out: &mut Vec<SimRecord>) -> bool {
-        let p = &self.params;
-        let dt = 1.0 / p.gyro_rate_hz;
+    pub fn step(&mut self, out: &mut Vec<Timed>) -> bool {
+        let dt = 1.0 / self.params.gyro_rate_hz;
         if self.step >= self.steps {
             let end = self.plan.duration_s;
-            while let Some((_, text)) = self.plan.events.get(self.next_event) {
-                out.push((end, "event", text.clone()));
-                self.next_event += 1;
+            while self.next_event < self.plan.events.len() {
+                self.event(end, out);
             }
             self.summary.duration_s = end;
             return false;
         }
         let t = self.step as f64 * dt;
         self.step += 1;
-        while let Some((te, text)) = self.plan.events.get(self.next_event)
-            && *te <= t
+        while self
+            .plan
+            .events
+            .get(self.next_event)
+            .is_some_and(|e| e.t_s <= t)
         {
-            out.push((t, "event", text.clone()));
-            self.next_event += 1;
+            self.event(t, out);
         }
         let q = self.orientation(t + dt);
         let p = &self.params;
@@ -723,10 +489,14 @@ impl Rig {
         let alpha = (omega - self.prev_omega) / dt;
         let accel_body = alpha.cross(r) + omega.cross(omega.cross(r));
         self.prev_omega = omega;
-        self.history.push_back((t, self.prev_q, accel_body));
+        self.history.push_back(Past {
+            t_s: t,
+            ned_from_sensor: self.prev_q,
+            accel_mps2: accel_body,
+        });
         let compass_period = 1.0 / p.compass_rate_hz;
         while self.history.len() > 2
-            && self.history[1].0 < t - p.compass_latency_s - 2.0 * compass_period
+            && self.history[1].t_s < t - p.compass_latency_s - 2.0 * compass_period
         {
             self.history.pop_front();
         }
@@ -745,39 +515,41 @@ impl Rig {
         } else {
             measured
         };
-        out.push((
-            t,
-            "gyro",
-            format!("{:.5} {:.5} {:.5}", quantized.x, quantized.y, quantized.z),
-        ));
+        out.push(Timed {
+            t_s: t,
+            sample: Sample::Gyro(GyroSample {
+                t_s: t,
+                rate_rps: quantized * PI / 180.0,
+            }),
+        });
         self.summary.gyro += 1;
         if t >= self.next_truth_s {
-            let eye = self.frame.origin;
-            let q0 = self.prev_q;
-            out.push((
-                t,
-                "truth",
-                format!(
-                    "{:.9} {:.9} {:.9} {:.9} {:.8} {:.8} {:.3}",
-                    q0.w,
-                    q0.x,
-                    q0.y,
-                    q0.z,
-                    eye.lat_deg(),
-                    eye.lon_deg(),
-                    eye.height_m
-                ),
-            ));
+            out.push(Timed {
+                t_s: t,
+                sample: Sample::Truth(Truth {
+                    t_s: t,
+                    ned_from_sensor: self.prev_q,
+                    position: Some(self.frame.origin),
+                }),
+            });
             self.next_truth_s += 1.0 / p.truth_rate_hz;
         }
         // The compass word received now describes the moment one latency ago.
         if t >= self.next_compass_s {
-            out.push((t, "tcm2", self.compass_word(t)));
+            let word = self.compass_word(t);
+            out.push(Timed {
+                t_s: t,
+                sample: Sample::Tcm2(word),
+            });
             self.next_compass_s += compass_period;
         }
         if t >= self.next_gps_s {
             for sentence in self.gps_sentences(t) {
-                out.push((t, "nmea", sentence));
+                let fix = sentence.fix(t);
+                out.push(Timed {
+                    t_s: t,
+                    sample: Sample::Nmea(sentence, fix),
+                });
             }
             self.next_gps_s += 1.0 / self.params.gps_rate_hz;
         }
@@ -785,16 +557,21 @@ impl Rig {
         true
     }
 
-    fn compass_word(&mut self, t: f64) -> String {
+    /// The TCM2's word received at `t`, at its output resolution (0.1°).
+    fn compass_word(&mut self, t: f64) -> CompassReading {
         let p = &self.params;
         let g = 9.806_65;
         let period = 1.0 / p.compass_rate_hz;
         let seen = t - p.compass_latency_s;
         let k = self
             .history
-            .partition_point(|h| h.0 < seen)
+            .partition_point(|h| h.t_s < seen)
             .min(self.history.len() - 1);
-        let (_, q_seen, accel) = self.history[k];
+        let Past {
+            ned_from_sensor: q_seen,
+            accel_mps2: accel,
+            ..
+        } = self.history[k];
         let e = EulerZyx::from_quat(q_seen);
         // Fluid tilt sensor: it levels to the apparent vertical (gravity minus the
         // sensor's acceleration), with a first-order lag.
@@ -821,11 +598,12 @@ impl Rig {
         let tilt_noise = p.tilt_noise_deg.to_radians();
         let range = p.tilt_range_deg.to_radians();
         let out_of_range = pitch.abs() > range || roll.abs() > range;
+        let tenth = |rad: f64| resolved(rad.to_degrees(), 0.1).to_radians();
         let reading = CompassReading {
             t_s: t,
-            heading_rad: Some(heading.rem_euclid(TAU)),
-            pitch_rad: Some(tcm2_pitch + rng.gauss() * tilt_noise),
-            roll_rad: Some(wrap(roll + rng.gauss() * tilt_noise)),
+            heading_rad: Some(tenth(heading.rem_euclid(TAU)).rem_euclid(TAU)),
+            pitch_rad: Some(tenth(tcm2_pitch + rng.gauss() * tilt_noise)),
+            roll_rad: Some(tenth(wrap(roll + rng.gauss() * tilt_noise))),
             field_ut: None,
             temperature_c: Some(21.5),
             error_code: if out_of_range { 0x002 } else { 0 },
@@ -833,10 +611,11 @@ impl Rig {
         };
         self.summary.compass += 1;
         self.summary.compass_unusable += u64::from(out_of_range);
-        tcm2::format(&reading)
+        reading
     }
 
-    fn gps_sentences(&mut self, t: f64) -> [String; 2] {
+    /// The receiver's GGA and RMC at `t`, at their output resolution (0.0001′, 0.1 m).
+    fn gps_sentences(&mut self, t: f64) -> [nmea::Sentence; 2] {
         let p = &self.params;
         // A first-order Gauss–Markov error, horizontal and (×1.5) vertical.
         let period = 1.0 / p.gps_rate_hz;
@@ -846,24 +625,45 @@ impl Rig {
         self.gps_error_ned_m = self.gps_error_ned_m * phi
             + DVec3::new(rng.gauss(), rng.gauss(), 1.5 * rng.gauss()) * sigma;
         let pos = self.frame.to_geodetic(self.gps_error_ned_m);
-        let utc = 12.0 * 3600.0 + t;
-        let hms = format!(
-            "{:02}{:02}{:05.2}",
-            (utc / 3600.0).floor() as u32 % 24,
-            (utc / 60.0).floor() as u32 % 60,
-            utc % 60.0
-        );
-        let (lat, ns) = ddmm(pos.lat_deg(), 'N', 'S', 2);
-        let (lon, ew) = ddmm(pos.lon_deg(), 'E', 'W', 3);
+        let time_s = Some((12.0 * 3600.0 + t).rem_euclid(86_400.0));
+        let minutes = |deg: f64| Some(resolved(deg * 60.0, 1e-4) / 60.0);
+        let (lat_deg, lon_deg) = (minutes(pos.lat_deg()), minutes(pos.lon_deg()));
         self.summary.gps += 2;
+        let sentence = |data| nmea::Sentence {
+            talker: "GP".into(),
+            checksum_present: true,
+            data,
+        };
         [
-            super::framed(&format!(
-                "GPGGA,{hms},{lat},{ns},{lon},{ew},2,08,1.0,{:.1},M,-35.0,M,1.0,0001",
-                pos.height_m
-            )),
-            super::framed(&format!(
-                "GPRMC,{hms},A,{lat},{ns},{lon},{ew},0.0,0.0,131226,11.5,E,D"
-            )),
+            sentence(nmea::Data::Gga(nmea::Gga {
+                time_s,
+                lat_deg,
+                lon_deg,
+                quality_code: Some(2),
+                quality: Some(FixQuality::Dgps),
+                satellites: Some(8),
+                hdop: Some(1.0),
+                height_m: Some(resolved(pos.height_m, 0.1)),
+                geoid_sep_m: Some(-35.0),
+                dgps_age_s: Some(1.0),
+                dgps_station: Some(1),
+            })),
+            sentence(nmea::Data::Rmc(nmea::Rmc {
+                time_s,
+                status: Some(nmea::Status::Valid),
+                lat_deg,
+                lon_deg,
+                speed_knots: Some(0.0),
+                track_deg: Some(0.0),
+                date: Some(nmea::Date {
+                    year: 2026,
+                    month: 12,
+                    day: 13,
+                }),
+                magvar_deg: Some(11.5),
+                mode: Some(nmea::Mode::Differential),
+                nav_status: None,
+            })),
         ]
     }
 }
@@ -876,6 +676,7 @@ pub fn simulate(
     seed: u64,
     duration_s: Option<f64>,
     out: &std::path::Path,
+    progress: &mut dyn Progress,
 ) -> Result<SimSummary, LogError> {
     let mut rig = Rig::new(scenario, site, params, seed, duration_s);
     let scenario_name = scenario.to_string();
@@ -892,18 +693,24 @@ pub fn simulate(
             ),
         ],
     )?;
-    let mut records = Vec::with_capacity(8);
+    let mut samples = Vec::with_capacity(8);
+    let total_s = rig.duration_s();
+    let report_every = rig.params().gyro_rate_hz.round().max(1.0) as u64;
     loop {
-        records.clear();
-        let more = rig.step(&mut records);
-        for (t, stream, payload) in &records {
-            w.write(*t, stream, payload)?;
+        samples.clear();
+        let more = rig.step(&mut samples);
+        for s in &samples {
+            w.write_sample(s)?;
+        }
+        if rig.step.is_multiple_of(report_every) {
+            progress.report(rig.time_s(), total_s);
         }
         if !more {
             break;
         }
     }
     w.finish()?;
+    progress.report(total_s, total_s);
     Ok(rig.summary.clone())
 }
 

@@ -1,0 +1,308 @@
+//! The simulated rig's motion: a plan of minimum-jerk stretches between poses, with the
+//! scenario's events, and the wind jitter of a head or a hand; and the rig's generator.
+
+use std::f64::consts::{PI, TAU};
+
+use super::{RigParams, Scenario};
+use crate::geo::{Geodetic, LocalFrame};
+use crate::landmarks::LandmarkSet;
+use crate::sensors::Event;
+
+/// A deterministic generator (SplitMix64) with Gaussian draws.
+#[derive(Clone, Debug)]
+pub struct Rng(u64);
+
+impl Rng {
+    /// A generator for `seed`.
+    #[must_use]
+    pub fn new(seed: u64) -> Self {
+        Self(seed ^ 0x5EED_5EED_5EED_5EED)
+    }
+
+    /// Uniform in [0, 1).
+    pub fn uniform(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Standard normal (Box–Muller).
+    pub fn gauss(&mut self) -> f64 {
+        let u1 = self.uniform().max(1e-300);
+        let u2 = self.uniform();
+        (-2.0 * u1.ln()).sqrt() * (TAU * u2).cos()
+    }
+}
+
+/// One stretch of motion: from `from` at `t0_s` to `to` at `t1_s` by minimum jerk.
+/// Angles are (yaw, pitch, roll) of `ned_from_sensor`, radians.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct Segment {
+    pub(super) t0_s: f64,
+    t1_s: f64,
+    from: [f64; 3],
+    to: [f64; 3],
+    /// Wind jitter on top (a head or a hand, not a table).
+    jitter: bool,
+    /// Start of the run of segments with this `jitter`, s, and whether the run before it
+    /// had jitter: the jitter fades between the two over half a second.
+    run_start_s: f64,
+    run_from: bool,
+}
+
+/// The motion plan and the events of a scenario.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Plan {
+    pub(super) segments: Vec<Segment>,
+    /// The scenario's events, in time order.
+    pub events: Vec<Event>,
+    /// Total length, s.
+    pub duration_s: f64,
+}
+
+fn min_jerk(s: f64) -> f64 {
+    let s = s.clamp(0.0, 1.0);
+    s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
+}
+
+/// An angle wrapped into [−π, π), radians.
+pub(super) fn wrap(d: f64) -> f64 {
+    (d + PI).rem_euclid(TAU) - PI
+}
+
+struct Planner<'a> {
+    plan: Plan,
+    /// Moves are a head's (with wind jitter), not a table's.
+    head: bool,
+    t: f64,
+    pose: [f64; 3],
+    rng: &'a mut Rng,
+    max_rate: f64,
+}
+
+impl Planner<'_> {
+    /// Move to `to` (yaw wrapped the short way) at most at the peak rate, then hold.
+    fn go(&mut self, to: [f64; 3], hold_s: f64) {
+        let mut target = to;
+        target[0] = self.pose[0] + wrap(to[0] - self.pose[0]);
+        let dist = (0..3)
+            .map(|k| (target[k] - self.pose[k]).abs())
+            .fold(0.0, f64::max);
+        // A minimum-jerk move peaks at 1.875 × its mean rate. Heads take a quarter of a
+        // second even for small turns (saccade-like head movements, ~0.25–0.5 s), which
+        // also bounds the angular acceleration the lever arm turns into tilt error.
+        let move_s = (1.875 * dist / self.max_rate).max(0.25);
+        let t0 = self.t;
+        self.plan.segments.push(Segment {
+            t0_s: t0,
+            t1_s: t0 + move_s,
+            from: self.pose,
+            to: target,
+            jitter: self.head,
+            run_start_s: 0.0,
+            run_from: false,
+        });
+        self.t += move_s;
+        self.pose = target;
+        self.stay(hold_s, self.head);
+    }
+
+    fn stay(&mut self, hold_s: f64, jitter: bool) {
+        if hold_s <= 0.0 {
+            return;
+        }
+        self.plan.segments.push(Segment {
+            t0_s: self.t,
+            t1_s: self.t + hold_s,
+            from: self.pose,
+            to: self.pose,
+            jitter,
+            run_start_s: 0.0,
+            run_from: false,
+        });
+        self.t += hold_s;
+    }
+
+    /// Hold the pose, with wind jitter (a head or a handheld camera).
+    fn hold(&mut self, hold_s: f64) {
+        self.stay(hold_s, true);
+    }
+
+    /// Hold the pose exactly (the rig rests on a table or a tripod).
+    fn rest(&mut self, hold_s: f64) {
+        self.stay(hold_s, false);
+    }
+
+    fn event(&mut self, kind: &str, args: String) {
+        self.plan.events.push(Event {
+            t_s: self.t,
+            kind: kind.to_owned(),
+            args,
+        });
+    }
+
+    /// A pan at a random rate up to the peak, with a random nod.
+    fn look_around(&mut self, headings: &[f64]) {
+        let h = headings[(self.rng.uniform() * headings.len() as f64) as usize % headings.len()];
+        let pitch = (self.rng.gauss() * 4.0).clamp(-12.0, 12.0).to_radians();
+        let roll = (self.rng.gauss() * 2.0).to_radians();
+        let rate = self.max_rate * (0.3 + 0.7 * self.rng.uniform());
+        let saved = self.max_rate;
+        self.max_rate = rate;
+        let yaw = h + self.rng.gauss() * 0.02;
+        let hold_s = 0.5 + 2.5 * self.rng.uniform();
+        self.go([yaw, pitch, roll], hold_s);
+        self.max_rate = saved;
+    }
+}
+
+/// The bearings (radians, true) and elevations of a site's landmarks from its standpoint.
+fn landmark_directions(site: &LandmarkSet, eye: &Geodetic) -> Vec<(String, f64, f64)> {
+    let frame = LocalFrame::new(*eye);
+    site.landmarks
+        .iter()
+        .map(|l| {
+            let o = frame.observe(&l.position, crate::geo::STANDARD_REFRACTION_K);
+            (l.id.clone(), o.bearing_rad, o.elevation_rad)
+        })
+        .collect()
+}
+
+/// Plan a scenario at a site.
+#[must_use]
+pub fn plan(
+    scenario: Scenario,
+    site: &LandmarkSet,
+    eye: &Geodetic,
+    params: &RigParams,
+    rng: &mut Rng,
+    duration_s: Option<f64>,
+) -> Plan {
+    let dirs = landmark_directions(site, eye);
+    let headings: Vec<f64> = if dirs.is_empty() {
+        (0..12).map(|k| f64::from(k) * 30f64.to_radians()).collect()
+    } else {
+        dirs.iter().map(|d| d.1).collect()
+    };
+    let first = headings.first().copied().unwrap_or(0.0);
+    let mut p = Planner {
+        plan: Plan::default(),
+        head: scenario != Scenario::Calibration,
+        t: 0.0,
+        pose: [first, 0.0, 0.0],
+        rng,
+        max_rate: params.max_pan_dps.to_radians(),
+    };
+    match scenario {
+        Scenario::Calibration => {
+            p.event("still", String::new());
+            p.rest(10.0);
+            p.event("moving", String::new());
+            // The turntable: level, 5° steps, its zero at an unknown heading.
+            let zero = p.rng.uniform() * TAU;
+            p.max_rate = 30f64.to_radians();
+            for step in 0..72 {
+                let reading = f64::from(step) * 5.0;
+                p.go([zero + reading.to_radians(), 0.0, 0.0], 0.0);
+                p.rest(0.6);
+                p.event("turntable", format!("{reading:.1}"));
+                p.rest(1.5);
+            }
+            p.max_rate = params.max_pan_dps.to_radians();
+            // Off the table: a head again.
+            p.head = true;
+            // Sightings: each landmark centred in the crosshair, held still.
+            for (id, bearing, elevation) in &dirs {
+                p.go([*bearing, *elevation, 0.0], 0.0);
+                p.event("sighting", id.clone());
+                p.hold(2.0);
+            }
+            // Head swings, for the latency estimate.
+            for k in 0..12 {
+                let side = if k % 2 == 0 { 1.0 } else { -1.0 };
+                p.go([first + side * 40f64.to_radians(), 0.0, 0.0], 0.3);
+            }
+            p.hold(2.0);
+        }
+        Scenario::Session | Scenario::Long => {
+            let length = duration_s.unwrap_or(if scenario == Scenario::Long {
+                5.0 * 3600.0
+            } else {
+                120.0
+            });
+            p.hold(2.0);
+            while p.t < length {
+                p.look_around(&headings);
+            }
+        }
+    }
+    let mut plan = p.plan;
+    let mut run = (0.0, plan.segments.first().is_some_and(|s| s.jitter));
+    let mut previous: Option<bool> = None;
+    for seg in &mut plan.segments {
+        if previous.is_some_and(|j| j != seg.jitter) {
+            run = (seg.t0_s, !seg.jitter);
+        } else if previous.is_none() {
+            run = (seg.t0_s, seg.jitter);
+        }
+        (seg.run_start_s, seg.run_from) = run;
+        previous = Some(seg.jitter);
+    }
+    plan.duration_s = duration_s.unwrap_or(plan.segments.last().map_or(0.0, |s| s.t1_s));
+    plan
+}
+
+impl Plan {
+    /// Orientation (yaw, pitch, roll) at `t_s` without jitter, and how much of the wind
+    /// jitter applies (0..1). The jitter fades in and out over half a second where a
+    /// head meets a table, so the orientation stays smooth (a step would be an
+    /// impossible acceleration of the sensor).
+    pub(super) fn pose_at(&self, t_s: f64, cursor: &mut usize) -> ([f64; 3], f64) {
+        while *cursor + 1 < self.segments.len() && self.segments[*cursor].t1_s <= t_s {
+            *cursor += 1;
+        }
+        let Some(seg) = self.segments.get(*cursor) else {
+            return ([0.0; 3], 0.0);
+        };
+        let s = if seg.t1_s > seg.t0_s {
+            min_jerk((t_s - seg.t0_s) / (seg.t1_s - seg.t0_s))
+        } else {
+            1.0
+        };
+        let pose = [0, 1, 2].map(|k| seg.from[k] + (seg.to[k] - seg.from[k]) * s);
+        let now = f64::from(u8::from(seg.jitter));
+        let before = f64::from(u8::from(seg.run_from));
+        let weight = before + (now - before) * min_jerk((t_s - seg.run_start_s) / 0.5);
+        (pose, weight)
+    }
+}
+
+/// Wind jitter: a sum of a few slow sines per axis (deterministic per seed), radians.
+pub(super) struct Jitter {
+    waves: Vec<[f64; 3]>,
+}
+
+impl Jitter {
+    pub(super) fn new(rng: &mut Rng, rms_rad: f64) -> Self {
+        let waves = (0..9)
+            .map(|_| {
+                [
+                    0.3 + 2.5 * rng.uniform(),
+                    rng.uniform() * TAU,
+                    rms_rad * (2.0f64 / 3.0).sqrt(),
+                ]
+            })
+            .collect();
+        Self { waves }
+    }
+
+    pub(super) fn at(&self, t: f64) -> [f64; 3] {
+        let mut out = [0.0; 3];
+        for (k, w) in self.waves.iter().enumerate() {
+            out[k % 3] += w[2] * (TAU * w[0] * t + w[1]).sin();
+        }
+        out
+    }
+}
