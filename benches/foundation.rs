@@ -14,12 +14,12 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use glam::Vec2;
 use sightline_core::attitude::EulerZyx;
 use sightline_core::camera::{Camera, View};
-use sightline_core::geo::{Geodetic, LocalFrame, STANDARD_REFRACTION_K};
+use sightline_core::geo::{Geodetic, LocalNed, STANDARD_REFRACTION_K};
 use sightline_core::landmarks::{self, Landmark, LandmarkClass, LandmarkDb, ViewQuery};
 use sightline_core::layout::{Candidate, LabelLayout, Rect};
 use sightline_core::sensors::simulate::Rng;
 use sightline_render::Offscreen;
-use sightline_render::overlay::{FrameBuilder, FrameStyle, HudText};
+use sightline_render::overlay::{HudText, OverlayBuilder, OverlayStyle};
 use sightline_render::scene::Scene;
 
 fn hrl() -> Geodetic {
@@ -33,7 +33,7 @@ fn hrl() -> Geodetic {
 
 /// `n` landmarks spread uniformly over a square `half_side_m` around the HRL patio.
 fn synthetic(n: usize, half_side_m: f64, seed: u64) -> Vec<Landmark> {
-    let frame = LocalFrame::new(hrl());
+    let frame = LocalNed::new(hrl());
     let mut rng = Rng::new(seed);
     (0..n)
         .map(|i| {
@@ -72,7 +72,7 @@ fn view(eye: Geodetic, heading_deg: f64) -> View {
 
 fn geodesy(c: &mut Criterion) {
     let eye = hrl();
-    let frame = LocalFrame::new(eye);
+    let frame = LocalNed::new(eye);
     let target = Geodetic::from_degrees(34.0259, -118.7798, 150.0);
     let ecef = target.to_ecef();
     let mut g = c.benchmark_group("geodesy");
@@ -162,7 +162,7 @@ fn queries(c: &mut Criterion) {
             black_box(hits.len())
         })
     });
-    let mut builder = FrameBuilder::new(FrameStyle::default());
+    let mut builder = OverlayBuilder::new(OverlayStyle::default());
     let mut scene = Scene::empty();
     let hud = HudText::default();
     g.bench_function(
@@ -192,11 +192,11 @@ fn queries(c: &mut Criterion) {
                 black_box(hits.len())
             })
         });
-        let style = FrameStyle {
+        let style = OverlayStyle {
             max_range_m: range_km * 1000.0,
-            ..FrameStyle::default()
+            ..OverlayStyle::default()
         };
-        let mut builder = FrameBuilder::new(style);
+        let mut builder = OverlayBuilder::new(style);
         g.bench_function(
             format!("1M landmarks, {range_km} km: query + project + layout + draw list"),
             |b| {
@@ -213,7 +213,7 @@ fn queries(c: &mut Criterion) {
 fn frame(c: &mut Criterion) {
     let fifty = synthetic(50, 15_000.0, 3);
     let v = view(hrl(), 135.0);
-    let mut builder = FrameBuilder::new(FrameStyle::default());
+    let mut builder = OverlayBuilder::new(OverlayStyle::default());
     let mut scene = Scene::empty();
     let db = LandmarkDb::new(fifty);
     builder.build(
@@ -269,7 +269,7 @@ fn frame(c: &mut Criterion) {
     placed.place(
         &models,
         &site.landmarks,
-        &sightline_core::geo::LocalFrame::new(hrl()),
+        &sightline_core::geo::LocalNed::new(hrl()),
         100_000.0,
         1.0,
     );

@@ -139,6 +139,7 @@ fn replays(c: &mut Criterion) {
                         &ReplayOptions::default(),
                         None,
                         &mut |_| {},
+                        &mut sightline_core::progress::Quiet,
                     )
                     .expect("replays")
                 })
@@ -154,6 +155,7 @@ fn replays(c: &mut Criterion) {
                     &ReplayOptions::default(),
                     Some(&mut sink),
                     &mut |_| {},
+                    &mut sightline_core::progress::Quiet,
                 )
                 .expect("replays")
             })

@@ -7,7 +7,7 @@ mod support;
 
 use serde_json::Value;
 use sightline_core::landmarks::LandmarkDb;
-use sightline_render::overlay::{FrameBuilder, FrameStyle, HudText, LabelRecord};
+use sightline_render::overlay::{HudText, LabelRecord, OverlayBuilder, OverlayStyle};
 use sightline_render::scene::Scene;
 
 type M3 = [[f64; 3]; 3];
@@ -77,9 +77,9 @@ fn horizon_m(h: f64, k: f64) -> f64 {
 fn labels_for(site: &str, pose: (f64, f64, f64), k: f64) -> Vec<LabelRecord> {
     let (set, view) = support::site_view(site, pose.0, pose.1, pose.2, (1280, 720));
     let db = LandmarkDb::new(set.landmarks);
-    let mut builder = FrameBuilder::new(FrameStyle {
+    let mut builder = OverlayBuilder::new(OverlayStyle {
         refraction_k: k,
-        ..FrameStyle::default()
+        ..OverlayStyle::default()
     });
     let mut scene = Scene::empty();
     let mut labels = Vec::new();

@@ -42,6 +42,7 @@ fn total_rmse(log: &Path, mode: Mode, filter: FilterKind, latency_ms: f64) -> f6
         &ReplayOptions::default(),
         None,
         &mut |e| panic!("{e}"),
+        &mut sightline_core::progress::Quiet,
     )
     .expect("replays");
     assert_eq!(summary.bad_lines, 0);

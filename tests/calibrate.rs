@@ -46,7 +46,12 @@ fn calibration_log(seed: u64, latency_s: f64) -> (PathBuf, Profile) {
 }
 
 fn run(path: &Path, site: Option<&LandmarkSet>) -> (Profile, Report) {
-    let c = Collected::from_log(path, &mut |e| panic!("{e}")).expect("reads");
+    let c = Collected::from_log(
+        path,
+        &mut |e| panic!("{e}"),
+        &mut sightline_core::progress::Quiet,
+    )
+    .expect("reads");
     calibrate(&c, site, &Options::default())
 }
 
@@ -106,7 +111,12 @@ fn latency_map_and_bias_match_the_rig_over_seeds_and_latencies() {
 #[test]
 fn sightings_alone_and_a_sweep_with_one_sighting_still_make_a_map() {
     let (log, ideal) = calibration_log(6, 0.092);
-    let c = Collected::from_log(&log, &mut |e| panic!("{e}")).expect("reads");
+    let c = Collected::from_log(
+        &log,
+        &mut |e| panic!("{e}"),
+        &mut sightline_core::progress::Quiet,
+    )
+    .expect("reads");
     // Sightings alone: the turntable events removed.
     let mut no_table = c.clone();
     no_table.turntable.clear();
@@ -172,6 +182,7 @@ fn calibration_lowers_the_errors_of_replay() {
             &ReplayOptions::default(),
             None,
             &mut |e| panic!("{e}"),
+            &mut sightline_core::progress::Quiet,
         )
         .expect("replays")
         .broad

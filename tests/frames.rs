@@ -5,7 +5,7 @@
 mod support;
 
 use sightline_render::headless::{RendererKind, render_view};
-use sightline_render::overlay::{FrameStyle, HudText};
+use sightline_render::overlay::{HudText, OverlayStyle};
 use sightline_render::scene::BackgroundKind;
 use support::{GPU_VS_CPU, check_golden, compare, site_view};
 
@@ -48,9 +48,9 @@ fn hud() -> HudText {
 
 fn render(case: &Case, renderer: RendererKind) -> sightline_render::headless::HeadlessFrame {
     let (set, view) = site_view(case.site, case.pose.0, case.pose.1, case.pose.2, SIZE);
-    let style = FrameStyle {
+    let style = OverlayStyle {
         background: case.background,
-        ..FrameStyle::default()
+        ..OverlayStyle::default()
     };
     render_view(&set, &view, style, &hud(), renderer).unwrap_or_else(|e| {
         panic!(
@@ -139,11 +139,11 @@ fn every_shown_label_has_white_ink_inside_its_box_and_none_outside_them() {
 #[test]
 fn a_clipped_scene_draws_only_inside_and_is_its_colour_outside_on_both_paths() {
     use sightline_core::landmarks::LandmarkDb;
-    use sightline_render::overlay::FrameBuilder;
+    use sightline_render::overlay::OverlayBuilder;
     use sightline_render::scene::{Clip, Scene};
     let (set, view) = site_view("hrl-254", 135.0, -4.0, 0.0, SIZE);
     let db = LandmarkDb::new(set.landmarks.clone());
-    let mut builder = FrameBuilder::new(FrameStyle::default());
+    let mut builder = OverlayBuilder::new(OverlayStyle::default());
     let mut scene = Scene::empty();
     builder.build(&view, &db, &hud(), 0.0, &mut scene, None);
     // The viewer's panels: 100 px on the left, 80 on the right.

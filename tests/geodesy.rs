@@ -2,7 +2,7 @@
 //! (`tests/fixtures/geo`: pymap3d 3.2.0 for WGS84, pygeomag 1.1.0 for WMM2025).
 
 use serde_json::Value;
-use sightline_core::geo::{self, CalendarDate, Ecef, Geodetic, LocalFrame};
+use sightline_core::geo::{self, CalendarDate, Ecef, Geodetic, LocalNed};
 
 fn vectors() -> Value {
     let text = include_str!("fixtures/geo/vectors.json");
@@ -74,7 +74,7 @@ fn ned_matches_pymap3d_to_a_millimetre() {
     let rows = v["ned"].as_array().expect("array");
     assert!(rows.len() >= 50);
     for row in rows {
-        let frame = LocalFrame::new(Geodetic::from_degrees(
+        let frame = LocalNed::new(Geodetic::from_degrees(
             f(row, "lat0_deg"),
             f(row, "lon0_deg"),
             f(row, "h0_m"),
@@ -94,7 +94,7 @@ fn ned_matches_pymap3d_to_a_millimetre() {
 fn bearing_elevation_range_match_pymap3d_aer() {
     let v = vectors();
     for row in v["aer"].as_array().expect("array") {
-        let frame = LocalFrame::new(Geodetic::from_degrees(
+        let frame = LocalNed::new(Geodetic::from_degrees(
             f(row, "lat0_deg"),
             f(row, "lon0_deg"),
             f(row, "h0_m"),

@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use sightline_core::attitude::EulerZyx;
-use sightline_core::geo::LocalFrame;
+use sightline_core::geo::LocalNed;
 use sightline_core::landmarks;
 use sightline_core::sensors::Sample;
 use sightline_core::sensors::log::LogReader;
@@ -196,7 +196,7 @@ fn the_calibration_scenario_has_its_events_and_physics() {
 
     // DGPS: fixes within a few metres of the standpoint (2.5 m RMS, a 60 s random walk).
     let eye = site.default_standpoint().expect("standpoint").position;
-    let frame = LocalFrame::new(eye);
+    let frame = LocalNed::new(eye);
     let mut fixes = 0;
     for (_, s) in &all {
         if let Sample::Nmea(_, Some(fix)) = s {

@@ -421,6 +421,7 @@ fn the_handheld_camera_folder_is_drawn_behind_the_labels() {
     let e = sightline_viewer::display::ImageSequence::start(&empty, 30.0)
         .err()
         .expect("no images");
+    let e = e.to_string();
     assert!(e.contains("empty") && e.contains("no PNG"), "{e}");
     viewer.live.stop();
 }
@@ -441,18 +442,23 @@ fn replay_frames_draw_a_logs_view_with_its_truth() {
         &mut sightline_core::progress::Quiet,
     )
     .expect("simulates");
-    let summary = sightline_viewer::display::write_log_frames(
-        &log,
-        &dir,
-        TrackerConfig::default(),
-        Mode::Stabilized,
-        &site,
-        &DisplayConfig::new(DisplayKind::Monitor),
-        (320, 180),
-        60.0,
-        2.0,
-        12,
+    let job = sightline_viewer::frames::LogFrames {
+        log: &log,
+        dir: &dir,
+        tracker: TrackerConfig::default(),
+        mode: Mode::Stabilized,
+        site: &site,
+        display: &DisplayConfig::new(DisplayKind::Monitor),
+        width_px: 320,
+        height_px: 180,
+        rate_hz: 60.0,
+        start_s: 2.0,
+        max_frames: 12,
+    };
+    let summary = sightline_viewer::frames::write_log_frames(
+        &job,
         &mut |e| panic!("{e}"),
+        &mut sightline_core::progress::Quiet,
     )
     .expect("renders");
     // 12 frames from 2 s into a 5 s log with 200 Hz truth: every one has its truth.

@@ -4,7 +4,7 @@
 
 use glam::{DQuat, DVec2, DVec3};
 
-use crate::geo::{Geodetic, LocalFrame};
+use crate::geo::{Geodetic, LocalNed};
 
 /// A pinhole camera.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -69,7 +69,7 @@ impl Camera {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct View {
     /// The local NED frame at the eye.
-    pub frame: LocalFrame,
+    pub frame: LocalNed,
     /// Orientation of the sensor (= camera) frame.
     pub ned_from_sensor: DQuat,
     /// The camera.
@@ -81,7 +81,7 @@ impl View {
     #[must_use]
     pub fn new(eye: Geodetic, ned_from_sensor: DQuat, camera: Camera) -> Self {
         Self {
-            frame: LocalFrame::new(eye),
+            frame: LocalNed::new(eye),
             ned_from_sensor,
             camera,
         }

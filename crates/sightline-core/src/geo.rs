@@ -138,7 +138,7 @@ impl Ecef {
 
 /// A local north-east-down frame with its origin at a standpoint.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct LocalFrame {
+pub struct LocalNed {
     /// The standpoint.
     pub origin: Geodetic,
     /// The standpoint in ECEF.
@@ -147,7 +147,7 @@ pub struct LocalFrame {
     pub ned_from_ecef: DMat3,
 }
 
-impl LocalFrame {
+impl LocalNed {
     /// The NED frame at `origin`.
     #[must_use]
     pub fn new(origin: Geodetic) -> Self {
@@ -373,7 +373,7 @@ mod tests {
 
     #[test]
     fn ned_axes_point_where_their_names_say() {
-        let frame = LocalFrame::new(Geodetic::from_degrees(34.0, -118.0, 0.0));
+        let frame = LocalNed::new(Geodetic::from_degrees(34.0, -118.0, 0.0));
         let north = frame.to_ned(&Geodetic::from_degrees(34.001, -118.0, 0.0));
         let east = frame.to_ned(&Geodetic::from_degrees(34.0, -117.999, 0.0));
         let up = frame.to_ned(&Geodetic::from_degrees(34.0, -118.0, 10.0));
@@ -385,7 +385,7 @@ mod tests {
     #[test]
     fn refraction_raises_far_points_by_k_theta_over_two() {
         let eye = Geodetic::from_degrees(34.0, -118.0, 100.0);
-        let frame = LocalFrame::new(eye);
+        let frame = LocalNed::new(eye);
         let far = Geodetic::from_degrees(34.5, -118.0, 1000.0);
         let bare = frame.observe(&far, 0.0);
         let seen = frame.observe(&far, STANDARD_REFRACTION_K);
@@ -410,7 +410,7 @@ mod tests {
         // k = 0.13 it is (1 − k)/(2R) = 0.0683 m/km². A target at the eye's height 10 km
         // away must appear that far below the horizontal.
         let eye = Geodetic::from_degrees(38.0, -76.4, 10.0);
-        let frame = LocalFrame::new(eye);
+        let frame = LocalNed::new(eye);
         let target = frame.to_geodetic(glam::DVec3::new(10_000.0, 0.0, 0.0));
         let level = Geodetic {
             height_m: 10.0,

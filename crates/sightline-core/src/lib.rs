@@ -11,6 +11,7 @@
 pub mod attitude;
 pub mod calib;
 pub mod camera;
+pub mod drive;
 pub mod eval;
 pub mod fonts;
 pub mod fusion;

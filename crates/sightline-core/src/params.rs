@@ -5,28 +5,76 @@
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
+/// Why a parameter set could not take its overrides.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ParamError {
+    /// Not `NAME=VALUE`.
+    #[error("{0:?}: expected NAME=VALUE")]
+    Shape(String),
+    /// A name the set does not have.
+    #[error("unknown {what} {name:?}")]
+    Unknown {
+        /// What the set is ("rig parameter").
+        what: &'static str,
+        /// The name given.
+        name: String,
+    },
+    /// A value that is not JSON.
+    #[error("{name}: {text:?} is not a number or array: {reason}")]
+    Value {
+        /// The parameter.
+        name: String,
+        /// The value given.
+        text: String,
+        /// What the JSON parser said.
+        reason: String,
+    },
+    /// A value of the wrong type, or a set that is not an object.
+    #[error("{0}")]
+    Type(String),
+    /// A value out of its range.
+    #[error("{name} = {value}: {reason}")]
+    Range {
+        /// The parameter.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// What it must be.
+        reason: &'static str,
+    },
+}
+
 /// `params` with `overrides` (`["name=value", ...]`, values as JSON: numbers, arrays)
 /// applied. An unknown name is an error naming it and `what` ("rig parameter").
 pub fn with_overrides<T: Serialize + DeserializeOwned>(
     params: &T,
     overrides: &[String],
-    what: &str,
-) -> Result<T, String> {
-    let mut value = serde_json::to_value(params).map_err(|e| e.to_string())?;
+    what: &'static str,
+) -> Result<T, ParamError> {
+    let mut value = serde_json::to_value(params).map_err(|e| ParamError::Type(e.to_string()))?;
     for o in overrides {
         let (key, text) = o
             .split_once('=')
-            .ok_or_else(|| format!("{o:?}: expected NAME=VALUE"))?;
+            .ok_or_else(|| ParamError::Shape(o.clone()))?;
         let key = key.trim();
-        let map = value.as_object_mut().ok_or("parameters are an object")?;
+        let map = value
+            .as_object_mut()
+            .ok_or_else(|| ParamError::Type("parameters are an object".into()))?;
         if !map.contains_key(key) {
-            return Err(format!("unknown {what} {key:?}"));
+            return Err(ParamError::Unknown {
+                what,
+                name: key.to_owned(),
+            });
         }
-        let parsed: serde_json::Value = serde_json::from_str(text.trim())
-            .map_err(|e| format!("{key}: {text:?} is not a number or array: {e}"))?;
+        let parsed: serde_json::Value =
+            serde_json::from_str(text.trim()).map_err(|e| ParamError::Value {
+                name: key.to_owned(),
+                text: text.to_owned(),
+                reason: e.to_string(),
+            })?;
         map.insert(key.to_owned(), parsed);
     }
-    serde_json::from_value(value).map_err(|e| e.to_string())
+    serde_json::from_value(value).map_err(|e| ParamError::Type(e.to_string()))
 }
 
 /// A value picked by name from a fixed set — on the command line, in the panel, in JSON

@@ -36,6 +36,24 @@ pub struct Chart<'a> {
 
 const FONT: &str = "dejavu";
 
+/// Why a plot could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    /// No finite point in any line.
+    #[error("nothing to plot")]
+    Empty,
+    /// Plotters failed drawing.
+    #[error("drawing the plot: {0}")]
+    Draw(String),
+    /// The PNG could not be written.
+    #[error(transparent)]
+    Image(#[from] crate::image::ImageError),
+}
+
+fn draw_err(e: impl std::fmt::Display) -> PlotError {
+    PlotError::Draw(e.to_string())
+}
+
 /// Register the bundled DejaVu Sans with plotters under our name and the generic family
 /// names (`sans-serif`, `serif`, `monospace`). Plotters is built without system fonts,
 /// so anything else that draws with it in this process — criterion's benchmark reports —
@@ -67,9 +85,9 @@ fn bounds(lines: &[Line<'_>]) -> Option<(f64, f64, f64, f64)> {
 }
 
 /// Draw `chart` into a `width`×`height` RGB image.
-pub fn render(chart: &Chart<'_>, width: u32, height: u32) -> Result<Vec<u8>, String> {
+pub fn render(chart: &Chart<'_>, width: u32, height: u32) -> Result<Vec<u8>, PlotError> {
     register_fonts();
-    let (x0, x1, y0, y1) = bounds(&chart.lines).ok_or("nothing to plot")?;
+    let (x0, x1, y0, y1) = bounds(&chart.lines).ok_or(PlotError::Empty)?;
     let pad = |a: f64, b: f64| {
         let d = (b - a).abs().max(1e-9) * 0.05;
         (a - d, b + d)
@@ -78,21 +96,21 @@ pub fn render(chart: &Chart<'_>, width: u32, height: u32) -> Result<Vec<u8>, Str
     let mut buf = vec![255u8; (width * height * 3) as usize];
     {
         let root = BitMapBackend::with_buffer(&mut buf, (width, height)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        root.fill(&WHITE).map_err(draw_err)?;
         let mut c = ChartBuilder::on(&root)
             .caption(chart.title, (FONT, 22))
             .margin(12)
             .x_label_area_size(44)
             .y_label_area_size(64)
             .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(|e| e.to_string())?;
+            .map_err(draw_err)?;
         c.configure_mesh()
             .x_desc(chart.x_label)
             .y_desc(chart.y_label)
             .label_style((FONT, 14))
             .axis_desc_style((FONT, 16))
             .draw()
-            .map_err(|e| e.to_string())?;
+            .map_err(draw_err)?;
         for line in &chart.lines {
             let color = RGBColor(line.color.0, line.color.1, line.color.2);
             let points = line
@@ -105,7 +123,7 @@ pub fn render(chart: &Chart<'_>, width: u32, height: u32) -> Result<Vec<u8>, Str
             } else {
                 c.draw_series(LineSeries::new(points, color.stroke_width(2)))
             }
-            .map_err(|e| e.to_string())?;
+            .map_err(draw_err)?;
             series.label(line.label).legend(move |(x, y)| {
                 PathElement::new([(x, y), (x + 18, y)], color.stroke_width(2))
             });
@@ -113,7 +131,7 @@ pub fn render(chart: &Chart<'_>, width: u32, height: u32) -> Result<Vec<u8>, Str
         if let Some((x, label)) = &chart.marker {
             let grey = RGBColor(90, 90, 90);
             c.draw_series(LineSeries::new([(*x, y0), (*x, y1)], grey.stroke_width(1)))
-                .map_err(|e| e.to_string())?
+                .map_err(draw_err)?
                 .label(label.as_str())
                 .legend(move |(x, y)| {
                     PathElement::new([(x, y), (x + 18, y)], grey.stroke_width(1))
@@ -124,23 +142,16 @@ pub fn render(chart: &Chart<'_>, width: u32, height: u32) -> Result<Vec<u8>, Str
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
             .draw()
-            .map_err(|e| e.to_string())?;
-        root.present().map_err(|e| e.to_string())?;
+            .map_err(draw_err)?;
+        root.present().map_err(draw_err)?;
     }
     Ok(buf)
 }
 
 /// Draw `chart` to a PNG file.
-pub fn write_png(path: &Path, chart: &Chart<'_>, width: u32, height: u32) -> Result<(), String> {
+pub fn write_png(path: &Path, chart: &Chart<'_>, width: u32, height: u32) -> Result<(), PlotError> {
     let rgb = render(chart, width, height)?;
-    let err = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
-    let file = std::fs::File::create(path).map_err(|e| err(&e))?;
-    let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), width, height);
-    encoder.set_color(png::ColorType::Rgb);
-    encoder.set_depth(png::BitDepth::Eight);
-    let mut writer = encoder.write_header().map_err(|e| err(&e))?;
-    writer.write_image_data(&rgb).map_err(|e| err(&e))?;
-    writer.finish().map_err(|e| err(&e))
+    Ok(crate::image::write_rgb_png(path, width, height, &rgb)?)
 }
 
 #[cfg(test)]

@@ -139,8 +139,8 @@ impl CompassMap {
     }
 }
 
-/// A calibration profile.
-#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+/// A calibration profile; its default is [`Profile::uncalibrated`].
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Profile {
     /// Format version (1).
@@ -160,13 +160,22 @@ pub struct Profile {
     pub compass_map: CompassMap,
 }
 
+impl Default for Profile {
+    fn default() -> Self {
+        Self::uncalibrated()
+    }
+}
+
 impl Profile {
     /// No calibration: version 1, every section at its default.
     #[must_use]
     pub fn uncalibrated() -> Self {
         Self {
             version: 1,
-            ..Self::default()
+            declination: None,
+            gyro: Gyro::default(),
+            latency: Latency::default(),
+            compass_map: CompassMap::default(),
         }
     }
 

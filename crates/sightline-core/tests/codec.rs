@@ -258,7 +258,7 @@ fn sentence() -> impl Strategy<Value = Sentence> {
                 Data::Hdg(Hdg {
                     heading_deg: h,
                     deviation_deg: dev,
-                    variation_deg: var,
+                    variation_deg: var
                 })
             ))
             .boxed(),
@@ -332,11 +332,11 @@ fn sample() -> impl Strategy<Value = Sample> {
         })),
         vec3(20_000_000, 1e-5).prop_map(|a| Sample::Accel(AccelSample {
             t_s: 0.0,
-            specific_force_mps2: a,
+            specific_force_mps2: a
         })),
         vec3(10_000_000, 1e-4).prop_map(|b| Sample::Mag(MagSample {
             t_s: 0.0,
-            field_ut: b,
+            field_ut: b
         })),
         (
             quaternion(),

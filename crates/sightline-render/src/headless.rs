@@ -2,7 +2,7 @@
 //! reference), with the records of the labels in view. What `sightline render`, the
 //! golden tests and the frame benchmark share.
 
-use crate::overlay::{FrameBuilder, FrameStyle, HudText, LabelRecord};
+use crate::overlay::{HudText, LabelRecord, OverlayBuilder, OverlayStyle};
 use crate::scene::Scene;
 use crate::{Offscreen, RenderError, cpu};
 use sightline_core::camera::View;
@@ -42,12 +42,12 @@ pub struct HeadlessFrame {
 pub fn render_view(
     set: &LandmarkSet,
     view: &View,
-    style: FrameStyle,
+    style: OverlayStyle,
     hud: &HudText,
     renderer: RendererKind,
 ) -> Result<HeadlessFrame, RenderError> {
     let db = LandmarkDb::new(set.landmarks.clone());
-    let mut builder = FrameBuilder::new(style);
+    let mut builder = OverlayBuilder::new(style);
     let mut scene = Scene::empty();
     let mut labels = Vec::new();
     builder.build(view, &db, hud, 0.0, &mut scene, Some(&mut labels));
@@ -77,13 +77,30 @@ pub fn render_view(
 
 /// The `--labels-out` document of DESIGN.md:
 /// `{"width","height","hfov_deg","refraction_k","labels":[...]}`.
-#[must_use]
-pub fn labels_json(view: &View, refraction_k: f64, labels: &[LabelRecord]) -> serde_json::Value {
-    serde_json::json!({
-        "width": view.camera.width_px,
-        "height": view.camera.height_px,
-        "hfov_deg": view.camera.hfov_rad.to_degrees(),
-        "refraction_k": refraction_k,
-        "labels": labels,
-    })
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct LabelsDoc<'a> {
+    /// Image width, pixels.
+    pub width: u32,
+    /// Image height, pixels.
+    pub height: u32,
+    /// Horizontal field of view, degrees.
+    pub hfov_deg: f64,
+    /// The refraction coefficient the anchors were projected with.
+    pub refraction_k: f64,
+    /// Every landmark in view, shown or not.
+    pub labels: &'a [LabelRecord],
+}
+
+impl<'a> LabelsDoc<'a> {
+    /// The document of `labels` in `view`.
+    #[must_use]
+    pub fn new(view: &View, refraction_k: f64, labels: &'a [LabelRecord]) -> Self {
+        Self {
+            width: view.camera.width_px,
+            height: view.camera.height_px,
+            hfov_deg: view.camera.hfov_rad.to_degrees(),
+            refraction_k,
+            labels,
+        }
+    }
 }

@@ -14,7 +14,7 @@ use sightline_core::layout::{Candidate, LabelLayout, LayoutParams, Placed, Rect}
 
 /// Look and limits of a frame; every field has its unit and default.
 #[derive(Clone, Debug, PartialEq)]
-pub struct FrameStyle {
+pub struct OverlayStyle {
     /// What lies behind the labels (sky).
     pub background: BackgroundKind,
     /// Label name size, pixels (16).
@@ -38,7 +38,7 @@ pub struct FrameStyle {
     pub label_inset_px: [f32; 4],
 }
 
-impl Default for FrameStyle {
+impl Default for OverlayStyle {
     fn default() -> Self {
         Self {
             background: BackgroundKind::Sky,
@@ -88,9 +88,9 @@ pub struct HudText {
 /// Builds frames; keeps the layout's memory, the text atlas and scratch buffers between
 /// them so that a frame allocates nothing once warm.
 #[derive(Debug)]
-pub struct FrameBuilder {
+pub struct OverlayBuilder {
     /// Look and limits.
-    pub style: FrameStyle,
+    pub style: OverlayStyle,
     /// Fonts and glyph atlas (the renderers read it).
     pub text: Text,
     layout: LabelLayout,
@@ -145,10 +145,10 @@ fn push_range(out: &mut String, range_m: f64) {
     };
 }
 
-impl FrameBuilder {
+impl OverlayBuilder {
     /// A builder with this style.
     #[must_use]
-    pub fn new(style: FrameStyle) -> Self {
+    pub fn new(style: OverlayStyle) -> Self {
         Self {
             layout: LabelLayout::new(style.layout),
             style,
@@ -163,7 +163,7 @@ impl FrameBuilder {
     }
 
     /// The size of a landmark's label box, pixels.
-    fn label_size(text: &Text, style: &FrameStyle, landmark: &Landmark, range_m: f64) -> Vec2 {
+    fn label_size(text: &Text, style: &OverlayStyle, landmark: &Landmark, range_m: f64) -> Vec2 {
         let name_w = text.width(Face::Bold, style.name_px, &landmark.name);
         let detail_w = text.width(Face::Regular, style.detail_px, &format_range(range_m));
         Vec2::new(

@@ -11,7 +11,7 @@ use std::path::Path;
 
 use glam::{DMat3, DVec3, Mat3, Vec3};
 
-use sightline_core::geo::{self, LocalFrame};
+use sightline_core::geo::{self, LocalNed};
 use sightline_core::landmarks::{Landmark, LandmarkClass};
 
 use crate::scene::{Mesh, MeshVertex, ModelInstance};
@@ -236,14 +236,14 @@ pub struct WorldView {
 }
 
 impl WorldView {
-    /// Place the models of `landmarks` as seen from `eye` (a `LocalFrame` at the true
+    /// Place the models of `landmarks` as seen from `eye` (a `LocalNed` at the true
     /// position), leaving out those hidden by the earth's curvature and those farther
     /// than `max_range_m`.
     pub fn place(
         &mut self,
         library: &ModelLibrary,
         landmarks: &[Landmark],
-        eye: &LocalFrame,
+        eye: &LocalNed,
         max_range_m: f64,
         scale: f64,
     ) {
@@ -345,7 +345,7 @@ mod tests {
             model: None,
             description: None,
             // 2 km east, top 60 m above sea level.
-            position: LocalFrame::new(eye).to_geodetic(DVec3::new(0.0, 2000.0, -60.0 + 161.7)),
+            position: LocalNed::new(eye).to_geodetic(DVec3::new(0.0, 2000.0, -60.0 + 161.7)),
             approximate: false,
         };
         let place = Landmark {
@@ -356,7 +356,7 @@ mod tests {
         view.place(
             &lib,
             &[tower.clone(), place],
-            &LocalFrame::new(eye),
+            &LocalNed::new(eye),
             100_000.0,
             1.0,
         );
@@ -365,7 +365,7 @@ mod tests {
         assert_eq!(i.model, lib.find("tower").expect("tower"));
         let top = Vec3::from_array(i.origin_ned_m)
             + Mat3::from_cols_array_2d(&i.ned_from_model) * Vec3::new(0.0, 45.0, 0.0);
-        let anchor = LocalFrame::new(eye).to_ned(&tower.position).as_vec3();
+        let anchor = LocalNed::new(eye).to_ned(&tower.position).as_vec3();
         // The model's top is the anchor (f32 at 2 km: millimetres).
         assert!((top - anchor).length() < 0.01, "{top} vs {anchor}");
         // glTF +Z (the model's front) points back toward the eye (west).
@@ -377,7 +377,7 @@ mod tests {
             position: Geodetic::from_degrees(34.0452, -116.5, 60.0),
             ..tower
         };
-        view.place(&lib, &[far], &LocalFrame::new(eye), 1e6, 1.0);
+        view.place(&lib, &[far], &LocalNed::new(eye), 1e6, 1.0);
         assert!(view.instances.is_empty());
     }
 }

@@ -6,9 +6,9 @@
 use glam::{DQuat, Mat3};
 
 use sightline_core::camera::{Camera, View};
-use sightline_core::geo::{self, Geodetic, LocalFrame};
+use sightline_core::geo::{self, Geodetic, LocalNed};
 use sightline_core::landmarks::LandmarkDb;
-use sightline_render::overlay::{FrameBuilder, FrameStyle, HudText, LabelRecord};
+use sightline_render::overlay::{HudText, LabelRecord, OverlayBuilder, OverlayStyle};
 use sightline_render::scene::{BackgroundKind, Scene};
 use sightline_render::world::{ModelLibrary, WorldView};
 
@@ -52,14 +52,14 @@ pub struct DisplayConfig {
     /// Draw the simulated world when the truth is known (not on an HMD).
     pub world: bool,
     /// The frame's look.
-    pub style: FrameStyle,
+    pub style: OverlayStyle,
 }
 
 impl DisplayConfig {
     /// The defaults of `kind`.
     #[must_use]
     pub fn new(kind: DisplayKind) -> Self {
-        let mut style = FrameStyle::default();
+        let mut style = OverlayStyle::default();
         match kind {
             DisplayKind::Hmd => {
                 style.background = BackgroundKind::Black;
@@ -116,7 +116,7 @@ pub struct ViewPose {
 #[derive(Debug)]
 pub struct Composer {
     /// Labels, HUD.
-    pub builder: FrameBuilder,
+    pub builder: OverlayBuilder,
     /// The models.
     pub models: ModelLibrary,
     /// Draw the world when the truth is known.
@@ -129,9 +129,9 @@ pub struct Composer {
 impl Composer {
     /// A composer with this look and these models.
     #[must_use]
-    pub fn new(style: FrameStyle, models: ModelLibrary, world: bool) -> Self {
+    pub fn new(style: OverlayStyle, models: ModelLibrary, world: bool) -> Self {
         Self {
-            builder: FrameBuilder::new(style),
+            builder: OverlayBuilder::new(style),
             models,
             world,
             model_scale: 1.0,
@@ -161,7 +161,7 @@ impl Composer {
             scene.background.ned_from_camera = Mat3::from_quat(true_q.as_quat());
             scene.background.horizon_dip_rad = geo::horizon_dip_rad(true_pos.height_m, k) as f32;
             if scene.background.kind == BackgroundKind::Sky {
-                let eye = LocalFrame::new(true_pos);
+                let eye = LocalNed::new(true_pos);
                 self.placed.place(
                     &self.models,
                     db.landmarks(),
@@ -175,168 +175,6 @@ impl Composer {
     }
 }
 
-/// Why [`write_log_frames`] stopped.
-#[derive(Debug, thiserror::Error)]
-pub enum FramesError {
-    /// The folder could not be made.
-    #[error("creating {path}: {source}")]
-    Folder {
-        /// The folder.
-        path: String,
-        /// What the system said.
-        source: std::io::Error,
-    },
-    /// The log could not be read.
-    #[error(transparent)]
-    Log(#[from] sightline_core::sensors::log::LogError),
-    /// A frame could not be rendered or written.
-    #[error(transparent)]
-    Render(#[from] sightline_render::RenderError),
-    /// The bundled models did not load.
-    #[error(transparent)]
-    Models(#[from] sightline_render::world::WorldError),
-    /// A PNG could not be written.
-    #[error(transparent)]
-    Image(#[from] sightline_core::image::ImageError),
-}
-
-/// What [`write_log_frames`] did.
-#[derive(Clone, Debug, PartialEq)]
-pub struct FramesSummary {
-    /// Frames written.
-    pub frames: u64,
-    /// Of those, drawn with the truth (the world and the true pose behind the labels).
-    pub with_truth: u64,
-    /// Lines of the log that did not decode.
-    pub bad_lines: u64,
-    /// The renderer.
-    pub adapter: String,
-}
-
-/// Render a log's view headless at the display rate into `dir` (`frame-00000.png`,
-/// ...): the tracker as `replay` runs it, each frame predicted to its display time,
-/// the labels with that pose over the world drawn with the log's truth at the same
-/// moment (slerped between truth samples) — the figures' and tests' frames. At most
-/// `max_frames`, from `start_s` seconds into the log.
-#[allow(clippy::too_many_arguments)]
-pub fn write_log_frames(
-    log: &std::path::Path,
-    dir: &std::path::Path,
-    tracker: sightline_core::fusion::TrackerConfig,
-    mode: sightline_core::fusion::Mode,
-    site: &sightline_core::landmarks::LandmarkSet,
-    display: &DisplayConfig,
-    size: (u32, u32),
-    rate_hz: f64,
-    start_s: f64,
-    max_frames: u64,
-    on_error: &mut dyn FnMut(&sightline_core::sensors::log::LogError),
-) -> Result<FramesSummary, FramesError> {
-    use sightline_core::sensors::Sample;
-    use sightline_core::sensors::log::LogReader;
-    std::fs::create_dir_all(dir).map_err(|source| FramesError::Folder {
-        path: dir.display().to_string(),
-        source,
-    })?;
-    let mut gpu = sightline_render::Offscreen::new()?;
-    let models = ModelLibrary::bundled()?;
-    gpu.set_models(&models.meshes);
-    let mut composer = Composer::new(display.style.clone(), models, display.world);
-    let db = LandmarkDb::new(site.landmarks.clone());
-    let camera = Camera {
-        width_px: size.0,
-        height_px: size.1,
-        hfov_rad: display.hfov_deg.to_radians(),
-    };
-    let fallback = site
-        .default_standpoint()
-        .map_or_else(|| Geodetic::from_degrees(0.0, 0.0, 0.0), |s| s.position);
-    let mut reader = LogReader::open(log)?;
-    let mut tracker = sightline_core::fusion::Tracker::new(tracker);
-    tracker.set_mode(mode);
-    let mut clock = sightline_core::fusion::replay::FrameClock::new(rate_hz);
-    let period = 1.0 / rate_hz;
-    // Frames wait for the truth of their display time (as eval scores them).
-    let mut matcher = sightline_core::eval::TruthMatcher::default();
-    let mut matched = Vec::new();
-    let mut has_truth = false;
-    let mut summary = FramesSummary {
-        frames: 0,
-        with_truth: 0,
-        bad_lines: 0,
-        adapter: gpu.adapter.clone(),
-    };
-    let mut scene = Scene::empty();
-    let mut draw = |pose: ViewPose, summary: &mut FramesSummary| -> Result<(), FramesError> {
-        let hud = HudText {
-            mode: mode.name().to_uppercase(),
-            status: log.display().to_string(),
-        };
-        composer.compose(&db, camera, &pose, &hud, period as f32, &mut scene, None);
-        let rgba = gpu.render_rgba(&scene, &composer.builder.text)?;
-        let path = dir.join(format!("frame-{:05}.png", summary.frames));
-        sightline_render::write_png(&path, size.0, size.1, &rgba)?;
-        summary.frames += 1;
-        summary.with_truth += u64::from(pose.truth.is_some());
-        Ok(())
-    };
-    while let Some(item) = reader.next_sample() {
-        if summary.frames >= max_frames {
-            break;
-        }
-        let (t, sample) = match item {
-            Ok((_, t, s)) => (t, s),
-            Err(e) => {
-                summary.bad_lines += 1;
-                on_error(&e);
-                continue;
-            }
-        };
-        while let Some(render_t) = clock.next_before(t) {
-            let e = tracker.estimate();
-            let t_display_s = render_t + period;
-            if e.t_s.is_finite() && t_display_s >= start_s {
-                let frame = sightline_core::eval::DisplayFrame {
-                    t_display_s,
-                    q: e.predict(t_display_s),
-                    position: Some(e.position.unwrap_or(fallback)),
-                };
-                if has_truth {
-                    matcher.frame(frame);
-                } else {
-                    // A log without truth (so far): drawn at once, the sky following
-                    // the tracked pose.
-                    let pose = ViewPose {
-                        displayed: frame.q,
-                        position: e.position.unwrap_or(fallback),
-                        truth: None,
-                    };
-                    draw(pose, &mut summary)?;
-                }
-            }
-        }
-        if let Sample::Truth(truth) = &sample {
-            has_truth = true;
-            matched.clear();
-            matcher.truth(t, truth.ned_from_sensor, truth.position, &mut matched);
-            for m in &matched {
-                if summary.frames >= max_frames {
-                    break;
-                }
-                let position = m.frame.position.unwrap_or(fallback);
-                let pose = ViewPose {
-                    displayed: m.frame.q,
-                    position,
-                    truth: Some((m.true_q, m.true_position.unwrap_or(position))),
-                };
-                draw(pose, &mut summary)?;
-            }
-        }
-        tracker.push(t, &sample);
-    }
-    Ok(summary)
-}
-
 /// One picture of the handheld camera.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CameraImage {
@@ -348,6 +186,25 @@ pub struct CameraImage {
     pub rgba: Vec<u8>,
     /// Which file of the folder (0, 1, ...).
     pub index: usize,
+}
+
+/// Why the camera folder cannot be shown.
+#[derive(Debug, thiserror::Error)]
+pub enum CameraError {
+    /// A rate that is not one.
+    #[error("camera rate {0}: must lie in (0, 240] frames per second")]
+    Rate(f64),
+    /// The folder could not be read (or its thread started).
+    #[error("{path}: {source}")]
+    Folder {
+        /// The folder.
+        path: String,
+        /// What the system said.
+        source: std::io::Error,
+    },
+    /// No PNG in it.
+    #[error("{0}: no PNG images")]
+    Empty(String),
 }
 
 /// The handheld camera as an image-sequence folder: its PNGs in name order, decoded on
@@ -364,22 +221,24 @@ pub struct ImageSequence {
 
 impl ImageSequence {
     /// Start showing `dir`'s PNGs at `fps`.
-    pub fn start(dir: &std::path::Path, fps: f64) -> Result<Self, String> {
+    pub fn start(dir: &std::path::Path, fps: f64) -> Result<Self, CameraError> {
         use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
         if !(fps.is_finite() && fps > 0.0 && fps <= 240.0) {
-            return Err(format!(
-                "camera rate {fps}: must lie in (0, 240] frames per second"
-            ));
+            return Err(CameraError::Rate(fps));
         }
+        let folder = |source| CameraError::Folder {
+            path: dir.display().to_string(),
+            source,
+        };
         let mut paths: Vec<_> = std::fs::read_dir(dir)
-            .map_err(|e| format!("{}: {e}", dir.display()))?
+            .map_err(folder)?
             .filter_map(Result::ok)
             .map(|e| e.path())
             .filter(|p| p.extension().is_some_and(|x| x.eq_ignore_ascii_case("png")))
             .collect();
         paths.sort();
         if paths.is_empty() {
-            return Err(format!("{}: no PNG images", dir.display()));
+            return Err(CameraError::Empty(dir.display().to_string()));
         }
         let files = paths.len();
         let (tx, rx) = std::sync::mpsc::sync_channel(1);
@@ -420,7 +279,7 @@ impl ImageSequence {
                     }
                 }
             })
-            .map_err(|e| e.to_string())?;
+            .map_err(folder)?;
         Ok(Self {
             rx,
             stop,

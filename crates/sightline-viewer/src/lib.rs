@@ -7,6 +7,7 @@
 //! the wgpu renderer); knows nothing of the command line.
 
 pub mod display;
+pub mod frames;
 pub mod pacing;
 pub mod ui;
 pub mod window;

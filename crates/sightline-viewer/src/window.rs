@@ -52,6 +52,12 @@ pub enum WindowError {
     /// A frame could not be rendered or written.
     #[error(transparent)]
     Render(#[from] sightline_render::RenderError),
+    /// Headless frames could not be made.
+    #[error(transparent)]
+    Headless(#[from] crate::ui::HeadlessError),
+    /// The window closed before it showed a frame.
+    #[error("the window showed no frame")]
+    NoFrame,
     /// The statistics could not be written.
     #[error("writing {path}: {source}")]
     Write {
@@ -134,6 +140,55 @@ struct App {
     started: Instant,
     screenshot: bool,
     error: Option<WindowError>,
+}
+
+/// Whether there is a display to open a window on (`DISPLAY` or `WAYLAND_DISPLAY`).
+#[must_use]
+pub fn display_available() -> bool {
+    ["DISPLAY", "WAYLAND_DISPLAY"]
+        .iter()
+        .any(|v| std::env::var_os(v).is_some_and(|d| !d.is_empty()))
+}
+
+/// Show `viewer`: into `headless` as PNGs when given (`options.max_frames` of them,
+/// default 60), in a window where there is a display, else — a server, CI, where the
+/// main job must still run — 120 frames headless into `sightline-frames/`, saying so.
+/// Headless frames come at `options.rate_hz` (default 60 Hz) in real time.
+pub fn show(
+    viewer: Viewer,
+    options: WindowOptions,
+    headless: Option<&std::path::Path>,
+) -> Result<FrameStats> {
+    let fallback = std::path::Path::new("sightline-frames");
+    let headless = match headless {
+        Some(dir) => Some((dir, options.max_frames.unwrap_or(60))),
+        None if display_available() => None,
+        None => {
+            let frames = options.max_frames.unwrap_or(120);
+            eprintln!(
+                "sightline: no display (DISPLAY and WAYLAND_DISPLAY are unset): rendering {frames} frames of the view headless into {}/ (on a desktop, or under `xvfb-run`, the window opens)",
+                fallback.display()
+            );
+            Some((fallback, frames))
+        }
+    };
+    if let Some((dir, frames)) = headless {
+        let rate_hz = options.rate_hz.unwrap_or(60.0);
+        let stats = options.stats_out.as_deref();
+        return Ok(crate::ui::write_frames(
+            viewer,
+            dir,
+            options.size,
+            rate_hz,
+            frames,
+            stats,
+        )?);
+    }
+    let stats = run(viewer, options)?;
+    if stats.frames == 0 {
+        return Err(WindowError::NoFrame);
+    }
+    Ok(stats)
 }
 
 /// Open the window and run the viewer until it is closed (or `max_frames`); the frame

@@ -19,7 +19,7 @@
 use super::gyro::{Trajectory, turntable_sign};
 use super::{Collected, circular_mean};
 use crate::attitude::wrap_pi;
-use crate::geo::{Geodetic, LocalFrame, STANDARD_REFRACTION_K};
+use crate::geo::{Geodetic, LocalNed, STANDARD_REFRACTION_K};
 use crate::landmarks::LandmarkSet;
 use crate::profile::CompassMap;
 
@@ -293,7 +293,7 @@ pub fn estimate_map(
                 "sightings not used: no GPS fix and no standpoint in the landmark file".to_owned(),
             ),
             (Some(site), Some(eye)) => {
-                let frame = LocalFrame::new(eye);
+                let frame = LocalNed::new(eye);
                 for (t, id, line) in &c.sightings {
                     let Some(l) = site.landmarks.iter().find(|l| &l.id == id) else {
                         notes.push(format!(

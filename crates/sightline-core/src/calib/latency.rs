@@ -182,6 +182,30 @@ pub fn estimate(heading: &Trajectory, compass: &[(f64, f64)]) -> Result<LatencyE
     })
 }
 
+/// The curve as a PNG, as the paper's Figure 7, its minimum marked.
+pub fn write_curve_png(
+    path: &std::path::Path,
+    l: &LatencyEstimate,
+) -> Result<(), crate::plot::PlotError> {
+    let curve: Vec<(f64, f64)> = l.curve.iter().map(|(s, c)| (s * 1000.0, *c)).collect();
+    let chart = crate::plot::Chart {
+        title: "Compass latency against the gyros (Azuma et al. 1999, Figure 7)",
+        x_label: "shift of the gyro heading, ms",
+        y_label: "mean squared difference, deg²",
+        lines: vec![crate::plot::Line {
+            label: "compass vs gyro heading",
+            points: &curve,
+            color: (30, 90, 200),
+            dots: false,
+        }],
+        marker: Some((
+            l.latency_s * 1000.0,
+            format!("minimum {:.1} ms", l.latency_s * 1000.0),
+        )),
+    };
+    crate::plot::write_png(path, &chart, 900, 560)
+}
+
 /// The curve as CSV: `shift_ms,mean_sq_diff_deg2`.
 #[must_use]
 pub fn curve_csv(curve: &[(f64, f64)]) -> String {

@@ -19,12 +19,14 @@ use std::path::Path;
 use glam::DVec3;
 
 use crate::attitude::wrap_pi;
+use crate::drive::{self, Context, FrameOptions, Record, Visitor};
 use crate::geo::{CalendarDate, Ecef, Geodetic};
 use crate::landmarks::LandmarkSet;
 use crate::profile::{Declination, Gyro, Profile};
+use crate::progress::Progress;
 use crate::sensors::Sample;
 use crate::sensors::codec::PayloadError;
-use crate::sensors::log::{LogError, LogReader};
+use crate::sensors::log::LogError;
 
 /// Most gyro samples kept for one calibration (an hour at 1 kHz); a longer log is
 /// calibrated from its first hour.
@@ -77,20 +79,44 @@ pub struct Collected {
 }
 
 impl Collected {
-    /// Read a log once; bad lines are counted and handed to `on_error`.
-    pub fn from_log(path: &Path, on_error: &mut dyn FnMut(&LogError)) -> Result<Self, LogError> {
-        let mut reader = LogReader::open(path)?;
-        let mut c = Self::default();
-        let source = path.display().to_string();
-        while let Some(item) = reader.next_sample() {
-            match item {
-                Ok((line, t, sample)) => c.push(&source, line, t, &sample, on_error),
-                Err(e) => {
-                    c.bad_lines += 1;
-                    on_error(&e);
-                }
+    /// Read a log once; bad lines are counted and handed to `on_bad_line`.
+    pub fn from_log(
+        path: &Path,
+        on_bad_line: &mut dyn FnMut(&LogError),
+        progress: &mut dyn Progress,
+    ) -> Result<Self, LogError> {
+        /// Bad lines and bad events go to the one callback, in the log's order.
+        type Errors<'a> = std::cell::RefCell<&'a mut dyn FnMut(&LogError)>;
+        struct Collecting<'a, 'b> {
+            source: String,
+            collected: Collected,
+            on_error: &'b Errors<'a>,
+        }
+        impl Visitor for Collecting<'_, '_> {
+            type Error = LogError;
+            fn record(&mut self, r: &Record<'_>, _: &Context) -> Result<(), LogError> {
+                let c = &mut self.collected;
+                let mut report = |e: &LogError| (self.on_error.borrow_mut())(e);
+                c.push(&self.source, r.line, r.t_s, r.sample, &mut report);
+                Ok(())
             }
         }
+        let errors: Errors<'_> = std::cell::RefCell::new(on_bad_line);
+        let mut visitor = Collecting {
+            source: path.display().to_string(),
+            collected: Self::default(),
+            on_error: &errors,
+        };
+        let mut bad_line = |e: &LogError| (errors.borrow_mut())(e);
+        let walk = drive::walk(
+            path,
+            FrameOptions::default(),
+            &mut visitor,
+            &mut bad_line,
+            progress,
+        )?;
+        let mut c = visitor.collected;
+        c.bad_lines += walk.bad_lines;
         c.finish();
         Ok(c)
     }
@@ -402,6 +428,113 @@ pub fn latency_from(
         .as_ref()
         .map_or(0.0, |d| d.deg.to_radians());
     latency_against(&heading, words, decl, profile)
+}
+
+/// Why the latency curve's files could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum CurveError {
+    /// The CSV could not be written.
+    #[error("{path}: {source}")]
+    Csv {
+        /// The file.
+        path: String,
+        /// What the system said.
+        source: std::io::Error,
+    },
+    /// The plot could not be made.
+    #[error(transparent)]
+    Plot(#[from] crate::plot::PlotError),
+}
+
+/// Write the latency curve of `report`, if it has one, as CSV and as the paper's
+/// Figure 7; by default beside the profile (`<profile>.latency.csv`, `.latency.png`).
+/// The two paths, where written.
+pub fn write_curves(
+    report: &Report,
+    profile: &Path,
+    csv: Option<&Path>,
+    png: Option<&Path>,
+) -> Result<Option<(std::path::PathBuf, std::path::PathBuf)>, CurveError> {
+    let Some(l) = &report.latency else {
+        return Ok(None);
+    };
+    let beside = |ext: &str| {
+        let mut name = profile.as_os_str().to_owned();
+        name.push(ext);
+        std::path::PathBuf::from(name)
+    };
+    let csv = csv.map_or_else(|| beside(".latency.csv"), Path::to_path_buf);
+    let png = png.map_or_else(|| beside(".latency.png"), Path::to_path_buf);
+    std::fs::write(&csv, latency::curve_csv(&l.curve)).map_err(|source| CurveError::Csv {
+        path: csv.display().to_string(),
+        source,
+    })?;
+    latency::write_curve_png(&png, l)?;
+    Ok(Some((csv, png)))
+}
+
+/// Why `sightline calibrate` stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum CalibrateError {
+    /// The log could not be read.
+    #[error(transparent)]
+    Log(#[from] LogError),
+    /// The profile could not be written.
+    #[error(transparent)]
+    Profile(#[from] crate::profile::ProfileError),
+    /// The latency curve's files could not be written.
+    #[error(transparent)]
+    Curve(#[from] CurveError),
+}
+
+/// What `sightline calibrate` did: the report, where the profile and the curve went.
+#[derive(Clone, Debug)]
+pub struct Calibrated {
+    /// What calibration found, and why not the rest.
+    pub report: Report,
+    /// The profile written.
+    pub profile: std::path::PathBuf,
+    /// The latency curve's CSV and PNG, where the log gave one.
+    pub curves: Option<(std::path::PathBuf, std::path::PathBuf)>,
+}
+
+impl std::fmt::Display for Calibrated {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.report)?;
+        writeln!(f, "  profile written to {}", self.profile.display())?;
+        if let Some((csv, png)) = &self.curves {
+            writeln!(
+                f,
+                "  latency curve: {} and {}",
+                csv.display(),
+                png.display()
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// `sightline calibrate`: calibrate from the log at `log` with `site`'s landmarks, save
+/// the profile to `out` and the latency curve to `csv` and `png` (by default beside the
+/// profile).
+pub fn calibrate_log(
+    log: &Path,
+    site: &LandmarkSet,
+    options: &Options,
+    out: &Path,
+    (csv, png): (Option<&Path>, Option<&Path>),
+    on_bad_line: &mut dyn FnMut(&LogError),
+    progress: &mut dyn Progress,
+) -> Result<Calibrated, CalibrateError> {
+    let collected = Collected::from_log(log, on_bad_line, progress)?;
+    let (profile, report) = calibrate(&collected, Some(site), options);
+    profile.save(out)?;
+    let curves = write_curves(&report, out, csv, png)?;
+    Ok(Calibrated {
+        report,
+        profile: out.to_path_buf(),
+        curves,
+    })
 }
 
 impl std::fmt::Display for Report {

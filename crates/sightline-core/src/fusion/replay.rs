@@ -1,10 +1,9 @@
 //! `sightline replay`: the tracker over a session log as fast as it can, writing the
 //! estimate as CSV (DESIGN.md) and scoring it against the log's truth.
 //!
-//! Rows: one per gyro sample at its time, or with a frame rate one per display frame:
-//! frame k is rendered at t₀ + k/rate (t₀ the log's first record) from the data received
-//! by then, and shown `display_latency_s` later; its row is at the display time, with
-//! the estimate predicted there.
+//! Rows: one per gyro sample at its time, or with a frame rate one per display frame
+//! ([`crate::drive`]'s frames): its row is at the display time, with the estimate
+//! predicted there.
 
 use std::io::Write;
 use std::path::Path;
@@ -12,8 +11,10 @@ use std::path::Path;
 use super::score::{BroadRmse, BroadScore, orientation_error};
 use super::{Estimate, Health, Mode, Tracker, TrackerConfig};
 use crate::attitude::EulerZyx;
+use crate::drive::{self, Context, DisplayFrame, FrameOptions, FrameTime, Record, Visitor};
+use crate::progress::Progress;
 use crate::sensors::Sample;
-use crate::sensors::log::{LogError, LogReader};
+use crate::sensors::log::LogError;
 
 /// The CSV header (DESIGN.md, `replay --out`).
 pub const CSV_HEADER: &str =
@@ -26,6 +27,17 @@ pub struct ReplayOptions {
     pub frame_rate_hz: Option<f64>,
     /// From rendering a frame to its being seen, s.
     pub display_latency_s: f64,
+}
+
+/// Why a replay stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum ReplayError {
+    /// The log could not be read.
+    #[error(transparent)]
+    Log(#[from] LogError),
+    /// The CSV could not be written.
+    #[error("writing the estimate: {0}")]
+    Output(#[from] std::io::Error),
 }
 
 /// What a replay did.
@@ -47,39 +59,6 @@ pub struct ReplaySummary {
     pub unscored: u64,
     /// The tracker's health at the end.
     pub health: Health,
-}
-
-/// Display frames: frame k is rendered at t₀ + k/rate, t₀ the time of the first sample.
-/// `replay --frame-rate` and `eval` share it, so their frames are the same frames.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct FrameClock {
-    period_s: f64,
-    t0_s: Option<f64>,
-    next: u64,
-}
-
-impl FrameClock {
-    /// Frames at `rate_hz`.
-    #[must_use]
-    pub fn new(rate_hz: f64) -> Self {
-        Self {
-            period_s: 1.0 / rate_hz,
-            t0_s: None,
-            next: 0,
-        }
-    }
-
-    /// The render time of the next frame rendered before a sample received at `t_s`
-    /// (the frame sees only what came earlier); `None` when there is none. Call until
-    /// `None` before taking each sample, in time order.
-    pub fn next_before(&mut self, t_s: f64) -> Option<f64> {
-        let t0 = *self.t0_s.get_or_insert(t_s);
-        let render_t = t0 + self.next as f64 * self.period_s;
-        (render_t < t_s).then(|| {
-            self.next += 1;
-            render_t
-        })
-    }
 }
 
 /// One CSV row for estimate `e` shown at `t_s`.
@@ -109,97 +88,215 @@ fn write_row(out: &mut dyn Write, t_s: f64, e: &Estimate) -> std::io::Result<()>
     }
 }
 
+/// The replay as the walk's visitor.
+struct Replay<'a> {
+    tracker: Tracker,
+    mode: Mode,
+    out: Option<&'a mut dyn Write>,
+    per_gyro: bool,
+    rows: u64,
+    score: BroadScore,
+    unscored: u64,
+}
+
+impl Visitor for Replay<'_> {
+    type Error = ReplayError;
+
+    fn frame(
+        &mut self,
+        time: FrameTime,
+        _: &Context,
+        _: &mut Vec<DisplayFrame>,
+    ) -> Result<(), ReplayError> {
+        let e = self.tracker.estimate();
+        if let Some(o) = self.out.as_deref_mut()
+            && e.t_s.is_finite()
+        {
+            write_row(o, time.display_t_s, &e)?;
+            self.rows += 1;
+        }
+        Ok(())
+    }
+
+    fn record(&mut self, r: &Record<'_>, context: &Context) -> Result<(), ReplayError> {
+        if let Sample::Truth(truth) = r.sample
+            && context.scored_phase()
+        {
+            let e = self.tracker.estimate();
+            if e.t_s.is_finite() && (self.mode != Mode::Stabilized || e.health.initialized) {
+                self.score
+                    .add(orientation_error(e.predict(r.t_s), truth.ned_from_sensor));
+            } else {
+                self.unscored += 1;
+            }
+        }
+        let stepped = self.tracker.push(r.t_s, r.sample);
+        if stepped
+            && self.per_gyro
+            && let Some(o) = self.out.as_deref_mut()
+        {
+            let e = self.tracker.estimate();
+            if e.t_s.is_finite() {
+                write_row(o, r.t_s, &e)?;
+                self.rows += 1;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Where `replay --out` writes: a file, standard output for `-`, or nowhere.
+pub fn open_output(path: Option<&Path>) -> std::io::Result<Option<Box<dyn Write>>> {
+    Ok(match path {
+        None => None,
+        Some(p) if p.as_os_str() == "-" => Some(Box::new(std::io::BufWriter::with_capacity(
+            1 << 16,
+            std::io::stdout().lock(),
+        ))),
+        Some(p) => Some(Box::new(std::io::BufWriter::with_capacity(
+            1 << 16,
+            std::fs::File::create(p)?,
+        ))),
+    })
+}
+
 /// Replay the log at `path` through a tracker in `mode`; rows go to `out` when given;
-/// each bad line is handed to `on_error` and the replay goes on.
+/// each bad line is handed to `on_bad_line` and the replay goes on.
 pub fn replay(
     path: &Path,
     config: TrackerConfig,
     mode: Mode,
     options: &ReplayOptions,
     mut out: Option<&mut dyn Write>,
-    on_error: &mut dyn FnMut(&LogError),
-) -> Result<ReplaySummary, LogError> {
-    let io_err = |source: std::io::Error| LogError::Io {
-        path: "replay output".into(),
-        source,
-    };
-    let mut reader = LogReader::open(path)?;
+    on_bad_line: &mut dyn FnMut(&LogError),
+    progress: &mut dyn Progress,
+) -> Result<ReplaySummary, ReplayError> {
+    if let Some(o) = out.as_deref_mut() {
+        writeln!(o, "{CSV_HEADER}")?;
+    }
     let mut tracker = Tracker::new(config);
     tracker.set_mode(mode);
-    if let Some(o) = out.as_deref_mut() {
-        writeln!(o, "{CSV_HEADER}").map_err(io_err)?;
-    }
-    let mut summary = ReplaySummary {
-        records: 0,
-        bad_lines: 0,
-        rows: 0,
-        duration_s: 0.0,
-        broad: None,
-        unscored: 0,
-        health: Health::default(),
+    let frames = FrameOptions {
+        rate_hz: options.frame_rate_hz,
+        display_latency_s: options.display_latency_s,
     };
-    let mut score = BroadScore::default();
-    // `movement` events: None until the first; then whether in a scored phase.
-    let mut movement: Option<bool> = None;
-    let mut first_t: Option<f64> = None;
-    let mut last_t = 0.0;
-    let mut frames = options
-        .frame_rate_hz
-        .filter(|r| r.is_finite() && *r > 0.0)
-        .map(FrameClock::new);
-    while let Some(item) = reader.next_sample() {
-        let (t, sample) = match item {
-            Ok((_, t, s)) => (t, s),
-            Err(e) => {
-                summary.bad_lines += 1;
-                on_error(&e);
-                continue;
-            }
-        };
-        summary.records += 1;
-        first_t.get_or_insert(t);
-        last_t = t;
-        // Frames rendered before this sample arrived see only the data before it.
-        if let (Some(clock), Some(o)) = (frames.as_mut(), out.as_deref_mut()) {
-            while let Some(render_t) = clock.next_before(t) {
-                let e = tracker.estimate();
-                if e.t_s.is_finite() {
-                    write_row(o, render_t + options.display_latency_s, &e).map_err(io_err)?;
-                    summary.rows += 1;
-                }
-            }
-        }
-        match &sample {
-            Sample::Event(ev) if ev.kind == "movement" => {
-                movement = Some(ev.args.trim() == "1");
-            }
-            Sample::Truth(truth) if movement.unwrap_or(true) => {
-                let e = tracker.estimate();
-                if e.t_s.is_finite() && (mode != Mode::Stabilized || e.health.initialized) {
-                    score.add(orientation_error(e.predict(t), truth.ned_from_sensor));
-                } else {
-                    summary.unscored += 1;
-                }
-            }
-            _ => {}
-        }
-        let stepped = tracker.push(t, &sample);
-        if stepped
-            && frames.is_none()
-            && let Some(o) = out.as_deref_mut()
-        {
-            let e = tracker.estimate();
-            if e.t_s.is_finite() {
-                write_row(o, t, &e).map_err(io_err)?;
-                summary.rows += 1;
-            }
+    let mut visitor = Replay {
+        tracker,
+        mode,
+        per_gyro: options
+            .frame_rate_hz
+            .is_none_or(|r| !(r.is_finite() && r > 0.0)),
+        out,
+        rows: 0,
+        score: BroadScore::default(),
+        unscored: 0,
+    };
+    let walk = drive::walk(path, frames, &mut visitor, on_bad_line, progress)?;
+    if let Some(o) = visitor.out {
+        o.flush()?;
+    }
+    Ok(ReplaySummary {
+        records: walk.records,
+        bad_lines: walk.bad_lines,
+        rows: visitor.rows,
+        duration_s: walk.duration_s(),
+        broad: visitor.score.rmse(),
+        unscored: visitor.unscored,
+        health: visitor.tracker.estimate().health,
+    })
+}
+
+/// `sightline replay --json` (docs/contracts.md): what a replay read and found.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct ReplayReport {
+    /// The log.
+    pub log: String,
+    /// The mode written.
+    pub mode: Mode,
+    /// The stabilizing filter.
+    pub filter: super::FilterKind,
+    /// Records read.
+    pub records: u64,
+    /// Lines that did not parse or decode.
+    pub bad_lines: u64,
+    /// CSV rows written.
+    pub rows: u64,
+    /// Time span of the log, s.
+    pub duration_s: f64,
+    /// Wall time the replay took, s.
+    pub wall_s: f64,
+    /// BROAD's metric against the log's truth, where it has truth.
+    pub broad: Option<BroadRmse>,
+    /// Truth samples before the tracker had an orientation.
+    pub unscored: u64,
+    /// Gyro samples taken.
+    pub gyro_samples: u64,
+    /// Compass words used.
+    pub compass_used: u64,
+    /// Compass words skipped (E002/E004, fields missing).
+    pub compass_skipped: u64,
+    /// The declination in force at the end, degrees.
+    pub declination_deg: f64,
+    /// The engine's gyro bias estimate at the end, °/s.
+    pub bias_dps: [f64; 3],
+}
+
+impl ReplayReport {
+    /// The report of `summary`, a replay of `log` that took `wall_s`.
+    #[must_use]
+    pub fn new(
+        log: &Path,
+        config: &TrackerConfig,
+        mode: Mode,
+        s: &ReplaySummary,
+        wall_s: f64,
+    ) -> Self {
+        let h = &s.health;
+        Self {
+            log: log.display().to_string(),
+            mode,
+            filter: config.filter,
+            records: s.records,
+            bad_lines: s.bad_lines,
+            rows: s.rows,
+            duration_s: s.duration_s,
+            wall_s,
+            broad: s.broad,
+            unscored: s.unscored,
+            gyro_samples: h.gyro_samples,
+            compass_used: h.compass_used,
+            compass_skipped: h.compass_skipped,
+            declination_deg: h.declination_rad.to_degrees(),
+            bias_dps: h.bias_rps.to_array().map(f64::to_degrees),
         }
     }
-    if let Some(o) = out {
-        o.flush().map_err(io_err)?;
+}
+
+impl std::fmt::Display for ReplayReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{}: {} mode, {} filter: {} records ({} bad) over {:.1} s of log in {:.2} s; {} rows; {} gyro samples, {} compass words used, {} skipped; declination {:.2}°",
+            self.log,
+            self.mode,
+            self.filter,
+            self.records,
+            self.bad_lines,
+            self.duration_s,
+            self.wall_s,
+            self.rows,
+            self.gyro_samples,
+            self.compass_used,
+            self.compass_skipped,
+            self.declination_deg,
+        )?;
+        if let Some(b) = self.broad {
+            write!(
+                f,
+                "\nagainst truth (BROAD metric, {} samples): total {:.2}°, heading {:.2}°, inclination {:.2}° RMSE",
+                b.samples, b.total_deg, b.heading_deg, b.inclination_deg
+            )?;
+        }
+        Ok(())
     }
-    summary.duration_s = last_t - first_t.unwrap_or(last_t);
-    summary.broad = score.rmse();
-    summary.health = tracker.estimate().health;
-    Ok(summary)
 }

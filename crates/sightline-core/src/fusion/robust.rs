@@ -115,7 +115,7 @@ impl Default for RobustParams {
 impl RobustParams {
     /// Override parameters by name: `["mag_tau_s=12"]`; an unknown name is an error
     /// naming it.
-    pub fn with_overrides(&self, overrides: &[String]) -> Result<Self, String> {
+    pub fn with_overrides(&self, overrides: &[String]) -> Result<Self, crate::params::ParamError> {
         crate::params::with_overrides(self, overrides, "robust-filter parameter")
     }
 }

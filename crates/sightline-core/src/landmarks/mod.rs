@@ -197,3 +197,20 @@ pub fn bundled_site(name: &str) -> Option<Result<LandmarkSet, LandmarkError>> {
         .find(|(n, _)| *n == name)
         .map(|(n, text)| parse_geojson(text, &format!("landmarks/{n}.geojson (bundled)")))
 }
+
+/// The site commands use when given no landmark file: the HRL Bldg. 254 patio (the
+/// paper's Figures 1 and 12).
+pub const DEFAULT_SITE: &str = "hrl-254";
+
+/// The landmarks of `path`, or without one the bundled [`DEFAULT_SITE`].
+pub fn load_or_default(path: Option<&std::path::Path>) -> Result<LandmarkSet, LandmarkError> {
+    match path {
+        Some(p) => load_geojson(p),
+        None => bundled_site(DEFAULT_SITE).unwrap_or_else(|| {
+            Err(LandmarkError::NotFeatureCollection {
+                path: DEFAULT_SITE.to_owned(),
+                reason: "is not bundled".to_owned(),
+            })
+        }),
+    }
+}

@@ -17,6 +17,8 @@ use std::fmt::Write as _;
 use std::fs::File;
 use std::io::{BufRead, BufReader, BufWriter, Read, Write};
 use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use super::codec::{self, PayloadError};
@@ -111,10 +113,27 @@ pub fn gzip_decoder<R: Read + Send>(inner: R) -> impl Read + Send {
     flate2::read::MultiGzDecoder::new(inner)
 }
 
+/// A file read through it counts its bytes, for progress.
+struct Counted<R> {
+    inner: R,
+    bytes: Arc<AtomicU64>,
+}
+
+impl<R: Read> Read for Counted<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        self.bytes.fetch_add(n as u64, Ordering::Relaxed);
+        Ok(n)
+    }
+}
+
 /// Streams a log's records.
 pub struct LogReader {
     path: String,
     reader: Box<dyn BufRead + Send>,
+    /// Bytes of the file read so far (compressed, for a `.gz`), and its size.
+    file_bytes: Arc<AtomicU64>,
+    file_size: Option<u64>,
     buf: String,
     line: u64,
     last_t_s: f64,
@@ -134,12 +153,28 @@ impl LogReader {
             path: shown.clone(),
             source,
         })?;
+        let size = file.metadata().ok().map(|m| m.len());
+        let bytes = Arc::new(AtomicU64::new(0));
+        let file = Counted {
+            inner: file,
+            bytes: Arc::clone(&bytes),
+        };
         let raw: Box<dyn Read + Send> = if path.extension().is_some_and(|e| e == "gz") {
             Box::new(gzip_decoder(file))
         } else {
             Box::new(file)
         };
-        Self::from_reader(Box::new(BufReader::with_capacity(1 << 16, raw)), &shown)
+        let mut log = Self::from_reader(Box::new(BufReader::with_capacity(1 << 16, raw)), &shown)?;
+        log.file_bytes = bytes;
+        log.file_size = size;
+        Ok(log)
+    }
+
+    /// How far into its file the reader is: bytes read and the file's size (`None`
+    /// for a log read from a stream).
+    #[must_use]
+    pub fn position(&self) -> (u64, Option<u64>) {
+        (self.file_bytes.load(Ordering::Relaxed), self.file_size)
     }
 
     /// Read a log from any buffered reader; `name` names it in errors.
@@ -147,6 +182,8 @@ impl LogReader {
         let mut log = Self {
             path: name.to_owned(),
             reader,
+            file_bytes: Arc::new(AtomicU64::new(0)),
+            file_size: None,
             buf: String::with_capacity(256),
             line: 0,
             last_t_s: f64::NEG_INFINITY,

@@ -62,6 +62,61 @@ pub struct DeviceConfig {
     pub baud: u32,
 }
 
+/// Why a device's address is not one.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum DeviceSpecError {
+    /// No port before the `@`.
+    #[error("{kind} device {spec:?}: no port (PORT or PORT@BAUD)")]
+    NoPort {
+        /// The device.
+        kind: &'static str,
+        /// What was given.
+        spec: String,
+    },
+    /// A baud rate that is not one.
+    #[error("{kind} device {spec:?}: {baud:?} is not a serial baud rate (1 to 4000000)")]
+    Baud {
+        /// The device.
+        kind: &'static str,
+        /// What was given.
+        spec: String,
+        /// The rate as given.
+        baud: String,
+    },
+}
+
+impl DeviceConfig {
+    /// A device of `kind` at `PORT` or `PORT@BAUD` (without a rate: the device's usual).
+    pub fn parse(kind: DeviceKind, spec: &str) -> Result<Self, DeviceSpecError> {
+        let (port, baud) = match spec.rsplit_once('@') {
+            Some((port, baud)) => {
+                let bad = || DeviceSpecError::Baud {
+                    kind: kind.name(),
+                    spec: spec.to_owned(),
+                    baud: baud.to_owned(),
+                };
+                let rate = baud.parse::<u32>().map_err(|_| bad())?;
+                if rate == 0 || rate > 4_000_000 {
+                    return Err(bad());
+                }
+                (port, rate)
+            }
+            None => (spec, kind.default_baud()),
+        };
+        if port.is_empty() {
+            return Err(DeviceSpecError::NoPort {
+                kind: kind.name(),
+                spec: spec.to_owned(),
+            });
+        }
+        Ok(Self {
+            kind,
+            port: port.to_owned(),
+            baud,
+        })
+    }
+}
+
 /// The session's monotonic clock: seconds since it started.
 #[derive(Clone, Copy, Debug)]
 pub struct SessionClock {
@@ -132,6 +187,32 @@ impl DeviceStatus {
     #[must_use]
     pub fn age_s(&self, now_s: f64) -> Option<f64> {
         self.last_line_s.map(|t| now_s - t)
+    }
+
+    /// One line for `device` at session time `now_s`, as the recorder prints it.
+    #[must_use]
+    pub fn line(&self, device: &DeviceConfig, now_s: f64) -> String {
+        let age = self
+            .age_s(now_s)
+            .map_or_else(|| "never".to_owned(), |a| format!("{a:.2} s ago"));
+        let error = self.last_error.as_ref().map_or_else(String::new, |e| {
+            format!(", last error at {:.1} s: {}", e.t_s, e.message)
+        });
+        format!(
+            "{:>7} {}: {}, {:.1} lines/s, {} lines, last {age}, {} bad, {} dropped, {} reconnects{error}",
+            device.kind.name(),
+            device.port,
+            if self.connected {
+                "connected"
+            } else {
+                "DISCONNECTED"
+            },
+            self.rate_hz,
+            self.lines,
+            self.bad_lines,
+            self.dropped,
+            self.reconnects
+        )
     }
 }
 

@@ -26,8 +26,9 @@ pub use plan::{Plan, Rng, plan};
 use super::log::{LogError, LogWriter};
 use super::{CompassReading, Event, FixQuality, GyroSample, Sample, Timed, Truth, nmea};
 use crate::attitude::EulerZyx;
-use crate::geo::{Geodetic, LocalFrame};
+use crate::geo::{Geodetic, LocalNed};
 use crate::landmarks::LandmarkSet;
+use crate::params::ParamError;
 use crate::progress::Progress;
 
 /// The rig's physical parameters; every field states its unit and default.
@@ -119,14 +120,14 @@ impl Default for RigParams {
 impl RigParams {
     /// Override parameters by name: `["gyro_noise_dps=0.05", "gyro_bias_dps=[0,0,0]"]`.
     /// Values are JSON (numbers, arrays); an unknown name is an error naming it.
-    pub fn with_overrides(&self, overrides: &[String]) -> Result<Self, String> {
+    pub fn with_overrides(&self, overrides: &[String]) -> Result<Self, ParamError> {
         let params = crate::params::with_overrides(self, overrides, "rig parameter")?;
         params.validate()?;
         Ok(params)
     }
 
     /// Check the values make a rig.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ParamError> {
         let positive = [
             ("gyro_rate_hz", self.gyro_rate_hz),
             ("compass_rate_hz", self.compass_rate_hz),
@@ -139,20 +140,26 @@ impl RigParams {
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {
-                return Err(format!("{name} = {v}: must be positive"));
+                return Err(ParamError::Range {
+                    name,
+                    value: v,
+                    reason: "must be positive",
+                });
             }
         }
         if !(self.compass_latency_s >= 0.0 && self.compass_latency_s < 1.0) {
-            return Err(format!(
-                "compass_latency_s = {}: must lie in [0, 1)",
-                self.compass_latency_s
-            ));
+            return Err(ParamError::Range {
+                name: "compass_latency_s",
+                value: self.compass_latency_s,
+                reason: "must lie in [0, 1)",
+            });
         }
         if self.gyro_rate_hz < self.compass_rate_hz || self.gyro_rate_hz > 10_000.0 {
-            return Err(format!(
-                "gyro_rate_hz = {}: must lie between the compass rate and 10 kHz",
-                self.gyro_rate_hz
-            ));
+            return Err(ParamError::Range {
+                name: "gyro_rate_hz",
+                value: self.gyro_rate_hz,
+                reason: "must lie between the compass rate and 10 kHz",
+            });
         }
         Ok(())
     }
@@ -252,7 +259,7 @@ pub struct Rig {
     next_gps_s: f64,
     next_truth_s: f64,
     gps_error_ned_m: DVec3,
-    frame: LocalFrame,
+    frame: LocalNed,
     next_event: usize,
     prev_q: DQuat,
     prev_omega: DVec3,
@@ -314,7 +321,7 @@ impl Rig {
             history: std::collections::VecDeque::new(),
             tilt: None,
             gps_error_ned_m: DVec3::ZERO,
-            frame: LocalFrame::new(eye),
+            frame: LocalNed::new(eye),
             next_event: 0,
             prev_q: DQuat::IDENTITY,
             prev_omega: DVec3::ZERO,
@@ -696,13 +703,15 @@ pub fn simulate(
     let mut samples = Vec::with_capacity(8);
     let total_s = rig.duration_s();
     let report_every = rig.params().gyro_rate_hz.round().max(1.0) as u64;
+    // A run of a minute or less is over before a bar would say anything.
+    let reported = total_s > crate::drive::PROGRESS_AFTER_S;
     loop {
         samples.clear();
         let more = rig.step(&mut samples);
         for s in &samples {
             w.write_sample(s)?;
         }
-        if rig.step.is_multiple_of(report_every) {
+        if reported && rig.step.is_multiple_of(report_every) {
             progress.report(rig.time_s(), total_s);
         }
         if !more {
@@ -710,7 +719,9 @@ pub fn simulate(
         }
     }
     w.finish()?;
-    progress.report(total_s, total_s);
+    if reported {
+        progress.report(total_s, total_s);
+    }
     Ok(rig.summary.clone())
 }
 

@@ -4,7 +4,7 @@
 use std::f64::consts::{PI, TAU};
 
 use super::{RigParams, Scenario};
-use crate::geo::{Geodetic, LocalFrame};
+use crate::geo::{Geodetic, LocalNed};
 use crate::landmarks::LandmarkSet;
 use crate::sensors::Event;
 
@@ -160,7 +160,7 @@ impl Planner<'_> {
 
 /// The bearings (radians, true) and elevations of a site's landmarks from its standpoint.
 fn landmark_directions(site: &LandmarkSet, eye: &Geodetic) -> Vec<(String, f64, f64)> {
-    let frame = LocalFrame::new(*eye);
+    let frame = LocalNed::new(*eye);
     site.landmarks
         .iter()
         .map(|l| {

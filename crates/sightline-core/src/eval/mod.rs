@@ -13,19 +13,24 @@
 //! the GPS position differ by the metres between them over the earth's radius, under
 //! 1e-6 rad; they are taken as one.)
 
-use std::collections::VecDeque;
+pub mod figures;
+
 use std::path::Path;
 
 use glam::DQuat;
 
+use crate::attitude::EulerZyx;
+use crate::calib::Collected;
 use crate::camera::Camera;
-use crate::fusion::replay::FrameClock;
+use crate::drive::{
+    self, Context, DisplayFrame, FrameOptions, FrameTime, MatchedFrame, Record, Visitor, Walk,
+};
 use crate::fusion::score::{BroadRmse, BroadScore, orientation_error};
 use crate::fusion::{FilterKind, Mode, Tracker, TrackerConfig};
-use crate::geo::{Geodetic, LocalFrame, STANDARD_REFRACTION_K};
+use crate::geo::{Geodetic, LocalNed, STANDARD_REFRACTION_K};
 use crate::landmarks::LandmarkSet;
-use crate::sensors::Sample;
-use crate::sensors::log::{LogError, LogReader};
+use crate::progress::Progress;
+use crate::sensors::log::LogError;
 
 /// How frames are made.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -204,86 +209,6 @@ pub struct FrameRecord {
     pub roll_deg: f64,
 }
 
-/// A display frame: when it is seen, the pose it is drawn with and the position the
-/// system uses.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct DisplayFrame {
-    /// Display time, s.
-    pub t_display_s: f64,
-    /// The drawn `ned_from_sensor` (predicted to the display time).
-    pub q: DQuat,
-    /// The position used, if any.
-    pub position: Option<Geodetic>,
-}
-
-/// A display frame with the truth of its moment.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct MatchedFrame {
-    /// The frame.
-    pub frame: DisplayFrame,
-    /// The true orientation at its display time (slerped between truth samples).
-    pub true_q: DQuat,
-    /// The true position (the later sample's, else the earlier's).
-    pub true_position: Option<Geodetic>,
-}
-
-/// Display frames waiting for the truth of their display time: a log's truth comes
-/// after the frames it describes are made, so each frame waits for the first truth
-/// sample at or after its display time and is slerped from the one before. Frames
-/// before the first truth sample are dropped. What `eval` scores and
-/// `replay --frames` draws.
-#[derive(Clone, Debug, Default)]
-pub struct TruthMatcher {
-    pending: VecDeque<DisplayFrame>,
-    prev: Option<(f64, DQuat, Option<Geodetic>)>,
-}
-
-impl TruthMatcher {
-    /// A frame made, to be matched.
-    pub fn frame(&mut self, frame: DisplayFrame) {
-        self.pending.push_back(frame);
-    }
-
-    /// A truth sample at `t_s`: the frames it completes, in order, appended to `out`.
-    pub fn truth(
-        &mut self,
-        t_s: f64,
-        q: DQuat,
-        position: Option<Geodetic>,
-        out: &mut Vec<MatchedFrame>,
-    ) {
-        if let Some((tp, qp, pp)) = self.prev {
-            while let Some(f) = self.pending.front().copied() {
-                if f.t_display_s > t_s {
-                    break;
-                }
-                self.pending.pop_front();
-                if f.t_display_s < tp || t_s <= tp {
-                    continue;
-                }
-                let a = (f.t_display_s - tp) / (t_s - tp);
-                out.push(MatchedFrame {
-                    frame: f,
-                    true_q: qp.slerp(q, a),
-                    true_position: position.or(pp),
-                });
-            }
-        } else {
-            // Frames shown before the first truth sample cannot be matched.
-            while self.pending.front().is_some_and(|f| f.t_display_s <= t_s) {
-                self.pending.pop_front();
-            }
-        }
-        self.prev = Some((t_s, q, position));
-    }
-
-    /// Whether a truth sample has been seen.
-    #[must_use]
-    pub fn has_truth(&self) -> bool {
-        self.prev.is_some()
-    }
-}
-
 /// The landmarks' positions, in the order of the set.
 fn landmark_positions(site: &LandmarkSet) -> Vec<Geodetic> {
     site.landmarks.iter().map(|l| l.position).collect()
@@ -299,8 +224,8 @@ pub fn frame_errors(
     q: DQuat,
     position: &Geodetic,
 ) -> Vec<f64> {
-    let true_frame = LocalFrame::new(*true_position);
-    let est_frame = LocalFrame::new(*position);
+    let true_frame = LocalNed::new(*true_position);
+    let est_frame = LocalNed::new(*position);
     let (w, h) = (f64::from(camera.width_px), f64::from(camera.height_px));
     let mut out = Vec::new();
     for l in landmarks {
@@ -322,102 +247,201 @@ pub fn frame_errors(
     out
 }
 
-/// Evaluate one mode with one filter over the log.
-pub fn run(
-    path: &Path,
-    config: TrackerConfig,
+/// One mode and filter being evaluated: its tracker and what it has scored.
+struct Run {
     mode: Mode,
-    site: Option<&LandmarkSet>,
-    frames: &FrameModel,
-    on_error: &mut dyn FnMut(&LogError),
-) -> Result<RunResult, LogError> {
-    let filter = config.filter;
-    let mut reader = LogReader::open(path)?;
-    let mut tracker = Tracker::new(config);
-    tracker.set_mode(mode);
-    let landmarks = site.map(landmark_positions).unwrap_or_default();
-    let mut clock = FrameClock::new(frames.rate_hz);
-    let mut matcher = TruthMatcher::default();
-    let mut matched = Vec::new();
-    let mut movement: Option<bool> = None;
-    let (mut errors, mut frames_with_view) = (Vec::new(), 0u64);
-    let mut broad = BroadScore::default();
-    let mut records = Vec::new();
-    let mut scored_from: Option<f64> = None;
-    let mut frame_peaks: Vec<(f64, f64)> = Vec::new();
-    while let Some(item) = reader.next_sample() {
-        let (t, sample) = match item {
-            Ok((_, t, s)) => (t, s),
-            Err(e) => {
-                on_error(&e);
-                continue;
-            }
-        };
+    filter: FilterKind,
+    tracker: Tracker,
+    scored_from: Option<f64>,
+    errors: Vec<f64>,
+    frames_with_view: u64,
+    broad: BroadScore,
+    records: Vec<FrameRecord>,
+    frame_peaks: Vec<(f64, f64)>,
+}
+
+impl Run {
+    fn result(self) -> RunResult {
+        RunResult {
+            mode: self.mode,
+            filter: self.filter,
+            registration: ErrorStats::from_errors(self.errors, self.frames_with_view),
+            broad: self.broad.rmse(),
+            intervals: intervals(&self.records, &self.frame_peaks),
+            frames: self.records,
+        }
+    }
+}
+
+/// Every run over one walk of the log.
+struct Evaluator<'a> {
+    runs: Vec<Run>,
+    landmarks: Vec<Geodetic>,
+    model: &'a FrameModel,
+    calibration: Option<(&'a str, Collected)>,
+}
+
+impl Visitor for Evaluator<'_> {
+    type Error = LogError;
+
+    fn frame(
+        &mut self,
+        time: FrameTime,
+        _: &Context,
+        to_match: &mut Vec<DisplayFrame>,
+    ) -> Result<(), LogError> {
         // Frames rendered before this sample: predicted to their display time.
-        while let Some(render_t) = clock.next_before(t) {
-            let e = tracker.estimate();
-            if e.t_s.is_finite() && (mode != Mode::Stabilized || e.health.initialized) {
-                let t_display_s = render_t + frames.display_latency_s;
-                scored_from.get_or_insert(t_display_s + frames.warmup_s);
-                matcher.frame(DisplayFrame {
+        for (k, run) in self.runs.iter_mut().enumerate() {
+            let e = run.tracker.estimate();
+            if e.t_s.is_finite() && (run.mode != Mode::Stabilized || e.health.initialized) {
+                let t_display_s = time.display_t_s;
+                run.scored_from
+                    .get_or_insert(t_display_s + self.model.warmup_s);
+                to_match.push(DisplayFrame {
+                    run: k,
                     t_display_s,
                     q: e.predict(t_display_s),
                     position: e.position,
                 });
             }
         }
-        match &sample {
-            Sample::Event(ev) if ev.kind == "movement" => movement = Some(ev.args.trim() == "1"),
-            Sample::Truth(truth) => {
-                // Score the frames whose display time this truth sample passes.
-                matched.clear();
-                matcher.truth(t, truth.ned_from_sensor, truth.position, &mut matched);
-                for m in &matched {
-                    let (f, true_q) = (m.frame, m.true_q);
-                    let scored =
-                        movement.unwrap_or(true) && scored_from.is_some_and(|t| f.t_display_s >= t);
-                    if scored {
-                        broad.add(orientation_error(f.q, true_q));
-                    }
-                    let mut median = f64::NAN;
-                    if let (Some(tpos), Some(pos)) = (m.true_position, f.position)
-                        && !landmarks.is_empty()
-                    {
-                        let mut e =
-                            frame_errors(&landmarks, &frames.camera, true_q, &tpos, f.q, &pos);
-                        if !e.is_empty() && scored {
-                            frames_with_view += 1;
-                            e.sort_by(f64::total_cmp);
-                            median = percentile(&e, 0.5);
-                            frame_peaks.push((f.t_display_s, e[e.len() - 1]));
-                            errors.extend_from_slice(&e);
-                        }
-                    }
-                    let (te, ee) = (
-                        crate::attitude::EulerZyx::from_quat(true_q),
-                        crate::attitude::EulerZyx::from_quat(f.q),
-                    );
-                    records.push(FrameRecord {
-                        t_s: f.t_display_s,
-                        median_error_deg: median,
-                        true_heading_deg: te.yaw_rad.to_degrees(),
-                        heading_deg: ee.yaw_rad.to_degrees(),
-                        true_roll_deg: te.roll_rad.to_degrees(),
-                        roll_deg: ee.roll_rad.to_degrees(),
-                    });
-                }
-            }
-            _ => {}
-        }
-        tracker.push(t, &sample);
+        Ok(())
     }
-    Ok(RunResult {
-        mode,
-        filter,
-        registration: ErrorStats::from_errors(errors, frames_with_view),
-        broad: broad.rmse(),
-        intervals: intervals(&records, &frame_peaks),
-        frames: records,
+
+    fn matched(&mut self, m: &MatchedFrame, context: &Context) -> Result<(), LogError> {
+        let Some(run) = self.runs.get_mut(m.frame.run) else {
+            return Ok(());
+        };
+        let (f, true_q) = (m.frame, m.true_q);
+        let scored = context.scored_phase() && run.scored_from.is_some_and(|t| f.t_display_s >= t);
+        if scored {
+            run.broad.add(orientation_error(f.q, true_q));
+        }
+        let mut median = f64::NAN;
+        if let (Some(tpos), Some(pos)) = (m.true_position, f.position)
+            && !self.landmarks.is_empty()
+        {
+            let mut e = frame_errors(
+                &self.landmarks,
+                &self.model.camera,
+                true_q,
+                &tpos,
+                f.q,
+                &pos,
+            );
+            if !e.is_empty() && scored {
+                run.frames_with_view += 1;
+                e.sort_by(f64::total_cmp);
+                median = percentile(&e, 0.5);
+                run.frame_peaks.push((f.t_display_s, e[e.len() - 1]));
+                run.errors.extend_from_slice(&e);
+            }
+        }
+        let (te, ee) = (EulerZyx::from_quat(true_q), EulerZyx::from_quat(f.q));
+        run.records.push(FrameRecord {
+            t_s: f.t_display_s,
+            median_error_deg: median,
+            true_heading_deg: te.yaw_rad.to_degrees(),
+            heading_deg: ee.yaw_rad.to_degrees(),
+            true_roll_deg: te.roll_rad.to_degrees(),
+            roll_deg: ee.roll_rad.to_degrees(),
+        });
+        Ok(())
+    }
+
+    fn record(&mut self, r: &Record<'_>, _: &Context) -> Result<(), LogError> {
+        for run in &mut self.runs {
+            run.tracker.push(r.t_s, r.sample);
+        }
+        if let Some((source, c)) = self.calibration.as_mut() {
+            c.push(source, r.line, r.t_s, r.sample, &mut |_| {});
+        }
+        Ok(())
+    }
+}
+
+/// What one evaluation found.
+#[derive(Clone, Debug)]
+pub struct Evaluation {
+    /// One result per mode and filter, in the order asked.
+    pub runs: Vec<RunResult>,
+    /// What the walk read.
+    pub walk: Walk,
+    /// What calibration collects from the same log, where asked (the plots of the
+    /// latency curve and the compass map).
+    pub collected: Option<Collected>,
+}
+
+/// What an evaluation runs.
+#[derive(Clone, Copy, Debug)]
+pub struct EvalSetup<'a> {
+    /// Each mode with its stabilizing filter ([`runs`]).
+    pub runs: &'a [(Mode, FilterKind)],
+    /// Every tracker is set up as this one, but for its filter.
+    pub config: &'a TrackerConfig,
+    /// The landmarks the registration error is measured at.
+    pub site: Option<&'a LandmarkSet>,
+    /// How frames are made.
+    pub model: &'a FrameModel,
+    /// Also collect what calibration needs from the same walk (for the figures).
+    pub collect_calibration: bool,
+}
+
+/// Evaluate `setup`'s runs over one walk of the log at `path`.
+pub fn evaluate(
+    path: &Path,
+    setup: &EvalSetup<'_>,
+    on_bad_line: &mut dyn FnMut(&LogError),
+    progress: &mut dyn Progress,
+) -> Result<Evaluation, LogError> {
+    let EvalSetup {
+        runs,
+        config,
+        site,
+        model,
+        collect_calibration,
+    } = *setup;
+    let source = path.display().to_string();
+    let mut evaluator = Evaluator {
+        runs: runs
+            .iter()
+            .map(|&(mode, filter)| {
+                let mut tracker = Tracker::new(TrackerConfig {
+                    filter,
+                    ..config.clone()
+                });
+                tracker.set_mode(mode);
+                Run {
+                    mode,
+                    filter,
+                    tracker,
+                    scored_from: None,
+                    errors: Vec::new(),
+                    frames_with_view: 0,
+                    broad: BroadScore::default(),
+                    records: Vec::new(),
+                    frame_peaks: Vec::new(),
+                }
+            })
+            .collect(),
+        landmarks: site.map(landmark_positions).unwrap_or_default(),
+        model,
+        calibration: collect_calibration.then(|| (source.as_str(), Collected::default())),
+    };
+    let frames = FrameOptions {
+        rate_hz: Some(model.rate_hz),
+        display_latency_s: model.display_latency_s,
+    };
+    let walk = drive::walk(path, frames, &mut evaluator, on_bad_line, progress)?;
+    let collected = evaluator.calibration.take().map(|(_, mut c)| {
+        c.bad_lines = walk.bad_lines;
+        c.finish();
+        c
+    });
+    Ok(Evaluation {
+        runs: evaluator.runs.into_iter().map(Run::result).collect(),
+        walk,
+        collected,
     })
 }
 
@@ -430,6 +454,90 @@ pub fn runs() -> Vec<(Mode, FilterKind)> {
     ];
     v.extend(FilterKind::ALL.iter().map(|f| (Mode::Stabilized, *f)));
     v
+}
+
+/// `sightline eval --json` (docs/contracts.md): how the frames were made and each run's
+/// result.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct EvalReport<'a> {
+    /// The log.
+    pub log: String,
+    /// Display frames per second.
+    pub frame_rate_hz: f64,
+    /// From rendering to display, ms.
+    pub display_latency_ms: f64,
+    /// The display's horizontal field of view, degrees.
+    pub hfov_deg: f64,
+    /// The start-up not scored, s.
+    pub warmup_s: f64,
+    /// Lines of the log that did not decode.
+    pub bad_lines: u64,
+    /// Per mode and filter.
+    pub runs: &'a [RunResult],
+}
+
+impl<'a> EvalReport<'a> {
+    /// The report of `evaluation` of `log` with frames made as `model` makes them.
+    #[must_use]
+    pub fn new(log: &Path, model: &FrameModel, evaluation: &'a Evaluation) -> Self {
+        Self {
+            log: log.display().to_string(),
+            frame_rate_hz: model.rate_hz,
+            display_latency_ms: model.display_latency_s * 1000.0,
+            hfov_deg: model.camera.hfov_rad.to_degrees(),
+            warmup_s: model.warmup_s,
+            bad_lines: evaluation.walk.bad_lines,
+            runs: &evaluation.runs,
+        }
+    }
+}
+
+/// The table `sightline eval` prints.
+impl std::fmt::Display for EvalReport<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "{}: registration error at {} Hz frames seen {:.1} ms after rendering",
+            self.log, self.frame_rate_hz, self.display_latency_ms
+        )?;
+        writeln!(
+            f,
+            "{:<11} {:<7} {:>8} {:>7} {:>7} {:>7} {:>7} {:>8} | BROAD total / heading / inclination RMSE",
+            "mode", "filter", "typical", "p95", "p99", "peak", "RMS", "frames"
+        )?;
+        for r in self.runs {
+            let reg = r.registration.map_or_else(
+                || {
+                    format!(
+                        "{:>8} {:>7} {:>7} {:>7} {:>7} {:>8}",
+                        "-", "-", "-", "-", "-", 0
+                    )
+                },
+                |s| {
+                    format!(
+                        "{:>7.3}° {:>6.3}° {:>6.3}° {:>6.3}° {:>6.3}° {:>8}",
+                        s.typical_deg, s.p95_deg, s.p99_deg, s.peak_deg, s.rms_deg, s.frames
+                    )
+                },
+            );
+            let broad = r.broad.map_or_else(
+                || "-".to_owned(),
+                |b| {
+                    format!(
+                        "{:.2}° / {:.2}° / {:.2}°",
+                        b.total_deg, b.heading_deg, b.inclination_deg
+                    )
+                },
+            );
+            let filter = if r.mode == Mode::Stabilized {
+                r.filter.name()
+            } else {
+                "-"
+            };
+            writeln!(f, "{:<11} {:<7} {reg} | {broad}", r.mode.name(), filter)?;
+        }
+        Ok(())
+    }
 }
 
 #[cfg(test)]
@@ -454,7 +562,7 @@ mod tests {
         // A landmark 10 km due east, at eye height; the estimate 2° off in heading:
         // the anchor is drawn 2° off.
         let eye = Geodetic::from_degrees(34.0, -118.0, 100.0);
-        let frame = LocalFrame::new(eye);
+        let frame = LocalNed::new(eye);
         let l = frame.to_geodetic(DVec3::new(0.0, 10_000.0, 0.0));
         let truth = EulerZyx::from_degrees(90.0, 0.0, 0.0).to_quat();
         let est = EulerZyx::from_degrees(92.0, 0.0, 0.0).to_quat();

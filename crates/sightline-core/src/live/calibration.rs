@@ -1,0 +1,258 @@
+//! Live calibration: every sample the viewer sees, windowed, as `calib` collects it from
+//! a log, with the operator's captures as events; the computations are `calib`'s own.
+
+use std::collections::VecDeque;
+use std::sync::mpsc::{Receiver, TryRecvError, sync_channel};
+
+use crate::calib::{self, Collected};
+use crate::landmarks::LandmarkSet;
+use crate::profile::Profile;
+use crate::sensors::Sample;
+
+/// A capture the operator started and the calibration waits on.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Capture {
+    /// Hold still until `until_s`: the gyro bias.
+    Bias {
+        /// Source time it ends, s.
+        until_s: f64,
+    },
+    /// The rig rests on the turntable at a reading until `until_s`.
+    Turntable {
+        /// The turntable's reading, degrees.
+        reading_deg: f64,
+        /// Source time it ends, s.
+        until_s: f64,
+    },
+    /// The line of sight rests on a landmark until `until_s`.
+    Sighting {
+        /// The landmark's id.
+        id: String,
+        /// Source time it ends, s.
+        until_s: f64,
+    },
+}
+
+/// How long the rig must rest for each capture, s (the bias average; a turntable step
+/// or sighting is averaged by calibration over its rest).
+pub const BIAS_CAPTURE_S: f64 = 5.0;
+/// See [`BIAS_CAPTURE_S`].
+pub const REST_CAPTURE_S: f64 = 2.0;
+/// How much gyro and compass data live calibration keeps, s.
+pub const CALIBRATION_WINDOW_S: f64 = 900.0;
+/// A bias capture is refused when the rig turned more than this during it, °/s RMS
+/// about the mean: a held rig is under 0.3 °/s (the sim's jitter, the paper's wind).
+pub const STILL_SPREAD_DPS: f64 = 1.0;
+
+/// Live calibration: every sample the viewer sees, windowed, as calibration collects
+/// it from a log, with the operator's captures as events; the computations are
+/// `calib`'s own.
+#[derive(Debug, Default)]
+pub struct LiveCalibration {
+    /// What calibration would read from a log of the last [`CALIBRATION_WINDOW_S`].
+    pub collected: Collected,
+    /// The capture in progress.
+    pub capture: Option<Capture>,
+    /// What happened, newest last (for the panel).
+    pub messages: VecDeque<String>,
+    events: u64,
+    running: Option<Receiver<(Profile, calib::Report)>>,
+}
+
+impl LiveCalibration {
+    pub(super) fn say(&mut self, text: String) {
+        self.messages.push_back(text);
+        while self.messages.len() > 8 {
+            self.messages.pop_front();
+        }
+    }
+
+    pub(super) fn event(&mut self, t_s: f64, kind: &str, args: &str) {
+        self.events += 1;
+        let sample = Sample::Event(crate::sensors::Event {
+            t_s,
+            kind: kind.to_owned(),
+            args: args.to_owned(),
+        });
+        self.collected
+            .push("live", self.events, t_s, &sample, &mut |_| {});
+    }
+
+    pub(super) fn push(&mut self, t_s: f64, sample: &Sample) {
+        self.collected.push("live", 0, t_s, sample, &mut |_| {});
+        if self
+            .collected
+            .gyro
+            .first()
+            .is_some_and(|g| g.0 < t_s - CALIBRATION_WINDOW_S - 60.0)
+        {
+            self.collected.forget_before(t_s - CALIBRATION_WINDOW_S);
+        }
+    }
+
+    /// Start a capture at source time `now_s` (one at a time).
+    pub fn start(&mut self, capture: Capture, now_s: f64) -> Result<(), String> {
+        if self.capture.is_some() {
+            return Err("a capture is already running".into());
+        }
+        match &capture {
+            Capture::Bias { .. } => self.event(now_s, "still", ""),
+            Capture::Turntable { reading_deg, .. } => {
+                if !reading_deg.is_finite() {
+                    return Err("the turntable reading is not a number".into());
+                }
+                self.event(now_s, "turntable", &format!("{reading_deg}"));
+            }
+            Capture::Sighting { id, .. } => self.event(now_s, "sighting", id),
+        }
+        self.capture = Some(capture);
+        Ok(())
+    }
+
+    /// Advance to source time `now_s`: end a capture that is due. A bias capture
+    /// yields its bias (the profile with it), or why not.
+    pub(super) fn tick(
+        &mut self,
+        now_s: f64,
+        profile: &Profile,
+    ) -> Option<Result<Profile, String>> {
+        let until = match &self.capture {
+            Some(
+                Capture::Bias { until_s }
+                | Capture::Turntable { until_s, .. }
+                | Capture::Sighting { until_s, .. },
+            ) => *until_s,
+            None => return None,
+        };
+        if now_s < until {
+            return None;
+        }
+        let capture = self.capture.take()?;
+        self.event(now_s, "moving", "");
+        match capture {
+            Capture::Bias { .. } => {
+                let Some(&(t0, t1)) = self.collected.still.last() else {
+                    return Some(Err("no still period was recorded".into()));
+                };
+                let result = calib::gyro::bias_from_still(&self.collected.gyro, &[(t0, t1)]);
+                Some(match result {
+                    Ok(b) => {
+                        let spread = b.sigma_rps * (b.samples as f64).sqrt();
+                        if spread.max_element().to_degrees() > STILL_SPREAD_DPS {
+                            Err(format!(
+                                "the rig moved during the capture ({:.2} °/s RMS; hold it still)",
+                                spread.max_element().to_degrees()
+                            ))
+                        } else {
+                            let mut p = profile.clone();
+                            p.gyro.bias_dps = b.bias_rps.to_array().map(f64::to_degrees);
+                            self.say(format!(
+                                "gyro bias [{:+.3}, {:+.3}, {:+.3}] °/s over {:.1} s",
+                                p.gyro.bias_dps[0],
+                                p.gyro.bias_dps[1],
+                                p.gyro.bias_dps[2],
+                                b.duration_s
+                            ));
+                            Ok(p)
+                        }
+                    }
+                    Err(e) => Err(e),
+                })
+            }
+            Capture::Turntable { reading_deg, .. } => {
+                self.say(format!("turntable step at {reading_deg:.1}° recorded"));
+                None
+            }
+            Capture::Sighting { id, .. } => {
+                self.say(format!("sighting of {id} recorded"));
+                None
+            }
+        }
+    }
+
+    /// The compass latency from the last `seconds` of motion (the paper's method).
+    pub fn latency(
+        &self,
+        seconds: f64,
+        now_s: f64,
+        profile: &Profile,
+    ) -> Result<calib::latency::LatencyEstimate, String> {
+        let c = &self.collected;
+        let from = now_s - seconds;
+        let g = c.gyro.partition_point(|s| s.0 < from);
+        let w = c.words.partition_point(|s| s.t_s < from);
+        calib::latency_from(&c.gyro[g..], &c.words[w..], profile)
+    }
+
+    /// Calibrate from everything collected, on a thread of its own (it may take a
+    /// second); [`LiveCalibration::poll_result`] picks the result up.
+    pub fn calibrate_in_background(&mut self, site: &LandmarkSet) -> Result<(), String> {
+        if self.running.is_some() {
+            return Err("a calibration is already running".into());
+        }
+        let mut collected = self.collected.clone();
+        collected.finish();
+        let site = site.clone();
+        let (tx, rx) = sync_channel(1);
+        std::thread::Builder::new()
+            .name("calibrate".into())
+            .spawn(move || {
+                let result = calib::calibrate(&collected, Some(&site), &calib::Options::default());
+                let _ = tx.send(result);
+            })
+            .map_err(|e| e.to_string())?;
+        self.running = Some(rx);
+        Ok(())
+    }
+
+    /// Whether a background calibration is running.
+    #[must_use]
+    pub fn calibrating(&self) -> bool {
+        self.running.is_some()
+    }
+
+    /// A finished background calibration merged into `current`: what the data
+    /// calibrated replaces, the rest is kept. With its report.
+    pub fn poll_result(&mut self, current: &Profile) -> Option<(Profile, calib::Report)> {
+        let rx = self.running.as_ref()?;
+        match rx.try_recv() {
+            Ok((found, report)) => {
+                self.running = None;
+                let mut merged = current.clone();
+                if report.bias.is_some() {
+                    merged.gyro.bias_dps = found.gyro.bias_dps;
+                }
+                if report.declination.is_some() {
+                    merged.declination = found.declination;
+                }
+                if report.latency.is_some() {
+                    merged.latency = found.latency;
+                }
+                if report.map.is_some() {
+                    merged.compass_map = found.compass_map;
+                }
+                let done: Vec<&str> = [
+                    report.bias.is_some().then_some("bias"),
+                    report.declination.is_some().then_some("declination"),
+                    report.latency.is_some().then_some("latency"),
+                    report.map.is_some().then_some("compass map"),
+                ]
+                .into_iter()
+                .flatten()
+                .collect();
+                self.say(if done.is_empty() {
+                    "calibration found nothing to calibrate (see the report)".into()
+                } else {
+                    format!("calibrated: {}", done.join(", "))
+                });
+                Some((merged, report))
+            }
+            Err(TryRecvError::Empty) => None,
+            Err(TryRecvError::Disconnected) => {
+                self.running = None;
+                self.say("the calibration thread failed".into());
+                None
+            }
+        }
+    }
+}

@@ -1,0 +1,424 @@
+//! [`Viewer`]: one frame of the whole view — keys, session, composition, panel.
+
+use super::{PANEL_BACKDROP, PanelInfo, PanelState, UiAction, fonts, panel_ui, plots_ui};
+
+use egui::Color32;
+
+use crate::display::{Composer, DisplayConfig, ViewPose};
+use crate::pacing::FrameStats;
+use sightline_core::camera::Camera;
+use sightline_core::fusion::Mode;
+use sightline_core::landmarks::LandmarkDb;
+use sightline_core::live::{BIAS_CAPTURE_S, Capture, Live, REST_CAPTURE_S};
+use sightline_render::overlay::{HudText, LabelRecord};
+use sightline_render::scene::Scene;
+
+/// What one frame of the viewer produced.
+pub struct ViewerFrame {
+    /// Our pass: background, world, labels, HUD.
+    pub scene: Scene,
+    /// egui's triangles, to draw over it.
+    pub egui: Vec<egui::ClippedPrimitive>,
+    /// egui's texture changes.
+    pub textures: egui::TexturesDelta,
+    /// egui's scale.
+    pub pixels_per_point: f32,
+    /// Wall time from the newest sample to this frame, s (the present adds to it).
+    pub sample_age_s: f64,
+    /// What the frame asks of its window.
+    pub requests: Vec<UiAction>,
+    /// egui's platform output (cursor, clipboard), for the window.
+    pub platform: egui::PlatformOutput,
+    /// A new picture from the handheld camera, to upload before drawing.
+    pub camera_image: Option<crate::display::CameraImage>,
+}
+
+/// The viewer without its window: the session, the composer and the panel.
+pub struct Viewer {
+    /// The session.
+    pub live: Live,
+    /// The display configuration.
+    pub display: DisplayConfig,
+    /// The panel.
+    pub panel: PanelState,
+    /// egui.
+    pub ctx: egui::Context,
+    /// Frame timing.
+    pub stats: FrameStats,
+    /// The handheld camera's pictures, when the display has them.
+    pub camera: Option<crate::display::ImageSequence>,
+    /// Who paces frames (for the panel).
+    pub pacing: String,
+    /// The adapter (for the panel).
+    pub adapter: String,
+    composer: Composer,
+    db: LandmarkDb,
+    labels: Vec<LabelRecord>,
+    site_name: String,
+    /// Where egui's panels were last frame, pixels: labels keep clear of them, and our
+    /// pass draws their backdrops.
+    panel_rects: Vec<egui::Rect>,
+}
+
+impl Viewer {
+    /// A viewer over a running session.
+    #[must_use]
+    pub fn new(
+        live: Live,
+        display: DisplayConfig,
+        models: sightline_render::world::ModelLibrary,
+        rate_hz: f64,
+    ) -> Self {
+        let ctx = egui::Context::default();
+        ctx.set_fonts(fonts());
+        ctx.set_visuals(egui::Visuals::dark());
+        let panel = PanelState {
+            visible: display.panel,
+            plots: display.plots,
+            ..PanelState::default()
+        };
+        let db = LandmarkDb::new(live.site.landmarks.clone());
+        let site_name = live
+            .site
+            .title
+            .clone()
+            .unwrap_or_else(|| live.site.source.clone());
+        Self {
+            composer: Composer::new(display.style.clone(), models, display.world),
+            display,
+            panel,
+            ctx,
+            stats: FrameStats::new(1.0 / rate_hz),
+            camera: None,
+            pacing: "pacing undecided".into(),
+            adapter: String::new(),
+            db,
+            labels: Vec::new(),
+            site_name,
+            panel_rects: Vec::new(),
+            live,
+        }
+    }
+
+    /// Suit egui to the adapter: on a software rasterizer every triangle costs about
+    /// 2 µs to set up, and egui's feathering (anti-aliased edges) doubles the triangles
+    /// of every shape, so it is turned off there.
+    pub fn adapted_to(&mut self, software: bool) {
+        self.ctx
+            .tessellation_options_mut(|o| o.feathering = !software);
+    }
+
+    /// Show the handheld camera's pictures behind the labels (instead of the world).
+    pub fn set_camera(&mut self, camera: crate::display::ImageSequence) {
+        self.composer.builder.style.background = sightline_render::scene::BackgroundKind::Camera;
+        self.camera = Some(camera);
+    }
+
+    /// Scale the world's models (1: true size).
+    pub fn set_model_scale(&mut self, scale: f64) {
+        self.composer.model_scale = scale;
+    }
+
+    /// The models (for uploading to the GPU).
+    #[must_use]
+    pub fn models(&self) -> &sightline_render::world::ModelLibrary {
+        &self.composer.models
+    }
+
+    /// The label records of the last frame.
+    #[must_use]
+    pub fn labels(&self) -> &[LabelRecord] {
+        &self.labels
+    }
+
+    fn nearest(&self, width: u32, height: u32) -> Option<(String, String)> {
+        let c = glam::DVec2::new(f64::from(width) / 2.0, f64::from(height) / 2.0);
+        self.labels
+            .iter()
+            .min_by(|a, b| {
+                let d = |l: &LabelRecord| glam::DVec2::from_array(l.anchor_px).distance(c);
+                d(a).total_cmp(&d(b))
+            })
+            .map(|l| (l.id.clone(), l.name.clone()))
+    }
+
+    /// Apply what the panel (or a key) asked for, for a view of `width` × `height`
+    /// (the crosshair's centre). `true` for requests only the window can serve
+    /// (screenshot, fullscreen, quit); the outcome is in the panel's messages.
+    pub fn act(&mut self, action: &UiAction, width: u32, height: u32) -> bool {
+        let live = &mut self.live;
+        let result: Result<Option<String>, String> = match action {
+            UiAction::SetMode(m) => {
+                live.set_mode(*m);
+                Ok(None)
+            }
+            UiAction::SetFilter(f) => {
+                live.set_filter(*f);
+                Ok(Some(format!("filter: {} (restarted)", f.name())))
+            }
+            UiAction::SetGains(g) => {
+                live.set_gains(*g);
+                Ok(None)
+            }
+            UiAction::CaptureBias => {
+                let until_s = live.now_s + BIAS_CAPTURE_S;
+                live.start_capture(Capture::Bias { until_s }).map(|()| None)
+            }
+            UiAction::TurntableStep(deg) => {
+                let until_s = live.now_s + REST_CAPTURE_S;
+                live.start_capture(Capture::Turntable {
+                    reading_deg: *deg,
+                    until_s,
+                })
+                .map(|()| None)
+            }
+            UiAction::Sighting(target) => {
+                let id = target
+                    .clone()
+                    .or_else(|| self.nearest(width, height).map(|n| n.0));
+                let live = &mut self.live;
+                match id {
+                    Some(id) => {
+                        let until_s = live.now_s + REST_CAPTURE_S;
+                        live.start_capture(Capture::Sighting { id, until_s })
+                            .map(|()| None)
+                    }
+                    None => Err("no landmark in view to sight".into()),
+                }
+            }
+            UiAction::LatencyFromLast(s) => live.latency_from_last(*s).map(|_| None),
+            UiAction::CalibrateAll => {
+                let site = live.site.clone();
+                live.calibration
+                    .calibrate_in_background(&site)
+                    .map(|()| Some("calibrating…".into()))
+            }
+            UiAction::SaveProfile(p) => live
+                .save_profile(p)
+                .map(|()| Some(format!("saved {}", p.display()))),
+            UiAction::LoadProfile(p) => live
+                .load_profile(p)
+                .map(|()| Some(format!("loaded {}", p.display()))),
+            UiAction::Pause(paused) => {
+                if let Some(pb) = live.playback() {
+                    pb.set_paused(*paused);
+                }
+                Ok(None)
+            }
+            UiAction::Seek(t) => {
+                if let Some(pb) = live.playback() {
+                    pb.seek(*t);
+                }
+                Ok(None)
+            }
+            UiAction::Speed(s) => {
+                if let Some(pb) = live.playback() {
+                    pb.set_speed(*s);
+                }
+                Ok(None)
+            }
+            UiAction::Screenshot | UiAction::ToggleFullscreen | UiAction::Quit => return true,
+        };
+        match result {
+            Ok(Some(m)) => self.panel.say(m),
+            Ok(None) => {}
+            Err(e) => self.panel.say(format!("⚠ {e}")),
+        }
+        false
+    }
+
+    /// One frame at `width` × `height` pixels with egui's `input`, `dt_s` after the
+    /// last.
+    pub fn frame(
+        &mut self,
+        input: egui::RawInput,
+        width: u32,
+        height: u32,
+        dt_s: f32,
+    ) -> ViewerFrame {
+        // Update first: the session, then the keys.
+        self.live.poll();
+        let camera = Camera {
+            width_px: width.max(1),
+            height_px: height.max(1),
+            hfov_rad: self.display.hfov_deg.to_radians(),
+        };
+        let mut actions = Vec::new();
+        let ctx = self.ctx.clone();
+        ctx.begin_pass(input);
+        if !ctx.egui_wants_keyboard_input() {
+            ctx.input(|i| {
+                use egui::Key;
+                if i.key_pressed(Key::Tab) {
+                    self.panel.visible = !self.panel.visible;
+                }
+                for (key, mode) in [
+                    (Key::Num1, Mode::Raw),
+                    (Key::Num2, Mode::Calibrated),
+                    (Key::Num3, Mode::Stabilized),
+                ] {
+                    if i.key_pressed(key) {
+                        actions.push(UiAction::SetMode(mode));
+                    }
+                }
+                if i.key_pressed(Key::Space) {
+                    actions.push(UiAction::Sighting(self.panel.sighting_target.clone()));
+                }
+                if i.key_pressed(Key::P)
+                    && let Some(pb) = self.live.playback()
+                {
+                    actions.push(UiAction::Pause(!pb.paused()));
+                }
+                if i.key_pressed(Key::F11) {
+                    actions.push(UiAction::ToggleFullscreen);
+                }
+                if i.key_pressed(Key::F12) {
+                    actions.push(UiAction::Screenshot);
+                }
+                if i.key_pressed(Key::Escape) {
+                    actions.push(UiAction::Quit);
+                }
+            });
+        }
+        let pose = self.live.display_pose(&camera);
+        let view_pose = ViewPose {
+            displayed: pose.displayed,
+            position: pose.position,
+            truth: pose.truth,
+        };
+        let hud = HudText {
+            mode: self.live.mode.name().to_uppercase(),
+            status: format!(
+                "{} · {}{}",
+                self.site_name,
+                self.live.filter.name(),
+                if self.live.has_truth() && self.display.world {
+                    " · world: truth, labels: tracked"
+                } else {
+                    ""
+                }
+            ),
+        };
+        // Labels keep clear of the panels (where they were last frame).
+        let (mut left, mut right) = (0.0f32, 0.0f32);
+        for r in &self.panel_rects {
+            if r.min.x <= 1.0 {
+                left = left.max(r.max.x);
+            } else {
+                right = right.max(width as f32 - r.min.x);
+            }
+        }
+        self.composer.builder.style.label_inset_px = [left, 0.0, right, 0.0];
+        let mut scene = Scene::empty();
+        self.composer.compose(
+            &self.db,
+            camera,
+            &view_pose,
+            &hud,
+            dt_s,
+            &mut scene,
+            Some(&mut self.labels),
+        );
+        // Draw the panel.
+        let nearest = self.nearest(camera.width_px, camera.height_px);
+        let info = PanelInfo {
+            stats: &self.stats,
+            pacing: &self.pacing,
+            adapter: &self.adapter,
+            nearest: nearest.as_ref().map(|(a, b)| (a.as_str(), b.as_str())),
+        };
+        let mut panel_actions = Vec::new();
+        let mut panel_rects = Vec::new();
+        // egui draws the widgets only; the panels' backdrop is our pass's clear colour
+        // outside its clip: on a software rasterizer every pixel egui fills samples its
+        // sRGB font texture.
+        let frame = egui::Frame::side_top_panel(&ctx.global_style()).fill(Color32::TRANSPARENT);
+        ctx.root_ui(|ui| {
+            if self.panel.visible {
+                let r = egui::Panel::left("sightline panel")
+                    .default_size(360.0)
+                    .resizable(true)
+                    .frame(frame)
+                    .show(ui, |ui| {
+                        panel_actions = panel_ui(ui, &mut self.panel, &self.live, &info);
+                    });
+                panel_rects.push(r.response.rect);
+                if self.panel.plots {
+                    let r = egui::Panel::right("sightline plots")
+                        .default_size(380.0)
+                        .resizable(true)
+                        .frame(frame)
+                        .show(ui, |ui| plots_ui(ui, &self.live));
+                    panel_rects.push(r.response.rect);
+                }
+            }
+            if self.panel.crosshair {
+                let c = egui::Pos2::new(
+                    width as f32 / 2.0 / ctx.pixels_per_point(),
+                    height as f32 / 2.0 / ctx.pixels_per_point(),
+                );
+                let painter = ui.ctx().layer_painter(egui::LayerId::new(
+                    egui::Order::Foreground,
+                    egui::Id::unique("sightline crosshair"),
+                ));
+                let stroke = egui::Stroke::new(1.5, Color32::from_rgb(255, 230, 60));
+                for (a, b) in [
+                    ((-24.0, 0.0), (-6.0, 0.0)),
+                    ((6.0, 0.0), (24.0, 0.0)),
+                    ((0.0, -24.0), (0.0, -6.0)),
+                    ((0.0, 6.0), (0.0, 24.0)),
+                ] {
+                    painter
+                        .line_segment([c + egui::vec2(a.0, a.1), c + egui::vec2(b.0, b.1)], stroke);
+                }
+                painter.circle_stroke(c, 3.0, stroke);
+            }
+        });
+        actions.extend(panel_actions);
+        let output = ctx.end_pass();
+        let ppp = output.pixels_per_point;
+        self.panel_rects = panel_rects.iter().map(|r| *r * ppp).collect();
+        // The panels cover the sides: the view is drawn only between them, and the
+        // clear colour behind them is their backdrop (on a software rasterizer, sky and
+        // fills under a panel would cost milliseconds for pixels nobody sees).
+        let (mut left, mut right) = (0u32, width);
+        for r in &self.panel_rects {
+            if r.min.x <= 1.0 {
+                left = left.max(r.max.x.ceil() as u32);
+            } else {
+                right = right.min(r.min.x.floor().max(0.0) as u32);
+            }
+        }
+        scene.clip = (left > 0 || right < width).then_some(sightline_render::scene::Clip {
+            min: [left.min(right), 0],
+            max: [right, height],
+            outside: PANEL_BACKDROP,
+        });
+        let mut requests = Vec::new();
+        for a in &actions {
+            if self.act(a, camera.width_px, camera.height_px) {
+                requests.push(a.clone());
+            }
+        }
+        let egui = ctx.tessellate(output.shapes, output.pixels_per_point);
+        ViewerFrame {
+            scene,
+            egui,
+            textures: output.textures_delta,
+            pixels_per_point: output.pixels_per_point,
+            sample_age_s: pose.sample_age_s,
+            requests,
+            platform: output.platform_output,
+            camera_image: self
+                .camera
+                .as_ref()
+                .and_then(crate::display::ImageSequence::latest),
+        }
+    }
+
+    /// The text of the HUD's mode, as shown.
+    #[must_use]
+    pub fn text(&self) -> &sightline_render::text::Text {
+        &self.composer.builder.text
+    }
+}
