@@ -139,6 +139,16 @@ impl CompassMap {
     }
 }
 
+/// A compass heading as the raw and calibrated modes take it, radians, true (not
+/// wrapped to a turn).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Heading {
+    /// The magnetic heading plus the declination: the raw mode's.
+    pub raw_rad: f64,
+    /// And corrected by the compass map: the calibrated mode's.
+    pub calibrated_rad: f64,
+}
+
 /// A calibration profile; its default is [`Profile::uncalibrated`].
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -268,6 +278,17 @@ impl Profile {
             }
         }
         Ok(())
+    }
+
+    /// The one calibrated heading, which the tracker, calibration and the viewer all
+    /// take: a compass word's magnetic heading made true by the declination — the
+    /// profile's own, or `declination_rad` where it has none (WMM's at the GPS fix, or
+    /// 0) — then corrected by the compass map.
+    #[must_use]
+    pub fn heading(&self, magnetic_rad: f64, declination_rad: f64) -> Heading {
+        let decl = self.declination.as_ref().map_or(declination_rad, |d| d.deg.to_radians());
+        let raw_rad = magnetic_rad + decl;
+        Heading { raw_rad, calibrated_rad: raw_rad + self.compass_map.correction_rad(raw_rad) }
     }
 
     /// Gyro bias, rad/s.

@@ -394,8 +394,8 @@ pub fn calibrate(
 }
 
 /// The compass latency by the paper's method from `words` (tilted less than
-/// [`latency::MAX_TILT_DEG`]) against the gyro `heading`, the words corrected by the
-/// declination and `profile`'s map.
+/// [`latency::MAX_TILT_DEG`]) against the gyro `heading`, the words' headings calibrated
+/// by `profile` ([`Profile::heading`]; `decl_rad` where it has no declination).
 fn latency_against(
     heading: &gyro::Trajectory,
     words: &[Word],
@@ -405,10 +405,7 @@ fn latency_against(
     let calibrated: Vec<(f64, f64)> = words
         .iter()
         .filter(|w| w.pitch_rad.abs().max(w.roll_rad.abs()) <= latency::MAX_TILT_DEG.to_radians())
-        .map(|w| {
-            let h = w.heading_rad + decl_rad;
-            (w.t_s, h + profile.compass_map.correction_rad(h))
-        })
+        .map(|w| (w.t_s, profile.heading(w.heading_rad, decl_rad).calibrated_rad))
         .collect();
     latency::estimate(heading, &calibrated)
 }
@@ -423,11 +420,8 @@ pub fn latency_from(
     let bias = profile.gyro_bias_rps();
     let scale = DVec3::from_array(profile.gyro.scale);
     let heading = gyro::heading_trajectory(gyro, words, bias, scale);
-    let decl = profile
-        .declination
-        .as_ref()
-        .map_or(0.0, |d| d.deg.to_radians());
-    latency_against(&heading, words, decl, profile)
+    // Without a declination in the profile, none.
+    latency_against(&heading, words, 0.0, profile)
 }
 
 /// Why the latency curve's files could not be written.

@@ -578,15 +578,13 @@ impl Tracker {
         field: Option<DVec3>,
         from_tcm2: bool,
     ) {
-        let raw_heading = magnetic.heading_rad + self.declination_rad;
+        let heading = self.config.profile.heading(magnetic.heading_rad, self.declination_rad);
         let raw = Tcm2Angles {
-            heading_rad: raw_heading.rem_euclid(std::f64::consts::TAU),
+            heading_rad: heading.raw_rad.rem_euclid(std::f64::consts::TAU),
             ..magnetic
         };
         let cal = Tcm2Angles {
-            heading_rad: (raw_heading
-                + self.config.profile.compass_map.correction_rad(raw_heading))
-            .rem_euclid(std::f64::consts::TAU),
+            heading_rad: heading.calibrated_rad.rem_euclid(std::f64::consts::TAU),
             ..magnetic
         };
         self.raw = Some((t_rx, raw.to_quat()));

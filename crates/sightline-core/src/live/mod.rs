@@ -442,13 +442,12 @@ impl Live {
             Sample::Tcm2(w) => {
                 self.status.compass.saw(t);
                 if let (true, Some(h), Some(r)) = (w.usable, w.heading_rad, w.roll_rad) {
-                    let decl = self.worker_declination();
-                    let true_h = h + decl;
-                    let calibrated = true_h + self.profile.compass_map.correction_rad(true_h);
+                    let declination_rad = self.worker_declination();
+                    let heading = self.profile.heading(h, declination_rad);
                     let shown = if self.mode == Mode::Raw {
-                        true_h
+                        heading.raw_rad
                     } else {
-                        calibrated
+                        heading.calibrated_rad
                     };
                     let w = self.plots.window_s;
                     Plots::push(
