@@ -48,13 +48,72 @@ pub enum ProfileError {
         /// What the system said.
         source: std::io::Error,
     },
-    /// The TOML does not parse or a value is out of range.
+    /// The TOML does not parse, or names a key the profile does not have.
     #[error("{path}: {reason}")]
-    Invalid {
+    Toml {
         /// The file.
         path: String,
-        /// What is wrong (TOML errors name the line and key).
+        /// What the TOML reader said (it names the line and key).
         reason: String,
+    },
+    /// A value out of its range.
+    #[error("{path}: {source}")]
+    Value {
+        /// The file.
+        path: String,
+        /// Which value, and why.
+        source: ValueError,
+    },
+}
+
+/// A profile value out of its range, named by its key.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ValueError {
+    /// An unknown format version.
+    #[error("version = {0}: only version 1 is known")]
+    Version(u32),
+    /// A declination beyond ±180°.
+    #[error("declination.deg = {0}: must lie in ±180")]
+    Declination(f64),
+    /// A bias that is not a number.
+    #[error("gyro.bias_dps[{axis}] = {value}: must be finite")]
+    GyroBias {
+        /// The axis, 0..3.
+        axis: usize,
+        /// Its value.
+        value: f64,
+    },
+    /// A scale that is not positive.
+    #[error("gyro.scale[{axis}] = {value}: must be positive")]
+    GyroScale {
+        /// The axis, 0..3.
+        axis: usize,
+        /// Its value.
+        value: f64,
+    },
+    /// A latency out of range.
+    #[error("latency.compass_ms = {0}: must lie in [0, 1000)")]
+    Latency(f64),
+    /// A map step that does not divide a turn.
+    #[error("compass_map.step_deg = {0}: must divide 360")]
+    MapStep(f64),
+    /// A map of the wrong length.
+    #[error("compass_map.correction_deg has {found} values; step_deg = {step} needs {needed}")]
+    MapLength {
+        /// Values given.
+        found: usize,
+        /// The step.
+        step: f64,
+        /// Values the step needs.
+        needed: usize,
+    },
+    /// A correction beyond ±180°.
+    #[error("compass_map.correction_deg[{index}] = {value}: must lie in ±180")]
+    MapValue {
+        /// Which.
+        index: usize,
+        /// Its value.
+        value: f64,
     },
 }
 
@@ -191,12 +250,14 @@ impl Profile {
 
     /// Parse TOML text; `name` names the source in errors.
     pub fn from_toml(text: &str, name: &str) -> Result<Self, ProfileError> {
-        let invalid = |reason: String| ProfileError::Invalid {
+        let p: Self = toml::from_str(text).map_err(|e| ProfileError::Toml {
             path: name.to_owned(),
-            reason,
-        };
-        let p: Self = toml::from_str(text).map_err(|e| invalid(e.to_string()))?;
-        p.validate().map_err(invalid)?;
+            reason: e.to_string(),
+        })?;
+        p.validate().map_err(|source| ProfileError::Value {
+            path: name.to_owned(),
+            source,
+        })?;
         Ok(p)
     }
 
@@ -226,55 +287,47 @@ impl Profile {
     }
 
     /// Check the values are usable; the error names the key.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ValueError> {
         if self.version != 1 {
-            return Err(format!(
-                "version = {}: only version 1 is known",
-                self.version
-            ));
+            return Err(ValueError::Version(self.version));
         }
         if let Some(d) = &self.declination
             && !(d.deg.is_finite() && d.deg.abs() <= 180.0)
         {
-            return Err(format!("declination.deg = {}: must lie in ±180", d.deg));
+            return Err(ValueError::Declination(d.deg));
         }
-        for (k, b) in self.gyro.bias_dps.iter().enumerate() {
-            if !b.is_finite() {
-                return Err(format!("gyro.bias_dps[{k}] = {b}: must be finite"));
+        for (axis, &value) in self.gyro.bias_dps.iter().enumerate() {
+            if !value.is_finite() {
+                return Err(ValueError::GyroBias { axis, value });
             }
         }
-        for (k, s) in self.gyro.scale.iter().enumerate() {
-            if !(s.is_finite() && *s > 0.0) {
-                return Err(format!("gyro.scale[{k}] = {s}: must be positive"));
+        for (axis, &value) in self.gyro.scale.iter().enumerate() {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(ValueError::GyroScale { axis, value });
             }
         }
         let l = self.latency.compass_ms;
         if !(l.is_finite() && (0.0..1000.0).contains(&l)) {
-            return Err(format!("latency.compass_ms = {l}: must lie in [0, 1000)"));
+            return Err(ValueError::Latency(l));
         }
         let m = &self.compass_map;
         if !m.correction_deg.is_empty() {
             let step = m.step_deg;
             let n = 360.0 / step;
             if !(step > 0.0 && (n - n.round()).abs() < 1e-9) {
-                return Err(format!("compass_map.step_deg = {step}: must divide 360"));
+                return Err(ValueError::MapStep(step));
             }
-            if m.correction_deg.len() != n.round() as usize {
-                return Err(format!(
-                    "compass_map.correction_deg has {} values; step_deg = {step} needs {}",
-                    m.correction_deg.len(),
-                    n.round()
-                ));
+            let needed = n.round() as usize;
+            if m.correction_deg.len() != needed {
+                return Err(ValueError::MapLength {
+                    found: m.correction_deg.len(),
+                    step,
+                    needed,
+                });
             }
-            if let Some((k, c)) = m
-                .correction_deg
-                .iter()
-                .enumerate()
-                .find(|(_, c)| !(c.is_finite() && c.abs() <= 180.0))
-            {
-                return Err(format!(
-                    "compass_map.correction_deg[{k}] = {c}: must lie in ±180"
-                ));
+            let out_of_range = |(_, c): &(usize, &f64)| !(c.is_finite() && c.abs() <= 180.0);
+            if let Some((index, &value)) = m.correction_deg.iter().enumerate().find(out_of_range) {
+                return Err(ValueError::MapValue { index, value });
             }
         }
         Ok(())
@@ -286,9 +339,15 @@ impl Profile {
     /// 0) — then corrected by the compass map.
     #[must_use]
     pub fn heading(&self, magnetic_rad: f64, declination_rad: f64) -> Heading {
-        let decl = self.declination.as_ref().map_or(declination_rad, |d| d.deg.to_radians());
+        let decl = self
+            .declination
+            .as_ref()
+            .map_or(declination_rad, |d| d.deg.to_radians());
         let raw_rad = magnetic_rad + decl;
-        Heading { raw_rad, calibrated_rad: raw_rad + self.compass_map.correction_rad(raw_rad) }
+        Heading {
+            raw_rad,
+            calibrated_rad: raw_rad + self.compass_map.correction_rad(raw_rad),
+        }
     }
 
     /// Gyro bias, rad/s.

@@ -4,6 +4,7 @@
 
 use glam::DVec3;
 
+use super::NotCalibrated;
 use super::Word;
 use crate::attitude::a12;
 
@@ -28,9 +29,9 @@ pub struct BiasEstimate {
 pub fn bias_from_still(
     gyro: &[(f64, DVec3)],
     still: &[(f64, f64)],
-) -> Result<BiasEstimate, String> {
+) -> Result<BiasEstimate, NotCalibrated> {
     if still.is_empty() {
-        return Err("the log has no `still` … `moving` period".into());
+        return Err(NotCalibrated::NoStill);
     }
     let (mut sum, mut sq, mut n, mut duration) = (DVec3::ZERO, DVec3::ZERO, 0u64, 0.0);
     for &(t0, t1) in still {
@@ -55,11 +56,12 @@ pub fn bias_from_sums(
     sum_sq: DVec3,
     n: u64,
     duration_s: f64,
-) -> Result<BiasEstimate, String> {
+) -> Result<BiasEstimate, NotCalibrated> {
     if n < 100 {
-        return Err(format!(
-            "the still periods hold {n} gyro samples after trimming {STILL_TRIM_S} s from each end; at least 100 are needed"
-        ));
+        return Err(NotCalibrated::TooFewStillSamples {
+            samples: n,
+            trim_s: STILL_TRIM_S,
+        });
     }
     let nf = n as f64;
     let mean = sum / nf;
@@ -200,12 +202,9 @@ pub struct ScaleCheck {
 pub fn scale_check(
     heading: &Trajectory,
     turntable: &[(f64, f64, u64)],
-) -> Result<ScaleCheck, String> {
+) -> Result<ScaleCheck, NotCalibrated> {
     if turntable.len() < 2 {
-        return Err(format!(
-            "the log has {} turntable steps; at least 2 are needed",
-            turntable.len()
-        ));
+        return Err(NotCalibrated::TooFewTurntableSteps(turntable.len()));
     }
     let sign = turntable_sign(heading, turntable);
     let mut errors = Vec::new();
@@ -227,7 +226,7 @@ pub fn scale_check(
         max_span = max_span.max(span);
     }
     if errors.is_empty() {
-        return Err("no two turntable steps lie 10–20 s apart".into());
+        return Err(NotCalibrated::NoTurntableSpan);
     }
     let (first, last) = (turntable[0], turntable[turntable.len() - 1]);
     let whole_table = sign * (last.1 - first.1);

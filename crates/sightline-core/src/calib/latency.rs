@@ -12,6 +12,7 @@
 
 use std::fmt::Write as _;
 
+use super::NotCalibrated;
 use super::gyro::Trajectory;
 use crate::attitude::wrap_pi;
 
@@ -50,12 +51,12 @@ pub struct LatencyEstimate {
 
 /// Estimate the latency of compass headings `compass` (receipt time, true heading rad)
 /// against the gyro trajectory `heading`.
-pub fn estimate(heading: &Trajectory, compass: &[(f64, f64)]) -> Result<LatencyEstimate, String> {
+pub fn estimate(
+    heading: &Trajectory,
+    compass: &[(f64, f64)],
+) -> Result<LatencyEstimate, NotCalibrated> {
     if compass.len() < 10 {
-        return Err(format!(
-            "the log has {} usable compass words",
-            compass.len()
-        ));
+        return Err(NotCalibrated::TooFewWords(compass.len()));
     }
     // Cut the words into windows of motion: at most WINDOW_S long, broken where words
     // are missing (E002 stretches), each turning enough by the gyros.
@@ -84,9 +85,10 @@ pub fn estimate(heading: &Trajectory, compass: &[(f64, f64)]) -> Result<LatencyE
         }
     }
     if windows.is_empty() {
-        return Err(format!(
-            "too little heading motion: no {WINDOW_S} s window of compass words turns {MIN_WINDOW_TURN_DEG}° or more (head swings or a turntable sweep give it)"
-        ));
+        return Err(NotCalibrated::TooLittleMotion {
+            window_s: WINDOW_S,
+            turn_deg: MIN_WINDOW_TURN_DEG,
+        });
     }
     // Per window: the compass minus the shifted gyro heading, about its circular mean
     // (no unwrapping needed), squared.
@@ -128,11 +130,10 @@ pub fn estimate(heading: &Trajectory, compass: &[(f64, f64)]) -> Result<LatencyE
             |(bi, bv), (i, &(_, v))| if v < bv { (i, v) } else { (bi, bv) },
         );
     if best == 0 || best == steps {
-        return Err(format!(
-            "the squared difference is least at the edge of the search ({:.0} ms): no latency within 0–{:.0} ms explains the log",
-            curve[best].0 * 1000.0,
-            MAX_SHIFT_S * 1000.0
-        ));
+        return Err(NotCalibrated::EdgeOfSearch {
+            at_ms: curve[best].0 * 1000.0,
+            max_ms: MAX_SHIFT_S * 1000.0,
+        });
     }
     // A parabola through the minimum and its neighbours.
     let (y0, y1, y2) = (curve[best - 1].1, curve[best].1, curve[best + 1].1);
@@ -166,11 +167,10 @@ pub fn estimate(heading: &Trajectory, compass: &[(f64, f64)]) -> Result<LatencyE
         f64::INFINITY
     };
     if sigma_s > MAX_SIGMA_S {
-        return Err(format!(
-            "too little heading motion for the compass noise: the estimate ({:.0} ms) would be uncertain by ±{:.0} ms",
-            latency_s * 1000.0,
-            sigma_s * 1000.0
-        ));
+        return Err(NotCalibrated::Uncertain {
+            latency_ms: latency_s * 1000.0,
+            sigma_ms: sigma_s * 1000.0,
+        });
     }
     Ok(LatencyEstimate {
         latency_s,

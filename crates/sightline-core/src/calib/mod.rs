@@ -222,6 +222,64 @@ impl Collected {
     }
 }
 
+/// Why something could not be calibrated from what was collected (the report's notes
+/// say it after what it is).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum NotCalibrated {
+    /// No still period.
+    #[error("the log has no `still` … `moving` period")]
+    NoStill,
+    /// Still periods too short.
+    #[error(
+        "the still periods hold {samples} gyro samples after trimming {trim_s} s from each end; at least 100 are needed"
+    )]
+    TooFewStillSamples {
+        /// Samples left.
+        samples: u64,
+        /// Trimmed from each end, s.
+        trim_s: f64,
+    },
+    /// Too few turntable steps.
+    #[error("the log has {0} turntable steps; at least 2 are needed")]
+    TooFewTurntableSteps(usize),
+    /// No span for the open-loop check.
+    #[error("no two turntable steps lie 10–20 s apart")]
+    NoTurntableSpan,
+    /// Too few compass words.
+    #[error("the log has {0} usable compass words")]
+    TooFewWords(usize),
+    /// No window turns far enough.
+    #[error(
+        "too little heading motion: no {window_s} s window of compass words turns {turn_deg}° or more (head swings or a turntable sweep give it)"
+    )]
+    TooLittleMotion {
+        /// The window, s.
+        window_s: f64,
+        /// The turn it needs, degrees.
+        turn_deg: f64,
+    },
+    /// The best shift lies at the edge of the search.
+    #[error(
+        "the squared difference is least at the edge of the search ({at_ms:.0} ms): no latency within 0–{max_ms:.0} ms explains the log"
+    )]
+    EdgeOfSearch {
+        /// Where, ms.
+        at_ms: f64,
+        /// The search's end, ms.
+        max_ms: f64,
+    },
+    /// The estimate would be too uncertain.
+    #[error(
+        "too little heading motion for the compass noise: the estimate ({latency_ms:.0} ms) would be uncertain by ±{sigma_ms:.0} ms"
+    )]
+    Uncertain {
+        /// The estimate, ms.
+        latency_ms: f64,
+        /// Its standard error, ms.
+        sigma_ms: f64,
+    },
+}
+
 /// The circular mean of angles, radians; `None` for none.
 #[must_use]
 pub fn circular_mean(angles: impl Iterator<Item = f64>) -> Option<f64> {
@@ -401,11 +459,16 @@ fn latency_against(
     words: &[Word],
     decl_rad: f64,
     profile: &Profile,
-) -> Result<latency::LatencyEstimate, String> {
+) -> Result<latency::LatencyEstimate, NotCalibrated> {
     let calibrated: Vec<(f64, f64)> = words
         .iter()
         .filter(|w| w.pitch_rad.abs().max(w.roll_rad.abs()) <= latency::MAX_TILT_DEG.to_radians())
-        .map(|w| (w.t_s, profile.heading(w.heading_rad, decl_rad).calibrated_rad))
+        .map(|w| {
+            (
+                w.t_s,
+                profile.heading(w.heading_rad, decl_rad).calibrated_rad,
+            )
+        })
         .collect();
     latency::estimate(heading, &calibrated)
 }
@@ -416,7 +479,7 @@ pub fn latency_from(
     gyro: &[(f64, DVec3)],
     words: &[Word],
     profile: &Profile,
-) -> Result<latency::LatencyEstimate, String> {
+) -> Result<latency::LatencyEstimate, NotCalibrated> {
     let bias = profile.gyro_bias_rps();
     let scale = DVec3::from_array(profile.gyro.scale);
     let heading = gyro::heading_trajectory(gyro, words, bias, scale);

@@ -578,7 +578,10 @@ impl Tracker {
         field: Option<DVec3>,
         from_tcm2: bool,
     ) {
-        let heading = self.config.profile.heading(magnetic.heading_rad, self.declination_rad);
+        let heading = self
+            .config
+            .profile
+            .heading(magnetic.heading_rad, self.declination_rad);
         let raw = Tcm2Angles {
             heading_rad: heading.raw_rad.rem_euclid(std::f64::consts::TAU),
             ..magnetic

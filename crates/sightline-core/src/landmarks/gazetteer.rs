@@ -100,7 +100,7 @@ pub fn load_gazetteer_csv(path: &Path) -> Result<(LandmarkSet, Vec<SkippedRow>),
             });
         };
         if let Err(reason) = split {
-            skip("row", reason);
+            skip("row", reason.to_string());
             continue;
         }
         if fields.len() < 3 {
@@ -145,8 +145,17 @@ pub fn load_gazetteer_csv(path: &Path) -> Result<(LandmarkSet, Vec<SkippedRow>),
     Ok((set, skipped))
 }
 
+/// A CSV row that does not split.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+enum CsvError {
+    #[error("unterminated quoted field")]
+    Unterminated,
+    #[error("unexpected {0:?} after a quoted field")]
+    AfterQuote(char),
+}
+
 /// Split one CSV row (RFC 4180 quoting, no embedded newlines) into `out`.
-fn split_csv(row: &str, out: &mut Vec<String>) -> Result<(), String> {
+fn split_csv(row: &str, out: &mut Vec<String>) -> Result<(), CsvError> {
     out.clear();
     let mut chars = row.chars().peekable();
     loop {
@@ -161,7 +170,7 @@ fn split_csv(row: &str, out: &mut Vec<String>) -> Result<(), String> {
                     }
                     Some('"') => break,
                     Some(c) => field.push(c),
-                    None => return Err("unterminated quoted field".into()),
+                    None => return Err(CsvError::Unterminated),
                 }
             }
             match chars.next() {
@@ -170,7 +179,7 @@ fn split_csv(row: &str, out: &mut Vec<String>) -> Result<(), String> {
                     return Ok(());
                 }
                 Some(',') => {}
-                Some(c) => return Err(format!("unexpected {c:?} after a quoted field")),
+                Some(c) => return Err(CsvError::AfterQuote(c)),
             }
         } else {
             loop {

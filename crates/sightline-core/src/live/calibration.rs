@@ -4,6 +4,7 @@
 use std::collections::VecDeque;
 use std::sync::mpsc::{Receiver, TryRecvError, sync_channel};
 
+use super::ActionError;
 use crate::calib::{self, Collected};
 use crate::landmarks::LandmarkSet;
 use crate::profile::Profile;
@@ -91,15 +92,15 @@ impl LiveCalibration {
     }
 
     /// Start a capture at source time `now_s` (one at a time).
-    pub fn start(&mut self, capture: Capture, now_s: f64) -> Result<(), String> {
+    pub fn start(&mut self, capture: Capture, now_s: f64) -> Result<(), ActionError> {
         if self.capture.is_some() {
-            return Err("a capture is already running".into());
+            return Err(ActionError::CaptureRunning);
         }
         match &capture {
             Capture::Bias { .. } => self.event(now_s, "still", ""),
             Capture::Turntable { reading_deg, .. } => {
                 if !reading_deg.is_finite() {
-                    return Err("the turntable reading is not a number".into());
+                    return Err(ActionError::TurntableReading);
                 }
                 self.event(now_s, "turntable", &format!("{reading_deg}"));
             }
@@ -115,7 +116,7 @@ impl LiveCalibration {
         &mut self,
         now_s: f64,
         profile: &Profile,
-    ) -> Option<Result<Profile, String>> {
+    ) -> Option<Result<Profile, ActionError>> {
         let until = match &self.capture {
             Some(
                 Capture::Bias { until_s }
@@ -132,17 +133,15 @@ impl LiveCalibration {
         match capture {
             Capture::Bias { .. } => {
                 let Some(&(t0, t1)) = self.collected.still.last() else {
-                    return Some(Err("no still period was recorded".into()));
+                    return Some(Err(ActionError::NoStillPeriod));
                 };
                 let result = calib::gyro::bias_from_still(&self.collected.gyro, &[(t0, t1)]);
                 Some(match result {
                     Ok(b) => {
                         let spread = b.sigma_rps * (b.samples as f64).sqrt();
-                        if spread.max_element().to_degrees() > STILL_SPREAD_DPS {
-                            Err(format!(
-                                "the rig moved during the capture ({:.2} °/s RMS; hold it still)",
-                                spread.max_element().to_degrees()
-                            ))
+                        let rms_dps = spread.max_element().to_degrees();
+                        if rms_dps > STILL_SPREAD_DPS {
+                            Err(ActionError::Moved { rms_dps })
                         } else {
                             let mut p = profile.clone();
                             p.gyro.bias_dps = b.bias_rps.to_array().map(f64::to_degrees);
@@ -156,7 +155,7 @@ impl LiveCalibration {
                             Ok(p)
                         }
                     }
-                    Err(e) => Err(e),
+                    Err(e) => Err(e.into()),
                 })
             }
             Capture::Turntable { reading_deg, .. } => {
@@ -176,7 +175,7 @@ impl LiveCalibration {
         seconds: f64,
         now_s: f64,
         profile: &Profile,
-    ) -> Result<calib::latency::LatencyEstimate, String> {
+    ) -> Result<calib::latency::LatencyEstimate, calib::NotCalibrated> {
         let c = &self.collected;
         let from = now_s - seconds;
         let g = c.gyro.partition_point(|s| s.0 < from);
@@ -186,9 +185,9 @@ impl LiveCalibration {
 
     /// Calibrate from everything collected, on a thread of its own (it may take a
     /// second); [`LiveCalibration::poll_result`] picks the result up.
-    pub fn calibrate_in_background(&mut self, site: &LandmarkSet) -> Result<(), String> {
+    pub fn calibrate_in_background(&mut self, site: &LandmarkSet) -> Result<(), ActionError> {
         if self.running.is_some() {
-            return Err("a calibration is already running".into());
+            return Err(ActionError::CalibrationRunning);
         }
         let mut collected = self.collected.clone();
         collected.finish();
@@ -200,7 +199,7 @@ impl LiveCalibration {
                 let result = calib::calibrate(&collected, Some(&site), &calib::Options::default());
                 let _ = tx.send(result);
             })
-            .map_err(|e| e.to_string())?;
+            .map_err(ActionError::Thread)?;
         self.running = Some(rx);
         Ok(())
     }

@@ -52,6 +52,47 @@ pub enum LiveError {
     Worker(std::io::Error),
 }
 
+/// Why something asked of a running session did not happen (the panel says it).
+#[derive(Debug, thiserror::Error)]
+pub enum ActionError {
+    /// One capture at a time.
+    #[error("a capture is already running")]
+    CaptureRunning,
+    /// A turntable reading that is not a number.
+    #[error("the turntable reading is not a number")]
+    TurntableReading,
+    /// Nothing in view to take a sighting of.
+    #[error("no landmark in view to sight")]
+    NoLandmarkInView,
+    /// A bias capture without its still period.
+    #[error("no still period was recorded")]
+    NoStillPeriod,
+    /// The rig turned during a bias capture.
+    #[error("the rig moved during the capture ({rms_dps:.2} °/s RMS; hold it still)")]
+    Moved {
+        /// How much it turned, °/s RMS about the mean.
+        rms_dps: f64,
+    },
+    /// What was collected does not calibrate it.
+    #[error(transparent)]
+    NotCalibrated(#[from] calib::NotCalibrated),
+    /// One background calibration at a time.
+    #[error("a calibration is already running")]
+    CalibrationRunning,
+    /// The calibration's thread did not start.
+    #[error("starting the calibration thread: {0}")]
+    Thread(std::io::Error),
+    /// The worker's command queue is full.
+    #[error("the fusion worker is busy; try again")]
+    Busy,
+    /// A profile that could not be read, written or used.
+    #[error(transparent)]
+    Profile(#[from] crate::profile::ProfileError),
+    /// A profile value out of its range.
+    #[error(transparent)]
+    Value(#[from] crate::profile::ValueError),
+}
+
 /// Where samples come from.
 #[derive(Clone, Debug, PartialEq)]
 pub enum SourceSpec {
@@ -350,38 +391,36 @@ impl Live {
     }
 
     /// Apply a profile (validated first).
-    pub fn set_profile(&mut self, profile: Profile) -> Result<(), String> {
+    pub fn set_profile(&mut self, profile: Profile) -> Result<(), ActionError> {
         profile.validate()?;
-        if self
+        if !self
             .worker
             .send(Command::SetProfile(Box::new(profile.clone())))
         {
-            self.profile = profile;
-            Ok(())
-        } else {
-            Err("the fusion worker is busy; try again".into())
+            return Err(ActionError::Busy);
         }
+        self.profile = profile;
+        Ok(())
     }
 
     /// Save the profile in force.
-    pub fn save_profile(&self, path: &Path) -> Result<(), String> {
-        self.profile.save(path).map_err(|e| e.to_string())
+    pub fn save_profile(&self, path: &Path) -> Result<(), ActionError> {
+        Ok(self.profile.save(path)?)
     }
 
     /// Load and apply a profile.
-    pub fn load_profile(&mut self, path: &Path) -> Result<(), String> {
-        let p = Profile::load(path).map_err(|e| e.to_string())?;
-        self.set_profile(p)
+    pub fn load_profile(&mut self, path: &Path) -> Result<(), ActionError> {
+        self.set_profile(Profile::load(path)?)
     }
 
     /// Start a live-calibration capture now.
-    pub fn start_capture(&mut self, capture: Capture) -> Result<(), String> {
+    pub fn start_capture(&mut self, capture: Capture) -> Result<(), ActionError> {
         let now = self.now_s;
         self.calibration.start(capture, now)
     }
 
     /// Estimate the latency from the last `seconds` and apply it.
-    pub fn latency_from_last(&mut self, seconds: f64) -> Result<String, String> {
+    pub fn latency_from_last(&mut self, seconds: f64) -> Result<String, ActionError> {
         let l = self
             .calibration
             .latency(seconds, self.now_s, &self.profile)?;

@@ -9,7 +9,7 @@ use crate::pacing::FrameStats;
 use sightline_core::camera::Camera;
 use sightline_core::fusion::Mode;
 use sightline_core::landmarks::LandmarkDb;
-use sightline_core::live::{BIAS_CAPTURE_S, Capture, Live, REST_CAPTURE_S};
+use sightline_core::live::{ActionError, BIAS_CAPTURE_S, Capture, Live, REST_CAPTURE_S};
 use sightline_render::overlay::{HudText, LabelRecord};
 use sightline_render::scene::Scene;
 
@@ -147,7 +147,7 @@ impl Viewer {
     /// (screenshot, fullscreen, quit); the outcome is in the panel's messages.
     pub fn act(&mut self, action: &UiAction, width: u32, height: u32) -> bool {
         let live = &mut self.live;
-        let result: Result<Option<String>, String> = match action {
+        let result: Result<Option<String>, ActionError> = match action {
             UiAction::SetMode(m) => {
                 live.set_mode(*m);
                 Ok(None)
@@ -183,7 +183,7 @@ impl Viewer {
                         live.start_capture(Capture::Sighting { id, until_s })
                             .map(|()| None)
                     }
-                    None => Err("no landmark in view to sight".into()),
+                    None => Err(ActionError::NoLandmarkInView),
                 }
             }
             UiAction::LatencyFromLast(s) => live.latency_from_last(*s).map(|_| None),
