@@ -312,13 +312,17 @@ fn live_calibration_from_a_calibration_run_finds_the_rigs_latency_and_bias() {
     let (path, mut live) = fast_log(Scenario::Calibration, 5, None);
     // The calibration scenario is about 300 s: under 5 s at 64×.
     let deadline = Instant::now() + Duration::from_mins(1);
-    while !live.worker_counts().3 {
+    while !live.worker_counts().ended {
         assert!(Instant::now() < deadline, "the log did not finish");
         live.poll();
         std::thread::sleep(Duration::from_millis(10));
     }
     live.poll();
-    assert_eq!(live.worker_counts().2, 0, "the tap dropped samples");
+    assert_eq!(
+        live.worker_counts().tap_dropped,
+        0,
+        "the tap dropped samples"
+    );
     let site = live.site.clone();
     live.calibration
         .calibrate_in_background(&site)

@@ -18,6 +18,7 @@
 
 use super::gyro::{Trajectory, turntable_sign};
 use super::{Collected, circular_mean};
+use super::{Sighting, TurntableStep};
 use crate::attitude::wrap_pi;
 use crate::geo::{Geodetic, LocalNed, STANDARD_REFRACTION_K};
 use crate::landmarks::LandmarkSet;
@@ -226,7 +227,12 @@ pub fn estimate_map(
     let sign = turntable_sign(heading, &c.turntable);
     let mut steps = Vec::new();
     let mut unusable = 0;
-    for &(t, reading, _) in &c.turntable {
+    for &TurntableStep {
+        t_s: t,
+        reading_deg: reading,
+        ..
+    } in &c.turntable
+    {
         match measured_heading(
             c,
             heading,
@@ -294,7 +300,7 @@ pub fn estimate_map(
             ),
             (Some(site), Some(eye)) => {
                 let frame = LocalNed::new(eye);
-                for (t, id, line) in &c.sightings {
+                for Sighting { t_s: t, id, line } in &c.sightings {
                     let Some(l) = site.landmarks.iter().find(|l| &l.id == id) else {
                         notes.push(format!(
                             "sighting of {id:?} (line {line}) skipped: no such landmark in {}",

@@ -5,8 +5,9 @@
 use glam::DVec3;
 
 use super::NotCalibrated;
-use super::Word;
+use super::{StillPeriod, TurntableStep, Word};
 use crate::attitude::a12;
+use crate::sensors::GyroSample;
 
 /// Time trimmed from each end of a still period, s: the rig settles after `still` and
 /// may start to move before `moving`.
@@ -27,21 +28,25 @@ pub struct BiasEstimate {
 
 /// The mean gyro rate over the still periods (each trimmed by [`STILL_TRIM_S`]).
 pub fn bias_from_still(
-    gyro: &[(f64, DVec3)],
-    still: &[(f64, f64)],
+    gyro: &[GyroSample],
+    still: &[StillPeriod],
 ) -> Result<BiasEstimate, NotCalibrated> {
     if still.is_empty() {
         return Err(NotCalibrated::NoStill);
     }
     let (mut sum, mut sq, mut n, mut duration) = (DVec3::ZERO, DVec3::ZERO, 0u64, 0.0);
-    for &(t0, t1) in still {
-        let (a, b) = (t0 + STILL_TRIM_S, t1 - STILL_TRIM_S);
+    for p in still {
+        let (a, b) = (p.start_s + STILL_TRIM_S, p.end_s - STILL_TRIM_S);
         if b <= a {
             continue;
         }
         duration += b - a;
-        let start = gyro.partition_point(|g| g.0 < a);
-        for &(_, w) in gyro[start..].iter().take_while(|g| g.0 <= b) {
+        let start = gyro.partition_point(|g| g.t_s < a);
+        for w in gyro[start..]
+            .iter()
+            .take_while(|g| g.t_s <= b)
+            .map(|g| g.rate_rps)
+        {
             sum += w;
             sq += w * w;
             n += 1;
@@ -133,7 +138,7 @@ pub const PRIOR_LATENCY_S: f64 = 0.092;
 /// word received [`PRIOR_LATENCY_S`] later; level before the first).
 #[must_use]
 pub fn heading_trajectory(
-    gyro: &[(f64, DVec3)],
+    gyro: &[GyroSample],
     words: &[Word],
     bias_rps: DVec3,
     scale: DVec3,
@@ -147,7 +152,11 @@ pub fn heading_trajectory(
     let (mut roll, mut pitch) = (0.0, 0.0);
     let mut h = 0.0;
     let mut prev: Option<(f64, f64)> = None;
-    for &(t, raw) in gyro {
+    for &GyroSample {
+        t_s: t,
+        rate_rps: raw,
+    } in gyro
+    {
         while w < words.len() && words[w].t_s <= t + PRIOR_LATENCY_S {
             roll = words[w].roll_rad;
             pitch = words[w].pitch_rad;
@@ -169,11 +178,12 @@ pub fn heading_trajectory(
 
 /// Which way the turntable's readings run: +1 clockwise (with heading), −1 against.
 #[must_use]
-pub fn turntable_sign(heading: &Trajectory, turntable: &[(f64, f64, u64)]) -> f64 {
+pub fn turntable_sign(heading: &Trajectory, turntable: &[TurntableStep]) -> f64 {
     let mut dot = 0.0;
     for pair in turntable.windows(2) {
-        if let (Some(a), Some(b)) = (heading.heading_at(pair[0].0), heading.heading_at(pair[1].0)) {
-            dot += (b - a) * (pair[1].1 - pair[0].1);
+        let (p, q) = (&pair[0], &pair[1]);
+        if let (Some(a), Some(b)) = (heading.heading_at(p.t_s), heading.heading_at(q.t_s)) {
+            dot += (b - a) * (q.reading_deg - p.reading_deg);
         }
     }
     if dot < 0.0 { -1.0 } else { 1.0 }
@@ -201,7 +211,7 @@ pub struct ScaleCheck {
 /// with the table's readings.
 pub fn scale_check(
     heading: &Trajectory,
-    turntable: &[(f64, f64, u64)],
+    turntable: &[TurntableStep],
 ) -> Result<ScaleCheck, NotCalibrated> {
     if turntable.len() < 2 {
         return Err(NotCalibrated::TooFewTurntableSteps(turntable.len()));
@@ -210,17 +220,17 @@ pub fn scale_check(
     let mut errors = Vec::new();
     let (mut min_span, mut max_span) = (f64::MAX, 0.0f64);
     for (k, a) in turntable.iter().enumerate() {
-        let Some(b) = turntable[k + 1..].iter().find(|b| b.0 - a.0 >= 10.0) else {
+        let Some(b) = turntable[k + 1..].iter().find(|b| b.t_s - a.t_s >= 10.0) else {
             break;
         };
-        let span = b.0 - a.0;
+        let span = b.t_s - a.t_s;
         if span > 20.0 {
             continue;
         }
-        let (Some(ha), Some(hb)) = (heading.heading_at(a.0), heading.heading_at(b.0)) else {
+        let (Some(ha), Some(hb)) = (heading.heading_at(a.t_s), heading.heading_at(b.t_s)) else {
             continue;
         };
-        let table = sign * (b.1 - a.1);
+        let table = sign * (b.reading_deg - a.reading_deg);
         errors.push((hb - ha).to_degrees() - table);
         min_span = min_span.min(span);
         max_span = max_span.max(span);
@@ -229,8 +239,8 @@ pub fn scale_check(
         return Err(NotCalibrated::NoTurntableSpan);
     }
     let (first, last) = (turntable[0], turntable[turntable.len() - 1]);
-    let whole_table = sign * (last.1 - first.1);
-    let whole_gyro = match (heading.heading_at(first.0), heading.heading_at(last.0)) {
+    let whole_table = sign * (last.reading_deg - first.reading_deg);
+    let whole_gyro = match (heading.heading_at(first.t_s), heading.heading_at(last.t_s)) {
         (Some(a), Some(b)) => (b - a).to_degrees(),
         _ => f64::NAN,
     };

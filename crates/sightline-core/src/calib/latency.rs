@@ -45,8 +45,8 @@ pub struct LatencyEstimate {
     pub words: usize,
     /// Windows of motion used.
     pub windows: usize,
-    /// The curve: (shift s, mean squared difference deg²), as the paper's Figure 7.
-    pub curve: Vec<(f64, f64)>,
+    /// The curve, as the paper's Figure 7.
+    pub curve: Vec<CurvePoint>,
 }
 
 /// Estimate the latency of compass headings `compass` (receipt time, true heading rad)
@@ -118,32 +118,41 @@ pub fn estimate(
         }
     };
     let steps = (MAX_SHIFT_S / STEP_S).round() as usize;
-    let curve: Vec<(f64, f64)> = (0..=steps)
+    let curve: Vec<CurvePoint> = (0..=steps)
         .map(|k| {
-            let s = k as f64 * STEP_S;
-            (s, cost(s).to_degrees().to_degrees())
+            let shift_s = k as f64 * STEP_S;
+            CurvePoint {
+                shift_s,
+                mean_sq_deg2: cost(shift_s).to_degrees().to_degrees(),
+            }
         })
         .collect();
-    let (best, _) =
-        curve.iter().enumerate().fold(
-            (0, f64::INFINITY),
-            |(bi, bv), (i, &(_, v))| if v < bv { (i, v) } else { (bi, bv) },
-        );
+    let (best, _) = curve
+        .iter()
+        .enumerate()
+        .fold((0, f64::INFINITY), |(bi, bv), (i, p)| {
+            if p.mean_sq_deg2 < bv {
+                (i, p.mean_sq_deg2)
+            } else {
+                (bi, bv)
+            }
+        });
     if best == 0 || best == steps {
         return Err(NotCalibrated::EdgeOfSearch {
-            at_ms: curve[best].0 * 1000.0,
+            at_ms: curve[best].shift_s * 1000.0,
             max_ms: MAX_SHIFT_S * 1000.0,
         });
     }
     // A parabola through the minimum and its neighbours.
-    let (y0, y1, y2) = (curve[best - 1].1, curve[best].1, curve[best + 1].1);
+    let y = |k: usize| curve[k].mean_sq_deg2;
+    let (y0, y1, y2) = (y(best - 1), y(best), y(best + 1));
     let denom = y0 - 2.0 * y1 + y2;
     let offset = if denom > 0.0 {
         0.5 * (y0 - y2) / denom
     } else {
         0.0
     };
-    let latency_s = curve[best].0 + offset.clamp(-1.0, 1.0) * STEP_S;
+    let latency_s = curve[best].shift_s + offset.clamp(-1.0, 1.0) * STEP_S;
     let residual_var = cost(latency_s);
     // σ_τ from the heading rates at the compared words, about each window's mean (a
     // steady turn only moves the window's offset, which is removed).
@@ -182,12 +191,25 @@ pub fn estimate(
     })
 }
 
+/// One point of the latency curve.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CurvePoint {
+    /// The shift of the gyro heading, s.
+    pub shift_s: f64,
+    /// The mean squared difference of compass and shifted gyro heading, deg².
+    pub mean_sq_deg2: f64,
+}
+
 /// The curve as a PNG, as the paper's Figure 7, its minimum marked.
 pub fn write_curve_png(
     path: &std::path::Path,
     l: &LatencyEstimate,
 ) -> Result<(), crate::plot::PlotError> {
-    let curve: Vec<(f64, f64)> = l.curve.iter().map(|(s, c)| (s * 1000.0, *c)).collect();
+    let curve: Vec<(f64, f64)> = l
+        .curve
+        .iter()
+        .map(|p| (p.shift_s * 1000.0, p.mean_sq_deg2))
+        .collect();
     let chart = crate::plot::Chart {
         title: "Compass latency against the gyros (Azuma et al. 1999, Figure 7)",
         x_label: "shift of the gyro heading, ms",
@@ -208,10 +230,10 @@ pub fn write_curve_png(
 
 /// The curve as CSV: `shift_ms,mean_sq_diff_deg2`.
 #[must_use]
-pub fn curve_csv(curve: &[(f64, f64)]) -> String {
+pub fn curve_csv(curve: &[CurvePoint]) -> String {
     let mut s = String::from("shift_ms,mean_sq_diff_deg2\n");
-    for (shift, cost) in curve {
-        let _ = writeln!(s, "{:.1},{cost:.6}", shift * 1000.0);
+    for p in curve {
+        let _ = writeln!(s, "{:.1},{:.6}", p.shift_s * 1000.0, p.mean_sq_deg2);
     }
     s
 }

@@ -24,6 +24,7 @@ use crate::geo::{CalendarDate, Ecef, Geodetic};
 use crate::landmarks::LandmarkSet;
 use crate::profile::{Declination, Gyro, Profile};
 use crate::progress::Progress;
+use crate::sensors::GyroSample;
 use crate::sensors::Sample;
 use crate::sensors::codec::PayloadError;
 use crate::sensors::log::LogError;
@@ -45,21 +46,52 @@ pub struct Word {
     pub roll_rad: f64,
 }
 
+/// A `still` … `moving` period: the rig held still (the gyro bias).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StillPeriod {
+    /// Its `still` event, s.
+    pub start_s: f64,
+    /// Its `moving` event (or the end of the input), s.
+    pub end_s: f64,
+}
+
+/// A `turntable <deg>` event: the rig now rests level on the turntable at a reading.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TurntableStep {
+    /// When, s.
+    pub t_s: f64,
+    /// The table's reading, degrees (its zero is not north).
+    pub reading_deg: f64,
+    /// The log's line, for the report.
+    pub line: u64,
+}
+
+/// A `sighting <id>` event: the line of sight is now on a landmark.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Sighting {
+    /// When, s.
+    pub t_s: f64,
+    /// The landmark's id in the landmark file.
+    pub id: String,
+    /// The log's line, for the report.
+    pub line: u64,
+}
+
 /// What one pass over a log collects for calibration.
 #[derive(Clone, Debug, Default)]
 pub struct Collected {
-    /// Raw gyro samples: time, rate (rad/s).
-    pub gyro: Vec<(f64, DVec3)>,
+    /// Raw gyro samples.
+    pub gyro: Vec<GyroSample>,
     /// Usable compass words.
     pub words: Vec<Word>,
     /// Compass words skipped (E002/E004, missing fields).
     pub words_skipped: u64,
-    /// `still` … `moving` periods, s.
-    pub still: Vec<(f64, f64)>,
-    /// `turntable <deg>` events: time, reading (degrees), log line.
-    pub turntable: Vec<(f64, f64, u64)>,
+    /// `still` … `moving` periods.
+    pub still: Vec<StillPeriod>,
+    /// `turntable <deg>` events.
+    pub turntable: Vec<TurntableStep>,
     /// `sighting <id>` events: time, landmark id, log line.
-    pub sightings: Vec<(f64, String, u64)>,
+    pub sightings: Vec<Sighting>,
     /// Times of all events (they bound the rest after a turntable step or a sighting).
     pub event_times: Vec<f64>,
     /// Sum of GPS fixes in ECEF and their count.
@@ -135,7 +167,10 @@ impl Collected {
         match sample {
             Sample::Gyro(g) => {
                 if self.gyro.len() < MAX_GYRO_SAMPLES {
-                    self.gyro.push((t, g.rate_rps));
+                    self.gyro.push(GyroSample {
+                        t_s: t,
+                        rate_rps: g.rate_rps,
+                    });
                 } else {
                     self.gyro_truncated = true;
                 }
@@ -167,11 +202,20 @@ impl Collected {
                     "still" => self.still_since = Some(t),
                     "moving" => {
                         if let Some(t0) = self.still_since.take() {
-                            self.still.push((t0, t));
+                            self.still.push(StillPeriod {
+                                start_s: t0,
+                                end_s: t,
+                            });
                         }
                     }
                     "turntable" => match e.args.trim().parse::<f64>() {
-                        Ok(deg) if deg.is_finite() => self.turntable.push((t, deg, line)),
+                        Ok(deg) if deg.is_finite() => {
+                            self.turntable.push(TurntableStep {
+                                t_s: t,
+                                reading_deg: deg,
+                                line,
+                            });
+                        }
                         _ => {
                             self.bad_lines += 1;
                             on_error(&LogError::Line {
@@ -185,7 +229,10 @@ impl Collected {
                             });
                         }
                     },
-                    "sighting" => self.sightings.push((t, e.args.trim().to_owned(), line)),
+                    "sighting" => {
+                        let id = e.args.trim().to_owned();
+                        self.sightings.push(Sighting { t_s: t, id, line });
+                    }
                     _ => {}
                 }
             }
@@ -196,14 +243,17 @@ impl Collected {
     /// The end of the input: a still period still open ends with it.
     pub fn finish(&mut self) {
         if let Some(t0) = self.still_since.take() {
-            self.still.push((t0, self.last_t_s));
+            self.still.push(StillPeriod {
+                start_s: t0,
+                end_s: self.last_t_s,
+            });
         }
     }
 
     /// Forget gyro samples and compass words before `t_s` (a live window); events,
     /// fixes and counts are kept.
     pub fn forget_before(&mut self, t_s: f64) {
-        let g = self.gyro.partition_point(|s| s.0 < t_s);
+        let g = self.gyro.partition_point(|s| s.t_s < t_s);
         self.gyro.drain(..g);
         let w = self.words.partition_point(|s| s.t_s < t_s);
         self.words.drain(..w);
@@ -313,6 +363,15 @@ impl Default for Options {
     }
 }
 
+/// The declination calibration found, and where from.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DeclinationFound {
+    /// True heading = magnetic heading + this, radians.
+    pub rad: f64,
+    /// Given, or WMM's at the mean fix on the log's date.
+    pub source: String,
+}
+
 /// Everything calibration found, and what it could not calibrate and why.
 #[derive(Clone, Debug, Default)]
 pub struct Report {
@@ -321,7 +380,7 @@ pub struct Report {
     /// The open-loop check over turntable steps.
     pub scale_check: Option<gyro::ScaleCheck>,
     /// The declination and where it came from.
-    pub declination: Option<(f64, String)>,
+    pub declination: Option<DeclinationFound>,
     /// The latency estimate and its curve.
     pub latency: Option<latency::LatencyEstimate>,
     /// The compass map and the sightings.
@@ -368,13 +427,16 @@ pub fn calibrate(
     // Declination.
     let position = collected.position();
     let decl = if let Some(d) = options.declination_deg {
-        Some((d.to_radians(), "given".to_owned()))
+        Some(DeclinationFound {
+            rad: d.to_radians(),
+            source: "given".to_owned(),
+        })
     } else if let Some(p) = position {
         let date = collected.date.unwrap_or(options.date);
         match crate::geo::declination_rad(&p, date) {
-            Ok(d) => Some((
-                d,
-                format!(
+            Ok(rad) => Some(DeclinationFound {
+                rad,
+                source: format!(
                     "WMM at the mean of {} GPS fixes ({:.5}°, {:.5}°), {}-{:03}",
                     collected.fixes,
                     p.lat_deg(),
@@ -382,7 +444,7 @@ pub fn calibrate(
                     date.year,
                     date.ordinal_day
                 ),
-            )),
+            }),
             Err(e) => {
                 report
                     .notes
@@ -397,10 +459,10 @@ pub fn calibrate(
         );
         None
     };
-    let decl_rad = decl.as_ref().map_or(0.0, |d| d.0);
-    if let Some((d, _)) = &decl {
+    let decl_rad = decl.as_ref().map_or(0.0, |d| d.rad);
+    if let Some(d) = &decl {
         profile.declination = Some(Declination {
-            deg: d.to_degrees(),
+            deg: d.rad.to_degrees(),
         });
     }
     report.declination = decl;
@@ -476,7 +538,7 @@ fn latency_against(
 /// The compass latency from `gyro` samples and `words` alone (the viewer's "latency
 /// from the last N seconds"), with `profile`'s bias, scale, declination and map.
 pub fn latency_from(
-    gyro: &[(f64, DVec3)],
+    gyro: &[GyroSample],
     words: &[Word],
     profile: &Profile,
 ) -> Result<latency::LatencyEstimate, NotCalibrated> {
@@ -623,7 +685,12 @@ impl std::fmt::Display for Report {
             )?;
         }
         match &self.declination {
-            Some((d, source)) => writeln!(f, "  declination: {:+.2}° ({source})", d.to_degrees())?,
+            Some(d) => writeln!(
+                f,
+                "  declination: {:+.2}° ({})",
+                d.rad.to_degrees(),
+                d.source
+            )?,
             None => writeln!(f, "  declination: not calibrated")?,
         }
         match &self.latency {

@@ -85,7 +85,7 @@ impl LiveCalibration {
             .collected
             .gyro
             .first()
-            .is_some_and(|g| g.0 < t_s - CALIBRATION_WINDOW_S - 60.0)
+            .is_some_and(|g| g.t_s < t_s - CALIBRATION_WINDOW_S - 60.0)
         {
             self.collected.forget_before(t_s - CALIBRATION_WINDOW_S);
         }
@@ -132,10 +132,10 @@ impl LiveCalibration {
         self.event(now_s, "moving", "");
         match capture {
             Capture::Bias { .. } => {
-                let Some(&(t0, t1)) = self.collected.still.last() else {
+                let Some(&period) = self.collected.still.last() else {
                     return Some(Err(ActionError::NoStillPeriod));
                 };
-                let result = calib::gyro::bias_from_still(&self.collected.gyro, &[(t0, t1)]);
+                let result = calib::gyro::bias_from_still(&self.collected.gyro, &[period]);
                 Some(match result {
                     Ok(b) => {
                         let spread = b.sigma_rps * (b.samples as f64).sqrt();
@@ -178,7 +178,7 @@ impl LiveCalibration {
     ) -> Result<calib::latency::LatencyEstimate, calib::NotCalibrated> {
         let c = &self.collected;
         let from = now_s - seconds;
-        let g = c.gyro.partition_point(|s| s.0 < from);
+        let g = c.gyro.partition_point(|s| s.t_s < from);
         let w = c.words.partition_point(|s| s.t_s < from);
         calib::latency_from(&c.gyro[g..], &c.words[w..], profile)
     }

@@ -213,6 +213,19 @@ impl Truth {
     }
 }
 
+/// The fusion worker's counters, as the panel shows them.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct WorkerCounts {
+    /// Samples taken from the source.
+    pub samples: u64,
+    /// Records the source could not decode.
+    pub source_errors: u64,
+    /// Samples the tap dropped because the panel fell behind.
+    pub tap_dropped: u64,
+    /// Whether the source has ended.
+    pub ended: bool,
+}
+
 /// Everything one display frame needs from the session.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DisplayPose {
@@ -352,17 +365,17 @@ impl Live {
         !matches!(self.truth, Truth::None)
     }
 
-    /// The worker's counters: samples, source errors, tap drops, and whether it ended.
+    /// The worker's counters now.
     #[must_use]
-    pub fn worker_counts(&self) -> (u64, u64, u64, bool) {
+    pub fn worker_counts(&self) -> WorkerCounts {
         use std::sync::atomic::Ordering::Relaxed;
         let s = self.worker.stats();
-        (
-            s.samples.load(Relaxed),
-            s.source_errors.load(Relaxed),
-            s.tap_dropped.load(Relaxed),
-            s.ended.load(Relaxed),
-        )
+        WorkerCounts {
+            samples: s.samples.load(Relaxed),
+            source_errors: s.source_errors.load(Relaxed),
+            tap_dropped: s.tap_dropped.load(Relaxed),
+            ended: s.ended.load(Relaxed),
+        }
     }
 
     /// Show another mode.
@@ -533,7 +546,7 @@ impl Live {
             .playback
             .as_ref()
             .map_or((false, 1.0), |p| (p.paused(), p.speed()));
-        let ended = self.worker_counts().3;
+        let ended = self.worker_counts().ended;
         let t_display_s = if !e.t_s.is_finite() {
             self.now_s
         } else if paused || ended {

@@ -417,7 +417,8 @@ fn sensors_ui(ui: &mut egui::Ui, live: &Live) {
     if let Some(f) = &st.last_fix {
         ui.label(RichText::new(format!("fix: {f}")).small());
     }
-    let (samples, errors, dropped, ended) = live.worker_counts();
+    let c = live.worker_counts();
+    let (samples, errors, dropped, ended) = (c.samples, c.source_errors, c.tap_dropped, c.ended);
     ui.label(format!(
         "worker: {samples} samples, {errors} bad records, {} unusable words, {} refused samples{}{}",
         st.compass_unusable,
