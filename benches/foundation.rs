@@ -140,7 +140,10 @@ fn layout(c: &mut Criterion) {
 fn queries(c: &mut Criterion) {
     let gazetteer =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/places/cities1000.csv.gz");
-    let (places, _) = landmarks::load_gazetteer_csv(&gazetteer).expect("the shared gazetteer");
+    let Ok((places, _)) = landmarks::load_gazetteer_csv(&gazetteer) else {
+        eprintln!("{}: not found; the gazetteer queries skipped", gazetteer.display());
+        return;
+    };
     let places = places.landmarks;
     let db = LandmarkDb::new(places);
     let index = db.index();

@@ -63,7 +63,10 @@ fn read(c: &mut Criterion) {
     g.finish();
     let broad = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../shared/data/broad/02_undisturbed_slow_rotation_B.imu.log.gz");
-    let mut log = LogReader::open(&broad).expect("the shared BROAD log");
+    let Ok(mut log) = LogReader::open(&broad) else {
+        eprintln!("{}: not found; the BROAD log benchmark skipped", broad.display());
+        return;
+    };
     let mut records = 0;
     while let Some(r) = log.next_record() {
         r.expect("well formed");

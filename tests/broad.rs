@@ -9,6 +9,8 @@
 
 use std::path::{Path, PathBuf};
 
+mod support;
+
 use sightline_core::fusion::replay::{ReplayOptions, replay};
 use sightline_core::fusion::{DeclinationSource, FilterKind, Mode, TrackerConfig};
 use sightline_core::profile::Profile;
@@ -20,8 +22,9 @@ const TRIALS: [&str; 4] = [
     "34_disturbed_attached_magnet_3cm",
 ];
 
-fn trial(name: &str, kind: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../shared/data/broad/{name}.{kind}.log.gz"))
+/// The trial's log, or `None` (and a line saying what `test` skips) without the data.
+fn trial(test: &str, name: &str, kind: &str) -> Option<PathBuf> {
+    support::shared_data(test, &format!("broad/{name}.{kind}.log.gz"))
 }
 
 /// Total RMSE, degrees, over `movement 1`.
@@ -51,9 +54,12 @@ fn total_rmse(log: &Path, mode: Mode, filter: FilterKind, latency_ms: f64) -> f6
 
 #[test]
 fn stabilized_beats_raw_and_latency_compensation_beats_none() {
+    let test = "stabilized_beats_raw_and_latency_compensation_beats_none";
     let (mut compensated, mut uncompensated) = (0.0, 0.0);
     for name in TRIALS {
-        let log = trial(name, "tcm2");
+        let Some(log) = trial(test, name, "tcm2") else {
+            return;
+        };
         let raw = total_rmse(&log, Mode::Raw, FilterKind::Paper, 92.0);
         let paper = total_rmse(&log, Mode::Stabilized, FilterKind::Paper, 92.0);
         let paper_late = total_rmse(&log, Mode::Stabilized, FilterKind::Paper, 0.0);
@@ -76,9 +82,12 @@ fn stabilized_beats_raw_and_latency_compensation_beats_none() {
 
 #[test]
 fn our_filter_is_within_ten_percent_of_vqf_on_nine_axis_data() {
+    let test = "our_filter_is_within_ten_percent_of_vqf_on_nine_axis_data";
     let (mut ours, mut vqf) = (0.0, 0.0);
     for name in TRIALS {
-        let log = trial(name, "imu");
+        let Some(log) = trial(test, name, "imu") else {
+            return;
+        };
         let r = total_rmse(&log, Mode::Stabilized, FilterKind::Robust, 0.0);
         let v = total_rmse(&log, Mode::Stabilized, FilterKind::Vqf, 0.0);
         eprintln!("{name}: robust {r:.2}°, VQF {v:.2}°");

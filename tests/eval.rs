@@ -1,6 +1,8 @@
 //! `sightline eval`: the paper's three-mode comparison on the simulated rig with its
 //! calibration applied, the JSON schema, the plots, and BROAD's metric on BROAD.
 
+mod support;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -144,8 +146,12 @@ fn plots_are_written() {
 
 #[test]
 fn broad_logs_get_broads_metric_and_no_registration_error() {
-    let log = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data/broad/12_undisturbed_slow_translation_C.imu.log.gz");
+    let test = "broad_logs_get_broads_metric_and_no_registration_error";
+    let Some(log) =
+        support::shared_data(test, "broad/12_undisturbed_slow_translation_C.imu.log.gz")
+    else {
+        return;
+    };
     let j = eval_json(&log, &[]);
     for r in j["runs"].as_array().expect("runs") {
         assert!(

@@ -1,6 +1,8 @@
 //! Landmark files and gazetteers: the bundled sites load, bad files fail whole with an
 //! error naming the file, the line, the feature and the field.
 
+mod support;
+
 use std::path::Path;
 
 use sightline_core::landmarks::{self, LandmarkClass, LandmarkError, parse_geojson};
@@ -250,8 +252,10 @@ fn ids_default_to_slugs_and_stay_unique() {
 
 #[test]
 fn the_real_gazetteer_imports_every_place() {
-    let path =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/places/cities1000.csv.gz");
+    let test = "the_real_gazetteer_imports_every_place";
+    let Some(path) = support::shared_data(test, "places/cities1000.csv.gz") else {
+        return;
+    };
     let (set, skipped) = landmarks::load_gazetteer_csv(&path).expect("imports");
     // ../shared/data/places/README.md: 144,563 populated places, of which two (in RU and
     // SY) have no name in GeoNames: those are reported, the rest load.

@@ -60,6 +60,8 @@
 //! sentences is caught. The counts are printed (`cargo test --test nmea_gpsd --
 //! --nocapture`).
 
+mod support;
+
 use std::fmt::Write as _;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
@@ -67,7 +69,10 @@ use serde_json::Value;
 use sightline_core::sensors::FixQuality;
 use sightline_core::sensors::nmea::{self, Data, NmeaError, Sentence};
 
-const DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/nmea/");
+/// gpsd's captures, or `None` (and a line saying what `test` skips) without the data.
+fn captures(test: &str) -> Option<std::path::PathBuf> {
+    support::shared_data(test, "nmea")
+}
 
 /// Latitude/longitude tolerance, degrees: gpsd's 9 printed decimals (±5e-10°) with
 /// margin for its different floating-point arithmetic; 2e-9° is 0.2 mm on the ground.
@@ -107,11 +112,11 @@ struct Block {
 }
 
 fn read(name: &str) -> String {
-    let path = format!("{DIR}{name}");
+    let path = support::data_dir().join("nmea").join(name);
     match std::fs::read(&path) {
         // The captures are ASCII; a stray byte must not stop the test (parse sees it).
         Ok(bytes) => String::from_utf8_lossy(&bytes).into_owned(),
-        Err(e) => panic!("{path}: {e}"),
+        Err(e) => panic!("{}: {e}", path.display()),
     }
 }
 
@@ -377,6 +382,9 @@ fn cycle_tpv<'a>(s: &Sentence, later: &'a [Block]) -> Option<&'a Value> {
 
 #[test]
 fn agrees_with_gpsd_on_every_capture() {
+    if captures("agrees_with_gpsd_on_every_capture").is_none() {
+        return;
+    }
     let mut failures = Vec::new();
     let mut report = String::new();
     for (name, [min_pos, min_time, min_height, min_no_fix]) in CAPTURES {
@@ -412,6 +420,9 @@ fn agrees_with_gpsd_on_every_capture() {
 /// Check 5: the fuzzy-arithmetic cases, sentence by sentence.
 #[test]
 fn fuzzy_cases_are_classified_consistently_with_gpsd() {
+    if captures("fuzzy_cases_are_classified_consistently_with_gpsd").is_none() {
+        return;
+    }
     let blocks = blocks(&read("nmea-fuzzy-cases.log.chk"));
     // [gpsd fix TPV, gpsd no-fix TPV, gpsd no TPV] × [we reject, we give no fix, we fix]
     let mut table = [[0usize; 3]; 3];
@@ -451,6 +462,9 @@ fn fuzzy_cases_are_classified_consistently_with_gpsd() {
 /// accepted (a regression that rejects real sentences would show here first).
 #[test]
 fn most_capture_lines_are_accepted() {
+    if captures("most_capture_lines_are_accepted").is_none() {
+        return;
+    }
     for (name, _) in CAPTURES {
         let text = read(name);
         let lines: Vec<&str> = text.lines().filter(|l| is_sentence(l)).collect();

@@ -1,6 +1,8 @@
 //! The session log: round trips (plain and gzip), logs cut off mid-write, errors that
 //! name their line, and the real BROAD logs in ../shared/data.
 
+mod support;
+
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -221,7 +223,12 @@ fn bad_lines_are_named_and_reading_goes_on() {
 
 #[test]
 fn the_broad_logs_read_whole_with_every_payload_decoded() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/broad");
+    let Some(dir) = support::shared_data(
+        "the_broad_logs_read_whole_with_every_payload_decoded",
+        "broad",
+    ) else {
+        return;
+    };
     // One trial of each kind keeps the test short in debug builds.
     for name in [
         "02_undisturbed_slow_rotation_B.tcm2.log.gz",

@@ -3,6 +3,8 @@
 //! writes on exit. Xvfb's presenting does not block, so this also checks that the
 //! viewer paces itself to the display's 60 Hz rather than racing.
 
+mod support;
+
 use std::process::Command;
 
 fn have_xvfb() -> bool {
@@ -15,11 +17,8 @@ fn have_xvfb() -> bool {
 #[test]
 fn the_window_runs_hundreds_of_paced_frames_under_xvfb() {
     if !have_xvfb() {
-        assert!(
-            std::env::var_os("SIGHTLINE_REQUIRE_XVFB").is_none(),
-            "xvfb-run is required here (SIGHTLINE_REQUIRE_XVFB is set)"
-        );
-        eprintln!("skipped: no xvfb-run (Debian: apt install xvfb xauth)");
+        let test = "the_window_runs_hundreds_of_paced_frames_under_xvfb";
+        support::skip(test, "xvfb-run (Debian: apt install xvfb xauth)");
         return;
     }
     let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));
