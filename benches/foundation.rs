@@ -62,11 +62,7 @@ fn view(eye: Geodetic, heading_deg: f64) -> View {
     View::new(
         eye,
         EulerZyx::from_degrees(heading_deg, -2.0, 0.0).to_quat(),
-        Camera {
-            width_px: 1280,
-            height_px: 720,
-            hfov_rad: 40f64.to_radians(),
-        },
+        Camera { width_px: 1280, height_px: 720, hfov_rad: 40f64.to_radians() },
     )
 }
 
@@ -76,12 +72,8 @@ fn geodesy(c: &mut Criterion) {
     let target = Geodetic::from_degrees(34.0259, -118.7798, 150.0);
     let ecef = target.to_ecef();
     let mut g = c.benchmark_group("geodesy");
-    g.bench_function("geodetic_to_ecef", |b| {
-        b.iter(|| black_box(black_box(target).to_ecef()))
-    });
-    g.bench_function("ecef_to_geodetic", |b| {
-        b.iter(|| black_box(black_box(ecef).to_geodetic()))
-    });
+    g.bench_function("geodetic_to_ecef", |b| b.iter(|| black_box(black_box(target).to_ecef())));
+    g.bench_function("ecef_to_geodetic", |b| b.iter(|| black_box(black_box(ecef).to_geodetic())));
     g.bench_function("observe (ned, bearing, elevation, refraction)", |b| {
         b.iter(|| black_box(frame.observe(black_box(&target), STANDARD_REFRACTION_K)))
     });
@@ -101,13 +93,9 @@ fn layout(c: &mut Criterion) {
             range_m: 500.0 + 30_000.0 * rng.uniform() as f32,
         })
         .collect();
-    let sizes: Vec<Vec2> = (0..50)
-        .map(|_| Vec2::new(110.0 + 100.0 * rng.uniform() as f32, 38.0))
-        .collect();
-    let area = Rect {
-        min: Vec2::new(0.0, 54.0),
-        max: Vec2::new(1280.0, 696.0),
-    };
+    let sizes: Vec<Vec2> =
+        (0..50).map(|_| Vec2::new(110.0 + 100.0 * rng.uniform() as f32, 38.0)).collect();
+    let area = Rect { min: Vec2::new(0.0, 54.0), max: Vec2::new(1280.0, 696.0) };
     let mut layout = LabelLayout::default();
     let mut out = Vec::new();
     c.bench_function("layout: 50 landmarks into 10 labels (steady frame)", |b| {
@@ -168,15 +156,12 @@ fn queries(c: &mut Criterion) {
     let mut builder = OverlayBuilder::new(OverlayStyle::default());
     let mut scene = Scene::empty();
     let hud = HudText::default();
-    g.bench_function(
-        "gazetteer 144k: query + project + layout + draw list",
-        |b| {
-            b.iter(|| {
-                builder.build(black_box(&la), &db, &hud, 1.0 / 60.0, &mut scene, None);
-                black_box(scene.quads.len())
-            })
-        },
-    );
+    g.bench_function("gazetteer 144k: query + project + layout + draw list", |b| {
+        b.iter(|| {
+            builder.build(black_box(&la), &db, &hud, 1.0 / 60.0, &mut scene, None);
+            black_box(scene.quads.len())
+        })
+    });
 
     // One million landmarks over 1000 km × 1000 km (one per km²) around the patio.
     let million = synthetic(1_000_000, 500_000.0, 11);
@@ -195,10 +180,7 @@ fn queries(c: &mut Criterion) {
                 black_box(hits.len())
             })
         });
-        let style = OverlayStyle {
-            max_range_m: range_km * 1000.0,
-            ..OverlayStyle::default()
-        };
+        let style = OverlayStyle { max_range_m: range_km * 1000.0, ..OverlayStyle::default() };
         let mut builder = OverlayBuilder::new(style);
         g.bench_function(
             format!("1M landmarks, {range_km} km: query + project + layout + draw list"),
@@ -222,10 +204,7 @@ fn frame(c: &mut Criterion) {
     builder.build(
         &v,
         &db,
-        &HudText {
-            mode: "BENCH".into(),
-            status: String::new(),
-        },
+        &HudText { mode: "BENCH".into(), status: String::new() },
         0.0,
         &mut scene,
         None,
@@ -234,11 +213,7 @@ fn frame(c: &mut Criterion) {
         eprintln!("no GPU adapter: skipping the frame benchmark");
         return;
     };
-    eprintln!(
-        "offscreen frame on {}: {} quads",
-        gpu.adapter,
-        scene.quads.len()
-    );
+    eprintln!("offscreen frame on {}: {} quads", gpu.adapter, scene.quads.len());
     let mut g = c.benchmark_group("offscreen frame 1280x720, 50 landmarks");
     g.sample_size(40);
     g.bench_function(format!("draw and wait ({})", gpu.adapter), |b| {
@@ -256,17 +231,11 @@ fn frame(c: &mut Criterion) {
     });
     g.bench_function("draw, wait and read back", |b| {
         b.iter(|| {
-            black_box(
-                gpu.render_rgba(black_box(&scene), &builder.text)
-                    .expect("draws")
-                    .len(),
-            )
+            black_box(gpu.render_rgba(black_box(&scene), &builder.text).expect("draws").len())
         })
     });
     // The simulated world: the HRL site's models placed with the true pose.
-    let site = sightline_core::landmarks::bundled_site("hrl-254")
-        .expect("bundled")
-        .expect("loads");
+    let site = sightline_core::landmarks::bundled_site("hrl-254").expect("bundled").expect("loads");
     let models = sightline_render::world::ModelLibrary::bundled().expect("bundled models");
     let mut placed = sightline_render::world::WorldView::default();
     placed.place(
@@ -299,28 +268,19 @@ fn viewer_frame(c: &mut Criterion) {
     use sightline_core::sensors::simulate::{Rig, RigParams, Scenario};
     use sightline_viewer::display::{DisplayConfig, DisplayKind};
     use sightline_viewer::ui::{HeadlessViewer, Viewer, raw_input};
-    let site = sightline_core::landmarks::bundled_site("hrl-254")
-        .expect("bundled")
-        .expect("loads");
+    let site = sightline_core::landmarks::bundled_site("hrl-254").expect("bundled").expect("loads");
     let params = RigParams::default();
     let profile = Rig::new(Scenario::Session, &site, &params, 1, None).ideal_profile();
     let mut g = c.benchmark_group("viewer frame 1280x720, HRL site, simulated rig");
     g.sample_size(30);
-    for kind in [
-        DisplayKind::Hmd,
-        DisplayKind::Handheld,
-        DisplayKind::Monitor,
-    ] {
+    for kind in [DisplayKind::Hmd, DisplayKind::Handheld, DisplayKind::Monitor] {
         let spec = SourceSpec::Sim {
             scenario: Scenario::Session,
             seed: 1,
             duration_s: Some(3600.0),
             params: Box::new(params.clone()),
         };
-        let tracker = TrackerConfig {
-            profile: profile.clone(),
-            ..TrackerConfig::default()
-        };
+        let tracker = TrackerConfig { profile: profile.clone(), ..TrackerConfig::default() };
         let live = Live::start(&spec, site.clone(), tracker, Mode::Stabilized, 1.0 / 60.0)
             .expect("starts");
         let models = sightline_render::world::ModelLibrary::bundled().expect("models");
@@ -334,10 +294,7 @@ fn viewer_frame(c: &mut Criterion) {
             b.iter(|| {
                 let input = raw_input(1280, 720, start.elapsed().as_secs_f64(), Vec::new());
                 black_box(
-                    gpu.frame(&mut viewer, input, 1280, 720, 1.0 / 60.0)
-                        .expect("renders")
-                        .1
-                        .len(),
+                    gpu.frame(&mut viewer, input, 1280, 720, 1.0 / 60.0).expect("renders").1.len(),
                 )
             })
         });

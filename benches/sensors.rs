@@ -18,12 +18,10 @@ fn write_log(path: &Path, seconds: u32) -> u64 {
     let mut n = 0;
     for i in 0..seconds * 1000 {
         let t = f64::from(i) * 0.001;
-        w.write(t, "gyro", "12.345678 -0.123456 98.765432")
-            .expect("write");
+        w.write(t, "gyro", "12.345678 -0.123456 98.765432").expect("write");
         n += 1;
         if i % 62 == 0 {
-            w.write(t, "tcm2", "$C328.3P28.4R-12.4T22.3*08")
-                .expect("write");
+            w.write(t, "tcm2", "$C328.3P28.4R-12.4T22.3*08").expect("write");
             n += 1;
         }
     }

@@ -26,9 +26,7 @@ fn broad_dir() -> PathBuf {
 }
 
 fn site() -> landmarks::LandmarkSet {
-    landmarks::bundled_site("hrl-254")
-        .expect("bundled")
-        .expect("loads")
+    landmarks::bundled_site("hrl-254").expect("bundled").expect("loads")
 }
 
 /// The samples of a log or source, decoded, in memory.
@@ -43,18 +41,11 @@ fn load_log(path: &Path) -> Vec<(f64, Sample)> {
 }
 
 fn gyro_count(samples: &[(f64, Sample)]) -> u64 {
-    samples
-        .iter()
-        .filter(|(_, s)| matches!(s, Sample::Gyro(_)))
-        .count() as u64
+    samples.iter().filter(|(_, s)| matches!(s, Sample::Gyro(_))).count() as u64
 }
 
 fn config(filter: FilterKind) -> TrackerConfig {
-    TrackerConfig {
-        filter,
-        declination: DeclinationSource::Fixed(0.0),
-        ..TrackerConfig::default()
-    }
+    TrackerConfig { filter, declination: DeclinationSource::Fixed(0.0), ..TrackerConfig::default() }
 }
 
 fn per_sample(c: &mut Criterion, group: &str, samples: &[(f64, Sample)]) {
@@ -78,13 +69,7 @@ fn per_sample(c: &mut Criterion, group: &str, samples: &[(f64, Sample)]) {
 fn filters(c: &mut Criterion) {
     // 30 s of the simulated rig, TCM2-style: 30,000 gyro samples, 480 compass words.
     let mut source = SimSource::new(
-        Rig::new(
-            Scenario::Session,
-            &site(),
-            &RigParams::default(),
-            1,
-            Some(30.0),
-        ),
+        Rig::new(Scenario::Session, &site(), &RigParams::default(), 1, Some(30.0)),
         Pace::AsFastAsPossible,
     );
     let mut samples = Vec::new();
@@ -95,11 +80,7 @@ fn filters(c: &mut Criterion) {
     per_sample(c, "tracker per gyro sample: simulated rig (TCM2)", &samples);
     let broad = broad_dir().join("02_undisturbed_slow_rotation_B.imu.log.gz");
     if broad.exists() {
-        per_sample(
-            c,
-            "tracker per gyro sample: BROAD 02 (9-axis)",
-            &load_log(&broad),
-        );
+        per_sample(c, "tracker per gyro sample: BROAD 02 (9-axis)", &load_log(&broad));
     } else {
         eprintln!("{}: not found; 9-axis group skipped", broad.display());
     }

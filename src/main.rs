@@ -73,10 +73,7 @@ impl TrackArgs {
     /// The tracker with `profile`.
     fn tracker(&self, profile: Profile) -> Result<TrackerConfig> {
         let compass = within("gain-compass", self.gain_compass, 0.0, 1.0)?;
-        let gains = PaperGains {
-            compass,
-            gyro: within("gain-gyro", self.gain_gyro, 0.0, 1.0)?,
-        };
+        let gains = PaperGains { compass, gyro: within("gain-gyro", self.gain_gyro, 0.0, 1.0)? };
         let declination = DeclinationSource::Wmm(CalendarDate::today());
         Ok(TrackerConfig {
             filter: self.filter,
@@ -111,11 +108,7 @@ fn parse_size(s: &str) -> Result<(u32, u32), String> {
         .split_once(['x', 'X'])
         .ok_or_else(|| format!("{s:?}: expected WIDTHxHEIGHT, e.g. 1280x720"))?;
     let parse = |v: &str| {
-        let n = v
-            .trim()
-            .parse::<u32>()
-            .ok()
-            .filter(|n| (16..=8192).contains(n));
+        let n = v.trim().parse::<u32>().ok().filter(|n| (16..=8192).contains(n));
         n.ok_or_else(|| format!("{s:?}: sizes are whole pixels from 16 to 8192"))
     };
     Ok((parse(w)?, parse(h)?))
@@ -162,10 +155,7 @@ impl Bar {
 
     /// Over seconds simulated.
     fn seconds() -> Self {
-        Self(
-            None,
-            "{wide_bar} {pos}/{len} s simulated, {per_sec}, {eta} left",
-        )
+        Self(None, "{wide_bar} {pos}/{len} s simulated, {per_sec}, {eta} left")
     }
 }
 
@@ -190,9 +180,7 @@ impl sightline_core::progress::Progress for Bar {
 
 fn main() -> std::process::ExitCode {
     // Without a command, the main job: the viewer with its defaults.
-    let command = Cli::parse()
-        .command
-        .or_else(|| Cli::parse_from(["sightline", "view"]).command);
+    let command = Cli::parse().command.or_else(|| Cli::parse_from(["sightline", "view"]).command);
     let result = match command {
         Some(Command::View(args)) => view::view(&args),
         Some(Command::Render(args)) => capture::render(&args),

@@ -17,10 +17,7 @@ use crate::{TrackArgs, choice, parse_size, within};
 /// The viewer's arguments.
 #[derive(clap::Args, Clone, Debug)]
 pub struct ViewArgs {
-    #[arg(
-        long,
-        help = "Landmark file (GeoJSON); default: the bundled HRL Bldg. 254 site"
-    )]
+    #[arg(long, help = "Landmark file (GeoJSON); default: the bundled HRL Bldg. 254 site")]
     landmarks: Option<PathBuf>,
     /// Replay a session log in real time (pause, seek and speed in the panel).
     #[arg(long, conflicts_with_all = ["gps", "compass", "imu"])]
@@ -30,24 +27,11 @@ pub struct ViewArgs {
     devices: DeviceArgs,
     #[arg(long, value_parser = choice::<Scenario>(), default_value_t = Scenario::Session)]
     scenario: Scenario,
-    #[arg(
-        long,
-        default_value_t = 1,
-        help = "The simulated rig's seed (its hardware and motion)"
-    )]
+    #[arg(long, default_value_t = 1, help = "The simulated rig's seed (its hardware and motion)")]
     seed: u64,
-    #[arg(
-        long,
-        alias = "duration",
-        help = "The simulated rig's run, s (default: an hour)"
-    )]
+    #[arg(long, alias = "duration", help = "The simulated rig's run, s (default: an hour)")]
     duration_s: Option<f64>,
-    #[arg(
-        long = "param",
-        alias = "rig",
-        value_name = "NAME=VALUE",
-        help = "A rig parameter"
-    )]
+    #[arg(long = "param", alias = "rig", value_name = "NAME=VALUE", help = "A rig parameter")]
     params: Vec<String>,
     #[command(flatten)]
     track: TrackArgs,
@@ -56,33 +40,20 @@ pub struct ViewArgs {
     /// The display: an optical see-through HMD, a handheld camera, or a monitor.
     #[arg(long, value_parser = choice::<DisplayKind>(), default_value_t = DisplayKind::Monitor)]
     display: DisplayKind,
-    #[arg(
-        long,
-        help = "Horizontal field of view, degrees (default: the display's)"
-    )]
+    #[arg(long, help = "Horizontal field of view, degrees (default: the display's)")]
     hfov_deg: Option<f64>,
     #[arg(long, default_value = "1280x720", value_parser = parse_size, help = "Window size, WxH")]
     size: (u32, u32),
-    #[arg(
-        long,
-        help = "Start fullscreen (F11 toggles); the HMD display always does"
-    )]
+    #[arg(long, help = "Start fullscreen (F11 toggles); the HMD display always does")]
     fullscreen: bool,
     #[arg(long, help = "Which monitor (0, 1, ...; default: the primary)")]
     monitor: Option<usize>,
     /// Who paces frames: vsync, our own clock, or decided from the first frames.
     #[arg(long, value_parser = choice::<PaceMode>(), default_value_t = PaceMode::Auto)]
     pace: PaceMode,
-    #[arg(
-        long,
-        alias = "fps",
-        help = "The display's frame rate, Hz (default: the monitor's)"
-    )]
+    #[arg(long, alias = "fps", help = "The display's frame rate, Hz (default: the monitor's)")]
     frame_rate: Option<f64>,
-    #[arg(
-        long,
-        help = "From a frame's render to its being seen, ms (default: one frame)"
-    )]
+    #[arg(long, help = "From a frame's render to its being seen, ms (default: one frame)")]
     display_latency_ms: Option<f64>,
     #[arg(long, alias = "frames", help = "Leave after this many frames")]
     max_frames: Option<u64>,
@@ -94,10 +65,7 @@ pub struct ViewArgs {
     /// rate, into this folder as PNGs (the same view, panel included).
     #[arg(long)]
     headless: Option<PathBuf>,
-    #[arg(
-        long,
-        help = "A folder of glTF models (`.glb`) to use instead of the bundled ones"
-    )]
+    #[arg(long, help = "A folder of glTF models (`.glb`) to use instead of the bundled ones")]
     models: Option<PathBuf>,
     #[arg(long, default_value_t = 1.0, help = "Scale the models (1: true size)")]
     model_scale: f64,
@@ -105,11 +73,7 @@ pub struct ViewArgs {
     /// shown behind the labels instead of the simulated world.
     #[arg(long)]
     camera_dir: Option<PathBuf>,
-    #[arg(
-        long,
-        default_value_t = 30.0,
-        help = "The camera folder's frames per second"
-    )]
+    #[arg(long, default_value_t = 30.0, help = "The camera folder's frames per second")]
     camera_fps: f64,
 }
 
@@ -120,23 +84,13 @@ fn source(args: &ViewArgs) -> Result<SourceSpec> {
         Some(log) => SourceSpec::Log(log.clone()),
         None if !devices.is_empty() => SourceSpec::Devices(devices),
         None => {
-            let duration = args
-                .duration_s
-                .map(|d| within("duration-s", d, 1e-3, f64::MAX))
-                .transpose()?;
+            let duration =
+                args.duration_s.map(|d| within("duration-s", d, 1e-3, f64::MAX)).transpose()?;
             // An hour of the session scenario; the others their own length.
             let duration_s = duration.or((args.scenario == Scenario::Session).then_some(3600.0));
-            let params = Box::new(
-                RigParams::default()
-                    .with_overrides(&args.params)
-                    .context("--param")?,
-            );
-            SourceSpec::Sim {
-                scenario: args.scenario,
-                seed: args.seed,
-                duration_s,
-                params,
-            }
+            let params =
+                Box::new(RigParams::default().with_overrides(&args.params).context("--param")?);
+            SourceSpec::Sim { scenario: args.scenario, seed: args.seed, duration_s, params }
         }
     })
 }
@@ -151,18 +105,10 @@ pub fn view(args: &ViewArgs) -> Result<()> {
             "sightline: calibrated the simulated rig (seed {}) from its calibration run",
             args.seed
         );
-        report
-            .notes
-            .iter()
-            .for_each(|n| eprintln!("sightline: calibration note: {n}"));
+        report.notes.iter().for_each(|n| eprintln!("sightline: calibration note: {n}"));
     }
     let mut display = DisplayConfig::new(args.display);
-    display.hfov_deg = within(
-        "hfov-deg",
-        args.hfov_deg.unwrap_or(display.hfov_deg),
-        1.0,
-        170.0,
-    )?;
+    display.hfov_deg = within("hfov-deg", args.hfov_deg.unwrap_or(display.hfov_deg), 1.0, 170.0)?;
     let rate_hz = within("frame-rate", args.frame_rate.unwrap_or(60.0), 1.0, 1000.0)?;
     let latency_ms = within(
         "display-latency-ms",

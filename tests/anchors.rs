@@ -47,15 +47,9 @@ fn project(
     let bearing = e.atan2(n);
     // Apparent elevation: geometric + k·θ/2 (standard refraction).
     let elevation = (-d).atan2(horizontal) + 0.5 * k * theta;
-    let dir = [
-        elevation.cos() * bearing.cos(),
-        elevation.cos() * bearing.sin(),
-        -elevation.sin(),
-    ];
+    let dir = [elevation.cos() * bearing.cos(), elevation.cos() * bearing.sin(), -elevation.sin()];
     // camera = Rᵀ · ned
-    let c: Vec<f64> = (0..3)
-        .map(|j| (0..3).map(|i| r[i][j] * dir[i]).sum())
-        .collect();
+    let c: Vec<f64> = (0..3).map(|j| (0..3).map(|i| r[i][j] * dir[i]).sum()).collect();
     if c[0] <= 0.0 {
         return None;
     }
@@ -67,30 +61,17 @@ fn project(
 /// R' = R/(1 − k): Bowditch's 3.83 km·√h(m) for k = 0.13).
 fn horizon_m(h: f64, k: f64) -> f64 {
     let r = 6_371_008.8 / (1.0 - k);
-    if h <= 0.0 {
-        0.0
-    } else {
-        (2.0 * r * h + h * h).sqrt()
-    }
+    if h <= 0.0 { 0.0 } else { (2.0 * r * h + h * h).sqrt() }
 }
 
 fn labels_for(site: &str, pose: (f64, f64, f64), k: f64) -> Vec<LabelRecord> {
     let (set, view) = support::site_view(site, pose.0, pose.1, pose.2, (1280, 720));
     let db = LandmarkDb::new(set.landmarks);
-    let mut builder = OverlayBuilder::new(OverlayStyle {
-        refraction_k: k,
-        ..OverlayStyle::default()
-    });
+    let mut builder =
+        OverlayBuilder::new(OverlayStyle { refraction_k: k, ..OverlayStyle::default() });
     let mut scene = Scene::empty();
     let mut labels = Vec::new();
-    builder.build(
-        &view,
-        &db,
-        &HudText::default(),
-        0.0,
-        &mut scene,
-        Some(&mut labels),
-    );
+    builder.build(&view, &db, &HudText::default(), 0.0, &mut scene, Some(&mut labels));
     labels
 }
 

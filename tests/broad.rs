@@ -67,10 +67,7 @@ fn stabilized_beats_raw_and_latency_compensation_beats_none() {
         eprintln!(
             "{name}: raw {raw:.2}°, paper {paper:.2}° (no latency {paper_late:.2}°), robust {robust:.2}°"
         );
-        assert!(
-            paper < raw && robust < raw,
-            "{name}: raw {raw}, paper {paper}, robust {robust}"
-        );
+        assert!(paper < raw && robust < raw, "{name}: raw {raw}, paper {paper}, robust {robust}");
         compensated += paper;
         uncompensated += paper_late;
     }
@@ -97,10 +94,5 @@ fn our_filter_is_within_ten_percent_of_vqf_on_nine_axis_data() {
         vqf += v;
     }
     let n = TRIALS.len() as f64;
-    assert!(
-        ours / n <= 1.1 * vqf / n,
-        "ours {}° vs VQF {}° (means)",
-        ours / n,
-        vqf / n
-    );
+    assert!(ours / n <= 1.1 * vqf / n, "ours {}° vs VQF {}° (means)", ours / n, vqf / n);
 }

@@ -19,17 +19,12 @@ fn temp(name: &str) -> PathBuf {
 }
 
 fn site() -> LandmarkSet {
-    landmarks::bundled_site("hrl-254")
-        .expect("bundled")
-        .expect("loads")
+    landmarks::bundled_site("hrl-254").expect("bundled").expect("loads")
 }
 
 /// Simulate the calibration scenario; the log and the rig's ideal profile.
 fn calibration_log(seed: u64, latency_s: f64) -> (PathBuf, Profile) {
-    let params = RigParams {
-        compass_latency_s: latency_s,
-        ..RigParams::default()
-    };
+    let params = RigParams { compass_latency_s: latency_s, ..RigParams::default() };
     let path = temp(&format!("cal-{seed}-{latency_s}.log"));
     simulate(
         Scenario::Calibration,
@@ -46,12 +41,8 @@ fn calibration_log(seed: u64, latency_s: f64) -> (PathBuf, Profile) {
 }
 
 fn run(path: &Path, site: Option<&LandmarkSet>) -> (Profile, Report) {
-    let c = Collected::from_log(
-        path,
-        &mut |e| panic!("{e}"),
-        &mut sightline_core::progress::Quiet,
-    )
-    .expect("reads");
+    let c = Collected::from_log(path, &mut |e| panic!("{e}"), &mut sightline_core::progress::Quiet)
+        .expect("reads");
     calibrate(&c, site, &Options::default())
 }
 
@@ -100,23 +91,15 @@ fn latency_map_and_bias_match_the_rig_over_seeds_and_latencies() {
         assert!(report.latency.as_ref().is_some_and(|l| l.sigma_s < 0.003));
         let map = report.map.as_ref().expect("a map");
         assert_eq!(map.turntable_steps, 72);
-        assert!(
-            map.sightings
-                .iter()
-                .all(|s| s.residual_after_rad.to_degrees().abs() < 0.5)
-        );
+        assert!(map.sightings.iter().all(|s| s.residual_after_rad.to_degrees().abs() < 0.5));
     }
 }
 
 #[test]
 fn sightings_alone_and_a_sweep_with_one_sighting_still_make_a_map() {
     let (log, ideal) = calibration_log(6, 0.092);
-    let c = Collected::from_log(
-        &log,
-        &mut |e| panic!("{e}"),
-        &mut sightline_core::progress::Quiet,
-    )
-    .expect("reads");
+    let c = Collected::from_log(&log, &mut |e| panic!("{e}"), &mut sightline_core::progress::Quiet)
+        .expect("reads");
     // Sightings alone: the turntable events removed.
     let mut no_table = c.clone();
     no_table.turntable.clear();
@@ -125,15 +108,10 @@ fn sightings_alone_and_a_sweep_with_one_sighting_still_make_a_map() {
     assert!(map.source.contains("sightings alone"), "{}", map.source);
     // The site's landmarks lie between about 30° and 300° (true): within 20° of a
     // sighting the fit is good; across the gap it can only guess.
-    let near: Vec<f64> = map
-        .sightings
-        .iter()
-        .map(|s| s.measured_rad.to_degrees())
-        .collect();
+    let near: Vec<f64> = map.sightings.iter().map(|s| s.measured_rad.to_degrees()).collect();
     let decl = p.declination.as_ref().map_or(0.0, |d| d.deg);
     let covered = |m: f64| {
-        near.iter()
-            .any(|h| ((m + decl - h + 180.0).rem_euclid(360.0) - 180.0).abs() < 20.0)
+        near.iter().any(|h| ((m + decl - h + 180.0).rem_euclid(360.0) - 180.0).abs() < 20.0)
     };
     let alone = heading_rms_where(&p, &ideal, covered);
     let everywhere = heading_rms_deg(&p, &ideal);
@@ -230,29 +208,18 @@ fn bad_calibration_input_says_what_could_not_be_calibrated() {
     let log = write_log("no-still-no-gps.log", &lines);
     let (p, r) = run(&log, Some(&site()));
     let text = r.to_string();
-    assert!(
-        text.contains("gyro bias not calibrated: the log has no `still`"),
-        "{text}"
-    );
-    assert!(
-        text.contains("declination not calibrated: the log has no GPS fix"),
-        "{text}"
-    );
+    assert!(text.contains("gyro bias not calibrated: the log has no `still`"), "{text}");
+    assert!(text.contains("declination not calibrated: the log has no GPS fix"), "{text}");
     assert!(text.contains("landmark file's standpoint"), "{text}");
     assert!(p.declination.is_none() && p.gyro.bias_dps.iter().all(|b| b.abs() < 1e-12));
     assert!(r.latency.is_some() && r.map.is_some(), "{text}");
     // A sighting of an unknown landmark, and a sweep with a gap (steps 100°–160° gone).
     let lines = filtered(|l| {
-        let gone = (100..=160)
-            .step_by(5)
-            .any(|d| l.ends_with(&format!(" event turntable {d}.0")));
+        let gone = (100..=160).step_by(5).any(|d| l.ends_with(&format!(" event turntable {d}.0")));
         !gone
     });
     let mut lines = lines;
-    let k = lines
-        .iter()
-        .position(|l| l.contains(" event sighting "))
-        .expect("a sighting");
+    let k = lines.iter().position(|l| l.contains(" event sighting ")).expect("a sighting");
     let t: String = lines[k].split_whitespace().next().expect("time").to_owned();
     lines.insert(k, format!("{t} event sighting no-such-tower"));
     let log = write_log("gap-unknown.log", &lines);
@@ -262,10 +229,8 @@ fn bad_calibration_input_says_what_could_not_be_calibrated() {
     assert!(text.contains("no such landmark"), "{text}");
     assert!(text.contains("the turntable sweep has a gap"), "{text}");
     // Only a still rig: no motion for the latency.
-    let still: Vec<String> = filtered(|_| true)
-        .into_iter()
-        .take_while(|l| !l.contains(" event moving"))
-        .collect();
+    let still: Vec<String> =
+        filtered(|_| true).into_iter().take_while(|l| !l.contains(" event moving")).collect();
     let log = write_log("still-only.log", &still);
     let (p, r) = run(&log, None);
     let text = r.to_string();
@@ -275,10 +240,7 @@ fn bad_calibration_input_says_what_could_not_be_calibrated() {
         "{text}"
     );
     assert!(r.bias.is_some(), "the still period still gives the bias");
-    assert!(
-        (p.latency.compass_ms - 92.0).abs() < 1e-9,
-        "the default latency stays"
-    );
+    assert!((p.latency.compass_ms - 92.0).abs() < 1e-9, "the default latency stays");
 }
 
 #[test]

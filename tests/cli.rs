@@ -17,10 +17,7 @@ fn temp_dir(name: &str) -> PathBuf {
 fn render_writes_the_png_and_the_labels_json_of_design_md() {
     let dir = temp_dir("render");
     let (png, json) = (dir.join("frame.png"), dir.join("labels.json"));
-    let site = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/landmarks/malibu-bluffs.geojson"
-    );
+    let site = concat!(env!("CARGO_MANIFEST_DIR"), "/landmarks/malibu-bluffs.geojson");
     let status = sightline()
         .args([
             "render",
@@ -105,17 +102,7 @@ fn a_malformed_landmark_file_fails_with_its_place() {
     let out = sightline()
         .args(["render", "--landmarks"])
         .arg(&bad)
-        .args([
-            "--lat",
-            "0",
-            "--lon",
-            "0",
-            "--height",
-            "0",
-            "--renderer",
-            "cpu",
-            "--out",
-        ])
+        .args(["--lat", "0", "--lon", "0", "--height", "0", "--renderer", "cpu", "--out"])
         .arg(dir.join("x.png"))
         .output()
         .expect("runs");
@@ -140,15 +127,7 @@ fn bad_arguments_are_refused_with_a_reason() {
         String::from_utf8_lossy(&out.stderr).contains("sizes are whole pixels from 16 to 8192")
     );
     let out = sightline()
-        .args([
-            "render",
-            "--hfov-deg",
-            "200",
-            "--renderer",
-            "cpu",
-            "--out",
-            "/dev/null",
-        ])
+        .args(["render", "--hfov-deg", "200", "--renderer", "cpu", "--out", "/dev/null"])
         .output()
         .expect("runs");
     assert!(!out.status.success());
@@ -179,14 +158,7 @@ fn decode_prints_one_json_object_per_record() {
     assert_eq!(lines[1]["stream"], "tcm2");
     assert!((lines[1]["heading_deg"].as_f64().expect("heading") - 328.3).abs() < 1e-9);
     assert_eq!(lines[2]["ok"], false);
-    assert!(
-        lines[2]["error"]
-            .as_str()
-            .expect("error")
-            .contains("checksum"),
-        "{}",
-        lines[2]
-    );
+    assert!(lines[2]["error"].as_str().expect("error").contains("checksum"), "{}", lines[2]);
     for l in &lines {
         for key in ["line", "ok", "stream", "type", "error"] {
             assert!(l.get(key).is_some(), "{key} missing in {l}");
@@ -211,11 +183,6 @@ fn decode_prints_one_json_object_per_record() {
     assert_eq!(lines[0]["rate_dps"][2], 3.0);
     assert_eq!(lines[1]["event"], "still");
     assert_eq!(lines[2]["line"], 5);
-    assert!(
-        lines[2]["error"]
-            .as_str()
-            .expect("error")
-            .contains("goes back")
-    );
+    assert!(lines[2]["error"].as_str().expect("error").contains("goes back"));
     std::fs::remove_dir_all(&dir).ok();
 }

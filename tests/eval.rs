@@ -32,29 +32,11 @@ fn calibrated_session(seed: u64, seconds: u32) -> (PathBuf, PathBuf) {
     );
     let seed = seed.to_string();
     ok(sightline()
-        .args([
-            "simulate",
-            "--scenario",
-            "calibration",
-            "--seed",
-            &seed,
-            "--out",
-        ])
+        .args(["simulate", "--scenario", "calibration", "--seed", &seed, "--out"])
         .arg(&cal));
+    ok(sightline().arg("calibrate").arg(&cal).arg("--out").arg(&profile));
     ok(sightline()
-        .arg("calibrate")
-        .arg(&cal)
-        .arg("--out")
-        .arg(&profile));
-    ok(sightline()
-        .args([
-            "simulate",
-            "--scenario",
-            "session",
-            "--seed",
-            &seed,
-            "--duration",
-        ])
+        .args(["simulate", "--scenario", "session", "--seed", &seed, "--duration"])
         .arg(seconds.to_string())
         .arg("--out")
         .arg(&session));
@@ -90,37 +72,19 @@ fn the_three_modes_rank_as_in_the_paper_and_stabilized_meets_its_goals() {
     let ours = run(&j, "stabilized", "robust");
     let paper = run(&j, "stabilized", "paper");
     for key in ["typical_deg", "p95_deg", "p99_deg", "peak_deg", "rms_deg"] {
-        assert!(
-            stat(raw, key) >= stat(cal, key),
-            "{key}: raw below calibrated"
-        );
-        assert!(
-            stat(cal, key) > stat(ours, key),
-            "{key}: calibrated not above stabilized"
-        );
+        assert!(stat(raw, key) >= stat(cal, key), "{key}: raw below calibrated");
+        assert!(stat(cal, key) > stat(ours, key), "{key}: calibrated not above stabilized");
     }
     // The paper: raw errors "over ten degrees"; stabilized "typical under 1°, peak
     // ~2°". Issue 6's goals for ours: typical 0.3° or less, peak 1° or less.
-    assert!(
-        stat(raw, "peak_deg") > 10.0,
-        "raw peak {}",
-        stat(raw, "peak_deg")
-    );
+    assert!(stat(raw, "peak_deg") > 10.0, "raw peak {}", stat(raw, "peak_deg"));
     assert!(
         stat(paper, "typical_deg") < 1.0,
         "paper filter typical {}",
         stat(paper, "typical_deg")
     );
-    assert!(
-        stat(ours, "typical_deg") <= 0.3,
-        "ours typical {}",
-        stat(ours, "typical_deg")
-    );
-    assert!(
-        stat(ours, "peak_deg") <= 1.0,
-        "ours peak {}",
-        stat(ours, "peak_deg")
-    );
+    assert!(stat(ours, "typical_deg") <= 0.3, "ours typical {}", stat(ours, "typical_deg"));
+    assert!(stat(ours, "peak_deg") <= 1.0, "ours peak {}", stat(ours, "peak_deg"));
     // Every frame of 60 s at 60 Hz is scored but the 2 s start-up and the frames with
     // no landmark in view.
     let frames = ours["registration"]["frames"].as_u64().expect("frames");
@@ -132,11 +96,7 @@ fn the_three_modes_rank_as_in_the_paper_and_stabilized_meets_its_goals() {
 fn plots_are_written() {
     let (session, _) = calibrated_session(12, 20);
     let dir = temp("plots");
-    ok(sightline()
-        .arg("eval")
-        .arg(&session)
-        .arg("--plots")
-        .arg(&dir));
+    ok(sightline().arg("eval").arg(&session).arg("--plots").arg(&dir));
     for name in ["heading.png", "roll.png", "registration.png"] {
         let bytes = std::fs::read(dir.join(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
         assert_eq!(&bytes[1..4], b"PNG", "{name}");
@@ -154,18 +114,11 @@ fn broad_logs_get_broads_metric_and_no_registration_error() {
     };
     let j = eval_json(&log, &[]);
     for r in j["runs"].as_array().expect("runs") {
-        assert!(
-            r["registration"].is_null(),
-            "no positions, no landmarks: {r}"
-        );
+        assert!(r["registration"].is_null(), "no positions, no landmarks: {r}");
         let total = r["broad"]["total_deg"].as_f64().expect("BROAD metric");
         assert!(total.is_finite() && total > 0.0);
     }
-    let ours = run(&j, "stabilized", "robust")["broad"]["total_deg"]
-        .as_f64()
-        .expect("ours");
-    let raw = run(&j, "raw", "")["broad"]["total_deg"]
-        .as_f64()
-        .expect("raw");
+    let ours = run(&j, "stabilized", "robust")["broad"]["total_deg"].as_f64().expect("ours");
+    let raw = run(&j, "raw", "")["broad"]["total_deg"].as_f64().expect("raw");
     assert!(ours < raw, "stabilized {ours}° vs raw {raw}°");
 }

@@ -40,24 +40,14 @@ const CASES: [Case; 3] = [
 const SIZE: (u32, u32) = (480, 270);
 
 fn hud() -> HudText {
-    HudText {
-        mode: "TEST".into(),
-        status: "golden".into(),
-    }
+    HudText { mode: "TEST".into(), status: "golden".into() }
 }
 
 fn render(case: &Case, renderer: RendererKind) -> sightline_render::headless::HeadlessFrame {
     let (set, view) = site_view(case.site, case.pose.0, case.pose.1, case.pose.2, SIZE);
-    let style = OverlayStyle {
-        background: case.background,
-        ..OverlayStyle::default()
-    };
-    render_view(&set, &view, style, &hud(), renderer).unwrap_or_else(|e| {
-        panic!(
-            "{}: {e} (CI installs mesa-vulkan-drivers for this)",
-            case.name
-        )
-    })
+    let style = OverlayStyle { background: case.background, ..OverlayStyle::default() };
+    render_view(&set, &view, style, &hud(), renderer)
+        .unwrap_or_else(|e| panic!("{}: {e} (CI installs mesa-vulkan-drivers for this)", case.name))
 }
 
 #[test]
@@ -148,11 +138,7 @@ fn a_clipped_scene_draws_only_inside_and_is_its_colour_outside_on_both_paths() {
     builder.build(&view, &db, &hud(), 0.0, &mut scene, None);
     // The viewer's panels: 100 px on the left, 80 on the right.
     let outside = [0.07, 0.075, 0.085, 1.0];
-    scene.clip = Some(Clip {
-        min: [100, 0],
-        max: [SIZE.0 - 80, SIZE.1],
-        outside,
-    });
+    scene.clip = Some(Clip { min: [100, 0], max: [SIZE.0 - 80, SIZE.1], outside });
     let mut gpu = sightline_render::Offscreen::new().expect("adapter");
     let g = gpu.render_rgba(&scene, &builder.text).expect("renders");
     let c = sightline_render::cpu::render_rgba(&scene, &builder.text);

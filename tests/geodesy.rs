@@ -10,9 +10,7 @@ fn vectors() -> Value {
 }
 
 fn f(row: &Value, key: &str) -> f64 {
-    row[key]
-        .as_f64()
-        .unwrap_or_else(|| panic!("{key} in {row}"))
+    row[key].as_f64().unwrap_or_else(|| panic!("{key} in {row}"))
 }
 
 /// The tolerance for positions: 1 mm.
@@ -44,27 +42,15 @@ fn geodetic_to_ecef_matches_pymap3d_to_a_millimetre() {
 fn ecef_to_geodetic_matches_pymap3d_to_1e_9_degrees() {
     let v = vectors();
     for row in v["geodetic_ecef"].as_array().expect("array") {
-        let p = Ecef(glam::DVec3::new(
-            f(row, "x_m"),
-            f(row, "y_m"),
-            f(row, "z_m"),
-        ));
+        let p = Ecef(glam::DVec3::new(f(row, "x_m"), f(row, "y_m"), f(row, "z_m")));
         let g = p.to_geodetic();
         let (lat, lon) = (f(row, "lat_deg"), f(row, "lon_deg"));
-        assert!(
-            (g.lat_deg() - lat).abs() < NANO_DEG,
-            "{row}: lat {}",
-            g.lat_deg()
-        );
+        assert!((g.lat_deg() - lat).abs() < NANO_DEG, "{row}: lat {}", g.lat_deg());
         if lat.abs() < 89.99 {
             let dlon = (g.lon_deg() - lon + 540.0).rem_euclid(360.0) - 180.0;
             assert!(dlon.abs() < NANO_DEG, "{row}: lon {}", g.lon_deg());
         }
-        assert!(
-            (g.height_m - f(row, "h_m")).abs() < MM,
-            "{row}: h {}",
-            g.height_m
-        );
+        assert!((g.height_m - f(row, "h_m")).abs() < MM, "{row}: h {}", g.height_m);
     }
 }
 
@@ -106,21 +92,13 @@ fn bearing_elevation_range_match_pymap3d_aer() {
         let tol = angle_tol_deg(range);
         let daz =
             (obs.bearing_rad.to_degrees() - f(row, "az_deg") + 540.0).rem_euclid(360.0) - 180.0;
-        assert!(
-            daz.abs() < tol,
-            "{row}: az {} (tol {tol:e})",
-            obs.bearing_rad.to_degrees()
-        );
+        assert!(daz.abs() < tol, "{row}: az {} (tol {tol:e})", obs.bearing_rad.to_degrees());
         assert!(
             (obs.elevation_rad.to_degrees() - f(row, "el_deg")).abs() < tol,
             "{row}: el {}",
             obs.elevation_rad.to_degrees()
         );
-        assert!(
-            (obs.range_m - range).abs() < MM,
-            "{row}: range {}",
-            obs.range_m
-        );
+        assert!((obs.range_m - range).abs() < MM, "{row}: range {}", obs.range_m);
     }
 }
 
@@ -132,11 +110,7 @@ fn declination_matches_pygeomag_wmm2025() {
     for row in rows {
         let year_f = f(row, "decimal_year");
         let year = year_f.floor() as i32;
-        let days = if time::util::is_leap_year(year) {
-            366.0
-        } else {
-            365.0
-        };
+        let days = if time::util::is_leap_year(year) { 366.0 } else { 365.0 };
         let ordinal_day = ((year_f - f64::from(year)) * days).floor() as u16 + 1;
         let at = Geodetic::from_degrees(f(row, "lat_deg"), f(row, "lon_deg"), f(row, "h_m"));
         let d = geo::declination_rad(&at, CalendarDate { year, ordinal_day })

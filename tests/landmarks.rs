@@ -10,62 +10,25 @@ use sightline_core::landmarks::{self, LandmarkClass, LandmarkError, parse_geojso
 #[test]
 fn the_paper_sites_load_with_a_standpoint_and_15_to_50_landmarks() {
     for (name, _) in landmarks::BUNDLED_SITES {
-        let set = landmarks::bundled_site(name)
-            .expect("bundled")
-            .expect("loads");
+        let set = landmarks::bundled_site(name).expect("bundled").expect("loads");
         assert_eq!(set.standpoints.len(), 1, "{name}");
         let n = set.landmarks.len();
-        assert!(
-            (15..=50).contains(&n),
-            "{name}: {n} landmarks (the issue asks 15-50)"
-        );
-        assert!(
-            set.coordinates_note
-                .as_deref()
-                .is_some_and(|c| c.contains("approximate"))
-        );
-        assert!(
-            set.landmarks
-                .iter()
-                .all(|l| l.class != LandmarkClass::Standpoint)
-        );
+        assert!((15..=50).contains(&n), "{name}: {n} landmarks (the issue asks 15-50)");
+        assert!(set.coordinates_note.as_deref().is_some_and(|c| c.contains("approximate")));
+        assert!(set.landmarks.iter().all(|l| l.class != LandmarkClass::Standpoint));
     }
     // The names as the paper prints them (Azuma et al. 1999, figures 12-14).
-    let hrl = landmarks::bundled_site("hrl-254")
-        .expect("bundled")
-        .expect("loads");
-    for name in [
-        "Lifeguard Station",
-        "Jon Douglas Realty Building",
-        "Serra Retreat Chapel",
-    ] {
+    let hrl = landmarks::bundled_site("hrl-254").expect("bundled").expect("loads");
+    for name in ["Lifeguard Station", "Jon Douglas Realty Building", "Serra Retreat Chapel"] {
         assert!(hrl.landmarks.iter().any(|l| l.name == name), "{name}");
     }
-    let bluffs = landmarks::bundled_site("malibu-bluffs")
-        .expect("bundled")
-        .expect("loads");
-    for name in [
-        "Hornton Administrative Building",
-        "Phillips Tower",
-        "Landon Center",
-    ] {
+    let bluffs = landmarks::bundled_site("malibu-bluffs").expect("bundled").expect("loads");
+    for name in ["Hornton Administrative Building", "Phillips Tower", "Landon Center"] {
         assert!(bluffs.landmarks.iter().any(|l| l.name == name), "{name}");
     }
-    let webster = landmarks::bundled_site("webster-field")
-        .expect("bundled")
-        .expect("loads");
-    assert!(
-        webster
-            .landmarks
-            .iter()
-            .any(|l| l.class == LandmarkClass::Windsock)
-    );
-    assert!(
-        webster
-            .landmarks
-            .iter()
-            .any(|l| l.class == LandmarkClass::Tower)
-    );
+    let webster = landmarks::bundled_site("webster-field").expect("bundled").expect("loads");
+    assert!(webster.landmarks.iter().any(|l| l.class == LandmarkClass::Windsock));
+    assert!(webster.landmarks.iter().any(|l| l.class == LandmarkClass::Tower));
 }
 
 #[test]
@@ -73,10 +36,7 @@ fn the_files_on_disk_are_the_bundled_ones() {
     for (name, text) in landmarks::BUNDLED_SITES {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("landmarks/{name}.geojson"));
         let set = landmarks::load_geojson(&path).expect("loads");
-        assert_eq!(
-            set.landmarks.len(),
-            parse_geojson(text, name).expect("parses").landmarks.len()
-        );
+        assert_eq!(set.landmarks.len(), parse_geojson(text, name).expect("parses").landmarks.len());
     }
 }
 
@@ -103,32 +63,19 @@ fn error_of(text: &str) -> (LandmarkError, String) {
 fn a_bad_feature_is_named_by_file_line_index_and_field() {
     let good = feature(GOOD_POINT, r#"{"id": "a", "name": "A"}"#);
     let cases: [(String, &str, &str); 9] = [
+        (feature(GOOD_POINT, r#"{"id": "b"}"#), "properties.name", "missing"),
         (
-            feature(GOOD_POINT, r#"{"id": "b"}"#),
-            "properties.name",
-            "missing",
-        ),
-        (
-            feature(
-                r#"{"type": "Point", "coordinates": [-118.7, 34.03]}"#,
-                r#"{"name": "B"}"#,
-            ),
+            feature(r#"{"type": "Point", "coordinates": [-118.7, 34.03]}"#, r#"{"name": "B"}"#),
             "geometry.coordinates",
             "[lon, lat, height_m]",
         ),
         (
-            feature(
-                r#"{"type": "Point", "coordinates": [-118.7, 95.0, 3.0]}"#,
-                r#"{"name": "B"}"#,
-            ),
+            feature(r#"{"type": "Point", "coordinates": [-118.7, 95.0, 3.0]}"#, r#"{"name": "B"}"#),
             "geometry.coordinates[1]",
             "latitude 95",
         ),
         (
-            feature(
-                r#"{"type": "Point", "coordinates": [-218.7, 34.0, 3.0]}"#,
-                r#"{"name": "B"}"#,
-            ),
+            feature(r#"{"type": "Point", "coordinates": [-218.7, 34.0, 3.0]}"#, r#"{"name": "B"}"#),
             "geometry.coordinates[0]",
             "longitude -218.7",
         ),
@@ -145,11 +92,7 @@ fn a_bad_feature_is_named_by_file_line_index_and_field() {
             "properties.class",
             "unknown class",
         ),
-        (
-            feature(GOOD_POINT, r#"{"name": "B", "priority": 11}"#),
-            "properties.priority",
-            "0..=10",
-        ),
+        (feature(GOOD_POINT, r#"{"name": "B", "priority": 11}"#), "properties.priority", "0..=10"),
         (
             feature(GOOD_POINT, r#"{"name": "B", "id": "a"}"#),
             "properties.id",
@@ -168,13 +111,7 @@ fn a_bad_feature_is_named_by_file_line_index_and_field() {
         let text = collection(&[good.clone(), bad]);
         let (e, message) = error_of(&text);
         match e {
-            LandmarkError::Feature {
-                path,
-                line,
-                index,
-                field: f,
-                ..
-            } => {
+            LandmarkError::Feature { path, line, index, field: f, .. } => {
                 assert_eq!(path, "test.geojson");
                 assert_eq!(index, 1, "{message}");
                 assert_eq!(line, 5, "the second feature starts on line 5: {message}");
@@ -182,10 +119,7 @@ fn a_bad_feature_is_named_by_file_line_index_and_field() {
             }
             other => panic!("expected a feature error, got {other:?}"),
         }
-        assert!(
-            message.starts_with("test.geojson:5: feature 1"),
-            "{message}"
-        );
+        assert!(message.starts_with("test.geojson:5: feature 1"), "{message}");
         assert!(message.contains(reason), "{message} should say {reason:?}");
     }
 }
@@ -195,10 +129,7 @@ fn broken_json_names_line_and_column_and_nan_is_refused() {
     let (e, message) = error_of(
         "{\n  \"type\": \"FeatureCollection\",\n  \"features\": [\n    {\"type\": \"Feature\",, }\n  ]\n}",
     );
-    assert!(
-        matches!(e, LandmarkError::Json { line: 4, .. }),
-        "{message}"
-    );
+    assert!(matches!(e, LandmarkError::Json { line: 4, .. }), "{message}");
     assert!(message.starts_with("test.geojson:4:"), "{message}");
     // JSON has no NaN: a writer that emits one produces a file we refuse, with its place.
     let text = collection(&[feature(
@@ -211,36 +142,23 @@ fn broken_json_names_line_and_column_and_nan_is_refused() {
 
 #[test]
 fn not_a_feature_collection_is_refused() {
-    for text in [
-        "[]",
-        r#"{"type": "Feature"}"#,
-        r#"{"type": "FeatureCollection"}"#,
-    ] {
+    for text in ["[]", r#"{"type": "Feature"}"#, r#"{"type": "FeatureCollection"}"#] {
         let (e, message) = error_of(text);
-        assert!(
-            matches!(e, LandmarkError::NotFeatureCollection { .. }),
-            "{message}"
-        );
+        assert!(matches!(e, LandmarkError::NotFeatureCollection { .. }), "{message}");
     }
 }
 
 #[test]
 fn a_missing_file_names_the_path() {
     let e = landmarks::load_geojson(Path::new("/nonexistent/sites.geojson")).expect_err("no file");
-    assert!(
-        e.to_string().starts_with("/nonexistent/sites.geojson: "),
-        "{e}"
-    );
+    assert!(e.to_string().starts_with("/nonexistent/sites.geojson: "), "{e}");
 }
 
 #[test]
 fn ids_default_to_slugs_and_stay_unique() {
     let text = collection(&[
         feature(GOOD_POINT, r#"{"name": "Phillips Tower"}"#),
-        feature(
-            GOOD_POINT,
-            r#"{"name": "Phillips Tower", "priority": 9, "approximate": true}"#,
-        ),
+        feature(GOOD_POINT, r#"{"name": "Phillips Tower", "priority": 9, "approximate": true}"#),
     ]);
     let set = parse_geojson(&text, "t").expect("loads");
     assert_eq!(set.landmarks[0].id, "phillips-tower");
@@ -277,26 +195,15 @@ fn a_bad_gazetteer_row_names_its_line_and_column() {
     let dir = std::env::temp_dir().join(format!("sightline-gz-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let path = dir.join("bad.csv");
-    std::fs::write(
-        &path,
-        "lat,lon,name,admin1,admin2,cc\n1.0,2.0,A,,,XX\n1.0,abc,B,,,XX\n",
-    )
-    .expect("write");
+    std::fs::write(&path, "lat,lon,name,admin1,admin2,cc\n1.0,2.0,A,,,XX\n1.0,abc,B,,,XX\n")
+        .expect("write");
     let (set, skipped) = landmarks::load_gazetteer_csv(&path).expect("the good rows load");
     assert_eq!(set.landmarks.len(), 1);
     assert_eq!(skipped.len(), 1);
     let e = &skipped[0];
-    assert!(
-        e.to_string()
-            .ends_with("bad.csv:3: `lon`: \"abc\" is not a longitude"),
-        "{e}"
-    );
+    assert!(e.to_string().ends_with("bad.csv:3: `lon`: \"abc\" is not a longitude"), "{e}");
     std::fs::write(&path, "latitude,longitude\n1,2\n").expect("write");
     let e = landmarks::load_gazetteer_csv(&path).expect_err("bad header");
-    assert!(
-        e.to_string()
-            .ends_with("bad.csv:1: expected the header lat,lon,name,..."),
-        "{e}"
-    );
+    assert!(e.to_string().ends_with("bad.csv:1: expected the header lat,lon,name,..."), "{e}");
     std::fs::remove_dir_all(&dir).ok();
 }

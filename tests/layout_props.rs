@@ -18,21 +18,11 @@ fn scenes(
     max_h: f32,
 ) -> impl Strategy<Value = Vec<(Candidate, Vec2)>> {
     let row = move |x: std::ops::Range<f32>, y: std::ops::Range<f32>| {
-        (
-            x,
-            y,
-            0u8..=10,
-            500.0f32..60_000.0,
-            60.0f32..max_w,
-            24.0f32..max_h,
-        )
+        (x, y, 0u8..=10, 500.0f32..60_000.0, 60.0f32..max_w, 24.0f32..max_h)
     };
     let (xs, ys) = region;
     let spread = prop::collection::vec(row(xs.clone(), ys.clone()), 1..60);
-    let centres = (
-        xs.start + 60.0..xs.end - 60.0,
-        ys.start + 40.0..ys.end - 40.0,
-    );
+    let centres = (xs.start + 60.0..xs.end - 60.0, ys.start + 40.0..ys.end - 40.0);
     let clustered = centres.prop_flat_map(move |(cx, cy)| {
         prop::collection::vec(row(cx - 60.0..cx + 60.0, cy - 40.0..cy + 40.0), 2..40)
     });
@@ -41,15 +31,7 @@ fn scenes(
             .enumerate()
             .map(|(i, (x, y, priority, range_m, w, h))| {
                 let anchor_px = Vec2::new(x, y);
-                (
-                    Candidate {
-                        key: i as u32,
-                        anchor_px,
-                        priority,
-                        range_m,
-                    },
-                    Vec2::new(w, h),
-                )
+                (Candidate { key: i as u32, anchor_px, priority, range_m }, Vec2::new(w, h))
             })
             .collect()
     })
@@ -66,20 +48,12 @@ fn central_scene() -> impl Strategy<Value = Vec<(Candidate, Vec2)>> {
 }
 
 fn run(layout: &mut LabelLayout, scene: &[(Candidate, Vec2)], shift: Vec2, dt: f32) -> Vec<Placed> {
-    let cands: Vec<Candidate> = scene
-        .iter()
-        .map(|(c, _)| Candidate {
-            anchor_px: c.anchor_px + shift,
-            ..*c
-        })
-        .collect();
+    let cands: Vec<Candidate> =
+        scene.iter().map(|(c, _)| Candidate { anchor_px: c.anchor_px + shift, ..*c }).collect();
     let mut out = Vec::new();
     layout.update(
         &cands,
-        Rect {
-            min: Vec2::ZERO,
-            max: VIEWPORT,
-        },
+        Rect { min: Vec2::ZERO, max: VIEWPORT },
         dt,
         |k| scene[k as usize].1,
         &mut out,
@@ -88,10 +62,7 @@ fn run(layout: &mut LabelLayout, scene: &[(Candidate, Vec2)], shift: Vec2, dt: f
 }
 
 fn assert_valid(out: &[Placed], params: &LayoutParams) {
-    let screen = Rect {
-        min: Vec2::ZERO,
-        max: VIEWPORT,
-    };
+    let screen = Rect { min: Vec2::ZERO, max: VIEWPORT };
     assert!(out.len() <= params.max_labels);
     for (i, a) in out.iter().enumerate() {
         assert!(screen.contains_rect(&a.box_px), "{a:?} leaves the image");
@@ -105,9 +76,7 @@ fn assert_valid(out: &[Placed], params: &LayoutParams) {
         // No box hides an anchor mark, its own included.
         for b in out {
             assert!(
-                !a.box_px
-                    .grown(ANCHOR_MARK_PX - 1e-3)
-                    .contains_point(b.anchor_px),
+                !a.box_px.grown(ANCHOR_MARK_PX - 1e-3).contains_point(b.anchor_px),
                 "{a:?} hides the anchor of {b:?}"
             );
         }

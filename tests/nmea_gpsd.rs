@@ -128,11 +128,7 @@ fn blocks(chk: &str) -> Vec<Block> {
     let mut out: Vec<Block> = Vec::new();
     for (i, line) in chk.lines().enumerate() {
         if is_sentence(line) {
-            out.push(Block {
-                line_no: i + 1,
-                sentence: line.to_owned(),
-                reports: Vec::new(),
-            });
+            out.push(Block { line_no: i + 1, sentence: line.to_owned(), reports: Vec::new() });
         } else if line.starts_with('{') {
             let v: Value = serde_json::from_str(line)
                 .unwrap_or_else(|e| panic!("line {}: bad JSON {e}: {line}", i + 1));
@@ -190,8 +186,7 @@ fn gpsd_alt_msl(t: &Value) -> Option<f64> {
 }
 
 fn is_position_kind(line: &str) -> bool {
-    line.get(3..6)
-        .is_some_and(|k| matches!(k, "GGA" | "RMC" | "GLL"))
+    line.get(3..6).is_some_and(|k| matches!(k, "GGA" | "RMC" | "GLL"))
 }
 
 /// Comparisons made against one kind of TPV (a sentence's own, or its cycle's).
@@ -290,10 +285,7 @@ fn compare(
     fail: &mut impl FnMut(String),
 ) {
     let Some(fix) = s.fix(0.0) else {
-        fail(format!(
-            "{at}: gpsd reports mode {}, we give no fix",
-            tpv["mode"]
-        ));
+        fail(format!("{at}: gpsd reports mode {}, we give no fix", tpv["mode"]));
         return;
     };
     if own {
@@ -332,15 +324,11 @@ fn compare_position_and_time(
     fail: &mut impl FnMut(String),
 ) {
     let (lat, lon) = position(s).unwrap_or((f64::NAN, f64::NAN));
-    let (glat, glon) = (
-        tpv["lat"].as_f64().unwrap_or(f64::NAN),
-        tpv["lon"].as_f64().unwrap_or(f64::NAN),
-    );
+    let (glat, glon) =
+        (tpv["lat"].as_f64().unwrap_or(f64::NAN), tpv["lon"].as_f64().unwrap_or(f64::NAN));
     c.positions += 1;
     if !((lat - glat).abs() <= LATLON_TOL_DEG && (lon - glon).abs() <= LATLON_TOL_DEG) {
-        fail(format!(
-            "{at}: we decode ({lat:.12}, {lon:.12}), gpsd ({glat}, {glon})"
-        ));
+        fail(format!("{at}: we decode ({lat:.12}, {lon:.12}), gpsd ({glat}, {glon})"));
     }
     if let (Some(ours), Some(theirs)) = (s.utc_time_s(), gpsd_time_of_day(tpv)) {
         let d = tod_diff(ours, theirs);
@@ -410,11 +398,7 @@ fn agrees_with_gpsd_on_every_capture() {
     for f in failures.iter().take(60) {
         println!("FAIL {f}");
     }
-    assert!(
-        failures.is_empty(),
-        "{} disagreements with gpsd (printed above)",
-        failures.len()
-    );
+    assert!(failures.is_empty(), "{} disagreements with gpsd (printed above)", failures.len());
 }
 
 /// Check 5: the fuzzy-arithmetic cases, sentence by sentence.

@@ -26,14 +26,7 @@ fn temp_dir(name: &str) -> PathBuf {
 fn session(dir: &Path, seconds: u32) -> (PathBuf, PathBuf) {
     let (log, profile) = (dir.join("session.log"), dir.join("ideal.toml"));
     let status = sightline()
-        .args([
-            "simulate",
-            "--scenario",
-            "session",
-            "--seed",
-            "4",
-            "--duration",
-        ])
+        .args(["simulate", "--scenario", "session", "--seed", "4", "--duration"])
         .arg(seconds.to_string())
         .arg("--out")
         .arg(&log)
@@ -49,9 +42,7 @@ fn read_csv(path: &Path) -> (String, Vec<Vec<String>>) {
     let text = std::fs::read_to_string(path).expect("csv");
     let mut lines = text.lines();
     let header = lines.next().expect("header").to_owned();
-    let rows = lines
-        .map(|l| l.split(',').map(str::to_owned).collect())
-        .collect();
+    let rows = lines.map(|l| l.split(',').map(str::to_owned).collect()).collect();
     (header, rows)
 }
 
@@ -60,11 +51,7 @@ fn num(s: &str) -> f64 {
 }
 
 fn json_of(out: &std::process::Output) -> serde_json::Value {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     serde_json::from_slice(&out.stdout).expect("json")
 }
 
@@ -86,18 +73,11 @@ fn one_row_per_gyro_sample_with_design_md_columns() {
     let summary = json_of(&out);
     let (header, rows) = read_csv(&csv);
     assert_eq!(header, CSV_HEADER);
-    assert_eq!(
-        header,
-        "t_s,qw,qx,qy,qz,heading_deg,pitch_deg,roll_deg,lat_deg,lon_deg,height_m"
-    );
+    assert_eq!(header, "t_s,qw,qx,qy,qz,heading_deg,pitch_deg,roll_deg,lat_deg,lon_deg,height_m");
     // 5 s at 1 kHz; rows start once the first compass word (92 ms late) has arrived.
     let gyro = summary["gyro_samples"].as_u64().expect("count");
     assert_eq!(gyro, 5000);
-    assert!(
-        rows.len() as u64 >= gyro - 100 && rows.len() as u64 <= gyro,
-        "{} rows",
-        rows.len()
-    );
+    assert!(rows.len() as u64 >= gyro - 100 && rows.len() as u64 <= gyro, "{} rows", rows.len());
     let mut with_position = 0;
     for r in &rows {
         assert_eq!(r.len(), 11);
@@ -139,10 +119,7 @@ fn display_frame_rows_are_predicted_to_their_display_time() {
     assert!((290..=300).contains(&rows.len()), "{} rows", rows.len());
     let times: Vec<f64> = rows.iter().map(|r| num(&r[0])).collect();
     for w in times.windows(2) {
-        assert!(
-            (w[1] - w[0] - 1.0 / 60.0).abs() < 1e-5,
-            "frame spacing {w:?}"
-        );
+        assert!((w[1] - w[0] - 1.0 / 60.0).abs() < 1e-5, "frame spacing {w:?}");
     }
     // Frame k is rendered at k/60 s and seen 25 ms later.
     let k = (times[0] - 0.025) * 60.0;
@@ -177,10 +154,7 @@ fn every_mode_and_filter_runs_and_the_modes_rank_as_in_the_paper() {
             total[&("calibrated", filter)],
             total[&("stabilized", filter)],
         );
-        assert!(
-            r > 5.0 && c < r && s < c && s < 1.0,
-            "{filter}: {r} {c} {s}"
-        );
+        assert!(r > 5.0 && c < r && s < c && s < 1.0, "{filter}: {r} {c} {s}");
     }
 }
 
@@ -201,18 +175,13 @@ fn the_score_agrees_with_the_csv_and_the_truth() {
         .arg("--json")
         .output()
         .expect("runs");
-    let reported = json_of(&out)["broad"]["total_deg"]
-        .as_f64()
-        .expect("scored");
+    let reported = json_of(&out)["broad"]["total_deg"].as_f64().expect("scored");
     let (_, rows) = read_csv(&csv);
     let estimate: HashMap<i64, DQuat> = rows
         .iter()
         .map(|r| {
             let t = (num(&r[0]) * 1e6).round() as i64;
-            (
-                t,
-                DQuat::from_xyzw(num(&r[2]), num(&r[3]), num(&r[4]), num(&r[1])),
-            )
+            (t, DQuat::from_xyzw(num(&r[2]), num(&r[3]), num(&r[4]), num(&r[1])))
         })
         .collect();
     let file = std::fs::File::open(&log).expect("log");
@@ -234,10 +203,7 @@ fn the_score_agrees_with_the_csv_and_the_truth() {
     }
     assert!(n > 1900, "{n} truth samples matched");
     let ours = (sum / f64::from(n)).sqrt().to_degrees();
-    assert!(
-        (ours - reported).abs() < 0.005,
-        "CSV gives {ours}°, replay said {reported}°"
-    );
+    assert!((ours - reported).abs() < 0.005, "CSV gives {ours}°, replay said {reported}°");
 }
 
 #[test]
@@ -258,12 +224,7 @@ fn bad_lines_are_reported_with_their_place_and_skipped() {
         writeln!(f, "{l}").expect("write");
     }
     drop(f);
-    let out = sightline()
-        .arg("replay")
-        .arg(&bad)
-        .arg("--json")
-        .output()
-        .expect("runs");
+    let out = sightline().arg("replay").arg(&bad).arg("--json").output().expect("runs");
     let stderr = String::from_utf8_lossy(&out.stderr);
     let j = json_of(&out);
     assert_eq!(j["bad_lines"].as_u64(), Some(2), "{stderr}");
@@ -282,8 +243,5 @@ fn bad_lines_are_reported_with_their_place_and_skipped() {
         .expect("runs");
     assert!(!out.status.success());
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        stderr.contains("bad.toml") && stderr.contains("latency.compass_ms"),
-        "{stderr}"
-    );
+    assert!(stderr.contains("bad.toml") && stderr.contains("latency.compass_ms"), "{stderr}");
 }

@@ -130,23 +130,11 @@ fn record_from_ptys_survives_a_device_vanishing_and_returning() {
     assert!(!log.truncated);
     // About 3 s of each: generous bounds, the writer thread sleeps 5 ms per step.
     assert!(gyro > 200, "{gyro} gyro lines");
-    assert!(
-        tcm2 > 20,
-        "{tcm2} compass words (the bad-checksum ones are left out)"
-    );
-    let before = gps_times
-        .iter()
-        .filter(|&&t| t < gps_times[0] + 0.9)
-        .count();
-    let gap = gps_times
-        .windows(2)
-        .map(|w| w[1] - w[0])
-        .fold(0.0, f64::max);
+    assert!(tcm2 > 20, "{tcm2} compass words (the bad-checksum ones are left out)");
+    let before = gps_times.iter().filter(|&&t| t < gps_times[0] + 0.9).count();
+    let gap = gps_times.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max);
     assert!(before >= 3, "GPS lines before the unplug: {gps_times:?}");
-    assert!(
-        gap > 0.4,
-        "the unplugged stretch shows as a gap: {gps_times:?}; {stderr}"
-    );
+    assert!(gap > 0.4, "the unplugged stretch shows as a gap: {gps_times:?}; {stderr}");
     assert!(
         gps_times.last().copied().unwrap_or(0.0) > gps_times[0] + 1.8,
         "GPS lines after it came back: {gps_times:?} (sent at {sent_gps:?}); {stderr}"
@@ -170,21 +158,11 @@ fn record_from_ptys_survives_a_device_vanishing_and_returning() {
             .unwrap_or_else(|| panic!("{what} in {line}"))
     };
     let gps_status = last_status("gps");
-    assert_eq!(
-        count(&gps_status, "reconnects"),
-        1,
-        "the GPS came back once: {gps_status}"
-    );
-    assert!(
-        count(&gps_status, "bad") >= 3,
-        "garbage lines are counted: {gps_status}"
-    );
+    assert_eq!(count(&gps_status, "reconnects"), 1, "the GPS came back once: {gps_status}");
+    assert!(count(&gps_status, "bad") >= 3, "garbage lines are counted: {gps_status}");
     assert!(gps_status.contains("connected"), "{gps_status}");
     let compass_status = last_status("compass");
-    assert!(
-        count(&compass_status, "bad") >= 10,
-        "bad checksums are counted: {compass_status}"
-    );
+    assert!(count(&compass_status, "bad") >= 10, "bad checksums are counted: {compass_status}");
     assert_eq!(count(&compass_status, "reconnects"), 0, "{compass_status}");
     std::fs::remove_dir_all(&dir).ok();
 }

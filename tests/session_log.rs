@@ -38,11 +38,7 @@ const RECORDS: [(f64, &str, &str); 8] = [
     (0.002, "accel", "0.0 0.0 -9.81"),
     (0.002, "mag", "22.1 4.5 40.2"),
     (0.05, "tcm2", "$C328.3P28.4R-12.4T22.3*08"),
-    (
-        0.5,
-        "nmea",
-        "$GPGGA,113258,3238.9148,N,10822.4466,W,2,08,1.1,1577.4,M,-24.6,M,,*4D",
-    ),
+    (0.5, "nmea", "$GPGGA,113258,3238.9148,N,10822.4466,W,2,08,1.1,1577.4,M,-24.6,M,,*4D"),
     (0.6, "truth", "1 0 0 0 34.0 -118.7 150.0"),
     (0.7, "future-stream", "kept and ignored"),
 ];
@@ -86,9 +82,7 @@ fn payloads_decode_by_stream() {
     let mut kinds = Vec::new();
     while let Some(r) = log.next_record() {
         let r = r.expect("well formed");
-        let sample = r
-            .sample()
-            .unwrap_or_else(|e| panic!("line {}: {e}", r.line));
+        let sample = r.sample().unwrap_or_else(|e| panic!("line {}: {e}", r.line));
         kinds.push(match sample {
             Sample::Event(e) => {
                 assert_eq!(e.kind, "still");
@@ -117,12 +111,7 @@ fn payloads_decode_by_stream() {
             Sample::Unknown { .. } => "unknown",
         });
     }
-    assert_eq!(
-        kinds,
-        [
-            "event", "gyro", "accel", "mag", "tcm2", "nmea", "truth", "unknown"
-        ]
-    );
+    assert_eq!(kinds, ["event", "gyro", "accel", "mag", "tcm2", "nmea", "truth", "unknown"]);
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -133,22 +122,14 @@ fn a_log_cut_off_mid_line_reads_up_to_its_last_whole_line() {
     let path = dir.join("cut.log");
     let mut w = LogWriter::create(&path, &[]).expect("create");
     for i in 0..100 {
-        w.write(f64::from(i) * 0.001, "gyro", "0.1234 0.5 -0.25")
-            .expect("write");
+        w.write(f64::from(i) * 0.001, "gyro", "0.1234 0.5 -0.25").expect("write");
     }
     w.finish().expect("finish");
     let len = std::fs::metadata(&path).expect("exists").len();
-    let file = std::fs::OpenOptions::new()
-        .write(true)
-        .open(&path)
-        .expect("open");
+    let file = std::fs::OpenOptions::new().write(true).open(&path).expect("open");
     file.set_len(len - 6).expect("truncate");
     let (records, errors, truncated) = read_all(&path);
-    assert_eq!(
-        records.len(),
-        99,
-        "the cut record is dropped, not misread as 0.12"
-    );
+    assert_eq!(records.len(), 99, "the cut record is dropped, not misread as 0.12");
     assert!(errors.is_empty() && truncated);
 
     // Gzip: the recorder was killed after a flush, before the trailer; then the file
@@ -156,8 +137,7 @@ fn a_log_cut_off_mid_line_reads_up_to_its_last_whole_line() {
     let path = dir.join("cut.log.gz");
     let mut w = LogWriter::create(&path, &[]).expect("create");
     for i in 0..5000 {
-        w.write(f64::from(i) * 0.001, "gyro", "0.1234 0.5 -0.25")
-            .expect("write");
+        w.write(f64::from(i) * 0.001, "gyro", "0.1234 0.5 -0.25").expect("write");
     }
     w.flush().expect("flush");
     std::mem::forget(w); // no trailer, as after a crash
@@ -172,10 +152,7 @@ fn a_log_cut_off_mid_line_reads_up_to_its_last_whole_line() {
             "{cut}: {}",
             records.len()
         );
-        assert!(
-            records.windows(2).all(|w| w[1].0 == w[0].0 + 1),
-            "consecutive lines"
-        );
+        assert!(records.windows(2).all(|w| w[1].0 == w[0].0 + 1), "consecutive lines");
     }
     std::fs::remove_dir_all(&dir).ok();
 }
@@ -214,19 +191,15 @@ fn bad_lines_are_named_and_reading_goes_on() {
         ]
     );
     std::fs::write(&path, "time,stream\n").expect("write");
-    assert!(matches!(
-        LogReader::open(&path),
-        Err(LogError::NotALog { .. })
-    ));
+    assert!(matches!(LogReader::open(&path), Err(LogError::NotALog { .. })));
     std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn the_broad_logs_read_whole_with_every_payload_decoded() {
-    let Some(dir) = support::shared_data(
-        "the_broad_logs_read_whole_with_every_payload_decoded",
-        "broad",
-    ) else {
+    let Some(dir) =
+        support::shared_data("the_broad_logs_read_whole_with_every_payload_decoded", "broad")
+    else {
         return;
     };
     // One trial of each kind keeps the test short in debug builds.
@@ -240,8 +213,7 @@ fn the_broad_logs_read_whole_with_every_payload_decoded() {
         let mut counts = std::collections::BTreeMap::new();
         while let Some(r) = log.next_record() {
             let r = r.unwrap_or_else(|e| panic!("{e}"));
-            r.sample()
-                .unwrap_or_else(|e| panic!("{name}:{}: {e}", r.line));
+            r.sample().unwrap_or_else(|e| panic!("{name}:{}: {e}", r.line));
             *counts.entry(r.stream.to_owned()).or_insert(0u64) += 1;
         }
         assert!(!log.truncated);

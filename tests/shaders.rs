@@ -27,19 +27,13 @@ fn every_shader_validates() {
         );
         checked += 1;
     }
-    assert_eq!(
-        checked,
-        sightline_render::SHADERS.len(),
-        "every shader on disk is built in"
-    );
+    assert_eq!(checked, sightline_render::SHADERS.len(), "every shader on disk is built in");
 }
 
 #[test]
 fn the_built_in_shaders_are_the_files() {
     for (name, source) in sightline_render::SHADERS {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("shaders")
-            .join(name);
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders").join(name);
         assert_eq!(std::fs::read_to_string(path).expect("readable"), source);
     }
 }

@@ -22,52 +22,22 @@ fn samples(path: &Path) -> Vec<(f64, Sample)> {
     let mut out = Vec::new();
     while let Some(r) = log.next_record() {
         let r = r.expect("well formed");
-        out.push((
-            r.t_s,
-            r.sample()
-                .unwrap_or_else(|e| panic!("line {}: {e}", r.line)),
-        ));
+        out.push((r.t_s, r.sample().unwrap_or_else(|e| panic!("line {}: {e}", r.line))));
     }
     out
 }
 
 #[test]
 fn the_same_seed_gives_the_same_log() {
-    let site = landmarks::bundled_site("hrl-254")
-        .expect("bundled")
-        .expect("loads");
+    let site = landmarks::bundled_site("hrl-254").expect("bundled").expect("loads");
     let p = RigParams::default();
     let (a, b, c) = (temp("a.log"), temp("b.log"), temp("c.log"));
-    simulate(
-        Scenario::Session,
-        &site,
-        &p,
-        7,
-        Some(20.0),
-        &a,
-        &mut sightline_core::progress::Quiet,
-    )
-    .expect("simulates");
-    simulate(
-        Scenario::Session,
-        &site,
-        &p,
-        7,
-        Some(20.0),
-        &b,
-        &mut sightline_core::progress::Quiet,
-    )
-    .expect("simulates");
-    simulate(
-        Scenario::Session,
-        &site,
-        &p,
-        8,
-        Some(20.0),
-        &c,
-        &mut sightline_core::progress::Quiet,
-    )
-    .expect("simulates");
+    simulate(Scenario::Session, &site, &p, 7, Some(20.0), &a, &mut sightline_core::progress::Quiet)
+        .expect("simulates");
+    simulate(Scenario::Session, &site, &p, 7, Some(20.0), &b, &mut sightline_core::progress::Quiet)
+        .expect("simulates");
+    simulate(Scenario::Session, &site, &p, 8, Some(20.0), &c, &mut sightline_core::progress::Quiet)
+        .expect("simulates");
     let read = |p: &Path| std::fs::read(p).expect("read");
     assert_eq!(read(&a), read(&b));
     assert_ne!(read(&a), read(&c));
@@ -75,9 +45,7 @@ fn the_same_seed_gives_the_same_log() {
 
 #[test]
 fn the_calibration_scenario_has_its_events_and_physics() {
-    let site = landmarks::bundled_site("hrl-254")
-        .expect("bundled")
-        .expect("loads");
+    let site = landmarks::bundled_site("hrl-254").expect("bundled").expect("loads");
     let params = RigParams::default();
     let path = temp("cal.log.gz");
     simulate(
@@ -104,12 +72,7 @@ fn the_calibration_scenario_has_its_events_and_physics() {
     assert_eq!(kinds("moving"), 1);
     assert_eq!(kinds("turntable"), 72, "5° steps over a full turn");
     assert_eq!(kinds("sighting"), site.landmarks.len());
-    assert!(
-        events
-            .iter()
-            .filter(|e| e.1 == "sighting")
-            .all(|e| site.get(&e.2).is_some())
-    );
+    assert!(events.iter().filter(|e| e.1 == "sighting").all(|e| site.get(&e.2).is_some()));
 
     // Truth, for comparisons: (t, yaw, pitch, roll).
     let truth: Vec<(f64, EulerZyx)> = all
@@ -139,19 +102,12 @@ fn the_calibration_scenario_has_its_events_and_physics() {
     let bias = glam::DVec3::from_array(params.gyro_bias_dps);
     // 10 s of 0.05 °/s white noise at 1 kHz averages to 0.0005 °/s; the bias walks by
     // 0.002 °/s·√s × √10 s ≈ 0.006 °/s; the rig rests, so nothing else moves.
-    assert!(
-        (mean_dps - bias).abs().max_element() < 0.02,
-        "mean {mean_dps} vs bias {bias}"
-    );
+    assert!((mean_dps - bias).abs().max_element() < 0.02, "mean {mean_dps} vs bias {bias}");
 
     // Compass: heading minus the true magnetic heading one latency earlier, on the
     // turntable (level and still): the distortion, 25° peak to peak, plus 0.2° noise.
     let decl = params.declination_deg;
-    let turntable: Vec<f64> = events
-        .iter()
-        .filter(|e| e.1 == "turntable")
-        .map(|e| e.0)
-        .collect();
+    let turntable: Vec<f64> = events.iter().filter(|e| e.1 == "turntable").map(|e| e.0).collect();
     let mut errors = Vec::new();
     for (t, s) in &all {
         let Sample::Tcm2(c) = s else { continue };
@@ -168,10 +124,7 @@ fn the_calibration_scenario_has_its_events_and_physics() {
         errors.push(err);
         assert!(c.usable);
         // Level on the table: the tilt sensor reads ~0 (noise 0.1°, jitter off while held).
-        assert!(
-            c.pitch_rad.expect("pitch").to_degrees().abs() < 0.6,
-            "{c:?}"
-        );
+        assert!(c.pitch_rad.expect("pitch").to_degrees().abs() < 0.6, "{c:?}");
         assert!(c.roll_rad.expect("roll").to_degrees().abs() < 0.6, "{c:?}");
     }
     // Nowhere does the head tilt the fluid sensor wildly: the largest tilt errors come
@@ -180,19 +133,13 @@ fn the_calibration_scenario_has_its_events_and_physics() {
     for (t, s) in &all {
         if let Sample::Tcm2(c) = s {
             assert!(c.usable, "{t}: {c:?}");
-            assert!(
-                c.roll_rad.expect("roll").to_degrees().abs() < 10.0,
-                "{t}: {c:?}"
-            );
+            assert!(c.roll_rad.expect("roll").to_degrees().abs() < 10.0, "{t}: {c:?}");
         }
     }
     let pp = errors.iter().copied().fold(f64::MIN, f64::max)
         - errors.iter().copied().fold(f64::MAX, f64::min);
     assert!(errors.len() > 500, "{}", errors.len());
-    assert!(
-        (20.0..=30.0).contains(&pp),
-        "distortion {pp}° peak to peak (the paper: 20–30°)"
-    );
+    assert!((20.0..=30.0).contains(&pp), "distortion {pp}° peak to peak (the paper: 20–30°)");
 
     // DGPS: fixes within a few metres of the standpoint (2.5 m RMS, a 60 s random walk).
     let eye = site.default_standpoint().expect("standpoint").position;
@@ -215,9 +162,7 @@ fn the_calibration_scenario_has_its_events_and_physics() {
 
 #[test]
 fn the_long_scenario_drifts_its_distortion_and_parameters_override_by_name() {
-    let site = landmarks::bundled_site("webster-field")
-        .expect("bundled")
-        .expect("loads");
+    let site = landmarks::bundled_site("webster-field").expect("bundled").expect("loads");
     let path = temp("long.log");
     let params = RigParams::default()
         .with_overrides(&["gyro_rate_hz=200".into(), "compass_latency_s=0.12".into()])
@@ -232,25 +177,14 @@ fn the_long_scenario_drifts_its_distortion_and_parameters_override_by_name() {
         &mut sightline_core::progress::Quiet,
     )
     .expect("simulates");
-    assert!(
-        (summary.gyro as f64 - 60.0 * 200.0).abs() <= 1.0,
-        "{summary:?}"
-    );
+    assert!((summary.gyro as f64 - 60.0 * 200.0).abs() <= 1.0, "{summary:?}");
     let log = LogReader::open(&path).expect("opens");
     assert_eq!(log.meta("scenario"), Some("long"));
     let rig: serde_json::Value = serde_json::from_str(log.meta("rig").expect("rig")).expect("json");
     assert_eq!(rig["compass_distortion_drift_deg_per_h"], 6.0);
     assert_eq!(rig["compass_latency_s"], 0.12);
-    assert!(
-        RigParams::default()
-            .with_overrides(&["no_such=1".into()])
-            .is_err()
-    );
-    assert!(
-        RigParams::default()
-            .with_overrides(&["gyro_noise_dps=fast".into()])
-            .is_err()
-    );
+    assert!(RigParams::default().with_overrides(&["no_such=1".into()]).is_err());
+    assert!(RigParams::default().with_overrides(&["gyro_noise_dps=fast".into()]).is_err());
 }
 
 #[test]
@@ -258,14 +192,9 @@ fn the_compass_words_describe_the_moment_one_latency_before_their_receipt() {
     // Without distortion and noise, what is left of the heading error is the latency:
     // during the head swings a word matches the truth 92 ms before its receipt, not the
     // truth at its receipt.
-    let site = landmarks::bundled_site("hrl-254")
-        .expect("bundled")
-        .expect("loads");
+    let site = landmarks::bundled_site("hrl-254").expect("bundled").expect("loads");
     let params = RigParams::default()
-        .with_overrides(&[
-            "compass_distortion_pp_deg=0".into(),
-            "compass_noise_deg=0".into(),
-        ])
+        .with_overrides(&["compass_distortion_pp_deg=0".into(), "compass_noise_deg=0".into()])
         .expect("known names");
     let path = temp("latency.log");
     simulate(
@@ -311,9 +240,6 @@ fn the_compass_words_describe_the_moment_one_latency_before_their_receipt() {
     let (late, now) = (rms(params.compass_latency_s), rms(0.0));
     // The word's heading is printed to 0.1°, and the truth is sampled at 200 Hz: a few
     // hundredths of a degree remain.
-    assert!(
-        late < 0.1,
-        "heading RMS against the truth one latency earlier: {late:.3}°"
-    );
+    assert!(late < 0.1, "heading RMS against the truth one latency earlier: {late:.3}°");
     assert!(now > 10.0 * late, "against the truth at receipt: {now:.2}°");
 }

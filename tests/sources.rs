@@ -28,9 +28,7 @@ fn drain(source: &mut dyn Source) -> Vec<Timed> {
 }
 
 fn simulated_log(name: &str, seconds: f64) -> PathBuf {
-    let site = landmarks::bundled_site("hrl-254")
-        .expect("bundled")
-        .expect("loads");
+    let site = landmarks::bundled_site("hrl-254").expect("bundled").expect("loads");
     let path = temp(name);
     simulate(
         Scenario::Session,
@@ -49,31 +47,17 @@ fn simulated_log(name: &str, seconds: f64) -> PathBuf {
 fn the_simulator_and_its_log_yield_the_same_samples() {
     let path = simulated_log("same.log", 5.0);
     let from_log = drain(&mut LogSource::open(&path, Pace::AsFastAsPossible).expect("opens"));
-    let site = landmarks::bundled_site("hrl-254")
-        .expect("bundled")
-        .expect("loads");
-    let rig = Rig::new(
-        Scenario::Session,
-        &site,
-        &RigParams::default(),
-        9,
-        Some(5.0),
-    );
+    let site = landmarks::bundled_site("hrl-254").expect("bundled").expect("loads");
+    let rig = Rig::new(Scenario::Session, &site, &RigParams::default(), 9, Some(5.0));
     let live = drain(&mut SimSource::new(rig, Pace::AsFastAsPossible));
     assert_eq!(from_log.len(), live.len());
     assert!(from_log.len() > 5000);
     for (a, b) in from_log.iter().zip(&live) {
         // The log stores times to the microsecond.
         assert!((a.t_s - b.t_s).abs() < 1e-6, "{a:?} {b:?}");
-        assert_eq!(
-            std::mem::discriminant(&a.sample),
-            std::mem::discriminant(&b.sample)
-        );
+        assert_eq!(std::mem::discriminant(&a.sample), std::mem::discriminant(&b.sample));
     }
-    assert!(
-        from_log.windows(2).all(|w| w[1].t_s >= w[0].t_s),
-        "time order"
-    );
+    assert!(from_log.windows(2).all(|w| w[1].t_s >= w[0].t_s), "time order");
     // And the log source yields exactly what the reader reads.
     let mut reader = LogReader::open(&path).expect("opens");
     let mut n = 0;
@@ -85,18 +69,10 @@ fn the_simulator_and_its_log_yield_the_same_samples() {
 
 #[test]
 fn a_paced_source_follows_the_wall_clock_its_speed_and_its_pause() {
-    let site = landmarks::bundled_site("hrl-254")
-        .expect("bundled")
-        .expect("loads");
+    let site = landmarks::bundled_site("hrl-254").expect("bundled").expect("loads");
     let playback = Arc::new(Playback::default());
     playback.set_speed(4.0);
-    let rig = Rig::new(
-        Scenario::Session,
-        &site,
-        &RigParams::default(),
-        2,
-        Some(2.0),
-    );
+    let rig = Rig::new(Scenario::Session, &site, &RigParams::default(), 2, Some(2.0));
     let mut source = SimSource::new(rig, Pace::RealTime(playback.clone()));
     let start = Instant::now();
     let n = drain(&mut source).len();
@@ -141,10 +117,7 @@ fn seeking_jumps_forward_and_back() {
     let start = Instant::now();
     let after = source.next_blocking().expect("a sample").expect("decodes");
     assert!(after.t_s >= 6.0 && after.t_s < 6.01, "{}", after.t_s);
-    assert!(
-        start.elapsed() < Duration::from_secs(3),
-        "a seek does not wait out the skipped time"
-    );
+    assert!(start.elapsed() < Duration::from_secs(3), "a seek does not wait out the skipped time");
     playback.seek(1.0);
     let back = source.next_blocking().expect("a sample").expect("decodes");
     assert!(back.t_s >= 1.0 && back.t_s < 1.01, "{}", back.t_s);
@@ -166,16 +139,8 @@ fn devices_are_a_source_too() {
     let (mut gps, gps_path) = open();
     let (mut imu, imu_path) = open();
     let mut source = DeviceSource::start(&[
-        DeviceConfig {
-            kind: DeviceKind::Gps,
-            port: gps_path,
-            baud: 9600,
-        },
-        DeviceConfig {
-            kind: DeviceKind::Imu,
-            port: imu_path,
-            baud: 921_600,
-        },
+        DeviceConfig { kind: DeviceKind::Gps, port: gps_path, baud: 9600 },
+        DeviceConfig { kind: DeviceKind::Imu, port: imu_path, baud: 921_600 },
     ])
     .expect("starts");
     std::thread::sleep(Duration::from_millis(300));
@@ -199,25 +164,10 @@ fn devices_are_a_source_too() {
 
 #[test]
 fn seeking_the_simulated_rig_forward_and_back_replays_its_own_samples() {
-    let site = landmarks::bundled_site("hrl-254")
-        .expect("bundled")
-        .expect("loads");
-    let rig = || {
-        Rig::new(
-            Scenario::Session,
-            &site,
-            &RigParams::default(),
-            4,
-            Some(8.0),
-        )
-    };
+    let site = landmarks::bundled_site("hrl-254").expect("bundled").expect("loads");
+    let rig = || Rig::new(Scenario::Session, &site, &RigParams::default(), 4, Some(8.0));
     let reference = drain(&mut SimSource::new(rig(), Pace::AsFastAsPossible));
-    let at = |t: f64| {
-        reference
-            .iter()
-            .position(|s| s.t_s >= t)
-            .expect("within the run")
-    };
+    let at = |t: f64| reference.iter().position(|s| s.t_s >= t).expect("within the run");
     let playback = Arc::new(Playback::default());
     let mut source = SimSource::new(rig(), Pace::RealTime(playback.clone()));
     let first = source.next_blocking().expect("a sample").expect("decodes");
@@ -225,10 +175,7 @@ fn seeking_the_simulated_rig_forward_and_back_replays_its_own_samples() {
     playback.seek(6.0);
     let start = Instant::now();
     let after = source.next_blocking().expect("a sample").expect("decodes");
-    assert!(
-        start.elapsed() < Duration::from_secs(3),
-        "a seek does not wait out the skipped time"
-    );
+    assert!(start.elapsed() < Duration::from_secs(3), "a seek does not wait out the skipped time");
     assert_eq!(after, reference[at(6.0)], "forward: the rig run on to 6 s");
     playback.seek(1.0);
     let k = at(1.0);
@@ -255,14 +202,7 @@ fn the_fusion_worker_stops_within_100_ms_with_every_device_silent() {
             grantpt(&m).expect("grantpt");
             unlockpt(&m).expect("unlockpt");
             let port = ptsname_r(&m).expect("name");
-            (
-                m,
-                DeviceConfig {
-                    kind,
-                    port,
-                    baud: kind.default_baud(),
-                },
-            )
+            (m, DeviceConfig { kind, port, baud: kind.default_baud() })
         })
         .collect();
     let devices: Vec<DeviceConfig> = ports.iter().map(|(_, d)| d.clone()).collect();
@@ -281,9 +221,7 @@ fn the_fusion_worker_stops_within_100_ms_with_every_device_silent() {
             let _ = tx.send((asked.elapsed(), report));
         })
         .expect("spawns");
-    let (took, report) = rx
-        .recv_timeout(Duration::from_secs(5))
-        .expect("the worker stops at all");
+    let (took, report) = rx.recv_timeout(Duration::from_secs(5)).expect("the worker stops at all");
     let report = report.expect("the worker's thread joins");
     // The bound: 100 ms from the stop request to the joined thread.
     assert!(took < Duration::from_millis(100), "stopping took {took:?}");

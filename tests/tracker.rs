@@ -90,27 +90,19 @@ fn heading_crosses_north_the_short_way() {
             let t = i as f64 / GYRO_HZ;
             if i % 62 == 0 {
                 let h = if t < 8.0 { 358.0 } else { 2.0 };
-                let a = Tcm2Angles {
-                    heading_rad: f64::to_radians(h),
-                    pitch_rad: 0.0,
-                    roll_rad: 0.0,
-                };
+                let a =
+                    Tcm2Angles { heading_rad: f64::to_radians(h), pitch_rad: 0.0, roll_rad: 0.0 };
                 tracker.push(t, &word(t, a, 0));
             }
             tracker.push(t, &gyro(t, DVec3::ZERO));
             let h = Tcm2Angles::from_quat(tracker.estimate().ned_from_sensor).heading_rad;
             worst_from_north = worst_from_north.max(wrap_pi(h).abs().to_degrees());
         }
-        let h = Tcm2Angles::from_quat(tracker.estimate().ned_from_sensor)
-            .heading_rad
-            .to_degrees();
+        let h = Tcm2Angles::from_quat(tracker.estimate().ned_from_sensor).heading_rad.to_degrees();
         assert!((h - 2.0).abs() < 0.05, "{filter:?}: settled at {h}°");
         // (Going the long way would pass 180°; ours may overshoot 2° by a hair: its
         // bias integral.)
-        assert!(
-            worst_from_north <= 2.1,
-            "{filter:?}: went {worst_from_north}° from north"
-        );
+        assert!(worst_from_north <= 2.1, "{filter:?}: went {worst_from_north}° from north");
     }
 }
 
@@ -138,16 +130,10 @@ fn the_late_compass_is_compared_against_the_estimate_of_its_moment() {
         };
         let compensated = final_error(92.0);
         let uncompensated = final_error(0.0);
-        assert!(
-            compensated.abs() < 0.05,
-            "{filter:?}: compensated error {compensated}°"
-        );
+        assert!(compensated.abs() < 0.05, "{filter:?}: compensated error {compensated}°");
         // The paper filter settles onto the compass' 2.76° lag; ours too, more slowly
         // while it sees motion (its compass gain is low while turning).
-        assert!(
-            uncompensated < -0.5,
-            "{filter:?}: uncompensated error {uncompensated}°"
-        );
+        assert!(uncompensated < -0.5, "{filter:?}: uncompensated error {uncompensated}°");
     }
 }
 
@@ -174,11 +160,7 @@ fn the_paper_filter_settles_on_the_compass_lag_without_compensation() {
 fn unusable_words_and_bad_samples_are_skipped() {
     for filter in FilterKind::ALL {
         let mut tracker = Tracker::new(config(filter, 92.0));
-        let level = Tcm2Angles {
-            heading_rad: 1.0,
-            pitch_rad: 0.1,
-            roll_rad: -0.05,
-        };
+        let level = Tcm2Angles { heading_rad: 1.0, pitch_rad: 0.1, roll_rad: -0.05 };
         for i in 0..3000u64 {
             let t = i as f64 / GYRO_HZ;
             if i % 62 == 0 {
@@ -190,22 +172,14 @@ fn unusable_words_and_bad_samples_are_skipped() {
         assert!(before.health.initialized, "{filter:?}");
         // Far-off words with E002 (tilt) and E004 (magnetometer), a word without its
         // heading, NaNs: none may move the estimate.
-        let wild = Tcm2Angles {
-            heading_rad: 3.0,
-            pitch_rad: 1.2,
-            roll_rad: 1.2,
-        };
+        let wild = Tcm2Angles { heading_rad: 3.0, pitch_rad: 1.2, roll_rad: 1.2 };
         let t = 3.0;
         tracker.push(t, &word(t, wild, 0x002));
         tracker.push(t, &word(t, wild, 0x004));
-        let Sample::Tcm2(mut no_heading) = word(t, wild, 0) else {
-            unreachable!()
-        };
+        let Sample::Tcm2(mut no_heading) = word(t, wild, 0) else { unreachable!() };
         no_heading.heading_rad = None;
         tracker.push(t, &Sample::Tcm2(no_heading));
-        let Sample::Tcm2(mut nan) = word(t, wild, 0) else {
-            unreachable!()
-        };
+        let Sample::Tcm2(mut nan) = word(t, wild, 0) else { unreachable!() };
         nan.pitch_rad = Some(f64::NAN);
         tracker.push(t, &Sample::Tcm2(nan));
         tracker.push(t, &gyro(t, DVec3::new(f64::NAN, 0.0, 0.0)));
@@ -234,11 +208,7 @@ fn near_singular_tilt_gives_no_nan() {
             if t >= next_word {
                 let seen = truth(t - LATENCY_S);
                 let e = EulerZyx::from_quat(seen);
-                let code = if e.pitch_rad.abs() > 50f64.to_radians() {
-                    0x002
-                } else {
-                    0
-                };
+                let code = if e.pitch_rad.abs() > 50f64.to_radians() { 0x002 } else { 0 };
                 tracker.push(t, &word(t, Tcm2Angles::from_quat(seen), code));
                 next_word += 1.0 / COMPASS_HZ;
             }
@@ -262,11 +232,7 @@ fn short_session(seconds: f64) -> (Vec<(f64, Sample)>, Profile) {
 fn switching_modes_neither_resets_nor_disturbs_the_filter() {
     let (samples, profile) = short_session(20.0);
     for filter in FilterKind::ALL {
-        let cfg = TrackerConfig {
-            filter,
-            profile: profile.clone(),
-            ..TrackerConfig::default()
-        };
+        let cfg = TrackerConfig { filter, profile: profile.clone(), ..TrackerConfig::default() };
         let mut steady = Tracker::new(cfg.clone());
         let mut switched = Tracker::new(cfg);
         let mut last_word = None;
@@ -354,19 +320,13 @@ fn prediction_carries_a_steady_turn_to_any_horizon() {
         for h in [1.0 / 60.0, 0.25] {
             let predicted = e.predict(e.t_s + h);
             let err_predicted = predicted.angle_between(truth(e.t_s + h)).to_degrees();
-            let err_held = e
-                .ned_from_sensor
-                .angle_between(truth(e.t_s + h))
-                .to_degrees();
+            let err_held = e.ned_from_sensor.angle_between(truth(e.t_s + h)).to_degrees();
             let err_now = e.ned_from_sensor.angle_between(truth(e.t_s)).to_degrees();
             assert!(
                 err_predicted < err_now + 0.08,
                 "{filter:?} h {h}: predicted {err_predicted}° (now {err_now}°)"
             );
-            assert!(
-                err_held > 1.0,
-                "{filter:?}: holding would be {err_held}° off"
-            );
+            assert!(err_held > 1.0, "{filter:?}: holding would be {err_held}° off");
         }
     }
 }
@@ -378,23 +338,13 @@ fn the_worker_publishes_and_obeys() {
     let source: Box<dyn Source> = Box::new(SimSource::new(rig, Pace::AsFastAsPossible));
     let mut worker = Worker::spawn(
         source,
-        TrackerConfig {
-            profile,
-            ..TrackerConfig::default()
-        },
+        TrackerConfig { profile, ..TrackerConfig::default() },
         Mode::Stabilized,
     )
     .expect("spawns");
     let deadline = Instant::now() + Duration::from_mins(1);
-    while !worker
-        .stats()
-        .ended
-        .load(std::sync::atomic::Ordering::Relaxed)
-    {
-        assert!(
-            Instant::now() < deadline,
-            "the worker never finished the source"
-        );
+    while !worker.stats().ended.load(std::sync::atomic::Ordering::Relaxed) {
+        assert!(Instant::now() < deadline, "the worker never finished the source");
         let e = worker.latest();
         assert!(e.ned_from_sensor.is_finite());
         std::thread::sleep(Duration::from_millis(2));

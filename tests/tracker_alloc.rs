@@ -39,16 +39,10 @@ fn stepping_the_tracker_allocates_nothing() {
     assert!(ALLOCATIONS.load(Ordering::Relaxed) > before);
     let (samples, _) = support::session_samples(2, 10.0);
     for filter in FilterKind::ALL {
-        let mut tracker = Tracker::new(TrackerConfig {
-            filter,
-            ..TrackerConfig::default()
-        });
+        let mut tracker = Tracker::new(TrackerConfig { filter, ..TrackerConfig::default() });
         // The first second may allocate (VQF is created at the second gyro sample, the
         // declination model is read at the first fix); after it, nothing may.
-        let split = samples
-            .iter()
-            .position(|(t, _)| *t > 1.0)
-            .expect("longer than 1 s");
+        let split = samples.iter().position(|(t, _)| *t > 1.0).expect("longer than 1 s");
         for (t, s) in &samples[..split] {
             tracker.push(*t, s);
         }

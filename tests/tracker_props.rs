@@ -51,10 +51,7 @@ fn input() -> impl Strategy<Value = Input> {
 
 fn sample(t: f64, i: &Input) -> Sample {
     match i {
-        Input::Gyro(w) => Sample::Gyro(GyroSample {
-            t_s: t,
-            rate_rps: *w,
-        }),
+        Input::Gyro(w) => Sample::Gyro(GyroSample { t_s: t, rate_rps: *w }),
         Input::Word(h, p, r, e) => Sample::Tcm2(CompassReading {
             t_s: t,
             heading_rad: *h,
@@ -65,14 +62,8 @@ fn sample(t: f64, i: &Input) -> Sample {
             error_code: *e,
             usable: *e == 0,
         }),
-        Input::Accel(a) => Sample::Accel(AccelSample {
-            t_s: t,
-            specific_force_mps2: *a,
-        }),
-        Input::Mag(m) => Sample::Mag(MagSample {
-            t_s: t,
-            field_ut: *m,
-        }),
+        Input::Accel(a) => Sample::Accel(AccelSample { t_s: t, specific_force_mps2: *a }),
+        Input::Mag(m) => Sample::Mag(MagSample { t_s: t, field_ut: *m }),
     }
 }
 

@@ -17,9 +17,7 @@ const W: u32 = 1280;
 const H: u32 = 720;
 
 fn hrl() -> LandmarkSet {
-    landmarks::bundled_site("hrl-254")
-        .expect("bundled")
-        .expect("loads")
+    landmarks::bundled_site("hrl-254").expect("bundled").expect("loads")
 }
 
 /// A simulated rig with its ideal calibration (so the test measures the tracker and the
@@ -34,17 +32,9 @@ fn sim_viewer(display: DisplayKind, seed: u64) -> Viewer {
         duration_s: Some(600.0),
         params: Box::new(params),
     };
-    let tracker = TrackerConfig {
-        profile,
-        ..TrackerConfig::default()
-    };
+    let tracker = TrackerConfig { profile, ..TrackerConfig::default() };
     let live = Live::start(&spec, site, tracker, Mode::Stabilized, 1.0 / 60.0).expect("starts");
-    Viewer::new(
-        live,
-        DisplayConfig::new(display),
-        ModelLibrary::bundled().expect("models"),
-        60.0,
-    )
+    Viewer::new(live, DisplayConfig::new(display), ModelLibrary::bundled().expect("models"), 60.0)
 }
 
 /// Run `frames` frames at 60 Hz of wall time (the session runs on the wall clock),
@@ -71,11 +61,8 @@ fn run_measured(
     for k in 0..frames {
         let due = start + Duration::from_secs_f64(f64::from(k) / 60.0);
         std::thread::sleep(due.saturating_duration_since(Instant::now()));
-        let events = keys
-            .iter()
-            .filter(|(at, _)| *at == k)
-            .flat_map(|(_, key)| key_press(*key))
-            .collect();
+        let events =
+            keys.iter().filter(|(at, _)| *at == k).flat_map(|(_, key)| key_press(*key)).collect();
         let input = raw_input(W, H, start.elapsed().as_secs_f64(), events);
         let (_, rgba) = gpu.frame(viewer, input, W, H, 1.0 / 60.0).expect("renders");
         last = rgba;
@@ -122,11 +109,7 @@ fn the_full_view_renders_headless_with_the_panel_and_the_keys_work() {
     // The panel's backdrop on the left: dark, near PANEL_BACKDROP (0.07 of full scale,
     // ~18 counts; text and widgets brighten it a little).
     let panel = mean_rgb(&rgba, 10, 300, 100, 700);
-    assert!(
-        panel.iter().all(|&c| c < 70.0),
-        "panel backdrop {panel:?} ({})",
-        out.display()
-    );
+    assert!(panel.iter().all(|&c| c < 70.0), "panel backdrop {panel:?} ({})", out.display());
     // The sky in the middle, above the horizon: the sky shader's blue (DESIGN: sky above
     // the true horizon, brighter and bluer than the ground).
     let mut sky = 0;
@@ -139,18 +122,10 @@ fn the_full_view_renders_headless_with_the_panel_and_the_keys_work() {
             area += 1;
         }
     }
-    assert!(
-        sky * 3 > area,
-        "{sky} of {area} pixels sky-blue ({})",
-        out.display()
-    );
+    assert!(sky * 3 > area, "{sky} of {area} pixels sky-blue ({})", out.display());
 
     // Labels: the HRL site from its patio has landmarks in view, some labelled.
-    assert!(
-        viewer.labels().iter().any(|l| l.shown),
-        "no label shown ({})",
-        out.display()
-    );
+    assert!(viewer.labels().iter().any(|l| l.shown), "no label shown ({})", out.display());
     // The registration error, measured against the rig's truth at display time: the
     // stabilized mode's goal (typical ≤ 0.3°, docs/results.md) with margin for a loaded
     // test machine.
@@ -159,12 +134,8 @@ fn the_full_view_renders_headless_with_the_panel_and_the_keys_work() {
     assert!(viewer.stats.frames == 180);
 
     // Keys: 1 is raw (the paper's first demonstration mode), Tab hides the panel.
-    let (rgba, raw) = run_measured(
-        &mut viewer,
-        &mut gpu,
-        60,
-        &[(0, egui::Key::Num1), (0, egui::Key::Tab)],
-    );
+    let (rgba, raw) =
+        run_measured(&mut viewer, &mut gpu, 60, &[(0, egui::Key::Num1), (0, egui::Key::Tab)]);
     assert_eq!(viewer.live.mode, Mode::Raw);
     assert!(!viewer.panel.visible);
     let left = mean_rgb(&rgba, 10, 300, 100, 700);
@@ -194,15 +165,8 @@ fn the_hmd_display_is_black_behind_high_contrast_labels() {
     let rgba = run(&mut viewer, &mut gpu, 30, &[]);
     // Optical see-through: black is transparent, so nothing but labels and the HUD is
     // drawn; most of the image is exactly black.
-    let black = rgba
-        .chunks_exact(4)
-        .filter(|p| p[0] == 0 && p[1] == 0 && p[2] == 0)
-        .count();
-    assert!(
-        black as f64 > 0.6 * f64::from(W * H),
-        "{black} black pixels of {}",
-        W * H
-    );
+    let black = rgba.chunks_exact(4).filter(|p| p[0] == 0 && p[1] == 0 && p[2] == 0).count();
+    assert!(black as f64 > 0.6 * f64::from(W * H), "{black} black pixels of {}", W * H);
     assert!(!viewer.panel.visible, "the HMD starts without the panel");
     assert!((viewer.display.hfov_deg - 30.0).abs() < 1e-12);
     viewer.live.stop();
@@ -216,28 +180,12 @@ fn panel_actions_reach_the_session() {
     viewer.live.poll();
     assert!(!viewer.act(&UiAction::SetFilter(FilterKind::Paper), W, H));
     assert_eq!(viewer.live.filter, FilterKind::Paper);
-    let gains = PaperGains {
-        compass: 0.1,
-        gyro: 0.9,
-    };
+    let gains = PaperGains { compass: 0.1, gyro: 0.9 };
     viewer.act(&UiAction::SetGains(gains), W, H);
     assert_eq!(viewer.live.gains, gains);
     // Out-of-range gains are clamped to the paper's 0..=1.
-    viewer.act(
-        &UiAction::SetGains(PaperGains {
-            compass: 7.0,
-            gyro: -1.0,
-        }),
-        W,
-        H,
-    );
-    assert_eq!(
-        viewer.live.gains,
-        PaperGains {
-            compass: 1.0,
-            gyro: 0.0
-        }
-    );
+    viewer.act(&UiAction::SetGains(PaperGains { compass: 7.0, gyro: -1.0 }), W, H);
+    assert_eq!(viewer.live.gains, PaperGains { compass: 1.0, gyro: 0.0 });
     // Save and load the profile.
     let path = std::env::temp_dir().join(format!("sightline-viewer-{}.toml", std::process::id()));
     viewer.act(&UiAction::SaveProfile(path.clone()), W, H);
@@ -250,18 +198,10 @@ fn panel_actions_reach_the_session() {
     assert!((viewer.live.profile.latency.compass_ms - 80.0).abs() < 1e-9);
     let _ = std::fs::remove_file(&path);
     // A profile that does not load is a message, and the session keeps its profile.
-    viewer.act(
-        &UiAction::LoadProfile("/nonexistent/profile.toml".into()),
-        W,
-        H,
-    );
+    viewer.act(&UiAction::LoadProfile("/nonexistent/profile.toml".into()), W, H);
     assert!((viewer.live.profile.latency.compass_ms - 80.0).abs() < 1e-9);
     assert!(
-        viewer
-            .panel
-            .messages
-            .iter()
-            .any(|m| m.contains("nonexistent")),
+        viewer.panel.messages.iter().any(|m| m.contains("nonexistent")),
         "{:?}",
         viewer.panel.messages
     );
@@ -318,15 +258,9 @@ fn live_calibration_from_a_calibration_run_finds_the_rigs_latency_and_bias() {
         std::thread::sleep(Duration::from_millis(10));
     }
     live.poll();
-    assert_eq!(
-        live.worker_counts().tap_dropped,
-        0,
-        "the tap dropped samples"
-    );
+    assert_eq!(live.worker_counts().tap_dropped, 0, "the tap dropped samples");
     let site = live.site.clone();
-    live.calibration
-        .calibrate_in_background(&site)
-        .expect("starts");
+    live.calibration.calibrate_in_background(&site).expect("starts");
     let deadline = Instant::now() + Duration::from_mins(2);
     while live.calibration.calibrating() {
         assert!(Instant::now() < deadline, "calibration did not finish");
@@ -337,20 +271,12 @@ fn live_calibration_from_a_calibration_run_finds_the_rigs_latency_and_bias() {
     // The offline calibration of the same run is within 1 ms and 0.01 °/s
     // (tools/calibration_accuracy.py); the live one reads the same samples.
     let p = &live.profile;
-    assert!(
-        (p.latency.compass_ms - 92.0).abs() < 3.0,
-        "latency {}",
-        p.latency.compass_ms
-    );
+    assert!((p.latency.compass_ms - 92.0).abs() < 3.0, "latency {}", p.latency.compass_ms);
     for (b, want) in p.gyro.bias_dps.iter().zip([0.3, -0.2, 0.15]) {
         assert!((b - want).abs() < 0.02, "bias {:?}", p.gyro.bias_dps);
     }
     assert_eq!(p.compass_map.correction_deg.len(), 72);
-    assert!(
-        live.last_report
-            .as_deref()
-            .is_some_and(|r| r.contains("compass latency"))
-    );
+    assert!(live.last_report.as_deref().is_some_and(|r| r.contains("compass latency")));
     live.stop();
     let _ = std::fs::remove_file(path);
 }
@@ -364,8 +290,7 @@ fn a_bias_capture_while_the_head_moves_is_refused() {
         std::thread::sleep(Duration::from_millis(5));
     }
     let until_s = live.now_s + 5.0;
-    live.start_capture(Capture::Bias { until_s })
-        .expect("starts");
+    live.start_capture(Capture::Bias { until_s }).expect("starts");
     let before = live.profile.gyro.bias_dps;
     let deadline = Instant::now() + Duration::from_secs(30);
     while live.calibration.capture.is_some() {
@@ -378,10 +303,7 @@ fn a_bias_capture_while_the_head_moves_is_refused() {
         "a moving capture must not become the bias"
     );
     assert!(
-        live.calibration
-            .messages
-            .iter()
-            .any(|m| m.contains("moved")),
+        live.calibration.messages.iter().any(|m| m.contains("moved")),
         "{:?}",
         live.calibration.messages
     );
@@ -398,9 +320,7 @@ fn the_handheld_camera_folder_is_drawn_behind_the_labels() {
     std::fs::create_dir_all(&dir).expect("mkdir");
     let (cw, ch) = (320, 180);
     let solid = |rgb: [u8; 3]| -> Vec<u8> {
-        (0..cw * ch)
-            .flat_map(|_| [rgb[0], rgb[1], rgb[2], 255])
-            .collect()
+        (0..cw * ch).flat_map(|_| [rgb[0], rgb[1], rgb[2], 255]).collect()
     };
     sightline_render::write_png(&dir.join("000.png"), cw, ch, &solid([200, 40, 40])).expect("png");
     sightline_render::write_png(&dir.join("001.png"), cw, ch, &solid([200, 40, 40])).expect("png");
@@ -413,18 +333,13 @@ fn the_handheld_camera_folder_is_drawn_behind_the_labels() {
     let mut gpu = HeadlessViewer::new(&mut viewer).expect("adapter");
     let rgba = run(&mut viewer, &mut gpu, 20, &[]);
     // Most of the frame is the camera's red (labels and the HUD cover the rest); no sky.
-    let red = rgba
-        .chunks_exact(4)
-        .filter(|p| p[0] == 200 && p[1] == 40 && p[2] == 40)
-        .count();
+    let red = rgba.chunks_exact(4).filter(|p| p[0] == 200 && p[1] == 40 && p[2] == 40).count();
     assert!(red as f64 > 0.5 * f64::from(W * H), "{red} camera pixels");
     assert!(bad.load(std::sync::atomic::Ordering::Relaxed) >= 1);
     // An empty folder is an error naming it.
     let empty = dir.join("empty");
     std::fs::create_dir_all(&empty).expect("mkdir");
-    let e = sightline_viewer::display::ImageSequence::start(&empty, 30.0)
-        .err()
-        .expect("no images");
+    let e = sightline_viewer::display::ImageSequence::start(&empty, 30.0).err().expect("no images");
     let e = e.to_string();
     assert!(e.contains("empty") && e.contains("no PNG"), "{e}");
     viewer.live.stop();

@@ -18,18 +18,12 @@ pub fn site_view(
     roll: f64,
     size: (u32, u32),
 ) -> (LandmarkSet, View) {
-    let set = landmarks::bundled_site(site)
-        .expect("bundled")
-        .expect("loads");
+    let set = landmarks::bundled_site(site).expect("bundled").expect("loads");
     let eye = set.default_standpoint().expect("standpoint").position;
     let view = View::new(
         eye,
         EulerZyx::from_degrees(heading, pitch, roll).to_quat(),
-        Camera {
-            width_px: size.0,
-            height_px: size.1,
-            hfov_rad: 40f64.to_radians(),
-        },
+        Camera { width_px: size.0, height_px: size.1, hfov_rad: 40f64.to_radians() },
     );
     (set, view)
 }
@@ -48,20 +42,14 @@ pub struct Tolerance {
 /// edge coverage slightly differently: a few counts per channel (per_pixel 6). Analytic
 /// anti-aliasing puts edge pixels at fractional coverage, and a rasterizer that rounds a
 /// coverage the other way flips a handful of them by more: 0.3 % of the image.
-pub const GOLDEN: Tolerance = Tolerance {
-    per_pixel: 6,
-    max_fraction: 0.003,
-};
+pub const GOLDEN: Tolerance = Tolerance { per_pixel: 6, max_fraction: 0.003 };
 
 /// GPU against the tiny-skia CPU reference: two different rasterizers. Fills, glyphs and
 /// the background agree to rounding; tiny-skia's path anti-aliasing (supersampled) and the
 /// shader's analytic coverage differ on edge pixels by up to ~40 % coverage, and box and
 /// line edges are ~3 % of a label-dense frame: up to 4 % of pixels may differ by more
 /// than 24 counts.
-pub const GPU_VS_CPU: Tolerance = Tolerance {
-    per_pixel: 24,
-    max_fraction: 0.04,
-};
+pub const GPU_VS_CPU: Tolerance = Tolerance { per_pixel: 24, max_fraction: 0.04 };
 
 /// The fraction of pixels that differ by more than `per_pixel`, and a diff image.
 pub fn compare(a: &[u8], b: &[u8], per_pixel: u8) -> (f64, Vec<u8>) {
@@ -69,12 +57,7 @@ pub fn compare(a: &[u8], b: &[u8], per_pixel: u8) -> (f64, Vec<u8>) {
     let mut bad = 0usize;
     let mut diff = Vec::with_capacity(a.len());
     for (pa, pb) in a.chunks_exact(4).zip(b.chunks_exact(4)) {
-        let d = pa
-            .iter()
-            .zip(pb)
-            .map(|(x, y)| x.abs_diff(*y))
-            .max()
-            .unwrap_or(0);
+        let d = pa.iter().zip(pb).map(|(x, y)| x.abs_diff(*y)).max().unwrap_or(0);
         if d > per_pixel {
             bad += 1;
             diff.extend_from_slice(&[255, 0, 255, 255]);
@@ -130,26 +113,15 @@ pub fn check_golden(name: &str, width: u32, height: u32, rgba: &[u8]) {
 /// the rig, ready to step (for a `SimSource`).
 pub fn session_rig(seed: u64, seconds: f64) -> sightline_core::sensors::simulate::Rig {
     use sightline_core::sensors::simulate::{Rig, RigParams, Scenario};
-    let site = landmarks::bundled_site("hrl-254")
-        .expect("bundled")
-        .expect("loads");
-    Rig::new(
-        Scenario::Session,
-        &site,
-        &RigParams::default(),
-        seed,
-        Some(seconds),
-    )
+    let site = landmarks::bundled_site("hrl-254").expect("bundled").expect("loads");
+    Rig::new(Scenario::Session, &site, &RigParams::default(), seed, Some(seconds))
 }
 
 /// The samples of [`session_rig`], in time order, and the rig's ideal calibration.
 pub fn session_samples(
     seed: u64,
     seconds: f64,
-) -> (
-    Vec<(f64, sightline_core::sensors::Sample)>,
-    sightline_core::profile::Profile,
-) {
+) -> (Vec<(f64, sightline_core::sensors::Sample)>, sightline_core::profile::Profile) {
     use sightline_core::sensors::source::{Pace, SimSource, Source};
     let rig = session_rig(seed, seconds);
     let profile = rig.ideal_profile();
@@ -165,10 +137,8 @@ pub fn session_samples(
 /// Where the shared real data lies: `SIGHTLINE_DATA`, else `../shared/data` beside the
 /// workspace root.
 pub fn data_dir() -> PathBuf {
-    std::env::var_os("SIGHTLINE_DATA").map_or_else(
-        || Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data"),
-        PathBuf::from,
-    )
+    std::env::var_os("SIGHTLINE_DATA")
+        .map_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data"), PathBuf::from)
 }
 
 /// The one rule for what a bare clone lacks (the shared data, an installed tool): where
@@ -190,9 +160,6 @@ pub fn shared_data(test: &str, rel: &str) -> Option<PathBuf> {
     if path.exists() {
         return Some(path);
     }
-    skip(
-        test,
-        &format!("{} (the shared data; SIGHTLINE_DATA)", path.display()),
-    );
+    skip(test, &format!("{} (the shared data; SIGHTLINE_DATA)", path.display()));
     None
 }

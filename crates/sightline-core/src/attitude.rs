@@ -49,11 +49,7 @@ pub const MAX_TILT_RAD: f64 = 89.999 * std::f64::consts::PI / 180.0;
 #[must_use]
 pub fn wrap_pi(a: f64) -> f64 {
     let w = a.rem_euclid(std::f64::consts::TAU);
-    if w > std::f64::consts::PI {
-        w - std::f64::consts::TAU
-    } else {
-        w
-    }
+    if w > std::f64::consts::PI { w - std::f64::consts::TAU } else { w }
 }
 
 /// The compass/tilt sensor's angles of an orientation (DESIGN.md, "TCM2 angles").
@@ -76,16 +72,9 @@ impl Tcm2Angles {
         // the sensor frame is (−sin θ, sin φ cos θ, cos φ cos θ), and p is the angle of
         // its forward component against its down component.
         let (s, c) = (e.pitch_rad.sin(), e.pitch_rad.cos() * e.roll_rad.cos());
-        let pitch_rad = if c.abs() < 1e-300 {
-            std::f64::consts::FRAC_PI_2.copysign(s)
-        } else {
-            (s / c).atan()
-        };
-        Self {
-            heading_rad: e.yaw_rad,
-            pitch_rad,
-            roll_rad: e.roll_rad,
-        }
+        let pitch_rad =
+            if c.abs() < 1e-300 { std::f64::consts::FRAC_PI_2.copysign(s) } else { (s / c).atan() };
+        Self { heading_rad: e.yaw_rad, pitch_rad, roll_rad: e.roll_rad }
     }
 
     /// The ZYX Euler angles these describe (θ = atan(tan p cos r)); the tilt is clamped
@@ -115,11 +104,7 @@ impl Tcm2Angles {
     /// From a vector (roll, pitch, heading).
     #[must_use]
     pub fn from_rph(v: DVec3) -> Self {
-        Self {
-            heading_rad: v.z,
-            pitch_rad: v.y,
-            roll_rad: v.x,
-        }
+        Self { heading_rad: v.z, pitch_rad: v.y, roll_rad: v.x }
     }
 }
 
@@ -186,11 +171,7 @@ impl EulerZyx {
         } else {
             (forward.y.atan2(forward.x), right.z.atan2(down.z))
         };
-        Self {
-            yaw_rad: yaw_rad.rem_euclid(std::f64::consts::TAU),
-            pitch_rad,
-            roll_rad,
-        }
+        Self { yaw_rad: yaw_rad.rem_euclid(std::f64::consts::TAU), pitch_rad, roll_rad }
     }
 }
 
@@ -243,13 +224,7 @@ mod tests {
         // Level, the body rates are the angle rates (roll about forward, pitch about right,
         // heading about down).
         let m = a12(0.0, 0.0);
-        assert!(
-            (m - DMat3::IDENTITY)
-                .abs()
-                .to_cols_array()
-                .iter()
-                .all(|e| *e < 1e-15)
-        );
+        assert!((m - DMat3::IDENTITY).abs().to_cols_array().iter().all(|e| *e < 1e-15));
     }
 
     #[test]
@@ -274,10 +249,7 @@ mod tests {
             let g = q.inverse() * DVec3::Z;
             let (tp, tr) = (t.pitch_rad.tan(), t.roll_rad.tan());
             let expect = DVec3::new(-tp, tr, 1.0) / (1.0 + tp * tp + tr * tr).sqrt();
-            assert!(
-                (g - expect).length() < 1e-12,
-                "{y} {p} {r}: {g} vs {expect}"
-            );
+            assert!((g - expect).length() < 1e-12, "{y} {p} {r}: {g} vs {expect}");
             assert!(wrap_pi(t.heading_rad - f64::to_radians(y)).abs() < 1e-12);
             let back = t.to_quat();
             assert!(back.dot(q).abs() > 1.0 - 1e-12, "round trip {y} {p} {r}");
@@ -308,10 +280,7 @@ mod tests {
     fn yaw_turns_the_line_of_sight_clockwise_from_north() {
         let q = EulerZyx::from_degrees(90.0, 0.0, 0.0).to_quat();
         let los = q * DVec3::X;
-        assert!(
-            (los - DVec3::Y).length() < 1e-15,
-            "90° heading looks east: {los}"
-        );
+        assert!((los - DVec3::Y).length() < 1e-15, "90° heading looks east: {los}");
         let up = EulerZyx::from_degrees(0.0, 30.0, 0.0).to_quat() * DVec3::X;
         assert!(up.z < 0.0, "positive pitch looks up (negative down)");
         let rolled = EulerZyx::from_degrees(0.0, 0.0, 30.0).to_quat() * DVec3::Y;
@@ -320,18 +289,12 @@ mod tests {
 
     #[test]
     fn angles_round_trip() {
-        for &(y, p, r) in &[
-            (0.0, 0.0, 0.0),
-            (359.0, 10.0, -20.0),
-            (123.4, -45.0, 170.0),
-            (200.0, 89.0, 5.0),
-        ] {
+        for &(y, p, r) in
+            &[(0.0, 0.0, 0.0), (359.0, 10.0, -20.0), (123.4, -45.0, 170.0), (200.0, 89.0, 5.0)]
+        {
             let e = EulerZyx::from_degrees(y, p, r);
             let back = EulerZyx::from_quat(e.to_quat());
-            assert!(
-                (back.yaw_rad - e.yaw_rad).abs() < 1e-9,
-                "{y} {p} {r}: {back:?}"
-            );
+            assert!((back.yaw_rad - e.yaw_rad).abs() < 1e-9, "{y} {p} {r}: {back:?}");
             assert!((back.pitch_rad - e.pitch_rad).abs() < 1e-9);
             assert!((back.roll_rad - e.roll_rad).abs() < 1e-9);
         }

@@ -80,18 +80,13 @@ impl View {
     /// A view from a position, an orientation and a camera.
     #[must_use]
     pub fn new(eye: Geodetic, ned_from_sensor: DQuat, camera: Camera) -> Self {
-        Self {
-            frame: LocalNed::new(eye),
-            ned_from_sensor,
-            camera,
-        }
+        Self { frame: LocalNed::new(eye), ned_from_sensor, camera }
     }
 
     /// Where a NED direction lands in the image, if in front of the camera.
     #[must_use]
     pub fn project_ned(&self, direction_ned: DVec3) -> Option<DVec2> {
-        self.camera
-            .project(self.ned_from_sensor.inverse() * direction_ned)
+        self.camera.project(self.ned_from_sensor.inverse() * direction_ned)
     }
 }
 
@@ -101,15 +96,9 @@ mod tests {
 
     #[test]
     fn the_edges_of_the_field_of_view_land_on_the_image_edges() {
-        let cam = Camera {
-            width_px: 1280,
-            height_px: 720,
-            hfov_rad: 40f64.to_radians(),
-        };
+        let cam = Camera { width_px: 1280, height_px: 720, hfov_rad: 40f64.to_radians() };
         let half = 20f64.to_radians();
-        let right = cam
-            .project(DVec3::new(half.cos(), half.sin(), 0.0))
-            .expect("in front");
+        let right = cam.project(DVec3::new(half.cos(), half.sin(), 0.0)).expect("in front");
         assert!((right.x - 1280.0).abs() < 1e-9 && (right.y - 360.0).abs() < 1e-9);
         let centre = cam.project(DVec3::X).expect("in front");
         assert_eq!(centre, DVec2::new(640.0, 360.0));

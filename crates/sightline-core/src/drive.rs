@@ -36,11 +36,7 @@ impl FrameClock {
     /// Frames at `rate_hz`.
     #[must_use]
     pub fn new(rate_hz: f64) -> Self {
-        Self {
-            period_s: 1.0 / rate_hz,
-            t0_s: None,
-            next: 0,
-        }
+        Self { period_s: 1.0 / rate_hz, t0_s: None, next: 0 }
     }
 
     /// The render time of the next frame rendered before a sample received at `t_s`
@@ -239,11 +235,7 @@ impl Walk {
     /// The time the log spans, s.
     #[must_use]
     pub fn duration_s(&self) -> f64 {
-        if self.first_t_s.is_finite() {
-            self.last_t_s - self.first_t_s
-        } else {
-            0.0
-        }
+        if self.first_t_s.is_finite() { self.last_t_s - self.first_t_s } else { 0.0 }
     }
 }
 
@@ -264,14 +256,8 @@ pub fn walk<V: Visitor>(
     progress: &mut dyn Progress,
 ) -> Result<Walk, V::Error> {
     let mut reader = LogReader::open(path)?;
-    let mut walk = Walk {
-        first_t_s: f64::NAN,
-        ..Walk::default()
-    };
-    let mut clock = frames
-        .rate_hz
-        .filter(|r| r.is_finite() && *r > 0.0)
-        .map(FrameClock::new);
+    let mut walk = Walk { first_t_s: f64::NAN, ..Walk::default() };
+    let mut clock = frames.rate_hz.filter(|r| r.is_finite() && *r > 0.0).map(FrameClock::new);
     let mut context = Context::default();
     let mut matcher = TruthMatcher::default();
     let (mut to_match, mut matched) = (Vec::new(), Vec::new());
@@ -302,10 +288,8 @@ pub fn walk<V: Visitor>(
         }
         if let Some(clock) = clock.as_mut() {
             while let Some(render_t_s) = clock.next_before(t_s) {
-                let time = FrameTime {
-                    render_t_s,
-                    display_t_s: render_t_s + frames.display_latency_s,
-                };
+                let time =
+                    FrameTime { render_t_s, display_t_s: render_t_s + frames.display_latency_s };
                 to_match.clear();
                 visitor.frame(time, &context, &mut to_match)?;
                 for f in &to_match {
@@ -327,14 +311,7 @@ pub fn walk<V: Visitor>(
             }
             _ => {}
         }
-        visitor.record(
-            &Record {
-                line,
-                t_s,
-                sample: &sample,
-            },
-            &context,
-        )?;
+        visitor.record(&Record { line, t_s, sample: &sample }, &context)?;
     }
     walk.truncated = reader.truncated;
     if walk.duration_s() > PROGRESS_AFTER_S {

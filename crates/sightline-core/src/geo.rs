@@ -43,11 +43,7 @@ impl Geodetic {
     /// A position from degrees and metres, as files and the command line give it.
     #[must_use]
     pub fn from_degrees(lat_deg: f64, lon_deg: f64, height_m: f64) -> Self {
-        Self {
-            lat_rad: lat_deg.to_radians(),
-            lon_rad: lon_deg.to_radians(),
-            height_m,
-        }
+        Self { lat_rad: lat_deg.to_radians(), lon_rad: lon_deg.to_radians(), height_m }
     }
 
     /// Latitude in degrees.
@@ -78,11 +74,7 @@ impl Geodetic {
         let (sin_lon, cos_lon) = self.lon_rad.sin_cos();
         let n = prime_vertical_radius_m(sin_lat);
         let r = (n + self.height_m) * cos_lat;
-        Ecef(DVec3::new(
-            r * cos_lon,
-            r * sin_lon,
-            (n * (1.0 - WGS84_E2) + self.height_m) * sin_lat,
-        ))
+        Ecef(DVec3::new(r * cos_lon, r * sin_lon, (n * (1.0 - WGS84_E2) + self.height_m) * sin_lat))
     }
 
     /// The outward ellipsoid normal ("up") here, in ECEF.
@@ -128,11 +120,7 @@ impl Ecef {
         let (sin_lat, cos_lat) = lat_rad.sin_cos();
         let n = prime_vertical_radius_m(sin_lat);
         let height_m = p * cos_lat + (z + WGS84_E2 * n * sin_lat) * sin_lat - n;
-        Geodetic {
-            lat_rad,
-            lon_rad,
-            height_m,
-        }
+        Geodetic { lat_rad, lon_rad, height_m }
     }
 }
 
@@ -186,11 +174,7 @@ impl LocalNed {
     #[must_use]
     pub fn observe(&self, target: &Geodetic, refraction_k: f64) -> Observation {
         let p_in_ned = self.to_ned(target);
-        Observation::from_ned(
-            p_in_ned,
-            central_angle_rad(&self.origin, target),
-            refraction_k,
-        )
+        Observation::from_ned(p_in_ned, central_angle_rad(&self.origin, target), refraction_k)
     }
 }
 
@@ -286,20 +270,13 @@ impl CalendarDate {
     #[must_use]
     pub fn today() -> Self {
         let now = time::OffsetDateTime::now_utc();
-        Self {
-            year: now.year(),
-            ordinal_day: now.ordinal(),
-        }
+        Self { year: now.year(), ordinal_day: now.ordinal() }
     }
 
     /// The date as a decimal year (mid-day), as WMM tables quote it.
     #[must_use]
     pub fn decimal_year(&self) -> f64 {
-        let days = if time::util::is_leap_year(self.year) {
-            366.0
-        } else {
-            365.0
-        };
+        let days = if time::util::is_leap_year(self.year) { 366.0 } else { 365.0 };
         f64::from(self.year) + (f64::from(self.ordinal_day) - 0.5) / days
     }
 }
@@ -327,11 +304,10 @@ pub fn declination_rad(at: &Geodetic, date: CalendarDate) -> Result<f64, Declina
     use world_magnetic_model::uom::si::angle::{degree, radian};
     use world_magnetic_model::uom::si::f32::{Angle, Length};
     use world_magnetic_model::uom::si::length::meter;
-    let day = world_magnetic_model::time::Date::from_ordinal_date(date.year, date.ordinal_day)
-        .map_err(|_| DeclinationError::InvalidDate {
-            year: date.year,
-            ordinal_day: date.ordinal_day,
-        })?;
+    let day =
+        world_magnetic_model::time::Date::from_ordinal_date(date.year, date.ordinal_day).map_err(
+            |_| DeclinationError::InvalidDate { year: date.year, ordinal_day: date.ordinal_day },
+        )?;
     let field = world_magnetic_model::GeomagneticField::new(
         Length::new::<meter>(at.height_m as f32),
         Angle::new::<degree>(at.lat_deg() as f32),
@@ -357,17 +333,11 @@ mod tests {
         ] {
             let g = Geodetic::from_degrees(lat, lon, h);
             let back = g.to_ecef().to_geodetic();
-            assert!(
-                (back.lat_deg() - lat).abs() < 1e-11,
-                "{lat} {lon} {h}: {back:?}"
-            );
+            assert!((back.lat_deg() - lat).abs() < 1e-11, "{lat} {lon} {h}: {back:?}");
             if lat.abs() < 90.0 {
                 assert!((back.lon_deg() - lon).abs() < 1e-11);
             }
-            assert!(
-                (back.height_m - h).abs() < 1e-6,
-                "{lat} {lon} {h}: {back:?}"
-            );
+            assert!((back.height_m - h).abs() < 1e-6, "{lat} {lon} {h}: {back:?}");
         }
     }
 
@@ -412,16 +382,10 @@ mod tests {
         let eye = Geodetic::from_degrees(38.0, -76.4, 10.0);
         let frame = LocalNed::new(eye);
         let target = frame.to_geodetic(glam::DVec3::new(10_000.0, 0.0, 0.0));
-        let level = Geodetic {
-            height_m: 10.0,
-            ..target
-        };
+        let level = Geodetic { height_m: 10.0, ..target };
         let obs = frame.observe(&level, STANDARD_REFRACTION_K);
         let drop_m = -obs.elevation_rad * 10_000.0;
-        assert!(
-            (drop_m / 100.0 - 0.0683).abs() < 0.0683 * 0.01,
-            "{drop_m} m over 10 km"
-        );
+        assert!((drop_m / 100.0 - 0.0683).abs() < 0.0683 * 0.01, "{drop_m} m over 10 km");
         assert!((drop_m / 100.0 - 0.0675).abs() < 0.0675 * 0.02);
         // The navigator's distance to the horizon with refraction (Bowditch, *American
         // Practical Navigator*, table 12): 2.07 nmi × √h(m) = 3.83 km × √h(m).
@@ -439,24 +403,9 @@ mod tests {
     #[test]
     fn declination_rejects_dates_outside_the_model() {
         let at = Geodetic::from_degrees(34.0, -118.7, 0.0);
-        assert!(
-            declination_rad(
-                &at,
-                CalendarDate {
-                    year: 1999,
-                    ordinal_day: 60
-                }
-            )
-            .is_err()
-        );
-        let d = declination_rad(
-            &at,
-            CalendarDate {
-                year: 2026,
-                ordinal_day: 100,
-            },
-        )
-        .expect("2026 lies in WMM2025");
+        assert!(declination_rad(&at, CalendarDate { year: 1999, ordinal_day: 60 }).is_err());
+        let d = declination_rad(&at, CalendarDate { year: 2026, ordinal_day: 100 })
+            .expect("2026 lies in WMM2025");
         // NOAA's calculator gives about +11.5° (east) at Malibu in 2026.
         assert!((d.to_degrees() - 11.5).abs() < 1.0, "{}", d.to_degrees());
     }

@@ -27,10 +27,7 @@ impl Rect {
     /// A box from its top-left corner and size.
     #[must_use]
     pub fn from_min_size(min: Vec2, size: Vec2) -> Self {
-        Self {
-            min,
-            max: min + size,
-        }
+        Self { min, max: min + size }
     }
 
     /// Width and height.
@@ -60,10 +57,7 @@ impl Rect {
     /// The box grown by `margin` on every side.
     #[must_use]
     pub fn grown(&self, margin: f32) -> Self {
-        Self {
-            min: self.min - Vec2::splat(margin),
-            max: self.max + Vec2::splat(margin),
-        }
+        Self { min: self.min - Vec2::splat(margin), max: self.max + Vec2::splat(margin) }
     }
 
     /// Whether `p` lies inside the box (edges included).
@@ -166,10 +160,7 @@ impl LabelLayout {
     /// A layout with these tunables and no memory.
     #[must_use]
     pub fn new(params: LayoutParams) -> Self {
-        Self {
-            params,
-            ..Self::default()
-        }
+        Self { params, ..Self::default() }
     }
 
     /// Forget the previous frame (a cut to an unrelated view).
@@ -192,10 +183,8 @@ impl LabelLayout {
     ) {
         out.clear();
         let p = self.params;
-        let screen = Rect {
-            min: area.min + Vec2::splat(p.edge_px),
-            max: area.max - Vec2::splat(p.edge_px),
-        };
+        let screen =
+            Rect { min: area.min + Vec2::splat(p.edge_px), max: area.max - Vec2::splat(p.edge_px) };
         let centre = 0.5 * (area.min + area.max);
         let half_diagonal = (0.5 * area.size()).length().max(1.0);
         let far = (p.far_range_m / 500.0).ln().max(1e-3);
@@ -216,8 +205,7 @@ impl LabelLayout {
         // thousands in view only the best few dozen are sorted; the rest only if the
         // placement runs through them.
         let best_first = |a: &(f32, usize), b: &(f32, usize)| {
-            b.0.total_cmp(&a.0)
-                .then(candidates[a.1].key.cmp(&candidates[b.1].key))
+            b.0.total_cmp(&a.0).then(candidates[a.1].key.cmp(&candidates[b.1].key))
         };
         let mut sorted = p.max_labels.saturating_mul(8).max(16).min(self.order.len());
         if sorted < self.order.len() {
@@ -225,11 +213,8 @@ impl LabelLayout {
         }
         self.order[..sorted].sort_unstable_by(best_first);
         self.next_memory.clear();
-        let glide = if p.glide_s > 0.0 && dt_s > 0.0 {
-            1.0 - (-dt_s / p.glide_s).exp()
-        } else {
-            1.0
-        };
+        let glide =
+            if p.glide_s > 0.0 && dt_s > 0.0 { 1.0 - (-dt_s / p.glide_s).exp() } else { 1.0 };
         // The anchors of the labels expected to show: no box may cover one of them.
         self.reserved.clear();
         self.reserved.extend(
@@ -243,11 +228,8 @@ impl LabelLayout {
         // follow in score order (the sort is stable), then the rest as fallbacks.
         let head = p.max_labels.min(sorted);
         let memory = &self.memory;
-        self.order[..head].sort_by_key(|&(_, i)| {
-            memory
-                .get(&candidates[i].key)
-                .map_or(usize::MAX, |m| m.rank)
-        });
+        self.order[..head]
+            .sort_by_key(|&(_, i)| memory.get(&candidates[i].key).map_or(usize::MAX, |m| m.rank));
         for j in 0..self.order.len() {
             if out.len() >= p.max_labels {
                 break;
@@ -268,18 +250,13 @@ impl LabelLayout {
                 let rect = Rect::from_min_size(c.anchor_px + offset, size_px);
                 let mark = rect.grown(ANCHOR_MARK_PX);
                 screen.contains_rect(&rect)
-                    && out
-                        .iter()
-                        .all(|o| !o.box_px.overlaps(&rect, p.clearance_px))
+                    && out.iter().all(|o| !o.box_px.overlaps(&rect, p.clearance_px))
                     && !mark.contains_point(c.anchor_px)
                     && reserved.iter().all(|&(_, a)| !mark.contains_point(a))
                     && out.iter().all(|o| !mark.contains_point(o.anchor_px))
             };
             // A landmark whose anchor already lies under a placed box cannot be shown.
-            if out
-                .iter()
-                .any(|o| o.box_px.grown(ANCHOR_MARK_PX).contains_point(c.anchor_px))
-            {
+            if out.iter().any(|o| o.box_px.grown(ANCHOR_MARK_PX).contains_point(c.anchor_px)) {
                 continue;
             }
             let remembered = self.memory.get(&c.key).copied();
@@ -293,41 +270,22 @@ impl LabelLayout {
                 let target = if fits(target, out) {
                     Some(target)
                 } else {
-                    best_slot(
-                        c.anchor_px,
-                        size_px,
-                        natural,
-                        &screen,
-                        Some(m.offset),
-                        |o| fits(o, out),
-                    )
+                    best_slot(c.anchor_px, size_px, natural, &screen, Some(m.offset), |o| {
+                        fits(o, out)
+                    })
                 };
                 target.map(|target| {
                     let step = m.offset + (target - m.offset) * glide;
                     if (target - step).length() < 0.5 || !fits(step, out) {
                         // Arrived, or the way is blocked: snap.
-                        Memory {
-                            offset: target,
-                            target: None,
-                            rank: 0,
-                        }
+                        Memory { offset: target, target: None, rank: 0 }
                     } else {
-                        Memory {
-                            offset: step,
-                            target: Some(target),
-                            rank: 0,
-                        }
+                        Memory { offset: step, target: Some(target), rank: 0 }
                     }
                 })
             } else {
-                best_slot(c.anchor_px, size_px, natural, &screen, None, |o| {
-                    fits(o, out)
-                })
-                .map(|offset| Memory {
-                    offset,
-                    target: None,
-                    rank: 0,
-                })
+                best_slot(c.anchor_px, size_px, natural, &screen, None, |o| fits(o, out))
+                    .map(|offset| Memory { offset, target: None, rank: 0 })
             };
             let Some(mut m) = chosen else { continue };
             m.rank = out.len();
@@ -376,32 +334,21 @@ fn best_slot(
         slots.push(shifted - anchor_px);
     }
     let cost = |s: Vec2| (s - natural).length() + previous.map_or(0.0, |p| 0.5 * (s - p).length());
-    slots
-        .into_iter()
-        .filter(|s| fits(*s))
-        .min_by(|a, b| cost(*a).total_cmp(&cost(*b)))
+    slots.into_iter().filter(|s| fits(*s)).min_by(|a, b| cost(*a).total_cmp(&cost(*b)))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    const SCREEN: Rect = Rect {
-        min: Vec2::ZERO,
-        max: Vec2::new(1280.0, 720.0),
-    };
+    const SCREEN: Rect = Rect { min: Vec2::ZERO, max: Vec2::new(1280.0, 720.0) };
 
     fn size(_: u32) -> Vec2 {
         Vec2::new(120.0, 30.0)
     }
 
     fn cand(key: u32, x: f32, y: f32, priority: u8) -> Candidate {
-        Candidate {
-            key,
-            anchor_px: Vec2::new(x, y),
-            priority,
-            range_m: 2000.0,
-        }
+        Candidate { key, anchor_px: Vec2::new(x, y), priority, range_m: 2000.0 }
     }
 
     #[test]
@@ -420,9 +367,7 @@ mod tests {
     fn crowded_anchors_get_separate_boxes_and_leaders() {
         let mut layout = LabelLayout::default();
         let mut out = Vec::new();
-        let c: Vec<_> = (0..4)
-            .map(|i| cand(i, 640.0 + 3.0 * i as f32, 360.0, 5))
-            .collect();
+        let c: Vec<_> = (0..4).map(|i| cand(i, 640.0 + 3.0 * i as f32, 360.0, 5)).collect();
         layout.update(&c, SCREEN, 0.0, size, &mut out);
         assert_eq!(out.len(), 4);
         for (i, a) in out.iter().enumerate() {
@@ -441,12 +386,7 @@ mod tests {
         let c: Vec<_> = (0..30)
             .map(|i| {
                 let a = i as f32 / 30.0 * std::f32::consts::TAU;
-                cand(
-                    i,
-                    640.0 + 250.0 * a.cos(),
-                    360.0 + 250.0 * a.sin(),
-                    (i % 11) as u8,
-                )
+                cand(i, 640.0 + 250.0 * a.cos(), 360.0 + 250.0 * a.sin(), (i % 11) as u8)
             })
             .collect();
         layout.update(&c, SCREEN, 0.0, size, &mut out);

@@ -53,25 +53,17 @@ pub fn with_overrides<T: Serialize + DeserializeOwned>(
 ) -> Result<T, ParamError> {
     let mut value = serde_json::to_value(params).map_err(|e| ParamError::Type(e.to_string()))?;
     for o in overrides {
-        let (key, text) = o
-            .split_once('=')
-            .ok_or_else(|| ParamError::Shape(o.clone()))?;
+        let (key, text) = o.split_once('=').ok_or_else(|| ParamError::Shape(o.clone()))?;
         let key = key.trim();
         let map = value
             .as_object_mut()
             .ok_or_else(|| ParamError::Type("parameters are an object".into()))?;
         if !map.contains_key(key) {
-            return Err(ParamError::Unknown {
-                what,
-                name: key.to_owned(),
-            });
+            return Err(ParamError::Unknown { what, name: key.to_owned() });
         }
-        let parsed: serde_json::Value =
-            serde_json::from_str(text.trim()).map_err(|e| ParamError::Value {
-                name: key.to_owned(),
-                text: text.to_owned(),
-                reason: e.to_string(),
-            })?;
+        let parsed: serde_json::Value = serde_json::from_str(text.trim()).map_err(|e| {
+            ParamError::Value { name: key.to_owned(), text: text.to_owned(), reason: e.to_string() }
+        })?;
         map.insert(key.to_owned(), parsed);
     }
     serde_json::from_value(value).map_err(|e| ParamError::Type(e.to_string()))

@@ -62,12 +62,8 @@ pub fn register_fonts() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         for name in [FONT, "sans-serif", "serif", "monospace"] {
-            for style in [
-                FontStyle::Normal,
-                FontStyle::Bold,
-                FontStyle::Italic,
-                FontStyle::Oblique,
-            ] {
+            for style in [FontStyle::Normal, FontStyle::Bold, FontStyle::Italic, FontStyle::Oblique]
+            {
                 let _ = plotters::style::register_font(name, style, crate::fonts::REGULAR_TTF);
             }
         }
@@ -113,11 +109,7 @@ pub fn render(chart: &Chart<'_>, width: u32, height: u32) -> Result<Vec<u8>, Plo
             .map_err(draw_err)?;
         for line in &chart.lines {
             let color = RGBColor(line.color.0, line.color.1, line.color.2);
-            let points = line
-                .points
-                .iter()
-                .copied()
-                .filter(|p| p.0.is_finite() && p.1.is_finite());
+            let points = line.points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite());
             let series = if line.dots {
                 c.draw_series(points.map(|p| Circle::new(p, 2, color.filled())))
             } else {
@@ -165,35 +157,14 @@ mod tests {
             title: "a parabola",
             x_label: "x",
             y_label: "y",
-            lines: vec![Line {
-                label: "x²",
-                points: &pts,
-                color: (200, 30, 30),
-                dots: false,
-            }],
+            lines: vec![Line { label: "x²", points: &pts, color: (200, 30, 30), dots: false }],
             marker: Some((10.0, "x = 10".into())),
         };
         let rgb = render(&chart, 400, 300).expect("renders");
-        let red = rgb
-            .chunks(3)
-            .filter(|p| p[0] > 150 && p[1] < 80 && p[2] < 80)
-            .count();
-        let dark = rgb
-            .chunks(3)
-            .filter(|p| p[0] < 60 && p[1] < 60 && p[2] < 60)
-            .count();
+        let red = rgb.chunks(3).filter(|p| p[0] > 150 && p[1] < 80 && p[2] < 80).count();
+        let dark = rgb.chunks(3).filter(|p| p[0] < 60 && p[1] < 60 && p[2] < 60).count();
         assert!(red > 200, "the curve: {red} red pixels");
         assert!(dark > 500, "axes and text: {dark} dark pixels");
-        assert!(
-            render(
-                &Chart {
-                    lines: vec![],
-                    ..chart
-                },
-                100,
-                100
-            )
-            .is_err()
-        );
+        assert!(render(&Chart { lines: vec![], ..chart }, 100, 100).is_err());
     }
 }

@@ -137,10 +137,7 @@ pub struct Gyro {
 
 impl Default for Gyro {
     fn default() -> Self {
-        Self {
-            bias_dps: [0.0; 3],
-            scale: [1.0; 3],
-        }
+        Self { bias_dps: [0.0; 3], scale: [1.0; 3] }
     }
 }
 
@@ -154,9 +151,7 @@ pub struct Latency {
 
 impl Default for Latency {
     fn default() -> Self {
-        Self {
-            compass_ms: PAPER_COMPASS_LATENCY_MS,
-        }
+        Self { compass_ms: PAPER_COMPASS_LATENCY_MS }
     }
 }
 
@@ -173,10 +168,7 @@ pub struct CompassMap {
 
 impl Default for CompassMap {
     fn default() -> Self {
-        Self {
-            step_deg: 5.0,
-            correction_deg: Vec::new(),
-        }
+        Self { step_deg: 5.0, correction_deg: Vec::new() }
     }
 }
 
@@ -250,23 +242,16 @@ impl Profile {
 
     /// Parse TOML text; `name` names the source in errors.
     pub fn from_toml(text: &str, name: &str) -> Result<Self, ProfileError> {
-        let p: Self = toml::from_str(text).map_err(|e| ProfileError::Toml {
-            path: name.to_owned(),
-            reason: e.to_string(),
-        })?;
-        p.validate().map_err(|source| ProfileError::Value {
-            path: name.to_owned(),
-            source,
-        })?;
+        let p: Self = toml::from_str(text)
+            .map_err(|e| ProfileError::Toml { path: name.to_owned(), reason: e.to_string() })?;
+        p.validate().map_err(|source| ProfileError::Value { path: name.to_owned(), source })?;
         Ok(p)
     }
 
     /// Read a profile file.
     pub fn load(path: &Path) -> Result<Self, ProfileError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ProfileError::Io {
-            path: path.display().to_string(),
-            source,
-        })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| ProfileError::Io { path: path.display().to_string(), source })?;
         Self::from_toml(&text, &path.display().to_string())
     }
 
@@ -280,10 +265,8 @@ impl Profile {
 
     /// Write the profile.
     pub fn save(&self, path: &Path) -> Result<(), ProfileError> {
-        std::fs::write(path, self.to_toml()).map_err(|source| ProfileError::Io {
-            path: path.display().to_string(),
-            source,
-        })
+        std::fs::write(path, self.to_toml())
+            .map_err(|source| ProfileError::Io { path: path.display().to_string(), source })
     }
 
     /// Check the values are usable; the error names the key.
@@ -319,11 +302,7 @@ impl Profile {
             }
             let needed = n.round() as usize;
             if m.correction_deg.len() != needed {
-                return Err(ValueError::MapLength {
-                    found: m.correction_deg.len(),
-                    step,
-                    needed,
-                });
+                return Err(ValueError::MapLength { found: m.correction_deg.len(), step, needed });
             }
             let out_of_range = |(_, c): &(usize, &f64)| !(c.is_finite() && c.abs() <= 180.0);
             if let Some((index, &value)) = m.correction_deg.iter().enumerate().find(out_of_range) {
@@ -339,15 +318,9 @@ impl Profile {
     /// 0) — then corrected by the compass map.
     #[must_use]
     pub fn heading(&self, magnetic_rad: f64, declination_rad: f64) -> Heading {
-        let decl = self
-            .declination
-            .as_ref()
-            .map_or(declination_rad, |d| d.deg.to_radians());
+        let decl = self.declination.as_ref().map_or(declination_rad, |d| d.deg.to_radians());
         let raw_rad = magnetic_rad + decl;
-        Heading {
-            raw_rad,
-            calibrated_rad: raw_rad + self.compass_map.correction_rad(raw_rad),
-        }
+        Heading { raw_rad, calibrated_rad: raw_rad + self.compass_map.correction_rad(raw_rad) }
     }
 
     /// Gyro bias, rad/s.
@@ -376,10 +349,7 @@ mod tests {
         p.compass_map.correction_deg = (0..72).map(|k| (f64::from(k) * 0.1).sin()).collect();
         let text = p.to_toml();
         assert!(text.contains("[declination]") && text.contains("correction_deg"));
-        assert!(
-            text.starts_with("# Sightline calibration profile"),
-            "{text}"
-        );
+        assert!(text.starts_with("# Sightline calibration profile"), "{text}");
         let back = Profile::from_toml(&text, "t").expect("parses");
         assert_eq!(back, p);
     }
@@ -396,11 +366,9 @@ mod tests {
         let e = Profile::from_toml("version = 1\n[gyro]\nscale = [1, 0, 1]\n", "p.toml")
             .expect_err("zero scale");
         assert!(e.to_string().contains("gyro.scale[1]"), "{e}");
-        let e = Profile::from_toml(
-            "version = 1\n[compass_map]\ncorrection_deg = [1, 2]\n",
-            "p.toml",
-        )
-        .expect_err("wrong length");
+        let e =
+            Profile::from_toml("version = 1\n[compass_map]\ncorrection_deg = [1, 2]\n", "p.toml")
+                .expect_err("wrong length");
         assert!(e.to_string().contains("needs 72"), "{e}");
         let e = Profile::from_toml("version = 1\n[gyro]\nbias = 3\n", "p.toml").expect_err("key");
         assert!(e.to_string().contains("bias"), "{e}");
@@ -408,10 +376,7 @@ mod tests {
 
     #[test]
     fn map_interpolates_periodically() {
-        let mut m = CompassMap {
-            step_deg: 90.0,
-            correction_deg: vec![0.0, 4.0, 0.0, -4.0],
-        };
+        let mut m = CompassMap { step_deg: 90.0, correction_deg: vec![0.0, 4.0, 0.0, -4.0] };
         assert!((m.correction_rad(45f64.to_radians()).to_degrees() - 2.0).abs() < 1e-12);
         // Between 270° and 360° (= 0°) it interpolates back to the first sample.
         assert!((m.correction_rad(315f64.to_radians()).to_degrees() + 2.0).abs() < 1e-12);

@@ -26,12 +26,8 @@ fn maybe<T: std::fmt::Debug + Clone>(
 }
 
 fn vec3(limit: i64, step: f64) -> impl Strategy<Value = DVec3> {
-    [
-        grid(-limit, limit, step),
-        grid(-limit, limit, step),
-        grid(-limit, limit, step),
-    ]
-    .prop_map(DVec3::from_array)
+    [grid(-limit, limit, step), grid(-limit, limit, step), grid(-limit, limit, step)]
+        .prop_map(DVec3::from_array)
 }
 
 fn time_s() -> impl Strategy<Value = f64> {
@@ -89,48 +85,32 @@ fn quality(code: u8) -> FixQuality {
 
 fn gga() -> impl Strategy<Value = Data> {
     (
-        (
-            maybe(time_s()),
-            maybe(coordinate(90)),
-            maybe(coordinate(180)),
-        ),
+        (maybe(time_s()), maybe(coordinate(90)), maybe(coordinate(180))),
         (maybe(0u8..=8), maybe(0u8..=99), maybe(tenth(0, 99))),
         (maybe(tenth(-400, 9000)), maybe(tenth(-110, 110))),
         (maybe(tenth(0, 999)), maybe(0u16..=9999)),
     )
-        .prop_map(
-            |((t, lat, lon), (q, sats, hdop), (h, geoid), (age, station))| {
-                Data::Gga(Gga {
-                    time_s: t,
-                    lat_deg: lat,
-                    lon_deg: lon,
-                    quality_code: q,
-                    quality: q.map(quality),
-                    satellites: sats,
-                    hdop,
-                    height_m: h,
-                    geoid_sep_m: geoid,
-                    dgps_age_s: age,
-                    dgps_station: station,
-                })
-            },
-        )
+        .prop_map(|((t, lat, lon), (q, sats, hdop), (h, geoid), (age, station))| {
+            Data::Gga(Gga {
+                time_s: t,
+                lat_deg: lat,
+                lon_deg: lon,
+                quality_code: q,
+                quality: q.map(quality),
+                satellites: sats,
+                hdop,
+                height_m: h,
+                geoid_sep_m: geoid,
+                dgps_age_s: age,
+                dgps_station: station,
+            })
+        })
 }
 
 fn rmc() -> impl Strategy<Value = Data> {
     (
-        (
-            maybe(time_s()),
-            maybe(status()),
-            maybe(coordinate(90)),
-            maybe(coordinate(180)),
-        ),
-        (
-            maybe(tenth(0, 999)),
-            maybe(tenth(0, 359)),
-            maybe(date()),
-            maybe(tenth(-90, 90)),
-        ),
+        (maybe(time_s()), maybe(status()), maybe(coordinate(90)), maybe(coordinate(180))),
+        (maybe(tenth(0, 999)), maybe(tenth(0, 359)), maybe(date()), maybe(tenth(-90, 90))),
         (maybe(mode()), maybe(letter("SCUV"))),
     )
         .prop_map(|((t, st, lat, lon), (speed, track, date, var), (m, nav))| {
@@ -154,26 +134,12 @@ fn gsa() -> impl Strategy<Value = Data> {
         maybe(letter("AM")),
         maybe(1u8..=3),
         prop::collection::vec(1u16..=999, 0..=12),
-        (
-            maybe(tenth(0, 99)),
-            maybe(tenth(0, 99)),
-            maybe(tenth(0, 99)),
-        ),
+        (maybe(tenth(0, 99)), maybe(tenth(0, 99)), maybe(tenth(0, 99))),
         maybe(1u8..=15),
     )
-        .prop_map(
-            |(selection, fix_type, satellites, (pdop, hdop, vdop), system_id)| {
-                Data::Gsa(Gsa {
-                    selection,
-                    fix_type,
-                    satellites,
-                    pdop,
-                    hdop,
-                    vdop,
-                    system_id,
-                })
-            },
-        )
+        .prop_map(|(selection, fix_type, satellites, (pdop, hdop, vdop), system_id)| {
+            Data::Gsa(Gsa { selection, fix_type, satellites, pdop, hdop, vdop, system_id })
+        })
 }
 
 fn other_data() -> impl Strategy<Value = (String, Data)> {
@@ -183,13 +149,7 @@ fn other_data() -> impl Strategy<Value = (String, Data)> {
     )
         .prop_map(|(kind, fields)| {
             let talker = if kind.starts_with('P') { "P" } else { "GP" };
-            (
-                talker.to_owned(),
-                Data::Other {
-                    kind: kind.to_owned(),
-                    fields,
-                },
-            )
+            (talker.to_owned(), Data::Other { kind: kind.to_owned(), fields })
         })
 }
 
@@ -229,12 +189,7 @@ fn sentence() -> impl Strategy<Value = Sentence> {
                 mode: m,
             }))
             .boxed()),
-        gp((
-            maybe(time_s()),
-            maybe(date()),
-            maybe(-13i8..=13),
-            maybe(0u8..=59)
-        )
+        gp((maybe(time_s()), maybe(date()), maybe(-13i8..=13), maybe(0u8..=59))
             .prop_map(|(t, date, zh, zm)| Data::Zda(Zda {
                 time_s: t,
                 date,
@@ -248,18 +203,10 @@ fn sentence() -> impl Strategy<Value = Sentence> {
         maybe(tenth(0, 359))
             .prop_map(|h| ("HC".to_owned(), Data::Hdm(Heading { heading_deg: h })))
             .boxed(),
-        (
-            maybe(tenth(0, 359)),
-            maybe(tenth(-30, 30)),
-            maybe(tenth(-90, 90))
-        )
+        (maybe(tenth(0, 359)), maybe(tenth(-30, 30)), maybe(tenth(-90, 90)))
             .prop_map(|(h, dev, var)| (
                 "HC".to_owned(),
-                Data::Hdg(Hdg {
-                    heading_deg: h,
-                    deviation_deg: dev,
-                    variation_deg: var
-                })
+                Data::Hdg(Hdg { heading_deg: h, deviation_deg: dev, variation_deg: var })
             ))
             .boxed(),
         (
@@ -290,11 +237,7 @@ fn sentence() -> impl Strategy<Value = Sentence> {
 
 fn compass() -> impl Strategy<Value = CompassReading> {
     (
-        (
-            maybe(tenth(0, 359)),
-            maybe(tenth(-80, 80)),
-            maybe(tenth(-180, 180)),
-        ),
+        (maybe(tenth(0, 359)), maybe(tenth(-80, 80)), maybe(tenth(-180, 180))),
         (maybe(vec3(100_000, 0.01)), maybe(tenth(-40, 85))),
         prop::sample::select(vec![0u16, 0x002, 0x004, 0x010]),
     )
@@ -313,9 +256,7 @@ fn compass() -> impl Strategy<Value = CompassReading> {
 
 fn quaternion() -> impl Strategy<Value = DQuat> {
     [-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64]
-        .prop_filter("not near zero", |v| {
-            v.iter().map(|x| x * x).sum::<f64>() > 0.01
-        })
+        .prop_filter("not near zero", |v| v.iter().map(|x| x * x).sum::<f64>() > 0.01)
         .prop_map(|[w, x, y, z]| DQuat::from_xyzw(x, y, z, w).normalize())
 }
 
@@ -330,34 +271,17 @@ fn sample() -> impl Strategy<Value = Sample> {
             t_s: 0.0,
             rate_rps: dps * std::f64::consts::PI / 180.0,
         })),
-        vec3(20_000_000, 1e-5).prop_map(|a| Sample::Accel(AccelSample {
-            t_s: 0.0,
-            specific_force_mps2: a
-        })),
-        vec3(10_000_000, 1e-4).prop_map(|b| Sample::Mag(MagSample {
-            t_s: 0.0,
-            field_ut: b
-        })),
-        (
-            quaternion(),
-            maybe((
-                coordinate(89),
-                coordinate(180),
-                grid(-500_000, 9_000_000, 0.001)
-            ))
-        )
+        vec3(20_000_000, 1e-5)
+            .prop_map(|a| Sample::Accel(AccelSample { t_s: 0.0, specific_force_mps2: a })),
+        vec3(10_000_000, 1e-4).prop_map(|b| Sample::Mag(MagSample { t_s: 0.0, field_ut: b })),
+        (quaternion(), maybe((coordinate(89), coordinate(180), grid(-500_000, 9_000_000, 0.001))))
             .prop_map(|(q, pos)| Sample::Truth(Truth {
                 t_s: 0.0,
                 ned_from_sensor: q,
                 position: pos.map(|(lat, lon, h)| Geodetic::from_degrees(lat, lon, h)),
             })),
-        ("[a-z]{1,10}", "([A-Za-z0-9_.-]+( [A-Za-z0-9_.-]+)*)?").prop_map(|(kind, args)| {
-            Sample::Event(Event {
-                t_s: 0.0,
-                kind,
-                args,
-            })
-        }),
+        ("[a-z]{1,10}", "([A-Za-z0-9_.-]+( [A-Za-z0-9_.-]+)*)?")
+            .prop_map(|(kind, args)| { Sample::Event(Event { t_s: 0.0, kind, args }) }),
         ("x[a-z]{0,7}", "[ -~]{0,40}").prop_map(|(stream, payload)| Sample::Unknown {
             stream,
             payload: payload.trim().to_owned(),
@@ -382,8 +306,7 @@ fn json_close(a: &Value, b: &Value, tol: f64) -> bool {
         }
         (Value::Object(x), Value::Object(y)) => {
             x.len() == y.len()
-                && x.iter()
-                    .all(|(k, v)| y.get(k).is_some_and(|w| json_close(v, w, tol)))
+                && x.iter().all(|(k, v)| y.get(k).is_some_and(|w| json_close(v, w, tol)))
         }
         _ => a == b,
     }
@@ -419,10 +342,7 @@ fn same_to_resolution(sent: &Sample, back: &Sample) -> bool {
             ((a.rate_rps - b.rate_rps).abs().max_element()).to_degrees() <= 0.5e-5 + 1e-9
         }
         (Sample::Accel(a), Sample::Accel(b)) => {
-            (a.specific_force_mps2 - b.specific_force_mps2)
-                .abs()
-                .max_element()
-                <= 0.5e-5 + 1e-9
+            (a.specific_force_mps2 - b.specific_force_mps2).abs().max_element() <= 0.5e-5 + 1e-9
         }
         (Sample::Mag(a), Sample::Mag(b)) => {
             (a.field_ut - b.field_ut).abs().max_element() <= 0.5e-4 + 1e-9

@@ -118,10 +118,7 @@ pub fn render_rgba(scene: &Scene, text: &Text) -> Vec<u8> {
                 pb.move_to(q.a[0], q.a[1]);
                 pb.line_to(q.b[0], q.b[1]);
                 if let Some(path) = pb.finish() {
-                    let stroke = Stroke {
-                        width: q.radius_or_width,
-                        ..Stroke::default()
-                    };
+                    let stroke = Stroke { width: q.radius_or_width, ..Stroke::default() };
                     pixmap.stroke_path(
                         &path,
                         &paint(q.color),

@@ -57,11 +57,7 @@ fn texture_2d(
 ) -> wgpu::Texture {
     device.create_texture(&wgpu::TextureDescriptor {
         label: Some(label),
-        size: wgpu::Extent3d {
-            width,
-            height,
-            depth_or_array_layers: 1,
-        },
+        size: wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
         mip_level_count: 1,
         sample_count: 1,
         dimension: wgpu::TextureDimension::D2,
@@ -93,11 +89,7 @@ fn write_texture(
             bytes_per_row: Some(width * bytes_per_texel),
             rows_per_image: None,
         },
-        wgpu::Extent3d {
-            width,
-            height,
-            depth_or_array_layers: 1,
-        },
+        wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
     );
 }
 
@@ -147,10 +139,7 @@ struct MeshBuffers {
 
 /// The WGSL sources, by file name, as built into the binary.
 pub const SHADERS: [(&str, &str); 3] = [
-    (
-        "background.wgsl",
-        include_str!("../../../shaders/background.wgsl"),
-    ),
+    ("background.wgsl", include_str!("../../../shaders/background.wgsl")),
     ("quads.wgsl", include_str!("../../../shaders/quads.wgsl")),
     ("world.wgsl", include_str!("../../../shaders/world.wgsl")),
 ];
@@ -215,10 +204,7 @@ impl Renderer {
                     compilation_options: wgpu::PipelineCompilationOptions::default(),
                     buffers,
                 },
-                primitive: wgpu::PrimitiveState {
-                    topology,
-                    ..wgpu::PrimitiveState::default()
-                },
+                primitive: wgpu::PrimitiveState { topology, ..wgpu::PrimitiveState::default() },
                 // One pass holds everything, so every pipeline declares the depth buffer;
                 // only the world's models test and write it.
                 depth_stencil: Some(wgpu::DepthStencilState {
@@ -389,10 +375,7 @@ impl Renderer {
             label: Some("sightline globals"),
             layout,
             entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: globals.as_entire_binding(),
-                },
+                wgpu::BindGroupEntry { binding: 0, resource: globals.as_entire_binding() },
                 wgpu::BindGroupEntry {
                     binding: 1,
                     resource: wgpu::BindingResource::TextureView(atlas),
@@ -420,13 +403,8 @@ impl Renderer {
         }
         if (self.camera.0, self.camera.1) != (width, height) {
             let texture = Self::camera_texture(device, width, height);
-            self.bind_group = Self::bind_group(
-                device,
-                &self.layout,
-                &self.globals,
-                &self.atlas_view,
-                &texture,
-            );
+            self.bind_group =
+                Self::bind_group(device, &self.layout, &self.globals, &self.atlas_view, &texture);
             self.camera = (width, height, texture);
         }
         write_texture(queue, &self.camera.2, rgba, width, height, 4);
@@ -437,11 +415,7 @@ impl Renderer {
     pub fn set_models(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, meshes: &[Mesh]) {
         let (mut vertices, mut indices, mut ranges) = (Vec::new(), Vec::new(), Vec::new());
         for m in meshes {
-            ranges.push((
-                indices.len() as u32,
-                m.indices.len() as u32,
-                vertices.len() as i32,
-            ));
+            ranges.push((indices.len() as u32, m.indices.len() as u32, vertices.len() as i32));
             vertices.extend_from_slice(&m.vertices);
             indices.extend_from_slice(&m.indices);
         }
@@ -521,14 +495,7 @@ impl Renderer {
         };
         queue.write_buffer(&self.globals, 0, bytemuck::bytes_of(&globals));
         if self.atlas_generation != text.generation() {
-            write_texture(
-                queue,
-                &self.atlas,
-                text.atlas_pixels(),
-                ATLAS_SIZE,
-                ATLAS_SIZE,
-                1,
-            );
+            write_texture(queue, &self.atlas, text.atlas_pixels(), ATLAS_SIZE, ATLAS_SIZE, 1);
             self.atlas_generation = text.generation();
         }
         let count = scene.quads.len() as u64;
@@ -540,11 +507,7 @@ impl Renderer {
         if count > 0 {
             queue.write_buffer(&self.instances, 0, bytemuck::cast_slice(&scene.quads));
         }
-        let models = if self.meshes.is_some() {
-            scene.models.len() as u64
-        } else {
-            0
-        };
+        let models = if self.meshes.is_some() { scene.models.len() as u64 } else { 0 };
         if models > self.model_capacity {
             self.model_capacity = models.next_power_of_two();
             self.model_instances = Self::instance_buffer::<ModelInstance>(
@@ -554,11 +517,7 @@ impl Renderer {
             );
         }
         if models > 0 {
-            queue.write_buffer(
-                &self.model_instances,
-                0,
-                bytemuck::cast_slice(&scene.models),
-            );
+            queue.write_buffer(&self.model_instances, 0, bytemuck::cast_slice(&scene.models));
         }
         let depth = self.depth_view(device, scene.width_px.max(1), scene.height_px.max(1));
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -611,8 +570,7 @@ impl Renderer {
             pass.set_vertex_buffer(0, meshes.vertices.slice(..));
             pass.set_vertex_buffer(
                 1,
-                self.model_instances
-                    .slice(..models * std::mem::size_of::<ModelInstance>() as u64),
+                self.model_instances.slice(..models * std::mem::size_of::<ModelInstance>() as u64),
             );
             pass.set_index_buffer(meshes.indices.slice(..), wgpu::IndexFormat::Uint32);
             for (k, instance) in scene.models.iter().enumerate() {
@@ -625,8 +583,7 @@ impl Renderer {
         if count > 0 {
             pass.set_vertex_buffer(
                 0,
-                self.instances
-                    .slice(..count * std::mem::size_of::<Quad>() as u64),
+                self.instances.slice(..count * std::mem::size_of::<Quad>() as u64),
             );
             // One draw per run of quads of one kind, in painter's order.
             let mut start = 0;
@@ -727,8 +684,7 @@ impl Offscreen {
 
     /// The handheld camera's newest picture (see [`Renderer::set_camera_image`]).
     pub fn set_camera_image(&mut self, width: u32, height: u32, rgba: &[u8]) {
-        self.renderer
-            .set_camera_image(&self.device, &self.queue, width, height, rgba);
+        self.renderer.set_camera_image(&self.device, &self.queue, width, height, rgba);
     }
 
     /// Upload the models the scenes' world refers to.
@@ -753,13 +709,10 @@ impl Offscreen {
         self.target(w, h);
         let (_, _, texture, buffer) = self.target.as_ref().expect("made above");
         let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
-        let mut encoder = self
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("sightline offscreen"),
-            });
-        self.renderer
-            .render(&self.device, &self.queue, &mut encoder, &view, scene, text);
+        let mut encoder = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("sightline offscreen"),
+        });
+        self.renderer.render(&self.device, &self.queue, &mut encoder, &view, scene, text);
         overlay(&self.device, &self.queue, &mut encoder, &view);
         if copy {
             encoder.copy_texture_to_buffer(
@@ -777,11 +730,7 @@ impl Offscreen {
                         rows_per_image: None,
                     },
                 },
-                wgpu::Extent3d {
-                    width: w,
-                    height: h,
-                    depth_or_array_layers: 1,
-                },
+                wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
             );
         }
         self.queue.submit([encoder.finish()]);
@@ -821,9 +770,8 @@ impl Offscreen {
         let padded = padded_bytes_per_row(w) as usize;
         let mut rgba = Vec::with_capacity((w * h * 4) as usize);
         {
-            let data = slice
-                .get_mapped_range()
-                .map_err(|e| RenderError::Readback(e.to_string()))?;
+            let data =
+                slice.get_mapped_range().map_err(|e| RenderError::Readback(e.to_string()))?;
             for row in data.chunks_exact(padded).take(h as usize) {
                 rgba.extend_from_slice(&row[..(w * 4) as usize]);
             }

@@ -61,10 +61,9 @@ pub fn render_view(
             let mut gpu = Offscreen::new()?;
             (gpu.render_rgba(&scene, &builder.text)?, gpu.adapter.clone())
         }
-        RendererKind::Cpu => (
-            cpu::render_rgba(&scene, &builder.text),
-            "cpu reference (tiny-skia)".to_owned(),
-        ),
+        RendererKind::Cpu => {
+            (cpu::render_rgba(&scene, &builder.text), "cpu reference (tiny-skia)".to_owned())
+        }
     };
     Ok(HeadlessFrame {
         width_px: view.camera.width_px,

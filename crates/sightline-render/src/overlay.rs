@@ -193,12 +193,7 @@ impl OverlayBuilder {
         // Cull: the index's frustum query, widened by 2° so refraction and rounding never
         // drop a landmark on the image edge; the exact test is the projection below.
         self.selected.clear();
-        let q = ViewQuery::new(
-            view,
-            style.min_range_m,
-            style.max_range_m,
-            2f64.to_radians(),
-        );
+        let q = ViewQuery::new(view, style.min_range_m, style.max_range_m, 2f64.to_radians());
         index.query(&q, &mut self.selected);
         // Project: per landmark one matrix product from ECEF into the camera frame, and
         // refraction as a rotation by k·θ/2 toward the zenith in the vertical plane.
@@ -260,10 +255,7 @@ impl OverlayBuilder {
                 max: Vec2::new(w - right, h - HUD_BOTTOM_PX - bottom),
             }
         } else {
-            Rect {
-                min: Vec2::new(left, top),
-                max: Vec2::new(w - right, h - bottom),
-            }
+            Rect { min: Vec2::new(left, top), max: Vec2::new(w - right, h - bottom) }
         };
         self.layout.update(
             &self.candidates,
@@ -285,14 +277,8 @@ impl OverlayBuilder {
                     id: l.id.clone(),
                     name: l.name.clone(),
                     anchor_px: anchor.to_array(),
-                    box_px: placed.map(|p| {
-                        [
-                            p.box_px.min.x,
-                            p.box_px.min.y,
-                            p.box_px.max.x,
-                            p.box_px.max.y,
-                        ]
-                    }),
+                    box_px: placed
+                        .map(|p| [p.box_px.min.x, p.box_px.min.y, p.box_px.max.x, p.box_px.max.y]),
                     bearing_deg: obs.bearing_rad.to_degrees(),
                     elevation_deg: obs.elevation_rad.to_degrees(),
                     range_m: obs.range_m,
@@ -320,9 +306,7 @@ impl OverlayBuilder {
             if p.leader {
                 let color = class_color(landmarks[p.key as usize].class);
                 let end = p.box_px.nearest_point(p.anchor_px);
-                scene
-                    .quads
-                    .push(Quad::line(p.anchor_px, end, 3.0, INK_SHADOW));
+                scene.quads.push(Quad::line(p.anchor_px, end, 3.0, INK_SHADOW));
                 scene.quads.push(Quad::line(p.anchor_px, end, 1.5, color));
             }
         }
@@ -340,14 +324,7 @@ impl OverlayBuilder {
         }
         for p in &self.placed {
             let color = class_color(landmarks[p.key as usize].class);
-            scene.quads.push(Quad::rounded_box(
-                p.box_px.min,
-                p.box_px.max,
-                4.0,
-                PANEL,
-                1.5,
-                color,
-            ));
+            scene.quads.push(Quad::rounded_box(p.box_px.min, p.box_px.max, 4.0, PANEL, 1.5, color));
         }
         let (ascent, _) = self.text.line_metrics(Face::Bold, style.name_px);
         for p in &self.placed {
@@ -355,24 +332,13 @@ impl OverlayBuilder {
             let color = class_color(l.class);
             let pen = p.box_px.min + Vec2::new(style.padding_px, style.padding_px + ascent);
             self.glyphs.clear();
-            self.text
-                .layout(Face::Bold, style.name_px, &l.name, pen, &mut self.glyphs);
+            self.text.layout(Face::Bold, style.name_px, &l.name, pen, &mut self.glyphs);
             let name_glyphs = self.glyphs.len();
-            let range = self
-                .anchors
-                .iter()
-                .find(|a| a.0 == p.key)
-                .map_or(0.0, |a| a.2);
+            let range = self.anchors.iter().find(|a| a.0 == p.key).map_or(0.0, |a| a.2);
             self.scratch.clear();
             push_range(&mut self.scratch, range);
             let pen2 = pen + Vec2::new(0.0, style.detail_px + 4.0);
-            self.text.layout(
-                Face::Regular,
-                style.detail_px,
-                &self.scratch,
-                pen2,
-                &mut self.glyphs,
-            );
+            self.text.layout(Face::Regular, style.detail_px, &self.scratch, pen2, &mut self.glyphs);
             for (k, g) in self.glyphs.iter().enumerate() {
                 let ink = if k < name_glyphs { WHITE } else { color };
                 scene.quads.push(Quad::glyph(g, ink));
@@ -457,14 +423,7 @@ impl OverlayBuilder {
             Vec2::new(0.5 * w - 0.5 * tw - 6.0, tape_h + 10.0),
             Vec2::new(tw + 12.0, 20.0),
         );
-        scene.quads.push(Quad::rounded_box(
-            readout.min,
-            readout.max,
-            3.0,
-            PANEL,
-            0.0,
-            PANEL,
-        ));
+        scene.quads.push(Quad::rounded_box(readout.min, readout.max, 3.0, PANEL, 0.0, PANEL));
         self.text.layout(
             Face::Bold,
             13.0,

@@ -122,10 +122,7 @@ impl Quad {
         Self {
             a: glyph.dst_min.to_array(),
             b: (glyph.dst_min + size).to_array(),
-            uv: [
-                glyph.slot.atlas_min[0] as f32,
-                glyph.slot.atlas_min[1] as f32,
-            ],
+            uv: [glyph.slot.atlas_min[0] as f32, glyph.slot.atlas_min[1] as f32],
             radius_or_width: 0.0,
             border_px: 0.0,
             color,
@@ -180,11 +177,7 @@ pub fn sky_color(sin_elevation: f32, sin_dip: f32) -> [f32; 3] {
     let s = sin_elevation + sin_dip;
     let mix = |a: [f32; 3], b: [f32; 3], t: f32| {
         let t = t * (2.0 - t);
-        [
-            a[0] + (b[0] - a[0]) * t,
-            a[1] + (b[1] - a[1]) * t,
-            a[2] + (b[2] - a[2]) * t,
-        ]
+        [a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t, a[2] + (b[2] - a[2]) * t]
     };
     if s >= 0.0 {
         mix(HORIZON, ZENITH, (s / 0.6).clamp(0.0, 1.0))

@@ -213,10 +213,7 @@ impl Text {
         let mut prev = None;
         for ch in text.chars() {
             if let Some(p) = prev {
-                x += self
-                    .font(face)
-                    .horizontal_kern(p, ch, size_px)
-                    .unwrap_or(0.0);
+                x += self.font(face).horizontal_kern(p, ch, size_px).unwrap_or(0.0);
             }
             if let Some(slot) = self.slot(face, size_px, ch) {
                 out.push(GlyphQuad {
@@ -259,34 +256,18 @@ mod tests {
         quads.clear();
         text.layout(Face::Bold, 16.0, "M", Vec2::ZERO, &mut quads);
         assert_eq!(quads.len(), 1);
-        assert_eq!(
-            quads[0].slot.atlas_min,
-            [1, 1],
-            "packing restarted at the corner"
-        );
+        assert_eq!(quads[0].slot.atlas_min, [1, 1], "packing restarted at the corner");
     }
 
     #[test]
     fn glyphs_are_rasterized_once_and_cover_ink() {
         let mut text = Text::new();
         let mut quads = Vec::new();
-        text.layout(
-            Face::Bold,
-            16.0,
-            "Malibu",
-            Vec2::new(10.0, 40.0),
-            &mut quads,
-        );
+        text.layout(Face::Bold, 16.0, "Malibu", Vec2::new(10.0, 40.0), &mut quads);
         assert_eq!(quads.len(), 6);
         let generation = text.generation();
         quads.clear();
-        text.layout(
-            Face::Bold,
-            16.0,
-            "Malibu",
-            Vec2::new(10.0, 80.0),
-            &mut quads,
-        );
+        text.layout(Face::Bold, 16.0, "Malibu", Vec2::new(10.0, 80.0), &mut quads);
         assert_eq!(text.generation(), generation, "cached glyphs are reused");
         let m = quads[0].slot;
         let ink: u32 = (0..m.size[1])

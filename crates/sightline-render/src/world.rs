@@ -18,23 +18,11 @@ use crate::scene::{Mesh, MeshVertex, ModelInstance};
 
 /// The bundled models, by name: what `assets/models` holds (`tools/make_models.py`).
 pub const BUNDLED: [(&str, &[u8]); 5] = [
-    (
-        "building",
-        include_bytes!("../../../assets/models/building.glb"),
-    ),
+    ("building", include_bytes!("../../../assets/models/building.glb")),
     ("tower", include_bytes!("../../../assets/models/tower.glb")),
-    (
-        "chapel",
-        include_bytes!("../../../assets/models/chapel.glb"),
-    ),
-    (
-        "windsock",
-        include_bytes!("../../../assets/models/windsock.glb"),
-    ),
-    (
-        "generic",
-        include_bytes!("../../../assets/models/generic.glb"),
-    ),
+    ("chapel", include_bytes!("../../../assets/models/chapel.glb")),
+    ("windsock", include_bytes!("../../../assets/models/windsock.glb")),
+    ("generic", include_bytes!("../../../assets/models/generic.glb")),
 ];
 
 /// What can go wrong reading a model.
@@ -54,10 +42,7 @@ pub enum WorldError {
 /// triangle primitive of every mesh of the default scene's nodes is taken, with its
 /// node transforms and its material's base colour.
 pub fn mesh_from_glb(name: &str, bytes: &[u8]) -> Result<Mesh, WorldError> {
-    let err = |reason: String| WorldError::Model {
-        path: name.to_owned(),
-        reason,
-    };
+    let err = |reason: String| WorldError::Model { path: name.to_owned(), reason };
     let gltf = gltf::Gltf::from_slice(bytes).map_err(|e| err(e.to_string()))?;
     let blob = gltf.blob.as_deref();
     let doc = &gltf.document;
@@ -65,12 +50,8 @@ pub fn mesh_from_glb(name: &str, bytes: &[u8]) -> Result<Mesh, WorldError> {
         .default_scene()
         .or_else(|| doc.scenes().next())
         .ok_or_else(|| err("no scene".into()))?;
-    let mut mesh = Mesh {
-        name: name.to_owned(),
-        vertices: Vec::new(),
-        indices: Vec::new(),
-        top_m: 0.0,
-    };
+    let mut mesh =
+        Mesh { name: name.to_owned(), vertices: Vec::new(), indices: Vec::new(), top_m: 0.0 };
     let mut stack: Vec<(gltf::Node<'_>, glam::Mat4)> =
         scene.nodes().map(|n| (n, glam::Mat4::IDENTITY)).collect();
     while let Some((node, parent)) = stack.pop() {
@@ -101,12 +82,9 @@ pub fn mesh_from_glb(name: &str, bytes: &[u8]) -> Result<Mesh, WorldError> {
                 if !position.is_finite() {
                     return Err(err(format!("vertex {k} is not finite")));
                 }
-                let normal = normals
-                    .as_ref()
-                    .and_then(|n| n.get(k))
-                    .map_or(Vec3::Y, |n| {
-                        (normal_matrix * Vec3::from_array(*n)).normalize_or_zero()
-                    });
+                let normal = normals.as_ref().and_then(|n| n.get(k)).map_or(Vec3::Y, |n| {
+                    (normal_matrix * Vec3::from_array(*n)).normalize_or_zero()
+                });
                 mesh.vertices.push(MeshVertex {
                     position: position.to_array(),
                     normal: normal.to_array(),
@@ -125,9 +103,7 @@ pub fn mesh_from_glb(name: &str, bytes: &[u8]) -> Result<Mesh, WorldError> {
                         mesh.indices.push(base + i);
                     }
                 }
-                None => mesh
-                    .indices
-                    .extend((0..positions.len() as u32).map(|i| base + i)),
+                None => mesh.indices.extend((0..positions.len() as u32).map(|i| base + i)),
             }
         }
     }
@@ -137,9 +113,7 @@ pub fn mesh_from_glb(name: &str, bytes: &[u8]) -> Result<Mesh, WorldError> {
     let (lo, hi) = mesh
         .vertices
         .iter()
-        .fold((f32::MAX, f32::MIN), |(lo, hi), v| {
-            (lo.min(v.position[1]), hi.max(v.position[1]))
-        });
+        .fold((f32::MAX, f32::MIN), |(lo, hi), v| (lo.min(v.position[1]), hi.max(v.position[1])));
     mesh.top_m = hi - lo.min(0.0);
     Ok(mesh)
 }
@@ -164,10 +138,7 @@ impl ModelLibrary {
     /// Every `.glb` in `dir`, named by file stem; the bundled ones are kept for names
     /// the folder lacks.
     pub fn with_dir(mut self, dir: &Path) -> Result<Self, WorldError> {
-        let err = |reason: String| WorldError::Model {
-            path: dir.display().to_string(),
-            reason,
-        };
+        let err = |reason: String| WorldError::Model { path: dir.display().to_string(), reason };
         let mut paths: Vec<_> = std::fs::read_dir(dir)
             .map_err(|e| err(e.to_string()))?
             .filter_map(Result::ok)
@@ -176,10 +147,8 @@ impl ModelLibrary {
             .collect();
         paths.sort();
         for path in paths {
-            let name = path
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default();
+            let name =
+                path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
             let bytes = std::fs::read(&path).map_err(|e| WorldError::Model {
                 path: path.display().to_string(),
                 reason: e.to_string(),
@@ -197,10 +166,7 @@ impl ModelLibrary {
     /// The index of the model named `name`.
     #[must_use]
     pub fn find(&self, name: &str) -> Option<u32> {
-        self.meshes
-            .iter()
-            .position(|m| m.name == name)
-            .map(|k| k as u32)
+        self.meshes.iter().position(|m| m.name == name).map(|k| k as u32)
     }
 
     /// The model for a landmark: the one its file names, else its class's, else the
@@ -279,11 +245,7 @@ impl WorldView {
             let origin = top_ned - up * top;
             let m = m.as_mat3();
             self.instances.push(ModelInstance {
-                ned_from_model: [
-                    m.x_axis.to_array(),
-                    m.y_axis.to_array(),
-                    m.z_axis.to_array(),
-                ],
+                ned_from_model: [m.x_axis.to_array(), m.y_axis.to_array(), m.z_axis.to_array()],
                 origin_ned_m: origin.as_vec3().to_array(),
                 model,
             });
@@ -348,18 +310,9 @@ mod tests {
             position: LocalNed::new(eye).to_geodetic(DVec3::new(0.0, 2000.0, -60.0 + 161.7)),
             approximate: false,
         };
-        let place = Landmark {
-            class: LandmarkClass::Place,
-            ..tower.clone()
-        };
+        let place = Landmark { class: LandmarkClass::Place, ..tower.clone() };
         let mut view = WorldView::default();
-        view.place(
-            &lib,
-            &[tower.clone(), place],
-            &LocalNed::new(eye),
-            100_000.0,
-            1.0,
-        );
+        view.place(&lib, &[tower.clone(), place], &LocalNed::new(eye), 100_000.0, 1.0);
         assert_eq!(view.instances.len(), 1, "places get no model");
         let i = view.instances[0];
         assert_eq!(i.model, lib.find("tower").expect("tower"));
@@ -373,10 +326,7 @@ mod tests {
         assert!(front.y < -0.99, "{front}");
         // Beyond the horizon: hidden (from 161.7 m the sea horizon is ~48 km; a 60 m
         // tower 200 km away is far below it).
-        let far = Landmark {
-            position: Geodetic::from_degrees(34.0452, -116.5, 60.0),
-            ..tower
-        };
+        let far = Landmark { position: Geodetic::from_degrees(34.0452, -116.5, 60.0), ..tower };
         view.place(&lib, &[far], &LocalNed::new(eye), 1e6, 1.0);
         assert!(view.instances.is_empty());
     }

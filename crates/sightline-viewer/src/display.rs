@@ -226,10 +226,7 @@ impl ImageSequence {
         if !(fps.is_finite() && fps > 0.0 && fps <= 240.0) {
             return Err(CameraError::Rate(fps));
         }
-        let folder = |source| CameraError::Folder {
-            path: dir.display().to_string(),
-            source,
-        };
+        let folder = |source| CameraError::Folder { path: dir.display().to_string(), source };
         let mut paths: Vec<_> = std::fs::read_dir(dir)
             .map_err(folder)?
             .filter_map(Result::ok)
@@ -244,10 +241,7 @@ impl ImageSequence {
         let (tx, rx) = std::sync::mpsc::sync_channel(1);
         let stop = std::sync::Arc::new(AtomicBool::new(false));
         let bad_files = std::sync::Arc::new(AtomicU64::new(0));
-        let (stop2, bad2) = (
-            std::sync::Arc::clone(&stop),
-            std::sync::Arc::clone(&bad_files),
-        );
+        let (stop2, bad2) = (std::sync::Arc::clone(&stop), std::sync::Arc::clone(&bad_files));
         std::thread::Builder::new()
             .name("sightline-camera".into())
             .spawn(move || {
@@ -268,24 +262,14 @@ impl ImageSequence {
                     };
                     std::thread::sleep(due.saturating_duration_since(std::time::Instant::now()));
                     due += period;
-                    let image = CameraImage {
-                        width,
-                        height,
-                        rgba,
-                        index: k,
-                    };
+                    let image = CameraImage { width, height, rgba, index: k };
                     if tx.send(image).is_err() {
                         break;
                     }
                 }
             })
             .map_err(folder)?;
-        Ok(Self {
-            rx,
-            stop,
-            bad_files,
-            files,
-        })
+        Ok(Self { rx, stop, bad_files, files })
     }
 
     /// The newest picture since the last call, if any.

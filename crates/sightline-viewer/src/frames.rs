@@ -102,23 +102,11 @@ struct Drawing<'a> {
 impl Drawing<'_> {
     fn draw(&mut self, pose: &ViewPose) -> Result<(), FramesError> {
         let job = self.job;
-        let hud = HudText {
-            mode: job.mode.name().to_uppercase(),
-            status: job.log.display().to_string(),
-        };
+        let hud =
+            HudText { mode: job.mode.name().to_uppercase(), status: job.log.display().to_string() };
         let period = (1.0 / job.rate_hz) as f32;
-        self.composer.compose(
-            &self.db,
-            self.camera,
-            pose,
-            &hud,
-            period,
-            &mut self.scene,
-            None,
-        );
-        let rgba = self
-            .gpu
-            .render_rgba(&self.scene, &self.composer.builder.text)?;
+        self.composer.compose(&self.db, self.camera, pose, &hud, period, &mut self.scene, None);
+        let rgba = self.gpu.render_rgba(&self.scene, &self.composer.builder.text)?;
         let path = job.dir.join(format!("frame-{:05}.png", self.frames));
         sightline_render::write_png(&path, job.width_px, job.height_px, &rgba)?;
         self.frames += 1;
@@ -145,21 +133,12 @@ impl Visitor for Drawing<'_> {
         let q = e.predict(t_display_s);
         if context.has_truth {
             // It waits for the truth of its display time (as eval scores it).
-            to_match.push(DisplayFrame {
-                run: 0,
-                t_display_s,
-                q,
-                position: Some(position),
-            });
+            to_match.push(DisplayFrame { run: 0, t_display_s, q, position: Some(position) });
             return Ok(());
         }
         // A log without truth (so far): drawn at once, the sky following the tracked
         // pose.
-        self.draw(&ViewPose {
-            displayed: q,
-            position,
-            truth: None,
-        })
+        self.draw(&ViewPose { displayed: q, position, truth: None })
     }
 
     fn matched(&mut self, m: &MatchedFrame, _: &Context) -> Result<(), FramesError> {
@@ -190,10 +169,8 @@ pub fn write_log_frames(
     on_bad_line: &mut dyn FnMut(&LogError),
     progress: &mut dyn Progress,
 ) -> Result<FramesSummary, FramesError> {
-    std::fs::create_dir_all(job.dir).map_err(|source| FramesError::Folder {
-        path: job.dir.display().to_string(),
-        source,
-    })?;
+    std::fs::create_dir_all(job.dir)
+        .map_err(|source| FramesError::Folder { path: job.dir.display().to_string(), source })?;
     let mut gpu = Offscreen::new()?;
     let models = ModelLibrary::bundled()?;
     gpu.set_models(&models.meshes);
@@ -218,10 +195,7 @@ pub fn write_log_frames(
         with_truth: 0,
         gpu,
     };
-    let options = FrameOptions {
-        rate_hz: Some(job.rate_hz),
-        display_latency_s: 1.0 / job.rate_hz,
-    };
+    let options = FrameOptions { rate_hz: Some(job.rate_hz), display_latency_s: 1.0 / job.rate_hz };
     let walk = drive::walk(job.log, options, &mut frames, on_bad_line, progress)?;
     Ok(FramesSummary {
         frames: frames.frames,

@@ -52,11 +52,7 @@ impl Pacer {
     /// A pacer for a display refreshing at `rate_hz`.
     #[must_use]
     pub fn new(rate_hz: f64, mode: PaceMode) -> Self {
-        let rate = if rate_hz.is_finite() && rate_hz >= 1.0 {
-            rate_hz
-        } else {
-            60.0
-        };
+        let rate = if rate_hz.is_finite() && rate_hz >= 1.0 { rate_hz } else { 60.0 };
         Self {
             period_s: 1.0 / rate,
             mode,
@@ -218,11 +214,7 @@ impl FrameStats {
     /// Frames per second over the kept window.
     #[must_use]
     pub fn rate_hz(&self) -> f64 {
-        if self.mean_interval_s > 0.0 {
-            1.0 / self.mean_interval_s
-        } else {
-            0.0
-        }
+        if self.mean_interval_s > 0.0 { 1.0 / self.mean_interval_s } else { 0.0 }
     }
 }
 
@@ -244,10 +236,7 @@ mod tests {
         let now = t0 + Duration::from_millis(100);
         assert_eq!(p.wait(now), Duration::ZERO);
         let w = p.wait(now + Duration::from_millis(5));
-        assert!(
-            (w.as_secs_f64() - (1.0 / 60.0 - 0.005)).abs() < 1e-6,
-            "{w:?}"
-        );
+        assert!((w.as_secs_f64() - (1.0 / 60.0 - 0.005)).abs() < 1e-6, "{w:?}");
     }
 
     #[test]

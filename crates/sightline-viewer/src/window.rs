@@ -74,10 +74,7 @@ pub enum WindowError {
 type Result<T, E = WindowError> = std::result::Result<T, E>;
 
 fn gpu_error(what: &'static str, e: impl std::fmt::Display) -> WindowError {
-    WindowError::Gpu {
-        what,
-        reason: e.to_string(),
-    }
+    WindowError::Gpu { what, reason: e.to_string() }
 }
 
 /// How the window is opened and run.
@@ -175,14 +172,7 @@ pub fn show(
     if let Some((dir, frames)) = headless {
         let rate_hz = options.rate_hz.unwrap_or(60.0);
         let stats = options.stats_out.as_deref();
-        return Ok(crate::ui::write_frames(
-            viewer,
-            dir,
-            options.size,
-            rate_hz,
-            frames,
-            stats,
-        )?);
+        return Ok(crate::ui::write_frames(viewer, dir, options.size, rate_hz, frames, stats)?);
     }
     let stats = run(viewer, options)?;
     if stats.frames == 0 {
@@ -207,9 +197,7 @@ pub fn run(viewer: Viewer, options: WindowOptions) -> Result<FrameStats> {
         screenshot: false,
         error: None,
     };
-    event_loop
-        .run_app(&mut app)
-        .map_err(WindowError::EventLoop)?;
+    event_loop.run_app(&mut app).map_err(WindowError::EventLoop)?;
     if let Some(e) = app.error {
         return Err(e);
     }
@@ -217,10 +205,8 @@ pub fn run(viewer: Viewer, options: WindowOptions) -> Result<FrameStats> {
     let json = serde_json::to_string_pretty(&stats).unwrap_or_default();
     eprintln!("sightline: frame statistics: {json}");
     if let Some(path) = &app.options.stats_out {
-        std::fs::write(path, json + "\n").map_err(|source| WindowError::Write {
-            path: path.display().to_string(),
-            source,
-        })?;
+        std::fs::write(path, json + "\n")
+            .map_err(|source| WindowError::Write { path: path.display().to_string(), source })?;
     }
     let App { viewer, .. } = app;
     viewer.live.stop();
@@ -231,13 +217,13 @@ impl App {
     fn init(&mut self, event_loop: &ActiveEventLoop) -> Result<()> {
         let monitors: Vec<_> = event_loop.available_monitors().collect();
         let monitor = match self.options.monitor {
-            Some(k) => Some(monitors.get(k).cloned().ok_or(WindowError::NoMonitor {
-                asked: k,
-                count: monitors.len(),
-            })?),
-            None => event_loop
-                .primary_monitor()
-                .or_else(|| monitors.first().cloned()),
+            Some(k) => Some(
+                monitors
+                    .get(k)
+                    .cloned()
+                    .ok_or(WindowError::NoMonitor { asked: k, count: monitors.len() })?,
+            ),
+            None => event_loop.primary_monitor().or_else(|| monitors.first().cloned()),
         };
         let rate_hz = self.options.rate_hz.unwrap_or_else(|| {
             monitor
@@ -256,11 +242,7 @@ impl App {
         } else if let Some(m) = &monitor {
             attributes = attributes.with_position(m.position());
         }
-        let window = Arc::new(
-            event_loop
-                .create_window(attributes)
-                .map_err(WindowError::Create)?,
-        );
+        let window = Arc::new(event_loop.create_window(attributes).map_err(WindowError::Create)?);
         let instance =
             wgpu::Instance::new(wgpu::InstanceDescriptor::new_with_display_handle_from_env(
                 Box::new(event_loop.owned_display_handle()),
@@ -273,14 +255,10 @@ impl App {
             Some(&surface),
         ))
         .map_err(|e| {
-            gpu_error(
-                "no GPU adapter for the window (install Mesa's software rasterizer)",
-                e,
-            )
+            gpu_error("no GPU adapter for the window (install Mesa's software rasterizer)", e)
         })?;
         let info = adapter.get_info();
-        self.viewer
-            .adapted_to(info.device_type == wgpu::DeviceType::Cpu);
+        self.viewer.adapted_to(info.device_type == wgpu::DeviceType::Cpu);
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("sightline window"),
             required_limits: wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits()),
@@ -323,27 +301,15 @@ impl App {
             let painter = EguiPainter::new(o.device_queue().0, sightline_render::OFFSCREEN_FORMAT);
             (o, painter)
         });
-        self.gpu = Some(Gpu {
-            window,
-            surface,
-            device,
-            queue,
-            config,
-            renderer,
-            egui,
-            egui_state,
-            shot,
-        });
+        self.gpu =
+            Some(Gpu { window, surface, device, queue, config, renderer, egui, egui_state, shot });
         Ok(())
     }
 
     fn redraw(&mut self, event_loop: &ActiveEventLoop) {
         let Some(gpu) = self.gpu.as_mut() else { return };
         let started = Instant::now();
-        let dt = self
-            .last_frame
-            .map_or(0.0, |t| (started - t).as_secs_f32())
-            .min(0.25);
+        let dt = self.last_frame.map_or(0.0, |t| (started - t).as_secs_f32()).min(0.25);
         let input = gpu.egui_state.take_egui_input(&gpu.window);
         let (w, h) = (gpu.config.width, gpu.config.height);
         let mut frame = self.viewer.frame(input, w, h, dt);
@@ -371,8 +337,7 @@ impl App {
             }
             frame.textures.clear();
         };
-        gpu.egui_state
-            .handle_platform_output(&gpu.window, frame.platform.clone());
+        gpu.egui_state.handle_platform_output(&gpu.window, frame.platform.clone());
         for request in &frame.requests {
             match request {
                 UiAction::ToggleFullscreen => {
@@ -404,14 +369,10 @@ impl App {
                 return;
             }
         };
-        let view = texture
-            .texture
-            .create_view(&wgpu::TextureViewDescriptor::default());
-        let mut encoder = gpu
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("sightline window"),
-            });
+        let view = texture.texture.create_view(&wgpu::TextureViewDescriptor::default());
+        let mut encoder = gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("sightline window"),
+        });
         gpu.renderer.render(
             &gpu.device,
             &gpu.queue,
@@ -420,8 +381,7 @@ impl App {
             &frame.scene,
             self.viewer.text(),
         );
-        gpu.egui
-            .paint(&gpu.device, &gpu.queue, &mut encoder, &view, [w, h], &frame);
+        gpu.egui.paint(&gpu.device, &gpu.queue, &mut encoder, &view, [w, h], &frame);
         gpu.queue.submit([encoder.finish()]);
         let work_s = started.elapsed().as_secs_f64();
         gpu.window.pre_present_notify();
@@ -434,10 +394,10 @@ impl App {
         );
         if self.screenshot {
             self.screenshot = false;
-            let path = self.options.screenshot_dir.join(format!(
-                "sightline-{:.3}.png",
-                self.started.elapsed().as_secs_f64()
-            ));
+            let path = self
+                .options
+                .screenshot_dir
+                .join(format!("sightline-{:.3}.png", self.started.elapsed().as_secs_f64()));
             match save_screenshot(gpu.shot.as_mut(), &path, w, h, &frame, self.viewer.text()) {
                 Ok(()) => eprintln!("sightline: screenshot {}", path.display()),
                 Err(e) => eprintln!("sightline: screenshot failed: {e}"),
@@ -458,11 +418,7 @@ impl App {
             let wait = pacer.wait(now);
             self.redraw_at = Some(now + wait);
         }
-        if self
-            .options
-            .max_frames
-            .is_some_and(|n| self.viewer.stats.frames >= n)
-        {
+        if self.options.max_frames.is_some_and(|n| self.viewer.stats.frames >= n) {
             event_loop.exit();
         }
     }

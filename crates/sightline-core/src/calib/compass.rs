@@ -102,8 +102,7 @@ fn measured_heading(
 
 /// The end of the rest after an event at `t`: the next event, or `limit_s` later.
 fn rest_end(c: &Collected, t: f64, limit_s: f64) -> f64 {
-    c.next_event_after(t)
-        .map_or(t + limit_s, |n| n.min(t + limit_s))
+    c.next_event_after(t).map_or(t + limit_s, |n| n.min(t + limit_s))
 }
 
 /// Periodic linear interpolation of (heading, value) samples onto the 5° grid.
@@ -129,20 +128,13 @@ fn resample(mut points: Vec<(f64, f64)>) -> Vec<f64> {
 
 /// The widest gap between sorted headings, radians, and where it starts.
 fn widest_gap(headings: &[f64]) -> (f64, f64) {
-    let mut h: Vec<f64> = headings
-        .iter()
-        .map(|x| x.rem_euclid(std::f64::consts::TAU))
-        .collect();
+    let mut h: Vec<f64> = headings.iter().map(|x| x.rem_euclid(std::f64::consts::TAU)).collect();
     h.sort_by(f64::total_cmp);
     let mut best = (0.0, 0.0);
     for (k, &a) in h.iter().enumerate() {
         let b = h[(k + 1) % h.len()];
         let gap = (b - a).rem_euclid(std::f64::consts::TAU);
-        let gap = if h.len() == 1 {
-            std::f64::consts::TAU
-        } else {
-            gap
-        };
+        let gap = if h.len() == 1 { std::f64::consts::TAU } else { gap };
         if gap > best.0 {
             best = (gap, a);
         }
@@ -179,9 +171,8 @@ fn fourier_fit(points: &[(f64, f64)], order: usize) -> Vec<f64> {
         row[i] += RIDGE * points.len() as f64 * k * k;
     }
     for col in 0..m {
-        let pivot = (col..m)
-            .max_by(|&x, &y| a[x][col].abs().total_cmp(&a[y][col].abs()))
-            .unwrap_or(col);
+        let pivot =
+            (col..m).max_by(|&x, &y| a[x][col].abs().total_cmp(&a[y][col].abs())).unwrap_or(col);
         a.swap(col, pivot);
         let p = a[col][col];
         if p.abs() < 1e-12 {
@@ -205,11 +196,7 @@ fn fourier_fit(points: &[(f64, f64)], order: usize) -> Vec<f64> {
     (0..n)
         .map(|k| {
             let b = basis((k as f64 * STEP_DEG).to_radians());
-            b.iter()
-                .zip(&coef)
-                .map(|(x, c)| x * c)
-                .sum::<f64>()
-                .to_degrees()
+            b.iter().zip(&coef).map(|(x, c)| x * c).sum::<f64>().to_degrees()
         })
         .collect()
 }
@@ -227,12 +214,7 @@ pub fn estimate_map(
     let sign = turntable_sign(heading, &c.turntable);
     let mut steps = Vec::new();
     let mut unusable = 0;
-    for &TurntableStep {
-        t_s: t,
-        reading_deg: reading,
-        ..
-    } in &c.turntable
-    {
+    for &TurntableStep { t_s: t, reading_deg: reading, .. } in &c.turntable {
         match measured_heading(
             c,
             heading,
@@ -271,10 +253,7 @@ pub fn estimate_map(
             ));
         }
         grid = Some(resample(points));
-        source.push(format!(
-            "{} turntable steps (zero-mean gross map)",
-            steps.len()
-        ));
+        source.push(format!("{} turntable steps (zero-mean gross map)", steps.len()));
     } else if !c.turntable.is_empty() {
         notes.push(format!(
             "turntable map not made: {} usable steps, at least 8 are needed",
@@ -308,9 +287,7 @@ pub fn estimate_map(
                         ));
                         continue;
                     };
-                    let bearing = frame
-                        .observe(&l.position, STANDARD_REFRACTION_K)
-                        .bearing_rad;
+                    let bearing = frame.observe(&l.position, STANDARD_REFRACTION_K).bearing_rad;
                     match measured_heading(c, heading, t + SETTLE_S, rest_end(c, *t, 3.0), decl_rad, 10f64.to_radians()) {
                         Some(m) => sightings.push((id.clone(), *line, bearing, m)),
                         None => notes.push(format!(
@@ -322,11 +299,7 @@ pub fn estimate_map(
         }
     }
     let map_at = |grid: &[f64], h: f64| {
-        CompassMap {
-            step_deg: STEP_DEG,
-            correction_deg: grid.to_vec(),
-        }
-        .correction_rad(h)
+        CompassMap { step_deg: STEP_DEG, correction_deg: grid.to_vec() }.correction_rad(h)
     };
     let before: Vec<f64> = sightings
         .iter()
@@ -367,11 +340,8 @@ pub fn estimate_map(
         }
         (None, false) => {
             let order = ((sightings.len() - 1) / 4).min(MAX_ORDER);
-            let points: Vec<(f64, f64)> = sightings
-                .iter()
-                .zip(&before)
-                .map(|((_, _, _, m), e)| (*m, *e))
-                .collect();
+            let points: Vec<(f64, f64)> =
+                sightings.iter().zip(&before).map(|((_, _, _, m), e)| (*m, *e)).collect();
             source.push(format!(
                 "{} sightings alone: a periodic fit of order {order}",
                 sightings.len()
@@ -379,10 +349,7 @@ pub fn estimate_map(
             fourier_fit(&points, order)
         }
     };
-    let map = CompassMap {
-        step_deg: STEP_DEG,
-        correction_deg: grid,
-    };
+    let map = CompassMap { step_deg: STEP_DEG, correction_deg: grid };
     let results = sightings
         .into_iter()
         .zip(before)

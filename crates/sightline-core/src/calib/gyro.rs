@@ -42,11 +42,7 @@ pub fn bias_from_still(
         }
         duration += b - a;
         let start = gyro.partition_point(|g| g.t_s < a);
-        for w in gyro[start..]
-            .iter()
-            .take_while(|g| g.t_s <= b)
-            .map(|g| g.rate_rps)
-        {
+        for w in gyro[start..].iter().take_while(|g| g.t_s <= b).map(|g| g.rate_rps) {
             sum += w;
             sq += w * w;
             n += 1;
@@ -63,10 +59,7 @@ pub fn bias_from_sums(
     duration_s: f64,
 ) -> Result<BiasEstimate, NotCalibrated> {
     if n < 100 {
-        return Err(NotCalibrated::TooFewStillSamples {
-            samples: n,
-            trim_s: STILL_TRIM_S,
-        });
+        return Err(NotCalibrated::TooFewStillSamples { samples: n, trim_s: STILL_TRIM_S });
     }
     let nf = n as f64;
     let mean = sum / nf;
@@ -152,11 +145,7 @@ pub fn heading_trajectory(
     let (mut roll, mut pitch) = (0.0, 0.0);
     let mut h = 0.0;
     let mut prev: Option<(f64, f64)> = None;
-    for &GyroSample {
-        t_s: t,
-        rate_rps: raw,
-    } in gyro
-    {
+    for &GyroSample { t_s: t, rate_rps: raw } in gyro {
         while w < words.len() && words[w].t_s <= t + PRIOR_LATENCY_S {
             roll = words[w].roll_rad;
             pitch = words[w].pitch_rad;

@@ -99,8 +99,7 @@ pub fn estimate(
         for w in &windows {
             diffs.clear();
             diffs.extend(
-                w.iter()
-                    .filter_map(|&(t, h)| heading.heading_at(t - shift).map(|g| h - g)),
+                w.iter().filter_map(|&(t, h)| heading.heading_at(t - shift).map(|g| h - g)),
             );
             if diffs.len() < 2 {
                 continue;
@@ -111,32 +110,18 @@ pub fn estimate(
             total += r.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>();
             n += r.len() - 1;
         }
-        if n > 0 {
-            total / n as f64
-        } else {
-            f64::INFINITY
-        }
+        if n > 0 { total / n as f64 } else { f64::INFINITY }
     };
     let steps = (MAX_SHIFT_S / STEP_S).round() as usize;
     let curve: Vec<CurvePoint> = (0..=steps)
         .map(|k| {
             let shift_s = k as f64 * STEP_S;
-            CurvePoint {
-                shift_s,
-                mean_sq_deg2: cost(shift_s).to_degrees().to_degrees(),
-            }
+            CurvePoint { shift_s, mean_sq_deg2: cost(shift_s).to_degrees().to_degrees() }
         })
         .collect();
-    let (best, _) = curve
-        .iter()
-        .enumerate()
-        .fold((0, f64::INFINITY), |(bi, bv), (i, p)| {
-            if p.mean_sq_deg2 < bv {
-                (i, p.mean_sq_deg2)
-            } else {
-                (bi, bv)
-            }
-        });
+    let (best, _) = curve.iter().enumerate().fold((0, f64::INFINITY), |(bi, bv), (i, p)| {
+        if p.mean_sq_deg2 < bv { (i, p.mean_sq_deg2) } else { (bi, bv) }
+    });
     if best == 0 || best == steps {
         return Err(NotCalibrated::EdgeOfSearch {
             at_ms: curve[best].shift_s * 1000.0,
@@ -147,11 +132,7 @@ pub fn estimate(
     let y = |k: usize| curve[k].mean_sq_deg2;
     let (y0, y1, y2) = (y(best - 1), y(best), y(best + 1));
     let denom = y0 - 2.0 * y1 + y2;
-    let offset = if denom > 0.0 {
-        0.5 * (y0 - y2) / denom
-    } else {
-        0.0
-    };
+    let offset = if denom > 0.0 { 0.5 * (y0 - y2) / denom } else { 0.0 };
     let latency_s = curve[best].shift_s + offset.clamp(-1.0, 1.0) * STEP_S;
     let residual_var = cost(latency_s);
     // σ_τ from the heading rates at the compared words, about each window's mean (a
@@ -159,10 +140,8 @@ pub fn estimate(
     let mut sum_rate_sq = 0.0;
     let mut words = 0;
     for w in &windows {
-        let rates: Vec<f64> = w
-            .iter()
-            .filter_map(|&(t, _)| heading.rate_at(t - latency_s))
-            .collect();
+        let rates: Vec<f64> =
+            w.iter().filter_map(|&(t, _)| heading.rate_at(t - latency_s)).collect();
         if rates.is_empty() {
             continue;
         }
@@ -170,11 +149,8 @@ pub fn estimate(
         sum_rate_sq += rates.iter().map(|r| (r - mean) * (r - mean)).sum::<f64>();
         words += rates.len();
     }
-    let sigma_s = if sum_rate_sq > 0.0 {
-        (residual_var / sum_rate_sq).sqrt()
-    } else {
-        f64::INFINITY
-    };
+    let sigma_s =
+        if sum_rate_sq > 0.0 { (residual_var / sum_rate_sq).sqrt() } else { f64::INFINITY };
     if sigma_s > MAX_SIGMA_S {
         return Err(NotCalibrated::Uncertain {
             latency_ms: latency_s * 1000.0,
@@ -205,11 +181,8 @@ pub fn write_curve_png(
     path: &std::path::Path,
     l: &LatencyEstimate,
 ) -> Result<(), crate::plot::PlotError> {
-    let curve: Vec<(f64, f64)> = l
-        .curve
-        .iter()
-        .map(|p| (p.shift_s * 1000.0, p.mean_sq_deg2))
-        .collect();
+    let curve: Vec<(f64, f64)> =
+        l.curve.iter().map(|p| (p.shift_s * 1000.0, p.mean_sq_deg2)).collect();
     let chart = crate::plot::Chart {
         title: "Compass latency against the gyros (Azuma et al. 1999, Figure 7)",
         x_label: "shift of the gyro heading, ms",
@@ -220,10 +193,7 @@ pub fn write_curve_png(
             color: (30, 90, 200),
             dots: false,
         }],
-        marker: Some((
-            l.latency_s * 1000.0,
-            format!("minimum {:.1} ms", l.latency_s * 1000.0),
-        )),
+        marker: Some((l.latency_s * 1000.0, format!("minimum {:.1} ms", l.latency_s * 1000.0))),
     };
     crate::plot::write_png(path, &chart, 900, 560)
 }

@@ -140,13 +140,8 @@ impl Collected {
             on_error: &errors,
         };
         let mut bad_line = |e: &LogError| (errors.borrow_mut())(e);
-        let walk = drive::walk(
-            path,
-            FrameOptions::default(),
-            &mut visitor,
-            &mut bad_line,
-            progress,
-        )?;
+        let walk =
+            drive::walk(path, FrameOptions::default(), &mut visitor, &mut bad_line, progress)?;
         let mut c = visitor.collected;
         c.bad_lines += walk.bad_lines;
         c.finish();
@@ -167,21 +162,15 @@ impl Collected {
         match sample {
             Sample::Gyro(g) => {
                 if self.gyro.len() < MAX_GYRO_SAMPLES {
-                    self.gyro.push(GyroSample {
-                        t_s: t,
-                        rate_rps: g.rate_rps,
-                    });
+                    self.gyro.push(GyroSample { t_s: t, rate_rps: g.rate_rps });
                 } else {
                     self.gyro_truncated = true;
                 }
             }
             Sample::Tcm2(w) => match (w.usable, w.heading_rad, w.pitch_rad, w.roll_rad) {
-                (true, Some(h), Some(p), Some(r)) => self.words.push(Word {
-                    t_s: t,
-                    heading_rad: h,
-                    pitch_rad: p,
-                    roll_rad: r,
-                }),
+                (true, Some(h), Some(p), Some(r)) => {
+                    self.words.push(Word { t_s: t, heading_rad: h, pitch_rad: p, roll_rad: r })
+                }
                 _ => self.words_skipped += 1,
             },
             Sample::Nmea(sentence, fix) => {
@@ -202,19 +191,12 @@ impl Collected {
                     "still" => self.still_since = Some(t),
                     "moving" => {
                         if let Some(t0) = self.still_since.take() {
-                            self.still.push(StillPeriod {
-                                start_s: t0,
-                                end_s: t,
-                            });
+                            self.still.push(StillPeriod { start_s: t0, end_s: t });
                         }
                     }
                     "turntable" => match e.args.trim().parse::<f64>() {
                         Ok(deg) if deg.is_finite() => {
-                            self.turntable.push(TurntableStep {
-                                t_s: t,
-                                reading_deg: deg,
-                                line,
-                            });
+                            self.turntable.push(TurntableStep { t_s: t, reading_deg: deg, line });
                         }
                         _ => {
                             self.bad_lines += 1;
@@ -243,10 +225,7 @@ impl Collected {
     /// The end of the input: a still period still open ends with it.
     pub fn finish(&mut self) {
         if let Some(t0) = self.still_since.take() {
-            self.still.push(StillPeriod {
-                start_s: t0,
-                end_s: self.last_t_s,
-            });
+            self.still.push(StillPeriod { start_s: t0, end_s: self.last_t_s });
         }
     }
 
@@ -355,11 +334,7 @@ pub struct Options {
 
 impl Default for Options {
     fn default() -> Self {
-        Self {
-            gyro_scale: [1.0; 3],
-            declination_deg: None,
-            date: CalendarDate::today(),
-        }
+        Self { gyro_scale: [1.0; 3], declination_deg: None, date: CalendarDate::today() }
     }
 }
 
@@ -398,15 +373,9 @@ pub fn calibrate(
     site: Option<&LandmarkSet>,
     options: &Options,
 ) -> (Profile, Report) {
-    let mut report = Report {
-        bad_lines: collected.bad_lines,
-        ..Report::default()
-    };
+    let mut report = Report { bad_lines: collected.bad_lines, ..Report::default() };
     let mut profile = Profile::uncalibrated();
-    profile.gyro = Gyro {
-        bias_dps: [0.0; 3],
-        scale: options.gyro_scale,
-    };
+    profile.gyro = Gyro { bias_dps: [0.0; 3], scale: options.gyro_scale };
     if collected.gyro_truncated {
         report.notes.push(format!(
             "the log has more than {MAX_GYRO_SAMPLES} gyro samples: calibrated from the first ones only"
@@ -418,19 +387,14 @@ pub fn calibrate(
             profile.gyro.bias_dps = b.bias_rps.to_array().map(f64::to_degrees);
             report.bias = Some(b);
         }
-        Err(why) => report
-            .notes
-            .push(format!("gyro bias not calibrated: {why}")),
+        Err(why) => report.notes.push(format!("gyro bias not calibrated: {why}")),
     }
     let bias = DVec3::from_array(profile.gyro.bias_dps).map(f64::to_radians);
     let scale = DVec3::from_array(profile.gyro.scale);
     // Declination.
     let position = collected.position();
     let decl = if let Some(d) = options.declination_deg {
-        Some(DeclinationFound {
-            rad: d.to_radians(),
-            source: "given".to_owned(),
-        })
+        Some(DeclinationFound { rad: d.to_radians(), source: "given".to_owned() })
     } else if let Some(p) = position {
         let date = collected.date.unwrap_or(options.date);
         match crate::geo::declination_rad(&p, date) {
@@ -446,9 +410,7 @@ pub fn calibrate(
                 ),
             }),
             Err(e) => {
-                report
-                    .notes
-                    .push(format!("declination not calibrated: {e}"));
+                report.notes.push(format!("declination not calibrated: {e}"));
                 None
             }
         }
@@ -461,9 +423,7 @@ pub fn calibrate(
     };
     let decl_rad = decl.as_ref().map_or(0.0, |d| d.rad);
     if let Some(d) = &decl {
-        profile.declination = Some(Declination {
-            deg: d.rad.to_degrees(),
-        });
+        profile.declination = Some(Declination { deg: d.rad.to_degrees() });
     }
     report.declination = decl;
     // The gyro heading trajectory (bias and scale applied), for the map's rests, the
@@ -471,9 +431,7 @@ pub fn calibrate(
     let heading = gyro::heading_trajectory(&collected.gyro, &collected.words, bias, scale);
     // Compass map: turntable, then sightings.
     let standpoint = position.or_else(|| {
-        let s = site
-            .and_then(|s| s.default_standpoint())
-            .map(|s| s.position);
+        let s = site.and_then(|s| s.default_standpoint()).map(|s| s.position);
         if s.is_some() && !collected.sightings.is_empty() {
             report.notes.push(
                 "no GPS fix: the sightings' bearings are taken from the landmark file's standpoint"
@@ -482,14 +440,8 @@ pub fn calibrate(
         }
         s
     });
-    let map = compass::estimate_map(
-        collected,
-        &heading,
-        decl_rad,
-        site,
-        standpoint,
-        &mut report.notes,
-    );
+    let map =
+        compass::estimate_map(collected, &heading, decl_rad, site, standpoint, &mut report.notes);
     if let Some(m) = &map {
         profile.compass_map = m.map.clone();
     }
@@ -525,12 +477,7 @@ fn latency_against(
     let calibrated: Vec<(f64, f64)> = words
         .iter()
         .filter(|w| w.pitch_rad.abs().max(w.roll_rad.abs()) <= latency::MAX_TILT_DEG.to_radians())
-        .map(|w| {
-            (
-                w.t_s,
-                profile.heading(w.heading_rad, decl_rad).calibrated_rad,
-            )
-        })
+        .map(|w| (w.t_s, profile.heading(w.heading_rad, decl_rad).calibrated_rad))
         .collect();
     latency::estimate(heading, &calibrated)
 }
@@ -584,10 +531,8 @@ pub fn write_curves(
     };
     let csv = csv.map_or_else(|| beside(".latency.csv"), Path::to_path_buf);
     let png = png.map_or_else(|| beside(".latency.png"), Path::to_path_buf);
-    std::fs::write(&csv, latency::curve_csv(&l.curve)).map_err(|source| CurveError::Csv {
-        path: csv.display().to_string(),
-        source,
-    })?;
+    std::fs::write(&csv, latency::curve_csv(&l.curve))
+        .map_err(|source| CurveError::Csv { path: csv.display().to_string(), source })?;
     latency::write_curve_png(&png, l)?;
     Ok(Some((csv, png)))
 }
@@ -622,12 +567,7 @@ impl std::fmt::Display for Calibrated {
         write!(f, "{}", self.report)?;
         writeln!(f, "  profile written to {}", self.profile.display())?;
         if let Some((csv, png)) = &self.curves {
-            writeln!(
-                f,
-                "  latency curve: {} and {}",
-                csv.display(),
-                png.display()
-            )?;
+            writeln!(f, "  latency curve: {} and {}", csv.display(), png.display())?;
         }
         Ok(())
     }
@@ -649,11 +589,7 @@ pub fn calibrate_log(
     let (profile, report) = calibrate(&collected, Some(site), options);
     profile.save(out)?;
     let curves = write_curves(&report, out, csv, png)?;
-    Ok(Calibrated {
-        report,
-        profile: out.to_path_buf(),
-        curves,
-    })
+    Ok(Calibrated { report, profile: out.to_path_buf(), curves })
 }
 
 impl std::fmt::Display for Report {
@@ -685,12 +621,7 @@ impl std::fmt::Display for Report {
             )?;
         }
         match &self.declination {
-            Some(d) => writeln!(
-                f,
-                "  declination: {:+.2}° ({})",
-                d.rad.to_degrees(),
-                d.source
-            )?,
+            Some(d) => writeln!(f, "  declination: {:+.2}° ({})", d.rad.to_degrees(), d.source)?,
             None => writeln!(f, "  declination: not calibrated")?,
         }
         match &self.latency {
@@ -709,9 +640,8 @@ impl std::fmt::Display for Report {
             writeln!(f, "  compass map: {}", m.source)?;
             let c = &m.map.correction_deg;
             if !c.is_empty() {
-                let (lo, hi) = c
-                    .iter()
-                    .fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
+                let (lo, hi) =
+                    c.iter().fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
                 writeln!(
                     f,
                     "    correction from {lo:+.2}° to {hi:+.2}° (peak to peak {:.2}°)",

@@ -21,22 +21,11 @@ type Series = fn(&FrameRecord) -> f64;
 const SIZE: (u32, u32) = (1000, 560);
 
 fn chart<'a>(title: &'a str, x: &'a str, y: &'a str, lines: Vec<Line<'a>>) -> Chart<'a> {
-    Chart {
-        title,
-        x_label: x,
-        y_label: y,
-        lines,
-        marker: None,
-    }
+    Chart { title, x_label: x, y_label: y, lines, marker: None }
 }
 
 fn line<'a>(label: &'a str, points: &'a [(f64, f64)], color: (u8, u8, u8)) -> Line<'a> {
-    Line {
-        label,
-        points,
-        color,
-        dots: false,
-    }
+    Line { label, points, color, dots: false }
 }
 
 /// Angles unwrapped so that a line across north stays one line.
@@ -89,12 +78,7 @@ pub fn write(
                 line("raw compass (as displayed)", &cr, (220, 60, 40)),
                 line("fused, predicted to display", &fr, (30, 90, 200)),
             ];
-            write_png(
-                &path,
-                &chart(title, "time, s", "degrees", lines),
-                SIZE.0,
-                SIZE.1,
-            )?;
+            write_png(&path, &chart(title, "time, s", "degrees", lines), SIZE.0, SIZE.1)?;
             written.push(path);
         }
     }
@@ -111,26 +95,11 @@ pub fn write(
         })
         .collect();
     if series.iter().any(|s| !s.1.is_empty()) {
-        let colors = [
-            (220, 60, 40),
-            (230, 150, 20),
-            (30, 90, 200),
-            (40, 160, 80),
-            (140, 60, 170),
-        ];
-        let lines = series
-            .iter()
-            .zip(colors)
-            .map(|((l, p), c)| line(l, p, c))
-            .collect();
+        let colors = [(220, 60, 40), (230, 150, 20), (30, 90, 200), (40, 160, 80), (140, 60, 170)];
+        let lines = series.iter().zip(colors).map(|((l, p), c)| line(l, p, c)).collect();
         let path = dir.join("registration.png");
         let title = "Registration error per frame (median over landmarks in view)";
-        write_png(
-            &path,
-            &chart(title, "time, s", "degrees", lines),
-            SIZE.0,
-            SIZE.1,
-        )?;
+        write_png(&path, &chart(title, "time, s", "degrees", lines), SIZE.0, SIZE.1)?;
         written.push(path);
     }
     // What calibration can say about this log.
@@ -145,36 +114,24 @@ pub fn write(
     }
     if let Some(m) = &report.map {
         let step = m.map.step_deg;
-        let map: Vec<(f64, f64)> = (m.map.correction_deg.iter().enumerate())
-            .map(|(k, c)| (k as f64 * step, *c))
-            .collect();
+        let map: Vec<(f64, f64)> =
+            (m.map.correction_deg.iter().enumerate()).map(|(k, c)| (k as f64 * step, *c)).collect();
         let sightings: Vec<(f64, f64)> = m
             .sightings
             .iter()
             .map(|s| {
                 let residual = crate::attitude::wrap_pi(s.true_bearing_rad - s.measured_rad);
-                (
-                    s.measured_rad.to_degrees().rem_euclid(360.0),
-                    residual.to_degrees(),
-                )
+                (s.measured_rad.to_degrees().rem_euclid(360.0), residual.to_degrees())
             })
             .collect();
         let path = dir.join("compass-map.png");
         let lines = vec![
             line("map", &map, (30, 90, 200)),
-            Line {
-                dots: true,
-                ..line("sightings", &sightings, (220, 60, 40))
-            },
+            Line { dots: true, ..line("sightings", &sightings, (220, 60, 40)) },
         ];
         let title = "Compass map: correction against measured heading, with the sightings";
         let x = "measured heading (after declination), degrees";
-        write_png(
-            &path,
-            &chart(title, x, "true − measured, degrees", lines),
-            SIZE.0,
-            SIZE.1,
-        )?;
+        write_png(&path, &chart(title, x, "true − measured, degrees", lines), SIZE.0, SIZE.1)?;
         written.push(path);
     }
     Ok(written)

@@ -53,11 +53,7 @@ impl Default for FrameModel {
         Self {
             rate_hz: 60.0,
             display_latency_s: 1.0 / 60.0,
-            camera: Camera {
-                width_px: 1280,
-                height_px: 720,
-                hfov_rad: 40f64.to_radians(),
-            },
+            camera: Camera { width_px: 1280, height_px: 720, hfov_rad: 40f64.to_radians() },
             warmup_s: 2.0,
         }
     }
@@ -170,11 +166,7 @@ fn intervals(records: &[FrameRecord], peaks: &[(f64, f64)]) -> Vec<IntervalStats
         }
         medians.clear();
     };
-    for (r, &(_, p)) in records
-        .iter()
-        .filter(|r| r.median_error_deg.is_finite())
-        .zip(peaks)
-    {
+    for (r, &(_, p)) in records.iter().filter(|r| r.median_error_deg.is_finite()).zip(peaks) {
         let t0 = (r.t_s / INTERVAL_S).floor() * INTERVAL_S;
         if current != Some(t0) {
             if let Some(c) = current {
@@ -229,18 +221,14 @@ pub fn frame_errors(
     let (w, h) = (f64::from(camera.width_px), f64::from(camera.height_px));
     let mut out = Vec::new();
     for l in landmarks {
-        let d_true = true_frame
-            .observe(l, STANDARD_REFRACTION_K)
-            .apparent_direction_ned;
+        let d_true = true_frame.observe(l, STANDARD_REFRACTION_K).apparent_direction_ned;
         let Some(px) = camera.project(true_q.inverse() * d_true) else {
             continue;
         };
         if !(0.0..=w).contains(&px.x) || !(0.0..=h).contains(&px.y) {
             continue;
         }
-        let d_est = est_frame
-            .observe(l, STANDARD_REFRACTION_K)
-            .apparent_direction_ned;
+        let d_est = est_frame.observe(l, STANDARD_REFRACTION_K).apparent_direction_ned;
         let seen = true_q * (q.inverse() * d_est);
         out.push(seen.angle_between(d_true).to_degrees());
     }
@@ -295,8 +283,7 @@ impl Visitor for Evaluator<'_> {
             let e = run.tracker.estimate();
             if e.t_s.is_finite() && (run.mode != Mode::Stabilized || e.health.initialized) {
                 let t_display_s = time.display_t_s;
-                run.scored_from
-                    .get_or_insert(t_display_s + self.model.warmup_s);
+                run.scored_from.get_or_insert(t_display_s + self.model.warmup_s);
                 to_match.push(DisplayFrame {
                     run: k,
                     t_display_s,
@@ -321,14 +308,7 @@ impl Visitor for Evaluator<'_> {
         if let (Some(tpos), Some(pos)) = (m.true_position, f.position)
             && !self.landmarks.is_empty()
         {
-            let mut e = frame_errors(
-                &self.landmarks,
-                &self.model.camera,
-                true_q,
-                &tpos,
-                f.q,
-                &pos,
-            );
+            let mut e = frame_errors(&self.landmarks, &self.model.camera, true_q, &tpos, f.q, &pos);
             if !e.is_empty() && scored {
                 run.frames_with_view += 1;
                 e.sort_by(f64::total_cmp);
@@ -394,22 +374,13 @@ pub fn evaluate(
     on_bad_line: &mut dyn FnMut(&LogError),
     progress: &mut dyn Progress,
 ) -> Result<Evaluation, LogError> {
-    let EvalSetup {
-        runs,
-        config,
-        site,
-        model,
-        collect_calibration,
-    } = *setup;
+    let EvalSetup { runs, config, site, model, collect_calibration } = *setup;
     let source = path.display().to_string();
     let mut evaluator = Evaluator {
         runs: runs
             .iter()
             .map(|&(mode, filter)| {
-                let mut tracker = Tracker::new(TrackerConfig {
-                    filter,
-                    ..config.clone()
-                });
+                let mut tracker = Tracker::new(TrackerConfig { filter, ..config.clone() });
                 tracker.set_mode(mode);
                 Run {
                     mode,
@@ -428,30 +399,21 @@ pub fn evaluate(
         model,
         calibration: collect_calibration.then(|| (source.as_str(), Collected::default())),
     };
-    let frames = FrameOptions {
-        rate_hz: Some(model.rate_hz),
-        display_latency_s: model.display_latency_s,
-    };
+    let frames =
+        FrameOptions { rate_hz: Some(model.rate_hz), display_latency_s: model.display_latency_s };
     let walk = drive::walk(path, frames, &mut evaluator, on_bad_line, progress)?;
     let collected = evaluator.calibration.take().map(|(_, mut c)| {
         c.bad_lines = walk.bad_lines;
         c.finish();
         c
     });
-    Ok(Evaluation {
-        runs: evaluator.runs.into_iter().map(Run::result).collect(),
-        walk,
-        collected,
-    })
+    Ok(Evaluation { runs: evaluator.runs.into_iter().map(Run::result).collect(), walk, collected })
 }
 
 /// The runs `eval` makes: raw, calibrated, and stabilized with each filter.
 #[must_use]
 pub fn runs() -> Vec<(Mode, FilterKind)> {
-    let mut v = vec![
-        (Mode::Raw, FilterKind::Paper),
-        (Mode::Calibrated, FilterKind::Paper),
-    ];
+    let mut v = vec![(Mode::Raw, FilterKind::Paper), (Mode::Calibrated, FilterKind::Paper)];
     v.extend(FilterKind::ALL.iter().map(|f| (Mode::Stabilized, *f)));
     v
 }
@@ -507,12 +469,7 @@ impl std::fmt::Display for EvalReport<'_> {
         )?;
         for r in self.runs {
             let reg = r.registration.map_or_else(
-                || {
-                    format!(
-                        "{:>8} {:>7} {:>7} {:>7} {:>7} {:>8}",
-                        "-", "-", "-", "-", "-", 0
-                    )
-                },
+                || format!("{:>8} {:>7} {:>7} {:>7} {:>7} {:>8}", "-", "-", "-", "-", "-", 0),
                 |s| {
                     format!(
                         "{:>7.3}° {:>6.3}° {:>6.3}° {:>6.3}° {:>6.3}° {:>8}",
@@ -529,11 +486,7 @@ impl std::fmt::Display for EvalReport<'_> {
                     )
                 },
             );
-            let filter = if r.mode == Mode::Stabilized {
-                r.filter.name()
-            } else {
-                "-"
-            };
+            let filter = if r.mode == Mode::Stabilized { r.filter.name() } else { "-" };
             writeln!(f, "{:<11} {:<7} {reg} | {broad}", r.mode.name(), filter)?;
         }
         Ok(())

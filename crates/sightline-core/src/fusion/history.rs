@@ -29,11 +29,7 @@ impl<T: Copy> History<T> {
     /// A ring that holds `capacity` entries (at least 2).
     #[must_use]
     pub fn with_capacity(capacity: usize) -> Self {
-        Self {
-            buf: Vec::with_capacity(capacity.max(2)),
-            start: 0,
-            len: 0,
-        }
+        Self { buf: Vec::with_capacity(capacity.max(2)), start: 0, len: 0 }
     }
 
     /// Capacity for `span_s` seconds at `rate_hz`, with a quarter to spare for jitter.

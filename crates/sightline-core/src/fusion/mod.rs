@@ -90,10 +90,7 @@ pub struct PaperGains {
 
 impl Default for PaperGains {
     fn default() -> Self {
-        Self {
-            compass: 0.05,
-            gyro: 1.0,
-        }
+        Self { compass: 0.05, gyro: 1.0 }
     }
 }
 
@@ -362,10 +359,8 @@ impl Tracker {
                 (None, DeclinationSource::Wmm(_)) => (0.0, false),
             };
         let engine = Engine::new(&config);
-        let (gyro_bias_rps, gyro_scale) = (
-            config.profile.gyro_bias_rps(),
-            DVec3::from_array(config.profile.gyro.scale),
-        );
+        let (gyro_bias_rps, gyro_scale) =
+            (config.profile.gyro_bias_rps(), DVec3::from_array(config.profile.gyro.scale));
         Self {
             gyro_bias_rps,
             gyro_scale,
@@ -381,10 +376,7 @@ impl Tracker {
             imu_compass: ImuCompass::default(),
             has_mag: false,
             has_tcm2: false,
-            health: Health {
-                declination_rad,
-                ..Health::default()
-            },
+            health: Health { declination_rad, ..Health::default() },
             last_accel: None,
         }
     }
@@ -464,11 +456,7 @@ impl Tracker {
                     self.health.compass_skipped += 1;
                     return false;
                 }
-                let magnetic = Tcm2Angles {
-                    heading_rad: h,
-                    pitch_rad: p,
-                    roll_rad: r,
-                };
+                let magnetic = Tcm2Angles { heading_rad: h, pitch_rad: p, roll_rad: r };
                 self.has_tcm2 = true;
                 let field = c.field_ut.filter(|f| f.is_finite());
                 self.compass(
@@ -557,10 +545,7 @@ impl Tracker {
         }
         let a = w.accel_sum / f64::from(w.accel_n);
         let m = w.mag_sum / f64::from(w.mag_n);
-        *w = ImuCompass {
-            window_start_s: Some(t_s),
-            ..ImuCompass::default()
-        };
+        *w = ImuCompass { window_start_s: Some(t_s), ..ImuCompass::default() };
         if let Some(q) = quat_from_accel_mag(a, m) {
             let magnetic = Tcm2Angles::from_quat(q);
             // The window's average describes its middle.
@@ -578,10 +563,7 @@ impl Tracker {
         field: Option<DVec3>,
         from_tcm2: bool,
     ) {
-        let heading = self
-            .config
-            .profile
-            .heading(magnetic.heading_rad, self.declination_rad);
+        let heading = self.config.profile.heading(magnetic.heading_rad, self.declination_rad);
         let raw = Tcm2Angles {
             heading_rad: heading.raw_rad.rem_euclid(std::f64::consts::TAU),
             ..magnetic
@@ -594,12 +576,7 @@ impl Tracker {
         self.calibrated = Some((t_rx, cal.to_quat()));
         self.health.compass_used += 1;
         self.health.last_compass_s = t_rx;
-        let obs = CompassObs {
-            t_rx_s: t_rx,
-            t_seen_s: t_seen,
-            angles: cal,
-            field_ut: field,
-        };
+        let obs = CompassObs { t_rx_s: t_rx, t_seen_s: t_seen, angles: cal, field_ut: field };
         match &mut self.engine {
             // The paper's filter takes the IMU's compass windows as TCM2 words, within
             // the TCM2's ±50° tilt range (beyond it a TCM2 reports E002).
@@ -625,11 +602,7 @@ impl Tracker {
             Engine::Robust(r) => (r.orientation()?, r.rate(), self.has_mag && !self.has_tcm2),
             Engine::Vqf(v) => (v.orientation()?, v.rate(), self.has_mag && !self.has_tcm2),
         };
-        let q = if magnetic_frame {
-            DQuat::from_rotation_z(self.declination_rad) * q
-        } else {
-            q
-        };
+        let q = if magnetic_frame { DQuat::from_rotation_z(self.declination_rad) * q } else { q };
         Some((q, rate))
     }
 
@@ -655,11 +628,7 @@ impl Tracker {
             ..Estimate::default()
         };
         let held = |x: Option<(f64, DQuat)>| match x {
-            Some((t, q)) => Estimate {
-                t_s: t,
-                ned_from_sensor: q,
-                ..base
-            },
+            Some((t, q)) => Estimate { t_s: t, ned_from_sensor: q, ..base },
             None => base,
         };
         match mode {
@@ -688,9 +657,5 @@ impl Tracker {
 /// way round.
 #[must_use]
 pub fn lerp_rph(a: DVec3, b: DVec3, f: f64) -> DVec3 {
-    DVec3::new(
-        a.x + f * wrap_pi(b.x - a.x),
-        a.y + f * (b.y - a.y),
-        a.z + f * wrap_pi(b.z - a.z),
-    )
+    DVec3::new(a.x + f * wrap_pi(b.x - a.x), a.y + f * (b.y - a.y), a.z + f * wrap_pi(b.z - a.z))
 }

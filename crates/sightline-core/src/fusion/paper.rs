@@ -138,11 +138,8 @@ impl PaperFilter {
         };
         let z = obs.angles.to_rph();
         let predicted = then + step;
-        let innovation = DVec3::new(
-            wrap_pi(z.x - predicted.x),
-            z.y - predicted.y,
-            wrap_pi(z.z - predicted.z),
-        );
+        let innovation =
+            DVec3::new(wrap_pi(z.x - predicted.x), z.y - predicted.y, wrap_pi(z.z - predicted.z));
         *angles += self.gains.compass * innovation;
         *angles = normalized(*angles);
     }

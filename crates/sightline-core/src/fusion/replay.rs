@@ -77,13 +77,7 @@ fn write_row(out: &mut dyn Write, t_s: f64, e: &Estimate) -> std::io::Result<()>
         a.roll_rad.to_degrees()
     )?;
     match e.position {
-        Some(p) => writeln!(
-            out,
-            "{:.8},{:.8},{:.3}",
-            p.lat_deg(),
-            p.lon_deg(),
-            p.height_m
-        ),
+        Some(p) => writeln!(out, "{:.8},{:.8},{:.3}", p.lat_deg(), p.lon_deg(), p.height_m),
         None => writeln!(out, ",,"),
     }
 }
@@ -124,8 +118,7 @@ impl Visitor for Replay<'_> {
         {
             let e = self.tracker.estimate();
             if e.t_s.is_finite() && (self.mode != Mode::Stabilized || e.health.initialized) {
-                self.score
-                    .add(orientation_error(e.predict(r.t_s), truth.ned_from_sensor));
+                self.score.add(orientation_error(e.predict(r.t_s), truth.ned_from_sensor));
             } else {
                 self.unscored += 1;
             }
@@ -149,14 +142,12 @@ impl Visitor for Replay<'_> {
 pub fn open_output(path: Option<&Path>) -> std::io::Result<Option<Box<dyn Write>>> {
     Ok(match path {
         None => None,
-        Some(p) if p.as_os_str() == "-" => Some(Box::new(std::io::BufWriter::with_capacity(
-            1 << 16,
-            std::io::stdout().lock(),
-        ))),
-        Some(p) => Some(Box::new(std::io::BufWriter::with_capacity(
-            1 << 16,
-            std::fs::File::create(p)?,
-        ))),
+        Some(p) if p.as_os_str() == "-" => {
+            Some(Box::new(std::io::BufWriter::with_capacity(1 << 16, std::io::stdout().lock())))
+        }
+        Some(p) => {
+            Some(Box::new(std::io::BufWriter::with_capacity(1 << 16, std::fs::File::create(p)?)))
+        }
     })
 }
 
@@ -183,9 +174,7 @@ pub fn replay(
     let mut visitor = Replay {
         tracker,
         mode,
-        per_gyro: options
-            .frame_rate_hz
-            .is_none_or(|r| !(r.is_finite() && r > 0.0)),
+        per_gyro: options.frame_rate_hz.is_none_or(|r| !(r.is_finite() && r > 0.0)),
         out,
         rows: 0,
         score: BroadScore::default(),

@@ -134,11 +134,7 @@ impl FieldReference {
     fn check(&mut self, p: &RobustParams, t_s: f64, dt: f64, norm: f64, dip: f64) -> bool {
         if self.learned_s < 1.0 {
             // Learning the first second, trusting it.
-            let a = if self.learned_s == 0.0 {
-                1.0
-            } else {
-                (dt / 0.5).min(1.0)
-            };
+            let a = if self.learned_s == 0.0 { 1.0 } else { (dt / 0.5).min(1.0) };
             self.norm_ut += a * (norm - self.norm_ut);
             self.dip_rad += a * (dip - self.dip_rad);
             self.learned_s += dt.max(1e-6);
@@ -265,11 +261,7 @@ impl RobustFilter {
     /// The start-up boost of the gains at `t_s`.
     fn boost(&self, t_s: f64) -> f64 {
         let since = t_s - self.first_t_s.unwrap_or(t_s);
-        if since < self.p.startup_s {
-            self.p.startup_boost
-        } else {
-            1.0
-        }
+        if since < self.p.startup_s { self.p.startup_boost } else { 1.0 }
     }
 
     /// One gyro sample (calibrated by the profile), rad/s.
@@ -345,9 +337,7 @@ impl RobustFilter {
             self.last_mag_s = Some(t);
             return;
         }
-        let dt = self
-            .last_mag_s
-            .map_or(1.0 / 16.0, |t0| (t - t0).clamp(0.0, 1.0));
+        let dt = self.last_mag_s.map_or(1.0 / 16.0, |t0| (t - t0).clamp(0.0, 1.0));
         self.last_mag_s = Some(t);
         let Some(then) = self.orientation_at(obs.t_seen_s) else {
             return;
@@ -369,11 +359,7 @@ impl RobustFilter {
         let measured = obs.angles;
         let est = Tcm2Angles::from_quat(then);
         let e_heading = crate::attitude::wrap_pi(measured.heading_rad - est.heading_rad);
-        let w_heading = if field_ok {
-            huber(e_heading, p.huber_deg.to_radians())
-        } else {
-            0.0
-        };
+        let w_heading = if field_ok { huber(e_heading, p.huber_deg.to_radians()) } else { 0.0 };
         self.weight = w_heading;
         let k_heading = (boost * dt
             / tau(p.compass_heading_tau_rest_s, p.compass_heading_tau_moving_s))
@@ -395,9 +381,7 @@ impl RobustFilter {
 
     /// An accelerometer sample (9-axis), specific force in m/s².
     pub fn accel(&mut self, t_s: f64, f: DVec3) {
-        let dt = self
-            .last_accel_s
-            .map_or(0.0, |t0| (t_s - t0).clamp(0.0, 0.1));
+        let dt = self.last_accel_s.map_or(0.0, |t0| (t_s - t0).clamp(0.0, 0.1));
         self.last_accel_s = Some(t_s);
         let Some(q) = self.q else { return };
         // Earth-frame error between the measured down (−f / g, linear in f so that

@@ -16,12 +16,7 @@ use super::CompassObs;
 
 /// `ned_from_enu`: 180° about (1, 1, 0)/√2 (east ↔ north, up → down).
 fn ned_from_enu() -> DQuat {
-    DQuat::from_xyzw(
-        std::f64::consts::FRAC_1_SQRT_2,
-        std::f64::consts::FRAC_1_SQRT_2,
-        0.0,
-        0.0,
-    )
+    DQuat::from_xyzw(std::f64::consts::FRAC_1_SQRT_2, std::f64::consts::FRAC_1_SQRT_2, 0.0, 0.0)
 }
 
 fn to_glam(q: Quaternion) -> DQuat {
@@ -159,8 +154,6 @@ impl VqfFilter {
     /// VQF's gyro bias estimate, rad/s.
     #[must_use]
     pub fn bias_rps(&self) -> DVec3 {
-        self.vqf
-            .as_ref()
-            .map_or(DVec3::ZERO, |v| DVec3::from_array(v.bias_estimate().0))
+        self.vqf.as_ref().map_or(DVec3::ZERO, |v| DVec3::from_array(v.bias_estimate().0))
     }
 }

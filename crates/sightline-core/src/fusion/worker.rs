@@ -108,10 +108,8 @@ impl Worker {
         let mut tracker = Tracker::new(config);
         tracker.set_mode(mode);
         let epoch = std::time::Instant::now();
-        let (input, estimates) = triple_buffer::triple_buffer(&Published {
-            estimate: tracker.estimate(),
-            wall_s: 0.0,
-        });
+        let (input, estimates) =
+            triple_buffer::triple_buffer(&Published { estimate: tracker.estimate(), wall_s: 0.0 });
         let (commands, inbox) = sync_channel(COMMAND_QUEUE);
         let stop = Arc::new(AtomicBool::new(false));
         let stats = Arc::new(WorkerStats::default());
@@ -120,25 +118,10 @@ impl Worker {
             let stats = Arc::clone(&stats);
             move || {
                 let mut out = Publisher { input, epoch };
-                run(
-                    source,
-                    tracker,
-                    &mut out,
-                    &inbox,
-                    tap.as_ref(),
-                    &stop,
-                    &stats,
-                )
+                run(source, tracker, &mut out, &inbox, tap.as_ref(), &stop, &stats)
             }
         })?;
-        Ok(Self {
-            estimates,
-            epoch,
-            commands,
-            stop,
-            stats,
-            thread: Some(thread),
-        })
+        Ok(Self { estimates, epoch, commands, stop, stats, thread: Some(thread) })
     }
 
     /// The newest published estimate (wait-free).
@@ -231,10 +214,7 @@ fn run(
                 Ok(Command::SetProfile(p)) => tracker.set_profile(*p),
                 Ok(Command::SetFilter(f)) => {
                     let mode = tracker.mode();
-                    let config = TrackerConfig {
-                        filter: f,
-                        ..tracker.config().clone()
-                    };
+                    let config = TrackerConfig { filter: f, ..tracker.config().clone() };
                     tracker = Tracker::new(config);
                     tracker.set_mode(mode);
                     out.write(tracker.estimate());
@@ -268,10 +248,5 @@ fn run(
             }
         }
     }
-    WorkerReport {
-        samples,
-        source_errors: errors,
-        last_error,
-        last: tracker.estimate(),
-    }
+    WorkerReport { samples, source_errors: errors, last_error, last: tracker.estimate() }
 }

@@ -49,10 +49,7 @@ pub struct SkippedRow {
 /// Heights are unknown and taken as 0 m. Returns the places and the rows left out.
 pub fn load_gazetteer_csv(path: &Path) -> Result<(LandmarkSet, Vec<SkippedRow>), GazetteerError> {
     let shown = path.display().to_string();
-    let io = |source| GazetteerError::Io {
-        path: shown.clone(),
-        source,
-    };
+    let io = |source| GazetteerError::Io { path: shown.clone(), source };
     let file = std::fs::File::open(path).map_err(io)?;
     let reader: Box<dyn Read> = if path.extension().is_some_and(|e| e == "gz") {
         Box::new(flate2::read::GzDecoder::new(file))
@@ -92,36 +89,22 @@ pub fn load_gazetteer_csv(path: &Path) -> Result<(LandmarkSet, Vec<SkippedRow>),
             continue;
         }
         let mut skip = |field: &'static str, reason: String| {
-            skipped.push(SkippedRow {
-                path: shown.clone(),
-                line: number,
-                field,
-                reason,
-            });
+            skipped.push(SkippedRow { path: shown.clone(), line: number, field, reason });
         };
         if let Err(reason) = split {
             skip("row", reason.to_string());
             continue;
         }
         if fields.len() < 3 {
-            skip(
-                "row",
-                format!("{} columns, at least 3 needed", fields.len()),
-            );
+            skip("row", format!("{} columns, at least 3 needed", fields.len()));
             continue;
         }
-        let Some(lat_deg) = fields[0]
-            .parse()
-            .ok()
-            .filter(|v: &f64| (-90.0..=90.0).contains(v))
+        let Some(lat_deg) = fields[0].parse().ok().filter(|v: &f64| (-90.0..=90.0).contains(v))
         else {
             skip("lat", format!("{:?} is not a latitude", fields[0]));
             continue;
         };
-        let Some(lon_deg) = fields[1]
-            .parse()
-            .ok()
-            .filter(|v: &f64| (-180.0..=180.0).contains(v))
+        let Some(lon_deg) = fields[1].parse().ok().filter(|v: &f64| (-180.0..=180.0).contains(v))
         else {
             skip("lon", format!("{:?} is not a longitude", fields[1]));
             continue;

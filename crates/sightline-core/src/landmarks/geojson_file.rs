@@ -63,10 +63,8 @@ pub enum LandmarkError {
 
 /// Load a landmark file.
 pub fn load_geojson(path: &Path) -> Result<LandmarkSet, LandmarkError> {
-    let text = std::fs::read_to_string(path).map_err(|source| LandmarkError::Io {
-        path: path.display().to_string(),
-        source,
-    })?;
+    let text = std::fs::read_to_string(path)
+        .map_err(|source| LandmarkError::Io { path: path.display().to_string(), source })?;
     parse_geojson(&text, &path.display().to_string())
 }
 
@@ -92,11 +90,8 @@ pub fn parse_geojson(text: &str, source: &str) -> Result<LandmarkSet, LandmarkEr
         return Err(not_fc("`features` is missing or not an array"));
     };
     let meta = root.get("sightline");
-    let meta_str = |key: &str| {
-        meta.and_then(|m| m.get(key))
-            .and_then(Value::as_str)
-            .map(str::to_owned)
-    };
+    let meta_str =
+        |key: &str| meta.and_then(|m| m.get(key)).and_then(Value::as_str).map(str::to_owned);
     let mut set = LandmarkSet {
         source: source.to_owned(),
         title: meta_str("title")
@@ -157,11 +152,7 @@ pub fn parse_geojson(text: &str, source: &str) -> Result<LandmarkSet, LandmarkEr
 }
 
 fn landmark_has_explicit_id(feature: &Feature) -> bool {
-    feature.id.is_some()
-        || feature
-            .properties
-            .as_ref()
-            .is_some_and(|p| p.contains_key("id"))
+    feature.id.is_some() || feature.properties.as_ref().is_some_and(|p| p.contains_key("id"))
 }
 
 /// A landmark from a parsed feature, or the field at fault and why.
@@ -173,10 +164,7 @@ fn landmark_from_feature(feature: &Feature) -> Result<Landmark, (&'static str, S
     let GeometryValue::Point { coordinates } = &geometry.value else {
         return Err((
             "geometry.type",
-            format!(
-                "{} is not supported; use a Point",
-                geometry.value.type_name()
-            ),
+            format!("{} is not supported; use a Point", geometry.value.type_name()),
         ));
     };
     let c = coordinates.as_slice();
@@ -194,10 +182,7 @@ fn landmark_from_feature(feature: &Feature) -> Result<Landmark, (&'static str, S
         ));
     }
     if !(lat_deg.is_finite() && (-90.0..=90.0).contains(&lat_deg)) {
-        return Err((
-            "geometry.coordinates[1]",
-            format!("latitude {lat_deg} outside [-90, 90]"),
-        ));
+        return Err(("geometry.coordinates[1]", format!("latitude {lat_deg} outside [-90, 90]")));
     }
     // Dead Sea shore to above Everest, with a margin: anything else is a unit mix-up.
     if !(height_m.is_finite() && (-1000.0..=10_000.0).contains(&height_m)) {
@@ -230,14 +215,9 @@ fn landmark_from_feature(feature: &Feature) -> Result<Landmark, (&'static str, S
     };
     let priority = match props.get("priority") {
         None | Some(Value::Null) => DEFAULT_PRIORITY,
-        Some(v) => v
-            .as_u64()
-            .filter(|p| *p <= u64::from(MAX_PRIORITY))
-            .map(|p| p as u8)
-            .ok_or((
-                "properties.priority",
-                format!("expected an integer 0..={MAX_PRIORITY}, found {v}"),
-            ))?,
+        Some(v) => v.as_u64().filter(|p| *p <= u64::from(MAX_PRIORITY)).map(|p| p as u8).ok_or(
+            ("properties.priority", format!("expected an integer 0..={MAX_PRIORITY}, found {v}")),
+        )?,
     };
     let approximate = match props.get("approximate") {
         None | Some(Value::Null) => false,
@@ -389,11 +369,7 @@ mod tests {
         let text = "{\"type\":\"FeatureCollection\",\"name\":\"a [x] {y}\",\n\"features\":[\n{\"a\":\"]\\\"\"},\n\n {\"b\":[1,{}]}\n]}";
         assert_eq!(feature_start_lines(text), vec![3, 5]);
         let repeated = "{\"features\": [\n{}],\n\"features\": [\n\n{},\n{}]}";
-        assert_eq!(
-            feature_start_lines(repeated),
-            vec![5, 6],
-            "the last array counts"
-        );
+        assert_eq!(feature_start_lines(repeated), vec![5, 6], "the last array counts");
         assert_eq!(
             feature_start_lines("{\"x\": {\"features\": [{}]}, \"features\": []}"),
             Vec::<usize>::new()
@@ -403,10 +379,7 @@ mod tests {
     #[test]
     fn slugs_are_kebab_case() {
         assert_eq!(slug("Serra Retreat Chapel"), "serra-retreat-chapel");
-        assert_eq!(
-            slug("  Jon Douglas Realty Bldg. "),
-            "jon-douglas-realty-bldg"
-        );
+        assert_eq!(slug("  Jon Douglas Realty Bldg. "), "jon-douglas-realty-bldg");
         assert_eq!(slug("***"), "landmark");
     }
 }

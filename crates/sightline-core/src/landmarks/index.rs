@@ -34,11 +34,7 @@ impl LandmarkIndex {
             .enumerate()
             .map(|(i, p)| GeomWithData::new(p.to_array(), i as u32))
             .collect();
-        Self {
-            tree: RTree::bulk_load(entries),
-            ecef,
-            up,
-        }
+        Self { tree: RTree::bulk_load(entries), ecef, up }
     }
 
     /// Landmark `i`'s position in ECEF, metres.
@@ -68,11 +64,7 @@ impl LandmarkIndex {
     /// Append to `out` the indices of the landmarks that `query` selects (in no
     /// particular order). `out` is not cleared, so a caller can reuse one buffer.
     pub fn query(&self, query: &ViewQuery, out: &mut Vec<u32>) {
-        out.extend(
-            self.tree
-                .locate_with_selection_function(query)
-                .map(|e| e.data),
-        );
+        out.extend(self.tree.locate_with_selection_function(query).map(|e| e.data));
     }
 }
 
@@ -104,12 +96,7 @@ impl ViewQuery {
             DVec3::new(tv, 0.0, -1.0),
         ]
         .map(|n| ecef_from_sensor * n);
-        Self {
-            eye_ecef: view.frame.origin_ecef.0,
-            planes,
-            min_range_m,
-            max_range_m,
-        }
+        Self { eye_ecef: view.frame.origin_ecef.0, planes, min_range_m, max_range_m }
     }
 
     /// Whether a point (ECEF) is selected.
@@ -140,9 +127,7 @@ impl SelectionFunction<Entry> for &ViewQuery {
             return false;
         }
         // A box lies wholly outside a plane when even its best corner is behind it.
-        self.planes
-            .iter()
-            .all(|n| n.dot(centre) + n.abs().dot(half) >= 0.0)
+        self.planes.iter().all(|n| n.dot(centre) + n.abs().dot(half) >= 0.0)
     }
 
     fn should_unpack_leaf(&self, leaf: &Entry) -> bool {
@@ -186,17 +171,9 @@ mod tests {
         }
         let index = LandmarkIndex::new(&all);
         let eye = Geodetic::from_degrees(34.0, -118.0, 100.0);
-        let camera = Camera {
-            width_px: 640,
-            height_px: 360,
-            hfov_rad: 40f64.to_radians(),
-        };
+        let camera = Camera { width_px: 640, height_px: 360, hfov_rad: 40f64.to_radians() };
         for heading in [0.0, 37.0, 90.0, 181.0, 300.0] {
-            let view = View::new(
-                eye,
-                EulerZyx::from_degrees(heading, 5.0, 10.0).to_quat(),
-                camera,
-            );
+            let view = View::new(eye, EulerZyx::from_degrees(heading, 5.0, 10.0).to_quat(), camera);
             let q = ViewQuery::new(&view, 500.0, 50_000.0, 0.0);
             let mut got = Vec::new();
             index.query(&q, &mut got);

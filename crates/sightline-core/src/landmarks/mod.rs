@@ -138,10 +138,7 @@ impl LandmarkSet {
     /// A landmark (or standpoint) by id.
     #[must_use]
     pub fn get(&self, id: &str) -> Option<&Landmark> {
-        self.landmarks
-            .iter()
-            .chain(&self.standpoints)
-            .find(|l| l.id == id)
+        self.landmarks.iter().chain(&self.standpoints).find(|l| l.id == id)
     }
 }
 
@@ -175,18 +172,9 @@ impl LandmarkDb {
 
 /// The landmark files built into the binary (the paper's three sites), by site name.
 pub const BUNDLED_SITES: [(&str, &str); 3] = [
-    (
-        "hrl-254",
-        include_str!("../../../../landmarks/hrl-254.geojson"),
-    ),
-    (
-        "malibu-bluffs",
-        include_str!("../../../../landmarks/malibu-bluffs.geojson"),
-    ),
-    (
-        "webster-field",
-        include_str!("../../../../landmarks/webster-field.geojson"),
-    ),
+    ("hrl-254", include_str!("../../../../landmarks/hrl-254.geojson")),
+    ("malibu-bluffs", include_str!("../../../../landmarks/malibu-bluffs.geojson")),
+    ("webster-field", include_str!("../../../../landmarks/webster-field.geojson")),
 ];
 
 /// A bundled site by name (`hrl-254`, `malibu-bluffs`, `webster-field`).

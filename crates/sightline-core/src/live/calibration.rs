@@ -75,18 +75,12 @@ impl LiveCalibration {
             kind: kind.to_owned(),
             args: args.to_owned(),
         });
-        self.collected
-            .push("live", self.events, t_s, &sample, &mut |_| {});
+        self.collected.push("live", self.events, t_s, &sample, &mut |_| {});
     }
 
     pub(super) fn push(&mut self, t_s: f64, sample: &Sample) {
         self.collected.push("live", 0, t_s, sample, &mut |_| {});
-        if self
-            .collected
-            .gyro
-            .first()
-            .is_some_and(|g| g.t_s < t_s - CALIBRATION_WINDOW_S - 60.0)
-        {
+        if self.collected.gyro.first().is_some_and(|g| g.t_s < t_s - CALIBRATION_WINDOW_S - 60.0) {
             self.collected.forget_before(t_s - CALIBRATION_WINDOW_S);
         }
     }

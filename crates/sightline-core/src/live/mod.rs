@@ -171,12 +171,7 @@ impl Truth {
         match self {
             Truth::None => None,
             Truth::Sim(rig) => Some((rig.true_orientation_at(t_s), Some(rig.eye()))),
-            Truth::Log {
-                path,
-                reader,
-                ring,
-                ended,
-            } => {
+            Truth::Log { path, reader, ring, ended } => {
                 if ring.front().is_some_and(|f| f.0 > t_s) {
                     // Seeked back past what is kept: read again from the start.
                     if let Ok(r) = LogSource::open(path, Pace::AsFastAsPossible) {
@@ -187,10 +182,7 @@ impl Truth {
                 }
                 while !*ended && ring.back().is_none_or(|b| b.0 < t_s) {
                     match reader.next_blocking() {
-                        Some(Ok(Timed {
-                            t_s: t,
-                            sample: Sample::Truth(truth),
-                        })) => {
+                        Some(Ok(Timed { t_s: t, sample: Sample::Truth(truth) })) => {
                             ring.push_back((t, truth.ned_from_sensor, truth.position));
                         }
                         Some(_) => {}
@@ -290,12 +282,7 @@ impl Live {
         display_latency_s: f64,
     ) -> Result<Self, LiveError> {
         let (source, playback, truth, devices): (Box<dyn Source>, _, _, _) = match spec {
-            SourceSpec::Sim {
-                scenario,
-                seed,
-                duration_s,
-                params,
-            } => {
+            SourceSpec::Sim { scenario, seed, duration_s, params } => {
                 let playback = Arc::new(Playback::default());
                 let rig = Rig::new(*scenario, &site, params, *seed, *duration_s);
                 let shadow = Rig::new(*scenario, &site, params, *seed, *duration_s);
@@ -309,12 +296,7 @@ impl Live {
             SourceSpec::Log(path) => {
                 let playback = Arc::new(Playback::default());
                 let source = LogSource::open(path, Pace::RealTime(Arc::clone(&playback)))?;
-                (
-                    Box::new(source),
-                    Some(playback),
-                    Truth::log(path),
-                    Vec::new(),
-                )
+                (Box::new(source), Some(playback), Truth::log(path), Vec::new())
             }
             SourceSpec::Devices(devices) => {
                 let source = DeviceSource::start(devices).map_err(LiveError::Devices)?;
@@ -394,10 +376,8 @@ impl Live {
 
     /// New paper-filter gains, each clamped to 0..=1.
     pub fn set_gains(&mut self, gains: PaperGains) {
-        let gains = PaperGains {
-            compass: gains.compass.clamp(0.0, 1.0),
-            gyro: gains.gyro.clamp(0.0, 1.0),
-        };
+        let gains =
+            PaperGains { compass: gains.compass.clamp(0.0, 1.0), gyro: gains.gyro.clamp(0.0, 1.0) };
         if self.worker.send(Command::SetGains(gains)) {
             self.gains = gains;
         }
@@ -406,10 +386,7 @@ impl Live {
     /// Apply a profile (validated first).
     pub fn set_profile(&mut self, profile: Profile) -> Result<(), ActionError> {
         profile.validate()?;
-        if !self
-            .worker
-            .send(Command::SetProfile(Box::new(profile.clone())))
-        {
+        if !self.worker.send(Command::SetProfile(Box::new(profile.clone()))) {
             return Err(ActionError::Busy);
         }
         self.profile = profile;
@@ -434,9 +411,7 @@ impl Live {
 
     /// Estimate the latency from the last `seconds` and apply it.
     pub fn latency_from_last(&mut self, seconds: f64) -> Result<String, ActionError> {
-        let l = self
-            .calibration
-            .latency(seconds, self.now_s, &self.profile)?;
+        let l = self.calibration.latency(seconds, self.now_s, &self.profile)?;
         let mut p = self.profile.clone();
         p.latency.compass_ms = l.latency_s * 1000.0;
         self.set_profile(p)?;
@@ -483,10 +458,7 @@ impl Live {
         let t = timed.t_s;
         if t < self.now_s - 1.0 {
             // A seek back: the plots start again.
-            self.plots = Plots {
-                window_s: self.plots.window_s,
-                ..Plots::default()
-            };
+            self.plots = Plots { window_s: self.plots.window_s, ..Plots::default() };
         }
         self.now_s = t;
         match &timed.sample {
@@ -517,8 +489,7 @@ impl Live {
                     self.status.last_fix = Some(format!(
                         "{:?}, {} satellites, {:.5}° {:.5}° {:.1} m",
                         f.quality,
-                        f.satellites
-                            .map_or_else(|| "?".to_owned(), |s| s.to_string()),
+                        f.satellites.map_or_else(|| "?".to_owned(), |s| s.to_string()),
                         f.position.lat_deg(),
                         f.position.lon_deg(),
                         f.position.height_m
@@ -542,10 +513,8 @@ impl Live {
         let e = published.estimate;
         let wall_now = self.worker.wall_now_s();
         let sample_age_s = (wall_now - published.wall_s).max(0.0);
-        let (paused, speed) = self
-            .playback
-            .as_ref()
-            .map_or((false, 1.0), |p| (p.paused(), p.speed()));
+        let (paused, speed) =
+            self.playback.as_ref().map_or((false, 1.0), |p| (p.paused(), p.speed()));
         let ended = self.worker_counts().ended;
         let t_display_s = if !e.t_s.is_finite() {
             self.now_s
@@ -572,12 +541,7 @@ impl Live {
             shown.yaw_rad.to_degrees().rem_euclid(360.0),
             w,
         );
-        Plots::push(
-            &mut self.plots.fused_roll,
-            t_display_s,
-            shown.roll_rad.to_degrees(),
-            w,
-        );
+        Plots::push(&mut self.plots.fused_roll, t_display_s, shown.roll_rad.to_degrees(), w);
         self.registration = None;
         if let Some((true_q, true_pos)) = truth {
             let t = EulerZyx::from_quat(true_q);
@@ -587,12 +551,7 @@ impl Live {
                 t.yaw_rad.to_degrees().rem_euclid(360.0),
                 w,
             );
-            Plots::push(
-                &mut self.plots.true_roll,
-                t_display_s,
-                t.roll_rad.to_degrees(),
-                w,
-            );
+            Plots::push(&mut self.plots.true_roll, t_display_s, t.roll_rad.to_degrees(), w);
             let mut errors = crate::eval::frame_errors(
                 &self.landmark_positions,
                 camera,
@@ -610,11 +569,7 @@ impl Live {
                     self.recent_errors.clear();
                 }
                 self.recent_errors.push_back((t_display_s, typical, peak));
-                while self
-                    .recent_errors
-                    .front()
-                    .is_some_and(|f| f.0 < t_display_s - 10.0)
-                {
+                while self.recent_errors.front().is_some_and(|f| f.0 < t_display_s - 10.0) {
                     self.recent_errors.pop_front();
                 }
                 let mut typicals: Vec<f64> = self.recent_errors.iter().map(|r| r.1).collect();
@@ -628,14 +583,7 @@ impl Live {
                 });
             }
         }
-        DisplayPose {
-            t_display_s,
-            displayed,
-            position,
-            truth,
-            estimate: e,
-            sample_age_s,
-        }
+        DisplayPose { t_display_s, displayed, position, truth, estimate: e, sample_age_s }
     }
 
     /// Stop the worker.

@@ -24,11 +24,8 @@ impl StreamStatus {
         self.last_s = Some(t_s);
         if t_s - self.window_start_s >= 1.0 || t_s < self.window_start_s {
             let span = t_s - self.window_start_s;
-            self.rate_hz = if span > 0.0 && span < 2.0 {
-                self.window_count as f64 / span
-            } else {
-                0.0
-            };
+            self.rate_hz =
+                if span > 0.0 && span < 2.0 { self.window_count as f64 / span } else { 0.0 };
             self.window_start_s = t_s;
             self.window_count = 0;
         }

@@ -77,10 +77,7 @@ pub fn parse_vec3(payload: &str) -> Result<DVec3, PayloadError> {
             .parse::<f64>()
             .ok()
             .filter(|x| x.is_finite())
-            .ok_or_else(|| PayloadError::NotANumber {
-                index: k + 1,
-                text: text.to_owned(),
-            })?;
+            .ok_or_else(|| PayloadError::NotANumber { index: k + 1, text: text.to_owned() })?;
     }
     if it.next().is_some() {
         return Err(PayloadError::TooMany);
@@ -98,17 +95,11 @@ pub fn decode(t_s: f64, stream: &str, payload: &str) -> Result<Sample, PayloadEr
         }
         "tcm2" => Ok(Sample::Tcm2(tcm2::parse(payload, t_s)?)),
         "gyro" => parse_vec3(payload).map(|dps| {
-            Sample::Gyro(GyroSample {
-                t_s,
-                rate_rps: dps * std::f64::consts::PI / 180.0,
-            })
+            Sample::Gyro(GyroSample { t_s, rate_rps: dps * std::f64::consts::PI / 180.0 })
         }),
-        "accel" => parse_vec3(payload).map(|a| {
-            Sample::Accel(AccelSample {
-                t_s,
-                specific_force_mps2: a,
-            })
-        }),
+        "accel" => {
+            parse_vec3(payload).map(|a| Sample::Accel(AccelSample { t_s, specific_force_mps2: a }))
+        }
         "mag" => parse_vec3(payload).map(|b| Sample::Mag(MagSample { t_s, field_ut: b })),
         "truth" => parse_truth(payload, t_s).map(Sample::Truth),
         "event" => {
@@ -117,16 +108,9 @@ pub fn decode(t_s: f64, stream: &str, payload: &str) -> Result<Sample, PayloadEr
             if kind.is_empty() {
                 return Err(PayloadError::EmptyEvent);
             }
-            Ok(Sample::Event(Event {
-                t_s,
-                kind: kind.to_owned(),
-                args: args.trim().to_owned(),
-            }))
+            Ok(Sample::Event(Event { t_s, kind: kind.to_owned(), args: args.trim().to_owned() }))
         }
-        _ => Ok(Sample::Unknown {
-            stream: stream.to_owned(),
-            payload: payload.to_owned(),
-        }),
+        _ => Ok(Sample::Unknown { stream: stream.to_owned(), payload: payload.to_owned() }),
     }
 }
 
@@ -138,10 +122,7 @@ fn parse_truth(payload: &str, t_s: f64) -> Result<Truth, PayloadError> {
             .parse::<f64>()
             .ok()
             .filter(|x| x.is_finite())
-            .ok_or_else(|| PayloadError::NotANumber {
-                index: n + 1,
-                text: text.to_owned(),
-            })?;
+            .ok_or_else(|| PayloadError::NotANumber { index: n + 1, text: text.to_owned() })?;
         if n < values.len() {
             values[n] = v;
         }
@@ -156,11 +137,7 @@ fn parse_truth(payload: &str, t_s: f64) -> Result<Truth, PayloadError> {
         return Err(PayloadError::TruthNorm { norm });
     }
     let position = (n == 7).then(|| Geodetic::from_degrees(values[4], values[5], values[6]));
-    Ok(Truth {
-        t_s,
-        ned_from_sensor: q / norm,
-        position,
-    })
+    Ok(Truth { t_s, ned_from_sensor: q / norm, position })
 }
 
 /// The stream a sample is logged in.
@@ -181,11 +158,7 @@ pub fn stream(sample: &Sample) -> &str {
 /// Append `sample`'s payload, as its stream logs it, to `out`.
 pub fn encode(sample: &Sample, out: &mut String) {
     let vec3 = |out: &mut String, v: DVec3, decimals: usize| {
-        let _ = write!(
-            out,
-            "{:.*} {:.*} {:.*}",
-            decimals, v.x, decimals, v.y, decimals, v.z
-        );
+        let _ = write!(out, "{:.*} {:.*} {:.*}", decimals, v.x, decimals, v.y, decimals, v.z);
     };
     match sample {
         Sample::Nmea(sentence, _) => out.push_str(&sentence.to_nmea()),
@@ -197,13 +170,7 @@ pub fn encode(sample: &Sample, out: &mut String) {
             let q = t.ned_from_sensor;
             let _ = write!(out, "{:.9} {:.9} {:.9} {:.9}", q.w, q.x, q.y, q.z);
             if let Some(p) = t.position {
-                let _ = write!(
-                    out,
-                    " {:.8} {:.8} {:.3}",
-                    p.lat_deg(),
-                    p.lon_deg(),
-                    p.height_m
-                );
+                let _ = write!(out, " {:.8} {:.8} {:.3}", p.lat_deg(), p.lon_deg(), p.height_m);
             }
         }
         Sample::Event(e) => {

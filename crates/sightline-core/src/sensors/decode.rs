@@ -93,8 +93,7 @@ fn looks_like_tcm2(text: &str) -> bool {
     b.len() >= 2
         && b[0] == b'$'
         && b[1] == b'C'
-        && b.get(2)
-            .is_none_or(|c| c.is_ascii_digit() || b"PRXYZTE*.".contains(c))
+        && b.get(2).is_none_or(|c| c.is_ascii_digit() || b"PRXYZTE*.".contains(c))
 }
 
 /// One raw line of a capture, decoded as `stream` (`None`: TCM2 words are told from
@@ -152,10 +151,7 @@ pub fn decode_file(
     stream: Option<StreamKind>,
     out: &mut dyn Write,
 ) -> Result<(u64, u64), LogError> {
-    let io = |source| LogError::Io {
-        path: path.display().to_string(),
-        source,
-    };
+    let io = |source| LogError::Io { path: path.display().to_string(), source };
     let is_log = match stream {
         Some(StreamKind::Log) => true,
         Some(_) => false,

@@ -149,16 +149,11 @@ impl LogReader {
     /// Open a log (gzip when the name ends in `.gz`) and read its header.
     pub fn open(path: &Path) -> Result<Self, LogError> {
         let shown = path.display().to_string();
-        let file = File::open(path).map_err(|source| LogError::Io {
-            path: shown.clone(),
-            source,
-        })?;
+        let file =
+            File::open(path).map_err(|source| LogError::Io { path: shown.clone(), source })?;
         let size = file.metadata().ok().map(|m| m.len());
         let bytes = Arc::new(AtomicU64::new(0));
-        let file = Counted {
-            inner: file,
-            bytes: Arc::clone(&bytes),
-        };
+        let file = Counted { inner: file, bytes: Arc::clone(&bytes) };
         let raw: Box<dyn Read + Send> = if path.extension().is_some_and(|e| e == "gz") {
             Box::new(gzip_decoder(file))
         } else {
@@ -214,10 +209,7 @@ impl LogReader {
     /// The header value for `key`, if any.
     #[must_use]
     pub fn meta(&self, key: &str) -> Option<&str> {
-        self.header
-            .iter()
-            .find(|(k, _)| k == key)
-            .map(|(_, v)| v.as_str())
+        self.header.iter().find(|(k, _)| k == key).map(|(_, v)| v.as_str())
     }
 
     /// Read the next whole line into `buf`; `None` at the end (or at a cut-off last line).
@@ -256,10 +248,7 @@ impl LogReader {
             }
             Err(source) => {
                 self.done = true;
-                Err(LogError::Io {
-                    path: self.path.clone(),
-                    source,
-                })
+                Err(LogError::Io { path: self.path.clone(), source })
             }
         }
     }
@@ -272,15 +261,11 @@ impl LogReader {
             Ok(r) => (r.line, r.t_s, r.sample()),
             Err(e) => return Some(Err(e)),
         };
-        Some(
-            decoded
-                .map(|s| (line, t_s, s))
-                .map_err(|reason| LogError::Line {
-                    path: self.path.clone(),
-                    line,
-                    reason: reason.into(),
-                }),
-        )
+        Some(decoded.map(|s| (line, t_s, s)).map_err(|reason| LogError::Line {
+            path: self.path.clone(),
+            line,
+            reason: reason.into(),
+        }))
     }
 
     /// The next record, or `None` at the end. A malformed line is an `Err` naming it;
@@ -309,21 +294,16 @@ impl LogReader {
             }
             let line = self.line;
             let reason = match split_record(text) {
-                Ok((t_s, _, _)) if t_s < self.last_t_s => LineError::Backwards {
-                    t_s,
-                    last_s: self.last_t_s,
-                },
+                Ok((t_s, _, _)) if t_s < self.last_t_s => {
+                    LineError::Backwards { t_s, last_s: self.last_t_s }
+                }
                 Ok((t_s, stream, payload)) => {
                     self.last_t_s = t_s;
                     break (line, t_s, stream, payload);
                 }
                 Err(reason) => reason,
             };
-            return Some(Err(LogError::Line {
-                path: self.path.clone(),
-                line,
-                reason,
-            }));
+            return Some(Err(LogError::Line { path: self.path.clone(), line, reason }));
         };
         Some(Ok(Record {
             line,
@@ -353,11 +333,7 @@ fn split_record(text: &str) -> Result<(f64, Span, Span), LineError> {
     if stream_len == 0 {
         return Err(LineError::NoStream);
     }
-    Ok((
-        t_s,
-        (stream_start, stream_start + stream_len),
-        (payload_start, text.len()),
-    ))
+    Ok((t_s, (stream_start, stream_start + stream_len), (payload_start, text.len())))
 }
 
 enum Output {
@@ -388,16 +364,11 @@ impl LogWriter {
     /// Create `path` (gzip when it ends in `.gz`) and write the magic line and `header`.
     pub fn create(path: &Path, header: &[(&str, &str)]) -> Result<Self, LogError> {
         let shown = path.display().to_string();
-        let file = File::create(path).map_err(|source| LogError::Io {
-            path: shown.clone(),
-            source,
-        })?;
+        let file =
+            File::create(path).map_err(|source| LogError::Io { path: shown.clone(), source })?;
         let buffered = BufWriter::with_capacity(1 << 16, file);
         let out = if path.extension().is_some_and(|e| e == "gz") {
-            Output::Gzip(flate2::write::GzEncoder::new(
-                buffered,
-                flate2::Compression::fast(),
-            ))
+            Output::Gzip(flate2::write::GzEncoder::new(buffered, flate2::Compression::fast()))
         } else {
             Output::Plain(buffered)
         };
@@ -412,9 +383,9 @@ impl LogWriter {
         w.raw(&format!("{MAGIC}\n"))?;
         for (k, v) in header {
             if k.contains([':', '\n']) || v.contains('\n') {
-                return Err(w.error(format!(
-                    "header {k:?}: keys take no ':' and neither takes a newline"
-                )));
+                return Err(
+                    w.error(format!("header {k:?}: keys take no ':' and neither takes a newline"))
+                );
             }
             w.raw(&format!("# {k}: {v}\n"))?;
         }
@@ -433,10 +404,7 @@ impl LogWriter {
         self.out
             .get()
             .write_all(text.as_bytes())
-            .map_err(|source| LogError::Io {
-                path: self.path.clone(),
-                source,
-            })
+            .map_err(|source| LogError::Io { path: self.path.clone(), source })
     }
 
     /// Append one record. Times must not decrease; the payload must be one line.
@@ -480,19 +448,13 @@ impl LogWriter {
     /// readable even if the process dies before [`LogWriter::finish`]).
     pub fn flush(&mut self) -> Result<(), LogError> {
         self.last_flush = Instant::now();
-        self.out.get().flush().map_err(|source| LogError::Io {
-            path: self.path.clone(),
-            source,
-        })
+        self.out.get().flush().map_err(|source| LogError::Io { path: self.path.clone(), source })
     }
 
     /// Flush and close (writes the gzip trailer).
     pub fn finish(mut self) -> Result<(), LogError> {
         self.flush()?;
-        let io = |source| LogError::Io {
-            path: self.path.clone(),
-            source,
-        };
+        let io = |source| LogError::Io { path: self.path.clone(), source };
         match self.out {
             Output::Plain(mut w) => w.flush().map_err(io),
             Output::Gzip(w) => w.finish().and_then(|mut f| f.flush()).map_err(io),

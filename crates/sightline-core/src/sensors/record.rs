@@ -33,10 +33,8 @@ pub fn record(
     stop: &AtomicBool,
     mut report: impl FnMut(&[(DeviceConfig, DeviceStatus)], f64),
 ) -> Result<RecordSummary, LogError> {
-    let ports: Vec<String> = devices
-        .iter()
-        .map(|d| format!("{} {} @ {} baud", d.kind.name(), d.port, d.baud))
-        .collect();
+    let ports: Vec<String> =
+        devices.iter().map(|d| format!("{} {} @ {} baud", d.kind.name(), d.port, d.baud)).collect();
     let started = time::OffsetDateTime::now_utc();
     let date = format!(
         "{:04}-{:02}-{:02}T{:02}:{:02}:{:02}Z",
@@ -49,16 +47,10 @@ pub fn record(
     );
     let mut writer = LogWriter::create(
         out,
-        &[
-            ("source", "sightline record"),
-            ("date", &date),
-            ("devices", &ports.join(", ")),
-        ],
+        &[("source", "sightline record"), ("date", &date), ("devices", &ports.join(", "))],
     )?;
-    let mut source = DeviceSource::start(devices).map_err(|e| LogError::Io {
-        path: out.display().to_string(),
-        source: e,
-    })?;
+    let mut source = DeviceSource::start(devices)
+        .map_err(|e| LogError::Io { path: out.display().to_string(), source: e })?;
     let mut records = 0u64;
     let mut next_report = 1.0;
     loop {
@@ -87,9 +79,5 @@ pub fn record(
         records += 1;
     }
     writer.finish()?;
-    Ok(RecordSummary {
-        records,
-        duration_s,
-        devices: devices_status,
-    })
+    Ok(RecordSummary { records, duration_s, devices: devices_status })
 }

@@ -104,16 +104,9 @@ impl DeviceConfig {
             None => (spec, kind.default_baud()),
         };
         if port.is_empty() {
-            return Err(DeviceSpecError::NoPort {
-                kind: kind.name(),
-                spec: spec.to_owned(),
-            });
+            return Err(DeviceSpecError::NoPort { kind: kind.name(), spec: spec.to_owned() });
         }
-        Ok(Self {
-            kind,
-            port: port.to_owned(),
-            baud,
-        })
+        Ok(Self { kind, port: port.to_owned(), baud })
     }
 }
 
@@ -127,9 +120,7 @@ impl SessionClock {
     /// A clock starting now.
     #[must_use]
     pub fn start() -> Self {
-        Self {
-            start: Instant::now(),
-        }
+        Self { start: Instant::now() }
     }
 
     /// Seconds since the start.
@@ -192,21 +183,16 @@ impl DeviceStatus {
     /// One line for `device` at session time `now_s`, as the recorder prints it.
     #[must_use]
     pub fn line(&self, device: &DeviceConfig, now_s: f64) -> String {
-        let age = self
-            .age_s(now_s)
-            .map_or_else(|| "never".to_owned(), |a| format!("{a:.2} s ago"));
-        let error = self.last_error.as_ref().map_or_else(String::new, |e| {
-            format!(", last error at {:.1} s: {}", e.t_s, e.message)
-        });
+        let age = self.age_s(now_s).map_or_else(|| "never".to_owned(), |a| format!("{a:.2} s ago"));
+        let error = self
+            .last_error
+            .as_ref()
+            .map_or_else(String::new, |e| format!(", last error at {:.1} s: {}", e.t_s, e.message));
         format!(
             "{:>7} {}: {}, {:.1} lines/s, {} lines, last {age}, {} bad, {} dropped, {} reconnects{error}",
             device.kind.name(),
             device.port,
-            if self.connected {
-                "connected"
-            } else {
-                "DISCONNECTED"
-            },
+            if self.connected { "connected" } else { "DISCONNECTED" },
             self.rate_hz,
             self.lines,
             self.bad_lines,
@@ -242,9 +228,9 @@ pub enum LineError {
 pub fn classify(kind: DeviceKind, line: &str) -> Result<(&'static str, String), LineError> {
     let bad = |stream, reason| LineError::Payload { stream, reason };
     match kind {
-        DeviceKind::Gps => nmea::parse(line)
-            .map(|_| ("nmea", line.to_owned()))
-            .map_err(|e| bad("nmea", e.into())),
+        DeviceKind::Gps => {
+            nmea::parse(line).map(|_| ("nmea", line.to_owned())).map_err(|e| bad("nmea", e.into()))
+        }
         DeviceKind::Compass => tcm2::parse(line, 0.0)
             .map(|_| ("tcm2", line.to_owned()))
             .map_err(|e| bad("tcm2", e.into())),
@@ -288,12 +274,7 @@ impl DeviceReader {
                 let (config, status, stop) = (config.clone(), status.clone(), stop.clone());
                 move || run(&config, clock, &tx, &status, &stop)
             })?;
-        Ok(Self {
-            config,
-            status,
-            stop,
-            thread: Some(thread),
-        })
+        Ok(Self { config, status, stop, thread: Some(thread) })
     }
 
     /// A copy of the current status.
@@ -349,10 +330,7 @@ fn run(
     stop: &AtomicBool,
 ) {
     let mut opened_before = false;
-    let mut rate = RateWindow {
-        start_s: clock.now_s(),
-        lines: 0,
-    };
+    let mut rate = RateWindow { start_s: clock.now_s(), lines: 0 };
     while !stop.load(Ordering::Relaxed) {
         let port = serialport::new(config.port.as_str(), config.baud)
             .timeout(Duration::from_millis(50))
@@ -363,10 +341,7 @@ fn run(
                 let msg = format!("{}: cannot open: {e}", config.port);
                 update(status, |s| {
                     s.connected = false;
-                    s.last_error = Some(DeviceError {
-                        t_s: clock.now_s(),
-                        message: msg,
-                    });
+                    s.last_error = Some(DeviceError { t_s: clock.now_s(), message: msg });
                 });
                 std::thread::sleep(Duration::from_millis(200));
                 continue;
@@ -434,12 +409,7 @@ fn run(
                 overlong = false;
                 match result {
                     Ok((stream, payload)) => {
-                        let sent = tx.try_send(RawLine {
-                            t_s,
-                            kind: config.kind,
-                            stream,
-                            payload,
-                        });
+                        let sent = tx.try_send(RawLine { t_s, kind: config.kind, stream, payload });
                         match sent {
                             Ok(()) => {
                                 rate.lines += 1;
@@ -454,10 +424,7 @@ fn run(
                     }
                     Err(reason) => update(status, |s| {
                         s.bad_lines += 1;
-                        s.last_error = Some(DeviceError {
-                            t_s,
-                            message: reason.to_string(),
-                        });
+                        s.last_error = Some(DeviceError { t_s, message: reason.to_string() });
                     }),
                 }
             }

@@ -110,11 +110,7 @@ impl Playback {
 
     /// Playback speed (1 = real time); clamped to 1/64..=64.
     pub fn set_speed(&self, speed: f64) {
-        let s = if speed.is_finite() {
-            speed.clamp(1.0 / 64.0, 64.0)
-        } else {
-            1.0
-        };
+        let s = if speed.is_finite() { speed.clamp(1.0 / 64.0, 64.0) } else { 1.0 };
         self.speed_bits.store(s.to_bits(), Ordering::Relaxed);
     }
 
@@ -427,31 +423,20 @@ impl DeviceSource {
             .iter()
             .map(|d| DeviceReader::spawn(d.clone(), clock, tx.clone()))
             .collect::<Result<_, _>>()?;
-        Ok(Self {
-            readers,
-            rx,
-            clock,
-            pending: Vec::new(),
-        })
+        Ok(Self { readers, rx, clock, pending: Vec::new() })
     }
 
     /// Each device's status.
     #[must_use]
     pub fn status(&self) -> Vec<(DeviceConfig, DeviceStatus)> {
-        self.readers
-            .iter()
-            .map(|r| (r.config.clone(), r.status()))
-            .collect()
+        self.readers.iter().map(|r| (r.config.clone(), r.status())).collect()
     }
 
     /// Each device's status as its reader thread keeps it: handles that stay valid
     /// after the source has moved to the fusion worker (the panel reads them).
     #[must_use]
     pub fn status_handles(&self) -> Vec<(DeviceConfig, Arc<Mutex<DeviceStatus>>)> {
-        self.readers
-            .iter()
-            .map(|r| (r.config.clone(), Arc::clone(&r.status)))
-            .collect()
+        self.readers.iter().map(|r| (r.config.clone(), Arc::clone(&r.status))).collect()
     }
 
     /// Seconds on the session clock the samples are stamped with.
@@ -523,14 +508,8 @@ impl DeviceSource {
 /// A device line decoded.
 fn decode(line: &RawLine) -> Result<Timed, SourceError> {
     codec::decode(line.t_s, line.stream, &line.payload)
-        .map(|sample| Timed {
-            t_s: line.t_s,
-            sample,
-        })
-        .map_err(|reason| SourceError::Device {
-            device: DeviceKind::name(line.kind),
-            reason,
-        })
+        .map(|sample| Timed { t_s: line.t_s, sample })
+        .map_err(|reason| SourceError::Device { device: DeviceKind::name(line.kind), reason })
 }
 
 impl Source for DeviceSource {

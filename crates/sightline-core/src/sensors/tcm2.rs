@@ -91,11 +91,7 @@ pub fn parse(line: &str, t_s: f64) -> Result<CompassReading, Tcm2Error> {
         }
         let value = &body[start..end];
         i = end;
-        let bad = |reason| Tcm2Error::Field {
-            field: letter,
-            value: value.to_owned(),
-            reason,
-        };
+        let bad = |reason| Tcm2Error::Field { field: letter, value: value.to_owned(), reason };
         if value.is_empty() && "CPRXYZTE".contains(letter) {
             // A letter with no value: the device left that field out.
             continue;
@@ -123,11 +119,8 @@ pub fn parse(line: &str, t_s: f64) -> Result<CompassReading, Tcm2Error> {
                 if number.abs() > 180.0 {
                     return Err(bad("is outside ±180 degrees"));
                 }
-                let slot = if letter == 'P' {
-                    &mut reading.pitch_rad
-                } else {
-                    &mut reading.roll_rad
-                };
+                let slot =
+                    if letter == 'P' { &mut reading.pitch_rad } else { &mut reading.roll_rad };
                 *slot = Some(number.to_radians());
             }
             'X' => field[0] = Some(number),
@@ -142,9 +135,7 @@ pub fn parse(line: &str, t_s: f64) -> Result<CompassReading, Tcm2Error> {
     }
     reading.usable = reading.error_code & UNUSABLE_ERRORS == 0
         && reading.heading_rad.is_some()
-        && reading
-            .pitch_rad
-            .is_none_or(|p| p.abs() <= std::f64::consts::FRAC_PI_2);
+        && reading.pitch_rad.is_none_or(|p| p.abs() <= std::f64::consts::FRAC_PI_2);
     Ok(reading)
 }
 
@@ -207,12 +198,7 @@ mod tests {
 
     #[test]
     fn range_errors_make_the_reading_unusable() {
-        for (code, usable) in [
-            ("E002", false),
-            ("E004", false),
-            ("E006", false),
-            ("E001", true),
-        ] {
+        for (code, usable) in [("E002", false), ("E004", false), ("E006", false), ("E001", true)] {
             let r = parse(&with_checksum(&format!("C90.0P60.0R1.0{code}")), 0.0).expect("valid");
             assert_eq!(r.usable, usable, "{code}");
         }
@@ -228,37 +214,22 @@ mod tests {
         let good = with_checksum("C328.3P28.4R-12.4");
         let mut corrupt = good.clone();
         corrupt.replace_range(3..4, "9");
-        assert!(matches!(
-            parse(&corrupt, 0.0),
-            Err(Tcm2Error::Checksum { .. })
-        ));
+        assert!(matches!(parse(&corrupt, 0.0), Err(Tcm2Error::Checksum { .. })));
         assert!(matches!(parse("$GPGGA,1", 0.0), Err(Tcm2Error::NotAWord)));
         assert!(matches!(parse("C1", 0.0), Err(Tcm2Error::NotAWord)));
         let e = parse("$C12.3.4P1", 0.0).expect_err("two dots");
         assert_eq!(e.to_string(), "field C: \"12.3.4\" is not a number");
         assert!(parse("$Cnan", 0.0).is_err(), "NaN is refused");
         assert!(parse("$C400", 0.0).is_err());
-        assert!(matches!(
-            parse("$C1Q2", 0.0),
-            Err(Tcm2Error::UnknownField('Q'))
-        ));
-        assert!(matches!(
-            parse("$C1*G1", 0.0),
-            Err(Tcm2Error::BadChecksumField(_))
-        ));
-        assert!(
-            parse("$C1\u{e9}", 0.0).is_err(),
-            "non-ASCII is refused, not a panic"
-        );
+        assert!(matches!(parse("$C1Q2", 0.0), Err(Tcm2Error::UnknownField('Q'))));
+        assert!(matches!(parse("$C1*G1", 0.0), Err(Tcm2Error::BadChecksumField(_))));
+        assert!(parse("$C1\u{e9}", 0.0).is_err(), "non-ASCII is refused, not a panic");
     }
 
     #[test]
     fn format_and_parse_round_trip() {
-        let r = parse(
-            &with_checksum("C5.5P-3.2R170.0X1.00Y2.00Z3.00T-4.5E002"),
-            7.0,
-        )
-        .expect("valid");
+        let r =
+            parse(&with_checksum("C5.5P-3.2R170.0X1.00Y2.00Z3.00T-4.5E002"), 7.0).expect("valid");
         let again = parse(&format(&r), 7.0).expect("formatted words parse");
         assert_eq!(r, again);
     }

@@ -33,8 +33,7 @@ impl HeadlessViewer {
         let started = std::time::Instant::now();
         let mut frame = viewer.frame(input, width, height, dt_s);
         if let Some(image) = &frame.camera_image {
-            self.gpu
-                .set_camera_image(image.width, image.height, &image.rgba);
+            self.gpu.set_camera_image(image.width, image.height, &image.rgba);
         }
         let (device, queue) = self.gpu.device_queue();
         self.egui.upload(device, queue, &frame.textures);
@@ -50,9 +49,7 @@ impl HeadlessViewer {
         frame.textures.clear();
         let rgba = rgba?;
         let work = started.elapsed().as_secs_f64();
-        viewer
-            .stats
-            .presented(std::time::Instant::now(), frame.sample_age_s + work, work);
+        viewer.stats.presented(std::time::Instant::now(), frame.sample_age_s + work, work);
         Ok((frame, rgba))
     }
 }
@@ -90,15 +87,10 @@ pub fn write_frames(
 ) -> Result<crate::pacing::FrameStats, HeadlessError> {
     let stats = frames_into(&mut viewer, dir, (width, height), rate_hz, count)?;
     let json = serde_json::to_string_pretty(&stats).unwrap_or_default();
-    eprintln!(
-        "sightline: {count} frames in {} ; frame statistics: {json}",
-        dir.display()
-    );
+    eprintln!("sightline: {count} frames in {} ; frame statistics: {json}", dir.display());
     if let Some(path) = stats_out {
-        std::fs::write(path, json + "\n").map_err(|source| HeadlessError::Folder {
-            path: path.display().to_string(),
-            source,
-        })?;
+        std::fs::write(path, json + "\n")
+            .map_err(|source| HeadlessError::Folder { path: path.display().to_string(), source })?;
     }
     viewer.live.stop();
     Ok(stats)
@@ -111,10 +103,8 @@ fn frames_into(
     rate_hz: f64,
     count: u64,
 ) -> Result<crate::pacing::FrameStats, HeadlessError> {
-    std::fs::create_dir_all(dir).map_err(|source| HeadlessError::Folder {
-        path: dir.display().to_string(),
-        source,
-    })?;
+    std::fs::create_dir_all(dir)
+        .map_err(|source| HeadlessError::Folder { path: dir.display().to_string(), source })?;
     let mut gpu = HeadlessViewer::new(viewer)?;
     let period = std::time::Duration::from_secs_f64(1.0 / rate_hz);
     let start = std::time::Instant::now();

@@ -60,9 +60,7 @@ impl EguiPainter {
             pixels_per_point: frame.pixels_per_point,
         };
         // No paint callbacks are used, so there are no extra command buffers.
-        let _ = self
-            .renderer
-            .update_buffers(device, queue, encoder, &frame.egui, &screen);
+        let _ = self.renderer.update_buffers(device, queue, encoder, &frame.egui, &screen);
         let mut pass = encoder
             .begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("egui"),
@@ -70,10 +68,7 @@ impl EguiPainter {
                     view: target,
                     depth_slice: None,
                     resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Load,
-                        store: wgpu::StoreOp::Store,
-                    },
+                    ops: wgpu::Operations { load: wgpu::LoadOp::Load, store: wgpu::StoreOp::Store },
                 })],
                 depth_stencil_attachment: None,
                 timestamp_writes: None,

@@ -105,19 +105,14 @@ pub fn fonts() -> egui::FontDefinitions {
     let mut defs = egui::FontDefinitions::empty();
     defs.font_data.insert(
         "DejaVuSans".into(),
-        Arc::new(egui::FontData::from_static(
-            sightline_render::text::REGULAR_TTF,
-        )),
+        Arc::new(egui::FontData::from_static(sightline_render::text::REGULAR_TTF)),
     );
     defs.font_data.insert(
         "DejaVuSans-Bold".into(),
-        Arc::new(egui::FontData::from_static(
-            sightline_render::text::BOLD_TTF,
-        )),
+        Arc::new(egui::FontData::from_static(sightline_render::text::BOLD_TTF)),
     );
     for family in [egui::FontFamily::Proportional, egui::FontFamily::Monospace] {
-        defs.families
-            .insert(family, vec!["DejaVuSans".into(), "DejaVuSans-Bold".into()]);
+        defs.families.insert(family, vec!["DejaVuSans".into(), "DejaVuSans-Bold".into()]);
     }
     defs
 }
@@ -435,18 +430,12 @@ fn sensors_ui(ui: &mut egui::Ui, live: &Live) {
             "{} {}: {}, {} lines ({:.0}/s), {} bad, {} reconnects{}",
             config.kind.name(),
             config.port,
-            if s.connected {
-                "connected"
-            } else {
-                "DISCONNECTED"
-            },
+            if s.connected { "connected" } else { "DISCONNECTED" },
             s.lines,
             s.rate_hz,
             s.bad_lines,
             s.reconnects,
-            s.last_error
-                .as_ref()
-                .map_or_else(String::new, |e| format!("; {}", e.message))
+            s.last_error.as_ref().map_or_else(String::new, |e| format!("; {}", e.message))
         );
         ui.label(if s.connected {
             RichText::new(text)

@@ -30,10 +30,8 @@ pub fn strip_chart_ui(
     window_s: f64,
     series: &[Series<'_>],
 ) {
-    let (rect, _) = ui.allocate_exact_size(
-        egui::vec2(ui.available_width(), height),
-        egui::Sense::hover(),
-    );
+    let (rect, _) =
+        ui.allocate_exact_size(egui::vec2(ui.available_width(), height), egui::Sense::hover());
     let painter = ui.painter_at(rect);
     painter.rect_stroke(
         rect,
@@ -54,29 +52,20 @@ pub fn strip_chart_ui(
     }
     let pad = ((hi - lo) * 0.1).max(0.5);
     let (lo, hi) = (lo - pad, hi + pad);
-    let plot = rect
-        .shrink2(egui::vec2(4.0, 4.0))
-        .with_min_x(rect.min.x + 44.0);
+    let plot = rect.shrink2(egui::vec2(4.0, 4.0)).with_min_x(rect.min.x + 44.0);
     let x = |t: f64| plot.min.x + ((t - t0) / window_s) as f32 * plot.width();
     let y = |v: f64| plot.max.y - ((v - lo) / (hi - lo)) as f32 * plot.height();
     // Grid: about four horizontal lines at round values.
     let step = {
         let raw = (hi - lo) / 4.0;
         let mag = 10f64.powf(raw.log10().floor());
-        [1.0, 2.0, 5.0, 10.0]
-            .into_iter()
-            .map(|m| m * mag)
-            .find(|s| *s >= raw)
-            .unwrap_or(raw)
+        [1.0, 2.0, 5.0, 10.0].into_iter().map(|m| m * mag).find(|s| *s >= raw).unwrap_or(raw)
     };
     let grid = egui::Stroke::new(1.0, Color32::from_gray(45));
     let font = egui::FontId::proportional(10.0);
     let mut v = (lo / step).ceil() * step;
     while v <= hi {
-        painter.line_segment(
-            [egui::pos2(plot.min.x, y(v)), egui::pos2(plot.max.x, y(v))],
-            grid,
-        );
+        painter.line_segment([egui::pos2(plot.min.x, y(v)), egui::pos2(plot.max.x, y(v))], grid);
         painter.text(
             egui::pos2(rect.min.x + 2.0, y(v)),
             egui::Align2::LEFT_CENTER,
@@ -158,9 +147,7 @@ pub fn plots_ui(ui: &mut egui::Ui, live: &Live) {
     let plots = &live.plots;
     let reference = plots.fused_heading.back().map_or(0.0, |p| p[1]);
     let unwrap = |s: &VecDeque<[f64; 2]>| -> Vec<[f64; 2]> {
-        s.iter()
-            .map(|p| [p[0], Plots::near(p[1], reference)])
-            .collect()
+        s.iter().map(|p| [p[0], Plots::near(p[1], reference)]).collect()
     };
     let v = |s: &VecDeque<[f64; 2]>| -> Vec<[f64; 2]> { s.iter().copied().collect() };
     let height = (ui.available_height() / 3.0 - 8.0).max(60.0);
@@ -169,67 +156,25 @@ pub fn plots_ui(ui: &mut egui::Ui, live: &Live) {
     let truth = Color32::from_rgb(120, 220, 120);
     let t_end = plots.fused_heading.back().map_or(live.now_s, |p| p[0]);
     let w = plots.window_s;
-    let (ch, fh, th) = (
-        unwrap(&plots.compass_heading),
-        unwrap(&plots.fused_heading),
-        unwrap(&plots.true_heading),
-    );
+    let (ch, fh, th) =
+        (unwrap(&plots.compass_heading), unwrap(&plots.fused_heading), unwrap(&plots.true_heading));
     let heading = [
-        Series {
-            name: "compass",
-            color: compass,
-            points: &ch,
-            dots: true,
-        },
-        Series {
-            name: "displayed",
-            color: fused,
-            points: &fh,
-            dots: false,
-        },
-        Series {
-            name: "truth",
-            color: truth,
-            points: &th,
-            dots: false,
-        },
+        Series { name: "compass", color: compass, points: &ch, dots: true },
+        Series { name: "displayed", color: fused, points: &fh, dots: false },
+        Series { name: "truth", color: truth, points: &th, dots: false },
     ];
     strip_chart_ui(ui, "heading °", height, t_end, w, &heading);
     ui.add_space(6.0);
-    let (cr, fr, tr) = (
-        v(&plots.compass_roll),
-        v(&plots.fused_roll),
-        v(&plots.true_roll),
-    );
+    let (cr, fr, tr) = (v(&plots.compass_roll), v(&plots.fused_roll), v(&plots.true_roll));
     let roll = [
-        Series {
-            name: "compass",
-            color: compass,
-            points: &cr,
-            dots: true,
-        },
-        Series {
-            name: "displayed",
-            color: fused,
-            points: &fr,
-            dots: false,
-        },
-        Series {
-            name: "truth",
-            color: truth,
-            points: &tr,
-            dots: false,
-        },
+        Series { name: "compass", color: compass, points: &cr, dots: true },
+        Series { name: "displayed", color: fused, points: &fr, dots: false },
+        Series { name: "truth", color: truth, points: &tr, dots: false },
     ];
     strip_chart_ui(ui, "roll °", height, t_end, w, &roll);
     ui.add_space(6.0);
     let e = v(&plots.error);
-    let error = [Series {
-        name: "peak",
-        color: Color32::WHITE,
-        points: &e,
-        dots: false,
-    }];
+    let error = [Series { name: "peak", color: Color32::WHITE, points: &e, dots: false }];
     strip_chart_ui(ui, "registration error °", height, t_end, w, &error);
 }
 
@@ -247,10 +192,7 @@ mod tests {
         });
         let out = decimate(pts);
         assert!(out.len() <= 200, "{}", out.len());
-        assert!(
-            out.iter().any(|p| (p.y - 90.0).abs() < 1e-6),
-            "the spike survives"
-        );
+        assert!(out.iter().any(|p| (p.y - 90.0).abs() < 1e-6), "the spike survives");
         assert!(out.windows(2).all(|w| w[0].x <= w[1].x), "in order");
     }
 }

@@ -72,17 +72,10 @@ impl Viewer {
         let ctx = egui::Context::default();
         ctx.set_fonts(fonts());
         ctx.set_visuals(egui::Visuals::dark());
-        let panel = PanelState {
-            visible: display.panel,
-            plots: display.plots,
-            ..PanelState::default()
-        };
+        let panel =
+            PanelState { visible: display.panel, plots: display.plots, ..PanelState::default() };
         let db = LandmarkDb::new(live.site.landmarks.clone());
-        let site_name = live
-            .site
-            .title
-            .clone()
-            .unwrap_or_else(|| live.site.source.clone());
+        let site_name = live.site.title.clone().unwrap_or_else(|| live.site.source.clone());
         Self {
             composer: Composer::new(display.style.clone(), models, display.world),
             display,
@@ -104,8 +97,7 @@ impl Viewer {
     /// 2 µs to set up, and egui's feathering (anti-aliased edges) doubles the triangles
     /// of every shape, so it is turned off there.
     pub fn adapted_to(&mut self, software: bool) {
-        self.ctx
-            .tessellation_options_mut(|o| o.feathering = !software);
+        self.ctx.tessellation_options_mut(|o| o.feathering = !software);
     }
 
     /// Show the handheld camera's pictures behind the labels (instead of the world).
@@ -166,22 +158,15 @@ impl Viewer {
             }
             UiAction::TurntableStep(deg) => {
                 let until_s = live.now_s + REST_CAPTURE_S;
-                live.start_capture(Capture::Turntable {
-                    reading_deg: *deg,
-                    until_s,
-                })
-                .map(|()| None)
+                live.start_capture(Capture::Turntable { reading_deg: *deg, until_s }).map(|()| None)
             }
             UiAction::Sighting(target) => {
-                let id = target
-                    .clone()
-                    .or_else(|| self.nearest(width, height).map(|n| n.0));
+                let id = target.clone().or_else(|| self.nearest(width, height).map(|n| n.0));
                 let live = &mut self.live;
                 match id {
                     Some(id) => {
                         let until_s = live.now_s + REST_CAPTURE_S;
-                        live.start_capture(Capture::Sighting { id, until_s })
-                            .map(|()| None)
+                        live.start_capture(Capture::Sighting { id, until_s }).map(|()| None)
                     }
                     None => Err(ActionError::NoLandmarkInView),
                 }
@@ -193,12 +178,12 @@ impl Viewer {
                     .calibrate_in_background(&site)
                     .map(|()| Some("calibrating…".into()))
             }
-            UiAction::SaveProfile(p) => live
-                .save_profile(p)
-                .map(|()| Some(format!("saved {}", p.display()))),
-            UiAction::LoadProfile(p) => live
-                .load_profile(p)
-                .map(|()| Some(format!("loaded {}", p.display()))),
+            UiAction::SaveProfile(p) => {
+                live.save_profile(p).map(|()| Some(format!("saved {}", p.display())))
+            }
+            UiAction::LoadProfile(p) => {
+                live.load_profile(p).map(|()| Some(format!("loaded {}", p.display())))
+            }
             UiAction::Pause(paused) => {
                 if let Some(pb) = live.playback() {
                     pb.set_paused(*paused);
@@ -281,11 +266,8 @@ impl Viewer {
             });
         }
         let pose = self.live.display_pose(&camera);
-        let view_pose = ViewPose {
-            displayed: pose.displayed,
-            position: pose.position,
-            truth: pose.truth,
-        };
+        let view_pose =
+            ViewPose { displayed: pose.displayed, position: pose.position, truth: pose.truth };
         let hud = HudText {
             mode: self.live.mode.name().to_uppercase(),
             status: format!(
@@ -409,10 +391,7 @@ impl Viewer {
             sample_age_s: pose.sample_age_s,
             requests,
             platform: output.platform_output,
-            camera_image: self
-                .camera
-                .as_ref()
-                .and_then(crate::display::ImageSequence::latest),
+            camera_image: self.camera.as_ref().and_then(crate::display::ImageSequence::latest),
         }
     }
 

@@ -70,9 +70,7 @@ impl Fields<'_> {
         let v = digits(s)
             .filter(|&v| v <= max)
             .ok_or_else(|| field_err(i, name, format!("{s:?} is not an integer in 0..={max}")))?;
-        T::try_from(v)
-            .map(Some)
-            .map_err(|_| field_err(i, name, format!("{s:?} is out of range")))
+        T::try_from(v).map(Some).map_err(|_| field_err(i, name, format!("{s:?} is out of range")))
     }
 
     /// A one-letter field that must be one of `allowed`.
@@ -89,11 +87,7 @@ impl Fields<'_> {
         let mut chars = s.chars();
         match (chars.next(), chars.next()) {
             (Some(c), None) if allowed.contains(c) => Ok(Some(c)),
-            _ => Err(field_err(
-                i,
-                name,
-                format!("{s:?} is not one of {allowed:?}"),
-            )),
+            _ => Err(field_err(i, name, format!("{s:?} is not one of {allowed:?}"))),
         }
     }
 
@@ -108,13 +102,9 @@ impl Fields<'_> {
     }
 
     pub(super) fn status(&self, i: usize) -> Result<Option<Status>, NmeaError> {
-        Ok(self.letter(i, "status", "AV")?.map(|c| {
-            if c == 'A' {
-                Status::Valid
-            } else {
-                Status::Invalid
-            }
-        }))
+        Ok(self
+            .letter(i, "status", "AV")?
+            .map(|c| if c == 'A' { Status::Valid } else { Status::Invalid }))
     }
 
     pub(super) fn mode(&self, i: usize) -> Result<Option<Mode>, NmeaError> {
@@ -157,11 +147,7 @@ impl Fields<'_> {
         let mm = digits(&int[2..4]).ok_or_else(bad)?;
         let ss = decimal(&s[4..]).ok_or_else(bad)?;
         if hh > 23 || mm > 59 || ss >= 61.0 {
-            return Err(field_err(
-                i,
-                "UTC time",
-                format!("{s:?} is not a time of day"),
-            ));
+            return Err(field_err(i, "UTC time", format!("{s:?} is not a time of day")));
         }
         Ok(Some((hh * 3600 + mm * 60) as f64 + ss))
     }
@@ -187,11 +173,8 @@ impl Fields<'_> {
 
     /// Latitude or longitude `dddmm.mmmm` at `i`, hemisphere letter at `i + 1`.
     pub(super) fn coordinate(&self, i: usize, lat: bool) -> Result<Option<f64>, NmeaError> {
-        let (name, hem_name, hems, max_deg) = if lat {
-            ("latitude", "N/S", "NS", 90.0)
-        } else {
-            ("longitude", "E/W", "EW", 180.0)
-        };
+        let (name, hem_name, hems, max_deg) =
+            if lat { ("latitude", "N/S", "NS", 90.0) } else { ("longitude", "E/W", "EW", 180.0) };
         let s = self.get(i);
         let hem = self.letter(i + 1, hem_name, hems)?;
         if s.is_empty() {
@@ -219,18 +202,10 @@ impl Fields<'_> {
         }
         let v = deg + minutes / 60.0;
         if v > max_deg {
-            return Err(field_err(
-                i,
-                name,
-                format!("{s:?} is beyond {max_deg} degrees"),
-            ));
+            return Err(field_err(i, name, format!("{s:?} is beyond {max_deg} degrees")));
         }
         match hem {
-            None => Err(field_err(
-                i + 1,
-                hem_name,
-                format!("is empty but the {name} is given"),
-            )),
+            None => Err(field_err(i + 1, hem_name, format!("is empty but the {name} is given"))),
             Some('S' | 'W') => Ok(Some(-v)),
             Some(_) => Ok(Some(v)),
         }
@@ -350,15 +325,11 @@ impl Fields<'_> {
         let year = self.uint::<u16>(4, "year", 9999)?;
         let date = match (year, month, day) {
             (None, None, None) => None,
-            (Some(y), Some(m), Some(d)) => Some(
-                calendar(u64::from(y), u64::from(m), u64::from(d)).ok_or_else(|| {
-                    field_err(
-                        2,
-                        "day",
-                        format!("{y:04}-{m:02}-{d:02} is not a calendar date"),
-                    )
-                })?,
-            ),
+            (Some(y), Some(m), Some(d)) => {
+                Some(calendar(u64::from(y), u64::from(m), u64::from(d)).ok_or_else(|| {
+                    field_err(2, "day", format!("{y:04}-{m:02}-{d:02} is not a calendar date"))
+                })?)
+            }
             _ => {
                 return Err(field_err(
                     2,
@@ -387,9 +358,7 @@ impl Fields<'_> {
     pub(super) fn heading(&self, reference: &str) -> Result<Heading, NmeaError> {
         self.need(1)?;
         self.unit(2, "heading reference", reference)?;
-        Ok(Heading {
-            heading_deg: self.angle(1, "heading")?,
-        })
+        Ok(Heading { heading_deg: self.angle(1, "heading")? })
     }
 
     pub(super) fn hdg(&self) -> Result<Hdg, NmeaError> {
@@ -406,19 +375,11 @@ impl Fields<'_> {
         self.need(5)?;
         let pitch_deg = self.f64(3, "pitch")?;
         if pitch_deg.is_some_and(|p| !(-90.0..=90.0).contains(&p)) {
-            return Err(field_err(
-                3,
-                "pitch",
-                format!("{:?} is not in -90..=90", self.get(3)),
-            ));
+            return Err(field_err(3, "pitch", format!("{:?} is not in -90..=90", self.get(3))));
         }
         let roll_deg = self.f64(5, "roll")?;
         if roll_deg.is_some_and(|r| !(-180.0..=180.0).contains(&r)) {
-            return Err(field_err(
-                5,
-                "roll",
-                format!("{:?} is not in -180..=180", self.get(5)),
-            ));
+            return Err(field_err(5, "roll", format!("{:?} is not in -180..=180", self.get(5))));
         }
         Ok(Hpr {
             heading_deg: self.angle(1, "heading")?,
@@ -432,11 +393,7 @@ impl Fields<'_> {
 }
 
 fn field_err(index: usize, name: &'static str, reason: impl Into<String>) -> NmeaError {
-    NmeaError::Field {
-        index,
-        name,
-        reason: reason.into(),
-    }
+    NmeaError::Field { index, name, reason: reason.into() }
 }
 
 /// A plain decimal number: optional sign, digits, optional point and digits. No `nan`,
@@ -472,9 +429,5 @@ fn calendar(year: u64, month: u64, day: u64) -> Option<Date> {
     let year = i32::try_from(year).ok()?;
     let month_t = time::Month::try_from(u8::try_from(month).ok()?).ok()?;
     let d = time::Date::from_calendar_date(year, month_t, u8::try_from(day).ok()?).ok()?;
-    Some(Date {
-        year: u16::try_from(d.year()).ok()?,
-        month: u8::from(d.month()),
-        day: d.day(),
-    })
+    Some(Date { year: u16::try_from(d.year()).ok()?, month: u8::from(d.month()), day: d.day() })
 }

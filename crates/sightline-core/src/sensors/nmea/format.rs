@@ -230,10 +230,6 @@ impl Sentence {
                 }
             }
         }
-        if self.checksum_present {
-            crate::sensors::framed(&b)
-        } else {
-            format!("${b}")
-        }
+        if self.checksum_present { crate::sensors::framed(&b) } else { format!("${b}") }
     }
 }

@@ -124,10 +124,7 @@ impl Date {
     pub fn to_calendar_date(&self) -> Option<crate::geo::CalendarDate> {
         let month = time::Month::try_from(self.month).ok()?;
         let d = time::Date::from_calendar_date(i32::from(self.year), month, self.day).ok()?;
-        Some(crate::geo::CalendarDate {
-            year: d.year(),
-            ordinal_day: d.ordinal(),
-        })
+        Some(crate::geo::CalendarDate { year: d.year(), ordinal_day: d.ordinal() })
     }
 }
 
@@ -437,10 +434,7 @@ pub fn parse(line: &str) -> Result<Sentence, NmeaError> {
         return Err(NmeaError::Empty);
     }
     if line.len() > MAX_LINE_LEN {
-        return Err(NmeaError::TooLong {
-            len: line.len(),
-            max: MAX_LINE_LEN,
-        });
+        return Err(NmeaError::TooLong { len: line.len(), max: MAX_LINE_LEN });
     }
     let bytes = line.as_bytes();
     if bytes[0] != b'$' && bytes[0] != b'!' {
@@ -464,17 +458,12 @@ pub fn parse(line: &str) -> Result<Sentence, NmeaError> {
         None => (rest, false),
     };
     if let Some(position) = body.find(['$', '!']) {
-        return Err(NmeaError::EmbeddedStart {
-            position: position + 1,
-        });
+        return Err(NmeaError::EmbeddedStart { position: position + 1 });
     }
     let fields: Vec<&str> = body.split(',').collect();
     let address = fields.first().copied().unwrap_or("");
     let (talker, kind) = split_address(address)?;
-    let f = Fields {
-        kind,
-        fields: &fields,
-    };
+    let f = Fields { kind, fields: &fields };
     let data = match kind {
         "GGA" => Data::Gga(f.gga()?),
         "RMC" => Data::Rmc(f.rmc()?),
@@ -491,17 +480,11 @@ pub fn parse(line: &str) -> Result<Sentence, NmeaError> {
             fields: fields[1..].iter().map(|s| (*s).to_owned()).collect(),
         },
     };
-    Ok(Sentence {
-        talker: talker.to_owned(),
-        checksum_present,
-        data,
-    })
+    Ok(Sentence { talker: talker.to_owned(), checksum_present, data })
 }
 
 fn parse_checksum(text: &str) -> Result<u8, NmeaError> {
-    let bad = || NmeaError::BadChecksumField {
-        text: text.to_owned(),
-    };
+    let bad = || NmeaError::BadChecksumField { text: text.to_owned() };
     if text.len() != 2 || !text.bytes().all(|b| b.is_ascii_hexdigit()) {
         return Err(bad());
     }
@@ -519,10 +502,7 @@ fn split_address(address: &str) -> Result<(&str, &str), NmeaError> {
     if address.is_empty() {
         return Err(bad("is empty"));
     }
-    if !address
-        .bytes()
-        .all(|b| b.is_ascii_uppercase() || b.is_ascii_digit())
-    {
+    if !address.bytes().all(|b| b.is_ascii_uppercase() || b.is_ascii_digit()) {
         return Err(bad("is not upper-case letters and digits"));
     }
     if address.starts_with('P') {
@@ -590,31 +570,16 @@ impl Sentence {
                     satellites: g.satellites,
                     hdop: g.hdop,
                     utc_time_s: g.time_s,
-                    ..make(
-                        g.lat_deg?,
-                        g.lon_deg?,
-                        g.height_m.unwrap_or(f64::NAN),
-                        quality,
-                    )
+                    ..make(g.lat_deg?, g.lon_deg?, g.height_m.unwrap_or(f64::NAN), quality)
                 })
             }
             Data::Rmc(r) => Some(GpsFix {
                 utc_time_s: r.time_s,
-                ..make(
-                    r.lat_deg?,
-                    r.lon_deg?,
-                    f64::NAN,
-                    fix_quality(r.status, r.mode)?,
-                )
+                ..make(r.lat_deg?, r.lon_deg?, f64::NAN, fix_quality(r.status, r.mode)?)
             }),
             Data::Gll(g) => Some(GpsFix {
                 utc_time_s: g.time_s,
-                ..make(
-                    g.lat_deg?,
-                    g.lon_deg?,
-                    f64::NAN,
-                    fix_quality(g.status, g.mode)?,
-                )
+                ..make(g.lat_deg?, g.lon_deg?, f64::NAN, fix_quality(g.status, g.mode)?)
             }),
             _ => None,
         }

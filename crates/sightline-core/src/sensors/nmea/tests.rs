@@ -31,9 +31,7 @@ fn gga_from_nmea_rtk() {
     );
     assert_eq!(s.talker, "GN");
     assert!(s.checksum_present);
-    let Data::Gga(g) = &s.data else {
-        panic!("{s:?}")
-    };
+    let Data::Gga(g) = &s.data else { panic!("{s:?}") };
     assert!(close(g.time_s, 13.0 * 3600.0 + 39.0 * 60.0));
     // Every digit counts: 1e-8 minute is 1.7e-10 degree.
     let lat = g.lat_deg.unwrap_or(f64::NAN);
@@ -81,20 +79,8 @@ fn gga_quality_digits_and_no_fix() {
         ));
         assert_eq!(ok(&line).fix(0.0).map(|f| f.quality), Some(q));
     }
-    let e = err(&with_checksum(
-        "GPGGA,125106,3854.5087,N,07726.4523,W,9,10,2.0,268.8,M,-33.9,M,,",
-    ));
-    assert!(
-        matches!(
-            e,
-            NmeaError::Field {
-                index: 6,
-                name: "quality",
-                ..
-            }
-        ),
-        "{e}"
-    );
+    let e = err(&with_checksum("GPGGA,125106,3854.5087,N,07726.4523,W,9,10,2.0,268.8,M,-33.9,M,,"));
+    assert!(matches!(e, NmeaError::Field { index: 6, name: "quality", .. }), "{e}");
 }
 
 #[test]
@@ -107,14 +93,7 @@ fn rmc_from_quectel_with_nmea_411_nav_status() {
     assert!(close(r.lon_deg, 174.0 + 44.072_86 / 60.0));
     assert!(close(r.speed_knots, 0.0));
     assert!(close(r.track_deg, 301.9));
-    assert_eq!(
-        r.date,
-        Some(Date {
-            year: 2020,
-            month: 10,
-            day: 7
-        })
-    );
+    assert_eq!(r.date, Some(Date { year: 2020, month: 10, day: 7 }));
     assert!(close(r.magvar_deg, 18.3));
     assert_eq!(r.mode, Some(Mode::Autonomous));
     assert_eq!(r.nav_status, Some('V'));
@@ -132,39 +111,16 @@ fn rmc_void_and_old_style_and_1990s_date() {
     assert!(close(r.magvar_deg, -10.5));
     assert!(s.fix(0.0).is_none());
     // An NMEA 2.0 RMC (no mode letter) from 1999.
-    let s = ok(&with_checksum(
-        "GPRMC,225446,A,4916.45,N,12311.12,W,000.5,054.7,191199,020.3,E",
-    ));
+    let s = ok(&with_checksum("GPRMC,225446,A,4916.45,N,12311.12,W,000.5,054.7,191199,020.3,E"));
     let Data::Rmc(r) = &s.data else { panic!() };
-    assert_eq!(
-        r.date,
-        Some(Date {
-            year: 1999,
-            month: 11,
-            day: 19
-        })
-    );
+    assert_eq!(r.date, Some(Date { year: 1999, month: 11, day: 19 }));
     assert_eq!(s.fix(0.0).map(|f| f.quality), Some(FixQuality::Gps));
     // Mode N: no fix even with status A.
-    let s = ok(&with_checksum(
-        "GPRMC,225446,A,4916.45,N,12311.12,W,000.5,054.7,191199,020.3,E,N",
-    ));
+    let s = ok(&with_checksum("GPRMC,225446,A,4916.45,N,12311.12,W,000.5,054.7,191199,020.3,E,N"));
     assert!(s.fix(0.0).is_none());
     // 30 February is not a date.
-    let e = err(&with_checksum(
-        "GPRMC,225446,A,4916.45,N,12311.12,W,000.5,054.7,300299,020.3,E",
-    ));
-    assert!(
-        matches!(
-            e,
-            NmeaError::Field {
-                index: 9,
-                name: "date",
-                ..
-            }
-        ),
-        "{e}"
-    );
+    let e = err(&with_checksum("GPRMC,225446,A,4916.45,N,12311.12,W,000.5,054.7,300299,020.3,E"));
+    assert!(matches!(e, NmeaError::Field { index: 9, name: "date", .. }), "{e}");
 }
 
 #[test]
@@ -194,9 +150,7 @@ fn gll_valid_void_and_empty() {
     let s = ok("$GPGLL,,,,,,V,N*64");
     let Data::Gll(g) = &s.data else { panic!() };
     assert_eq!((g.lat_deg, g.lon_deg, g.time_s), (None, None, None));
-    let s = ok(&with_checksum(
-        "GPGLL,5050.4126,N,00420.8228,E,101500.00,A,A",
-    ));
+    let s = ok(&with_checksum("GPGLL,5050.4126,N,00420.8228,E,101500.00,A,A"));
     let fix = s.fix(3.0).expect("fix");
     assert!((fix.position.lon_deg() - (4.0 + 20.8228 / 60.0)).abs() < 1e-9);
     assert_eq!(fix.utc_time_s, Some(36900.0));
@@ -221,14 +175,7 @@ fn zda_with_zone() {
     let s = ok("$GPZDA,094737,20,08,2018,-01,00*6B");
     let Data::Zda(z) = &s.data else { panic!() };
     assert!(close(z.time_s, 9.0 * 3600.0 + 47.0 * 60.0 + 37.0));
-    assert_eq!(
-        z.date,
-        Some(Date {
-            year: 2018,
-            month: 8,
-            day: 20
-        })
-    );
+    assert_eq!(z.date, Some(Date { year: 2018, month: 8, day: 20 }));
     assert_eq!((z.zone_hours, z.zone_minutes), (Some(-1), Some(0)));
     assert_eq!(s.to_json()["time"], "2018-08-20T09:47:37.000Z");
     let e = err(&with_checksum("GPZDA,094737,20,,2018,-01,00"));
@@ -256,9 +203,7 @@ fn headings() {
     assert!(matches!(e, NmeaError::Field { index: 2, .. }), "{e}");
     let s = ok("$PTNTHPR,85.9,N,-0.9,N,0.8,N*2C");
     assert_eq!(s.talker, "P");
-    let Data::Ptnthpr(h) = &s.data else {
-        panic!("{s:?}")
-    };
+    let Data::Ptnthpr(h) = &s.data else { panic!("{s:?}") };
     assert!(close(h.heading_deg, 85.9) && close(h.pitch_deg, -0.9) && close(h.roll_deg, 0.8));
     assert_eq!(
         (h.heading_status, h.pitch_status, h.roll_status),
@@ -285,26 +230,11 @@ fn other_and_proprietary_sentences() {
 #[test]
 fn checksum_mismatch_bad_field_and_absence() {
     let e = err("$GPGGA,125106,3854.5087,N,07726.4523,W,8,10,2.0,268.8,M,-33.9,M,,*7E");
-    assert_eq!(
-        e,
-        NmeaError::Checksum {
-            expected: 0x7F,
-            found: 0x7E
-        }
-    );
+    assert_eq!(e, NmeaError::Checksum { expected: 0x7F, found: 0x7E });
     assert!(e.to_string().contains("checksum"));
-    assert!(matches!(
-        err("$GPGLL,,,,,,V,N*6"),
-        NmeaError::BadChecksumField { .. }
-    ));
-    assert!(matches!(
-        err("$GPGLL,,,,,,V,N*6G"),
-        NmeaError::BadChecksumField { .. }
-    ));
-    assert!(matches!(
-        err("$GPGLL,,,,,,V,N*64x"),
-        NmeaError::BadChecksumField { .. }
-    ));
+    assert!(matches!(err("$GPGLL,,,,,,V,N*6"), NmeaError::BadChecksumField { .. }));
+    assert!(matches!(err("$GPGLL,,,,,,V,N*6G"), NmeaError::BadChecksumField { .. }));
+    assert!(matches!(err("$GPGLL,,,,,,V,N*64x"), NmeaError::BadChecksumField { .. }));
     // Lower-case hex is fine; no checksum is fine and reported.
     assert!(ok("$GPGLL,,,,,,V,N*64").checksum_present);
     assert!(ok("$BDGSA,A,3,214,,,,,,,,,,,,2.1,1.1,1.7*11 \r\n").checksum_present);
@@ -326,51 +256,22 @@ fn empty_fields_are_none() {
     assert_eq!(j["status"], "invalid");
     // A latitude without its hemisphere is an error naming the hemisphere field.
     let e = err(&with_checksum("GPGLL,3854.5087,,07726.4523,W,125106,A,A"));
-    assert!(
-        matches!(
-            e,
-            NmeaError::Field {
-                index: 2,
-                name: "N/S",
-                ..
-            }
-        ),
-        "{e}"
-    );
+    assert!(matches!(e, NmeaError::Field { index: 2, name: "N/S", .. }), "{e}");
 }
 
 #[test]
 fn truncated_sentences() {
     // A GGA cut off after the latitude, no checksum.
     let e = err("$GPGGA,125106,3854.50");
-    assert!(
-        matches!(
-            e,
-            NmeaError::TooShort {
-                needed: 9,
-                found: 2,
-                ..
-            }
-        ),
-        "{e}"
-    );
+    assert!(matches!(e, NmeaError::TooShort { needed: 9, found: 2, .. }), "{e}");
     assert!(e.to_string().contains("GGA"));
     // A truncated sentence run into the next one.
     let e = err(
         "$GPGGA,125106,3854.5$GPRMC,125106,V,3854.5087,N,07726.4523,W,0.0,0.0,241011,10.5,W,S*28",
     );
-    assert!(
-        matches!(
-            e,
-            NmeaError::Checksum { .. } | NmeaError::EmbeddedStart { .. }
-        ),
-        "{e}"
-    );
+    assert!(matches!(e, NmeaError::Checksum { .. } | NmeaError::EmbeddedStart { .. }), "{e}");
     let e = err("$GPGGA,125106,3854.5$GPRMC,125106,V");
-    assert!(
-        matches!(e, NmeaError::EmbeddedStart { position: 20 }),
-        "{e}"
-    );
+    assert!(matches!(e, NmeaError::EmbeddedStart { position: 20 }), "{e}");
     assert!(matches!(err("$"), NmeaError::Field { index: 0, .. }));
     assert!(matches!(err("$GP"), NmeaError::Field { index: 0, .. }));
 }
@@ -381,65 +282,21 @@ fn garbage() {
     assert_eq!(err("  \r\n"), NmeaError::Empty);
     assert_eq!(err("hello world"), NmeaError::NotASentence);
     assert_eq!(err("GPGGA,1,2"), NmeaError::NotASentence);
-    assert!(matches!(
-        err("$gpgga,1,2"),
-        NmeaError::Field {
-            index: 0,
-            name: "address",
-            ..
-        }
-    ));
+    assert!(matches!(err("$gpgga,1,2"), NmeaError::Field { index: 0, name: "address", .. }));
     assert!(matches!(err("$,,,,"), NmeaError::Field { index: 0, .. }));
-    assert!(matches!(
-        err("$GPGGA\t,1"),
-        NmeaError::NonAscii { position: 6 }
-    ));
-    let e = err(&with_checksum(
-        "GPGGA,125106,32x8.91,N,07726.4523,W,8,10,2.0,268.8,M,-33.9,M,,",
-    ));
-    assert_eq!(
-        e.to_string(),
-        "field 2 (latitude): \"32x8.91\" is not ddmm.mmmm"
-    );
-    let e = err(&with_checksum(
-        "GPGGA,256106,3854.5087,N,07726.4523,W,8,10,2.0,268.8,M,-33.9,M,,",
-    ));
-    assert!(
-        matches!(
-            e,
-            NmeaError::Field {
-                index: 1,
-                name: "UTC time",
-                ..
-            }
-        ),
-        "{e}"
-    );
-    let e = err(&with_checksum(
-        "GPGGA,125106,9154.5087,N,07726.4523,W,8,10,2.0,268.8,M,-33.9,M,,",
-    ));
+    assert!(matches!(err("$GPGGA\t,1"), NmeaError::NonAscii { position: 6 }));
+    let e = err(&with_checksum("GPGGA,125106,32x8.91,N,07726.4523,W,8,10,2.0,268.8,M,-33.9,M,,"));
+    assert_eq!(e.to_string(), "field 2 (latitude): \"32x8.91\" is not ddmm.mmmm");
+    let e = err(&with_checksum("GPGGA,256106,3854.5087,N,07726.4523,W,8,10,2.0,268.8,M,-33.9,M,,"));
+    assert!(matches!(e, NmeaError::Field { index: 1, name: "UTC time", .. }), "{e}");
+    let e = err(&with_checksum("GPGGA,125106,9154.5087,N,07726.4523,W,8,10,2.0,268.8,M,-33.9,M,,"));
     assert!(matches!(e, NmeaError::Field { index: 2, .. }), "{e}");
-    let e = err(&with_checksum(
-        "GPGGA,125106,3864.5087,N,07726.4523,W,8,10,2.0,268.8,M,-33.9,M,,",
-    ));
+    let e = err(&with_checksum("GPGGA,125106,3864.5087,N,07726.4523,W,8,10,2.0,268.8,M,-33.9,M,,"));
     assert!(e.to_string().contains("60 or more minutes"), "{e}");
-    let e = err(&with_checksum(
-        "GPGGA,125106,3854.5087,N,18126.4523,W,8,10,2.0,268.8,M,-33.9,M,,",
-    ));
-    assert!(
-        matches!(
-            e,
-            NmeaError::Field {
-                index: 4,
-                name: "longitude",
-                ..
-            }
-        ),
-        "{e}"
-    );
-    let e = err(&with_checksum(
-        "GPGGA,125106,-3854.5087,N,07726.4523,W,8,10,2.0,268.8,M,-33.9,M,,",
-    ));
+    let e = err(&with_checksum("GPGGA,125106,3854.5087,N,18126.4523,W,8,10,2.0,268.8,M,-33.9,M,,"));
+    assert!(matches!(e, NmeaError::Field { index: 4, name: "longitude", .. }), "{e}");
+    let e =
+        err(&with_checksum("GPGGA,125106,-3854.5087,N,07726.4523,W,8,10,2.0,268.8,M,-33.9,M,,"));
     assert!(matches!(e, NmeaError::Field { index: 2, .. }), "{e}");
     // Every printable byte pattern of a short line: no panic.
     for a in 0x20u8..0x7f {
@@ -457,71 +314,33 @@ fn garbage() {
 fn non_utf8_and_very_long_lines() {
     let bytes = b"$GPGGA,125106,3854.5087,N,\xff\xfe07726.4523,W,8,10,2.0,268.8,M,-33.9,M,,*7F";
     let line = String::from_utf8_lossy(bytes);
-    assert!(matches!(
-        parse(&line),
-        Err(NmeaError::NonAscii { position: 26 })
-    ));
-    assert!(matches!(
-        parse("$GPGGA,é"),
-        Err(NmeaError::NonAscii { position: 7 })
-    ));
+    assert!(matches!(parse(&line), Err(NmeaError::NonAscii { position: 26 })));
+    assert!(matches!(parse("$GPGGA,é"), Err(NmeaError::NonAscii { position: 7 })));
     let long = format!("$GPGGA,{}", "9".repeat(5000));
-    assert!(matches!(
-        parse(&long),
-        Err(NmeaError::TooLong { len: 5007, .. })
-    ));
+    assert!(matches!(parse(&long), Err(NmeaError::TooLong { len: 5007, .. })));
     // Just under the limit: a huge number is an error, not infinity.
-    let body = format!(
-        "GPGGA,125106,3854.5087,N,07726.4523,W,8,10,2.0,{},M,-33.9,M,,",
-        "9".repeat(400)
-    );
+    let body =
+        format!("GPGGA,125106,3854.5087,N,07726.4523,W,8,10,2.0,{},M,-33.9,M,,", "9".repeat(400));
     let e = err(&with_checksum(&body));
-    assert!(
-        matches!(
-            e,
-            NmeaError::Field {
-                index: 9,
-                name: "altitude",
-                ..
-            }
-        ),
-        "{e}"
-    );
+    assert!(matches!(e, NmeaError::Field { index: 9, name: "altitude", .. }), "{e}");
 }
 
 #[test]
 fn nan_and_other_non_decimals_are_errors() {
-    for bad in [
-        "nan", "NaN", "inf", "-inf", "infinity", "1e3", "0x10", ".", "-", "1.2.3", " 1", "+-1",
-    ] {
+    for bad in
+        ["nan", "NaN", "inf", "-inf", "infinity", "1e3", "0x10", ".", "-", "1.2.3", " 1", "+-1"]
+    {
         let line = with_checksum(&format!(
             "GPGGA,125106,3854.5087,N,07726.4523,W,1,10,2.0,{bad},M,-33.9,M,,"
         ));
         let e = err(&line);
-        assert!(
-            matches!(
-                e,
-                NmeaError::Field {
-                    index: 9,
-                    name: "altitude",
-                    ..
-                }
-            ),
-            "{bad}: {e}"
-        );
+        assert!(matches!(e, NmeaError::Field { index: 9, name: "altitude", .. }), "{bad}: {e}");
         let line = with_checksum(&format!("HEHDT,{bad},T"));
-        assert!(
-            matches!(err(&line), NmeaError::Field { index: 1, .. }),
-            "{bad}"
-        );
+        assert!(matches!(err(&line), NmeaError::Field { index: 1, .. }), "{bad}");
     }
-    let e = err(&with_checksum(
-        "GPGGA,nan,3854.5087,N,07726.4523,W,1,10,2.0,1,M,-33.9,M,,",
-    ));
+    let e = err(&with_checksum("GPGGA,nan,3854.5087,N,07726.4523,W,1,10,2.0,1,M,-33.9,M,,"));
     assert!(matches!(e, NmeaError::Field { index: 1, .. }), "{e}");
-    let e = err(&with_checksum(
-        "GPGGA,125106,nan,N,07726.4523,W,1,10,2.0,1,M,-33.9,M,,",
-    ));
+    let e = err(&with_checksum("GPGGA,125106,nan,N,07726.4523,W,1,10,2.0,1,M,-33.9,M,,"));
     assert!(matches!(e, NmeaError::Field { index: 2, .. }), "{e}");
     assert_eq!(decimal("+1.5"), Some(1.5));
     assert_eq!(decimal(".5"), Some(0.5));
@@ -531,14 +350,9 @@ fn nan_and_other_non_decimals_are_errors() {
 #[test]
 fn time_formatting() {
     assert_eq!(format_time_of_day(0.0), "00:00:00.000");
-    assert_eq!(
-        format_time_of_day(13.0 * 3600.0 + 28.0 * 60.0 + 20.6),
-        "13:28:20.600"
-    );
+    assert_eq!(format_time_of_day(13.0 * 3600.0 + 28.0 * 60.0 + 20.6), "13:28:20.600");
     assert_eq!(format_time_of_day(86_399.999_6), "23:59:59.999");
     assert_eq!(format_time_of_day(86_400.5), "23:59:60.500");
-    let s = ok(&with_checksum(
-        "GPGLL,3854.5087,N,07726.4523,W,235960.50,A,A",
-    ));
+    let s = ok(&with_checksum("GPGLL,3854.5087,N,07726.4523,W,235960.50,A,A"));
     assert_eq!(s.utc_time_s(), Some(86_400.5));
 }

@@ -140,11 +140,7 @@ impl RigParams {
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {
-                return Err(ParamError::Range {
-                    name,
-                    value: v,
-                    reason: "must be positive",
-                });
+                return Err(ParamError::Range { name, value: v, reason: "must be positive" });
             }
         }
         if !(self.compass_latency_s >= 0.0 && self.compass_latency_s < 1.0) {
@@ -283,9 +279,7 @@ impl Rig {
         let mut rng = Rng::new(seed);
         let eye = site
             .default_standpoint()
-            .map_or(Geodetic::from_degrees(34.0452, -118.6938, 161.7), |s| {
-                s.position
-            });
+            .map_or(Geodetic::from_degrees(34.0452, -118.6938, 161.7), |s| s.position);
         let mut params = params.clone();
         if scenario == Scenario::Long && params.compass_distortion_drift_deg_per_h == 0.0 {
             params.compass_distortion_drift_deg_per_h = 6.0;
@@ -298,13 +292,8 @@ impl Rig {
         let mut hardware = Rng::new(seed ^ 0x5EED_0FC0_4A55);
         let phases = [hardware.uniform() * TAU, hardware.uniform() * TAU];
         let steps = (plan.duration_s * params.gyro_rate_hz).ceil() as u64;
-        let spec = RigSpec {
-            scenario,
-            site: site.clone(),
-            params: params.clone(),
-            seed,
-            duration_s,
-        };
+        let spec =
+            RigSpec { scenario, site: site.clone(), params: params.clone(), seed, duration_s };
         let mut rig = Self {
             spec,
             bias_dps: DVec3::from_array(params.gyro_bias_dps),
@@ -328,10 +317,7 @@ impl Rig {
             step: 0,
             steps,
             truth_cursor: 0,
-            summary: SimSummary {
-                duration_s: 0.0,
-                ..SimSummary::default()
-            },
+            summary: SimSummary { duration_s: 0.0, ..SimSummary::default() },
         };
         rig.prev_q = rig.orientation(0.0);
         rig
@@ -385,20 +371,13 @@ impl Rig {
             .collect();
         crate::profile::Profile {
             version: 1,
-            declination: Some(crate::profile::Declination {
-                deg: p.declination_deg,
-            }),
+            declination: Some(crate::profile::Declination { deg: p.declination_deg }),
             gyro: crate::profile::Gyro {
                 bias_dps: p.gyro_bias_dps,
                 scale: p.gyro_scale_error.map(|e| 1.0 / (1.0 + e)),
             },
-            latency: crate::profile::Latency {
-                compass_ms: p.compass_latency_s * 1000.0,
-            },
-            compass_map: crate::profile::CompassMap {
-                step_deg: 5.0,
-                correction_deg,
-            },
+            latency: crate::profile::Latency { compass_ms: p.compass_latency_s * 1000.0 },
+            compass_map: crate::profile::CompassMap { step_deg: 5.0, correction_deg },
         }
     }
 
@@ -411,12 +390,7 @@ impl Rig {
     /// The true orientation (`ned_from_sensor`) at any time, forward or back: what the
     /// truth stream samples, for a viewer that draws the world at display time.
     pub fn true_orientation_at(&mut self, t_s: f64) -> DQuat {
-        if self
-            .plan
-            .segments
-            .get(self.truth_cursor)
-            .is_some_and(|s| s.t0_s > t_s)
-        {
+        if self.plan.segments.get(self.truth_cursor).is_some_and(|s| s.t0_s > t_s) {
             self.truth_cursor = 0;
         }
         let mut cursor = self.truth_cursor;
@@ -437,11 +411,7 @@ impl Rig {
 
     fn pose(plan: &Plan, jitter: &Jitter, t: f64, cursor: &mut usize) -> DQuat {
         let (pose, weight) = plan.pose_at(t, cursor);
-        let j = if weight > 0.0 {
-            jitter.at(t).map(|a| a * weight)
-        } else {
-            [0.0; 3]
-        };
+        let j = if weight > 0.0 { jitter.at(t).map(|a| a * weight) } else { [0.0; 3] };
         EulerZyx {
             yaw_rad: pose[0] + j[0],
             pitch_rad: pose[1] + 0.5 * j[1],
@@ -454,10 +424,7 @@ impl Rig {
     fn event(&mut self, t_s: f64, out: &mut Vec<Timed>) {
         let e = &self.plan.events[self.next_event];
         self.next_event += 1;
-        out.push(Timed {
-            t_s,
-            sample: Sample::Event(Event { t_s, ..e.clone() }),
-        });
+        out.push(Timed { t_s, sample: Sample::Event(Event { t_s, ..e.clone() }) });
     }
 
     /// Advance one gyro sample, appending its samples (in time order) to `out`. `false`
@@ -474,12 +441,7 @@ impl Rig {
         }
         let t = self.step as f64 * dt;
         self.step += 1;
-        while self
-            .plan
-            .events
-            .get(self.next_event)
-            .is_some_and(|e| e.t_s <= t)
-        {
+        while self.plan.events.get(self.next_event).is_some_and(|e| e.t_s <= t) {
             self.event(t, out);
         }
         let q = self.orientation(t + dt);
@@ -512,22 +474,13 @@ impl Rig {
         self.bias_dps += DVec3::new(rng.gauss(), rng.gauss(), rng.gauss())
             * (p.gyro_bias_walk_dps_per_sqrt_s * dt.sqrt());
         let noise = DVec3::new(rng.gauss(), rng.gauss(), rng.gauss()) * p.gyro_noise_dps;
-        let measured = (omega.to_degrees_vec() * self.scale + self.bias_dps + noise).clamp(
-            DVec3::splat(-p.gyro_range_dps),
-            DVec3::splat(p.gyro_range_dps),
-        );
+        let measured = (omega.to_degrees_vec() * self.scale + self.bias_dps + noise)
+            .clamp(DVec3::splat(-p.gyro_range_dps), DVec3::splat(p.gyro_range_dps));
         let lsb = p.gyro_lsb_dps;
-        let quantized = if lsb > 0.0 {
-            (measured / lsb).round() * lsb
-        } else {
-            measured
-        };
+        let quantized = if lsb > 0.0 { (measured / lsb).round() * lsb } else { measured };
         out.push(Timed {
             t_s: t,
-            sample: Sample::Gyro(GyroSample {
-                t_s: t,
-                rate_rps: quantized * PI / 180.0,
-            }),
+            sample: Sample::Gyro(GyroSample { t_s: t, rate_rps: quantized * PI / 180.0 }),
         });
         self.summary.gyro += 1;
         if t >= self.next_truth_s {
@@ -544,19 +497,13 @@ impl Rig {
         // The compass word received now describes the moment one latency ago.
         if t >= self.next_compass_s {
             let word = self.compass_word(t);
-            out.push(Timed {
-                t_s: t,
-                sample: Sample::Tcm2(word),
-            });
+            out.push(Timed { t_s: t, sample: Sample::Tcm2(word) });
             self.next_compass_s += compass_period;
         }
         if t >= self.next_gps_s {
             for sentence in self.gps_sentences(t) {
                 let fix = sentence.fix(t);
-                out.push(Timed {
-                    t_s: t,
-                    sample: Sample::Nmea(sentence, fix),
-                });
+                out.push(Timed { t_s: t, sample: Sample::Nmea(sentence, fix) });
             }
             self.next_gps_s += 1.0 / self.params.gps_rate_hz;
         }
@@ -570,15 +517,8 @@ impl Rig {
         let g = 9.806_65;
         let period = 1.0 / p.compass_rate_hz;
         let seen = t - p.compass_latency_s;
-        let k = self
-            .history
-            .partition_point(|h| h.t_s < seen)
-            .min(self.history.len() - 1);
-        let Past {
-            ned_from_sensor: q_seen,
-            accel_mps2: accel,
-            ..
-        } = self.history[k];
+        let k = self.history.partition_point(|h| h.t_s < seen).min(self.history.len() - 1);
+        let Past { ned_from_sensor: q_seen, accel_mps2: accel, .. } = self.history[k];
         let e = EulerZyx::from_quat(q_seen);
         // Fluid tilt sensor: it levels to the apparent vertical (gravity minus the
         // sensor's acceleration), with a first-order lag.
@@ -588,10 +528,7 @@ impl Rig {
         let a = 1.0 - (-period / p.tilt_settle_s).exp();
         let (pitch, roll) = match self.tilt {
             None => (pitch_apparent, roll_apparent),
-            Some((p0, r0)) => (
-                p0 + a * (pitch_apparent - p0),
-                r0 + a * wrap(roll_apparent - r0),
-            ),
+            Some((p0, r0)) => (p0 + a * (pitch_apparent - p0), r0 + a * wrap(roll_apparent - r0)),
         };
         self.tilt = Some((pitch, roll));
         // TCM2 pitch convention: atan(tan θ / cos φ) (DESIGN.md).
@@ -636,11 +573,7 @@ impl Rig {
         let minutes = |deg: f64| Some(resolved(deg * 60.0, 1e-4) / 60.0);
         let (lat_deg, lon_deg) = (minutes(pos.lat_deg()), minutes(pos.lon_deg()));
         self.summary.gps += 2;
-        let sentence = |data| nmea::Sentence {
-            talker: "GP".into(),
-            checksum_present: true,
-            data,
-        };
+        let sentence = |data| nmea::Sentence { talker: "GP".into(), checksum_present: true, data };
         [
             sentence(nmea::Data::Gga(nmea::Gga {
                 time_s,
@@ -662,11 +595,7 @@ impl Rig {
                 lon_deg,
                 speed_knots: Some(0.0),
                 track_deg: Some(0.0),
-                date: Some(nmea::Date {
-                    year: 2026,
-                    month: 12,
-                    day: 13,
-                }),
+                date: Some(nmea::Date { year: 2026, month: 12, day: 13 }),
                 magvar_deg: Some(11.5),
                 mode: Some(nmea::Mode::Differential),
                 nav_status: None,
@@ -694,10 +623,7 @@ pub fn simulate(
             ("scenario", &scenario_name),
             ("seed", &seed.to_string()),
             ("site", site.title.as_deref().unwrap_or(&site.source)),
-            (
-                "rig",
-                &serde_json::to_string(rig.params()).unwrap_or_default(),
-            ),
+            ("rig", &serde_json::to_string(rig.params()).unwrap_or_default()),
         ],
     )?;
     let mut samples = Vec::with_capacity(8);

@@ -87,9 +87,7 @@ impl Planner<'_> {
     fn go(&mut self, to: [f64; 3], hold_s: f64) {
         let mut target = to;
         target[0] = self.pose[0] + wrap(to[0] - self.pose[0]);
-        let dist = (0..3)
-            .map(|k| (target[k] - self.pose[k]).abs())
-            .fold(0.0, f64::max);
+        let dist = (0..3).map(|k| (target[k] - self.pose[k]).abs()).fold(0.0, f64::max);
         // A minimum-jerk move peaks at 1.875 × its mean rate. Heads take a quarter of a
         // second even for small turns (saccade-like head movements, ~0.25–0.5 s), which
         // also bounds the angular acceleration the lever arm turns into tilt error.
@@ -136,11 +134,7 @@ impl Planner<'_> {
     }
 
     fn event(&mut self, kind: &str, args: String) {
-        self.plan.events.push(Event {
-            t_s: self.t,
-            kind: kind.to_owned(),
-            args,
-        });
+        self.plan.events.push(Event { t_s: self.t, kind: kind.to_owned(), args });
     }
 
     /// A pan at a random rate up to the peak, with a random nod.
@@ -227,11 +221,8 @@ pub fn plan(
             p.hold(2.0);
         }
         Scenario::Session | Scenario::Long => {
-            let length = duration_s.unwrap_or(if scenario == Scenario::Long {
-                5.0 * 3600.0
-            } else {
-                120.0
-            });
+            let length =
+                duration_s.unwrap_or(if scenario == Scenario::Long { 5.0 * 3600.0 } else { 120.0 });
             p.hold(2.0);
             while p.t < length {
                 p.look_around(&headings);
@@ -288,11 +279,7 @@ impl Jitter {
     pub(super) fn new(rng: &mut Rng, rms_rad: f64) -> Self {
         let waves = (0..9)
             .map(|_| {
-                [
-                    0.3 + 2.5 * rng.uniform(),
-                    rng.uniform() * TAU,
-                    rms_rad * (2.0f64 / 3.0).sqrt(),
-                ]
+                [0.3 + 2.5 * rng.uniform(), rng.uniform() * TAU, rms_rad * (2.0f64 / 3.0).sqrt()]
             })
             .collect();
         Self { waves }
