@@ -119,7 +119,6 @@ fn replays(c: &mut Criterion) {
                         Mode::Stabilized,
                         &ReplayOptions::default(),
                         None,
-                        &mut |_| {},
                         &mut sightline_core::progress::Quiet,
                     )
                     .expect("replays")
@@ -135,7 +134,6 @@ fn replays(c: &mut Criterion) {
                     Mode::Stabilized,
                     &ReplayOptions::default(),
                     Some(&mut sink),
-                    &mut |_| {},
                     &mut sightline_core::progress::Quiet,
                 )
                 .expect("replays")

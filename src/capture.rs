@@ -2,62 +2,54 @@
 
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{Context as _, Result, bail};
 use sightline_core::attitude::EulerZyx;
 use sightline_core::camera::{Camera, View};
 use sightline_core::geo::{Geodetic, STANDARD_REFRACTION_K};
-use sightline_core::landmarks;
 use sightline_core::sensors::decode::{self, StreamKind};
 use sightline_core::sensors::log::LogError;
 use sightline_core::sensors::record;
 use sightline_core::sensors::serial::{DeviceConfig, DeviceKind, DeviceStatus};
 use sightline_core::sensors::simulate::{self, Rig, RigParams, Scenario};
-use sightline_render::headless::{self, LabelsDoc, RendererKind};
-use sightline_render::overlay::{HudText, OverlayStyle};
+use sightline_render::headless::{RendererKind, Still};
+use sightline_render::overlay::OverlayStyle;
 use sightline_render::scene::BackgroundKind;
 
-use crate::{Bar, choice, parse_size, within};
+use crate::{Terminal, Within, choice, parse_size};
 
 /// Serial devices, as `record` and `view` take them: `PORT` or `PORT@BAUD`.
 #[derive(clap::Args, Clone, Debug, Default)]
 pub struct DeviceArgs {
-    #[arg(long, help = "The GPS receiver (NMEA 0183), PORT[@BAUD] (4800 baud by default)")]
-    gps: Option<String>,
-    #[arg(long, help = "The TCM2 compass/tilt sensor, PORT[@BAUD] (9600 8N1 by default)")]
-    compass: Option<String>,
-    #[arg(long, help = "The gyro/IMU (lines `gyro gx gy gz`, `accel …`, `mag …`), PORT[@BAUD]")]
-    imu: Option<String>,
-    #[arg(long, hide = true)]
+    /// The GPS receiver (NMEA 0183), PORT[@BAUD] (4800 baud by default).
+    #[arg(long, value_parser = |s: &str| DeviceConfig::parse(DeviceKind::Gps, s))]
+    gps: Option<DeviceConfig>,
+    /// The TCM2 compass/tilt sensor, PORT[@BAUD] (9600 8N1 by default).
+    #[arg(long, value_parser = |s: &str| DeviceConfig::parse(DeviceKind::Compass, s))]
+    compass: Option<DeviceConfig>,
+    /// The gyro/IMU (lines `gyro gx gy gz`, `accel …`, `mag …`), PORT[@BAUD].
+    #[arg(long, value_parser = |s: &str| DeviceConfig::parse(DeviceKind::Imu, s))]
+    imu: Option<DeviceConfig>,
+    #[arg(long, hide = true, value_parser = clap::value_parser!(u32).range(1..=4_000_000))]
     gps_baud: Option<u32>,
-    #[arg(long, hide = true)]
+    #[arg(long, hide = true, value_parser = clap::value_parser!(u32).range(1..=4_000_000))]
     compass_baud: Option<u32>,
-    #[arg(long, hide = true)]
+    #[arg(long, hide = true, value_parser = clap::value_parser!(u32).range(1..=4_000_000))]
     imu_baud: Option<u32>,
 }
 
 impl DeviceArgs {
-    /// The devices given (none: an empty list); the old `--gps-baud` and its kind still
-    /// set the rate of a port given without one.
-    pub fn devices(&self) -> Result<Vec<DeviceConfig>> {
+    /// The devices given (none: an empty list), at the old `--gps-baud` (…) where given.
+    pub fn devices(&self) -> Vec<DeviceConfig> {
         let given = [
-            (DeviceKind::Gps, &self.gps, self.gps_baud),
-            (DeviceKind::Compass, &self.compass, self.compass_baud),
-            (DeviceKind::Imu, &self.imu, self.imu_baud),
+            (&self.gps, self.gps_baud),
+            (&self.compass, self.compass_baud),
+            (&self.imu, self.imu_baud),
         ];
-        let spec = |spec: &String, baud: Option<u32>| match baud {
-            Some(b) if !spec.contains('@') => format!("{spec}@{b}"),
-            _ => spec.clone(),
+        let with = |(d, baud): (&Option<DeviceConfig>, Option<u32>)| {
+            d.clone().map(|d| DeviceConfig { baud: baud.unwrap_or(d.baud), ..d })
         };
-        let parse = |(kind, port, baud): (DeviceKind, &Option<String>, _)| {
-            let port = port.as_ref()?;
-            Some(
-                DeviceConfig::parse(kind, &spec(port, baud))
-                    .with_context(|| format!("--{}", kind.name())),
-            )
-        };
-        given.into_iter().filter_map(parse).collect()
+        given.into_iter().filter_map(with).collect()
     }
 }
 
@@ -67,30 +59,20 @@ pub struct RecordArgs {
     devices: DeviceArgs,
     #[arg(long, help = "The session log to write (`.gz` for gzip)")]
     out: PathBuf,
-    #[arg(
-        long,
-        alias = "duration",
-        help = "Stop after this many seconds (default: at stdin's end)"
-    )]
+    /// Stop after this many seconds (default: when stdin closes).
+    #[arg(long, alias = "duration", value_parser = Within(1e-3, f64::MAX))]
     duration_s: Option<f64>,
 }
 
 pub fn record(args: &RecordArgs) -> Result<()> {
-    let devices = args.devices.devices()?;
+    let devices = args.devices.devices();
     if devices.is_empty() {
         bail!("give at least one of --gps, --compass, --imu");
     }
-    let duration_s =
-        args.duration_s.map(|d| within("duration-s", d, 1e-3, f64::MAX)).transpose()?;
-    // Without a duration, recording ends when stdin closes (Ctrl-D, or the parent going).
-    let stop = Arc::new(AtomicBool::new(false));
-    if duration_s.is_none() {
-        let stop = Arc::clone(&stop);
-        std::thread::Builder::new().name("sightline-stdin".into()).spawn(move || {
-            let _ = std::io::Read::read_to_end(&mut std::io::stdin(), &mut Vec::new());
-            stop.store(true, Ordering::Relaxed);
-        })?;
-    }
+    let duration_s = args.duration_s;
+    // Without a duration, recording ends when stdin closes.
+    let stop =
+        if duration_s.is_some() { Arc::default() } else { record::stop_when_stdin_closes()? };
     let print = |all: &[(DeviceConfig, DeviceStatus)], now| {
         for (d, s) in all {
             eprintln!("{}", s.line(d, now));
@@ -98,7 +80,7 @@ pub fn record(args: &RecordArgs) -> Result<()> {
     };
     let summary = record::record(&devices, &args.out, duration_s, &stop, print)?;
     print(&summary.devices, summary.duration_s);
-    eprintln!("{}: {} records in {:.1} s", args.out.display(), summary.records, summary.duration_s);
+    eprintln!("{}: {summary}", args.out.display());
     Ok(())
 }
 
@@ -110,7 +92,8 @@ pub struct SimulateArgs {
     landmarks: Option<PathBuf>,
     #[arg(long, default_value_t = 1, help = "Random seed: the same seed gives the same log")]
     seed: u64,
-    #[arg(long, alias = "duration", help = "Length, s (default: the scenario's; `long` is 5 h)")]
+    /// Length, s (default: the scenario's own; `long` is 5 hours).
+    #[arg(long, alias = "duration", value_parser = Within(1e-3, f64::MAX))]
     duration_s: Option<f64>,
     #[arg(long = "param", value_name = "NAME=VALUE", help = "A rig parameter (see --list-params)")]
     params: Vec<String>,
@@ -130,20 +113,17 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&params)?);
         return Ok(());
     }
-    let duration = args.duration_s.map(|d| within("duration-s", d, 1e-3, f64::MAX)).transpose()?;
+    let duration = args.duration_s;
     let (site, out) =
         (crate::site(args.landmarks.as_deref())?, args.out.as_deref().context("--out")?);
-    let (scenario, seed) = (args.scenario, args.seed);
-    let s = simulate::simulate(scenario, &site, &params, seed, duration, out, &mut Bar::seconds())?;
+    let (scenario, seed, watch) = (args.scenario, args.seed, &mut Terminal::simulation());
+    let summary = simulate::simulate(scenario, &site, &params, seed, duration, out, watch)?;
     if let Some(path) = &args.ideal_profile {
         // The same seed builds the same rig.
         Rig::new(scenario, &site, &params, seed, duration).ideal_profile().save(path)?;
         eprintln!("{}: the rig's ideal calibration", path.display());
     }
-    let (d, g, c, u, n) = (s.duration_s, s.gyro, s.compass, s.compass_unusable, s.gps);
-    let what =
-        format!("{g} gyro samples, {c} compass words ({u} out of tilt range), {n} GPS sentences");
-    eprintln!("{}: {d:.0} s simulated: {what}", out.display());
+    eprintln!("{}: {summary}", out.display());
     Ok(())
 }
 
@@ -178,24 +158,26 @@ pub struct RenderArgs {
     landmarks: Option<PathBuf>,
     #[arg(long, help = "A gazetteer CSV (`lat,lon,name,...`, optionally .gz) to label as well")]
     gazetteer: Option<PathBuf>,
-    #[arg(
-        long,
-        allow_hyphen_values = true,
-        help = "Eye latitude, degrees (default: the standpoint)"
-    )]
+    /// Eye latitude, degrees (default: the file's standpoint).
+    #[arg(long, allow_hyphen_values = true, value_parser = Within(-90.0, 90.0))]
     lat: Option<f64>,
-    #[arg(long, allow_hyphen_values = true, help = "Eye longitude, degrees")]
+    /// Eye longitude, degrees.
+    #[arg(long, allow_hyphen_values = true, value_parser = Within(-180.0, 180.0))]
     lon: Option<f64>,
-    #[arg(long, allow_hyphen_values = true, help = "Eye height, metres above sea level")]
+    /// Eye height, metres above sea level: from the Dead Sea shore to an aircraft's.
+    #[arg(long, allow_hyphen_values = true, value_parser = Within(-1000.0, 50_000.0))]
     height: Option<f64>,
     /// Yaw of ned_from_sensor (true heading of the line of sight), degrees.
-    #[arg(long, allow_hyphen_values = true, default_value_t = 0.0)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 0.0, value_parser = Within(-1e6, 1e6))]
     heading: f64,
-    #[arg(long, allow_hyphen_values = true, default_value_t = 0.0, help = "Pitch (ZYX), degrees")]
+    /// Pitch (ZYX Euler), degrees, nose up positive.
+    #[arg(long, allow_hyphen_values = true, default_value_t = 0.0, value_parser = Within(-1e6, 1e6))]
     pitch: f64,
-    #[arg(long, allow_hyphen_values = true, default_value_t = 0.0, help = "Roll (ZYX), degrees")]
+    /// Roll (ZYX Euler), degrees, right side down positive.
+    #[arg(long, allow_hyphen_values = true, default_value_t = 0.0, value_parser = Within(-1e6, 1e6))]
     roll: f64,
-    #[arg(long, default_value_t = 40.0, help = "Horizontal field of view, degrees")]
+    /// Horizontal field of view, degrees.
+    #[arg(long, default_value_t = 40.0, value_parser = Within(1.0, 170.0))]
     hfov_deg: f64,
     #[arg(long, default_value = "1280x720", value_parser = parse_size, help = "Image size, WxH")]
     size: (u32, u32),
@@ -209,9 +191,11 @@ pub struct RenderArgs {
     /// Most labels to show.
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u16).range(1..=1000))]
     max_labels: u16,
-    #[arg(long, default_value_t = 100_000.0, help = "Farthest landmark to label, metres")]
+    /// Farthest landmark to label, metres.
+    #[arg(long, default_value_t = 100_000.0, value_parser = Within(1e-3, f64::MAX))]
     max_range_m: f64,
-    #[arg(long, default_value_t = STANDARD_REFRACTION_K, help = "Refraction coefficient, 0 to 1")]
+    /// Refraction coefficient (0.13 standard; 1 would bend light with the earth's curve).
+    #[arg(long, default_value_t = STANDARD_REFRACTION_K, value_parser = Within(0.0, 0.999))]
     refraction_k: f64,
     /// Which renderer: gpu (wgpu; Mesa's software rasterizer without a GPU) or cpu.
     #[arg(long, value_parser = choice::<RendererKind>(), default_value_t = RendererKind::Gpu)]
@@ -222,59 +206,39 @@ pub struct RenderArgs {
 
 pub fn render(args: &RenderArgs) -> Result<()> {
     let mut set = crate::site(args.landmarks.as_deref())?;
-    if let Some(gz) = &args.gazetteer {
-        let (places, skipped) = landmarks::load_gazetteer_csv(gz)?;
-        skipped.iter().take(10).for_each(|row| eprintln!("sightline: skipped {row}"));
-        if skipped.len() > 10 {
-            eprintln!("sightline: ... and {} more rows skipped", skipped.len() - 10);
-        }
-        set.landmarks.extend(places.landmarks);
+    let skipped =
+        args.gazetteer.as_deref().map(|gz| set.add_gazetteer(gz)).transpose()?.unwrap_or_default();
+    skipped.iter().take(10).for_each(|row| eprintln!("sightline: skipped {row}"));
+    if skipped.len() > 10 {
+        eprintln!("sightline: ... and {} more rows skipped", skipped.len() - 10);
     }
     let at = set.default_standpoint().map(|s| s.position);
-    let pick = |given: Option<f64>, standpoint: Option<f64>, flag, lo, hi| match given
-        .or(standpoint)
-    {
-        Some(v) => within(flag, v, lo, hi),
-        None => bail!("{}: no standpoint in the file: give --lat, --lon and --height", set.source),
+    let no_standpoint = || {
+        anyhow::anyhow!("{}: no standpoint in the file: give --lat, --lon and --height", set.source)
     };
-    let lat = pick(args.lat, at.map(|s| s.lat_deg()), "lat", -90.0, 90.0)?;
-    let lon = pick(args.lon, at.map(|s| s.lon_deg()), "lon", -180.0, 180.0)?;
-    // From the Dead Sea shore to an aircraft's height.
-    let height = pick(args.height, at.map(|s| s.height_m), "height", -1000.0, 50_000.0)?;
-    let hfov_rad = within("hfov-deg", args.hfov_deg, 1.0, 170.0)?.to_radians();
-    let camera = Camera { width_px: args.size.0, height_px: args.size.1, hfov_rad };
-    let angle = |flag, v| within(flag, v, -1e6, 1e6);
-    let pose = EulerZyx::from_degrees(
-        angle("heading", args.heading)?,
-        angle("pitch", args.pitch)?,
-        angle("roll", args.roll)?,
-    );
-    let view = View::new(Geodetic::from_degrees(lat, lon, height), pose.to_quat(), camera);
+    let lat = args.lat.or(at.map(|s| s.lat_deg())).ok_or_else(no_standpoint)?;
+    let lon = args.lon.or(at.map(|s| s.lon_deg())).ok_or_else(no_standpoint)?;
+    let height = args.height.or(at.map(|s| s.height_m)).ok_or_else(no_standpoint)?;
+    let camera = Camera {
+        width_px: args.size.0,
+        height_px: args.size.1,
+        hfov_rad: args.hfov_deg.to_radians(),
+    };
+    let pose = EulerZyx::from_degrees(args.heading, args.pitch, args.roll).to_quat();
+    let view = View::new(Geodetic::from_degrees(lat, lon, height), pose, camera);
+    let (max_range_m, refraction_k, hud) = (args.max_range_m, args.refraction_k, !args.no_hud);
     let mut style = OverlayStyle {
         background: args.background,
-        max_range_m: within("max-range-m", args.max_range_m, 1e-3, f64::MAX)?,
-        // k = 1 would make light follow the earth's curve (no horizon at all).
-        refraction_k: within("refraction-k", args.refraction_k, 0.0, 0.999)?,
-        hud: !args.no_hud,
-        ..OverlayStyle::default()
+        max_range_m,
+        refraction_k,
+        hud,
+        ..Default::default()
     };
     style.layout.max_labels = usize::from(args.max_labels);
-    let status = set.title.clone().unwrap_or_else(|| set.source.clone());
-    let frame = headless::render_view(
-        &set,
-        &view,
-        style,
-        &HudText { mode: "STATIC POSE".into(), status },
-        args.renderer,
-    )?;
-    sightline_render::write_png(&args.out, frame.width_px, frame.height_px, &frame.rgba)?;
-    if let Some(path) = &args.labels_out {
-        let text =
-            serde_json::to_string_pretty(&LabelsDoc::new(&view, args.refraction_k, &frame.labels))?;
-        std::fs::write(path, text + "\n").with_context(|| format!("writing {}", path.display()))?;
-    }
-    let shown = frame.labels.iter().filter(|l| l.shown).count();
-    let (out, all, by) = (args.out.display(), frame.labels.len(), &frame.renderer);
-    eprintln!("{out}: {shown} of {all} landmarks in view labelled ({by})");
+    let (png, labels) = (&args.out, args.labels_out.as_deref());
+    eprintln!(
+        "{}",
+        Still { set: &set, view, style, renderer: args.renderer, png, labels }.write()?
+    );
     Ok(())
 }

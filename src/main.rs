@@ -4,7 +4,7 @@
 use std::io::IsTerminal as _;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Result, bail};
+use anyhow::Result;
 use clap::{Parser, Subcommand};
 use sightline_core::fusion::{DeclinationSource, FilterKind, Mode, PaperGains, TrackerConfig};
 use sightline_core::geo::CalendarDate;
@@ -18,11 +18,7 @@ mod logs;
 mod view;
 
 #[derive(Parser)]
-#[command(
-    name = "sightline",
-    version,
-    about = "A motion-stabilized outdoor AR viewer (Azuma et al. 1999)"
-)]
+#[command(name = "sightline", version, about = "A motion-stabilized outdoor AR viewer")]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
@@ -46,8 +42,7 @@ enum Command {
     Calibrate(logs::CalibrateArgs),
     /// Registration error per mode and filter against the log's truth, with plots.
     Eval(logs::EvalArgs),
-    /// The tracker over a session log as fast as it can: the estimate as CSV, and its
-    /// error against the log's truth.
+    /// The tracker over a log as fast as it can: the estimate as CSV, its error to truth.
     Replay(Box<logs::ReplayArgs>),
 }
 
@@ -63,36 +58,26 @@ struct TrackArgs {
     mode: Mode,
     #[arg(long, value_parser = choice::<FilterKind>(), default_value_t = FilterKind::Robust)]
     filter: FilterKind,
-    #[arg(long, default_value_t = PaperGains::default().compass, help = "The paper's g_c")]
+    /// The paper filter's compass gain g_c.
+    #[arg(long, default_value_t = PaperGains::default().compass, value_parser = Within(0.0, 1.0))]
     gain_compass: f64,
-    #[arg(long, default_value_t = PaperGains::default().gyro, help = "The paper's g_g")]
+    /// The paper filter's gyro gain g_g.
+    #[arg(long, default_value_t = PaperGains::default().gyro, value_parser = Within(0.0, 1.0))]
     gain_gyro: f64,
 }
 
 impl TrackArgs {
     /// The tracker with `profile`.
-    fn tracker(&self, profile: Profile) -> Result<TrackerConfig> {
-        let compass = within("gain-compass", self.gain_compass, 0.0, 1.0)?;
-        let gains = PaperGains { compass, gyro: within("gain-gyro", self.gain_gyro, 0.0, 1.0)? };
+    fn tracker(&self, profile: Profile) -> TrackerConfig {
+        let gains = PaperGains { compass: self.gain_compass, gyro: self.gain_gyro };
         let declination = DeclinationSource::Wmm(CalendarDate::today());
-        Ok(TrackerConfig {
-            filter: self.filter,
-            gains,
-            profile,
-            declination,
-            ..TrackerConfig::default()
-        })
+        TrackerConfig { filter: self.filter, gains, profile, declination, ..Default::default() }
     }
 
     /// The profile given, if any.
     fn profile(&self) -> Result<Option<Profile>> {
-        load_profile(self.calibration.as_deref())
+        Ok(self.calibration.as_deref().map(Profile::load).transpose()?)
     }
-}
-
-/// The profile at `path`, if one is given.
-fn load_profile(path: Option<&Path>) -> Result<Option<Profile>> {
-    Ok(path.map(Profile::load).transpose()?)
 }
 
 /// A clap parser for a core type picked by name ([`Choice`]): the type's own names.
@@ -104,22 +89,36 @@ fn choice<T: Choice + Send + Sync>() -> impl clap::builder::TypedValueParser<Val
 
 /// `WIDTHxHEIGHT` pixels.
 fn parse_size(s: &str) -> Result<(u32, u32), String> {
-    let (w, h) = s
-        .split_once(['x', 'X'])
-        .ok_or_else(|| format!("{s:?}: expected WIDTHxHEIGHT, e.g. 1280x720"))?;
-    let parse = |v: &str| {
-        let n = v.trim().parse::<u32>().ok().filter(|n| (16..=8192).contains(n));
-        n.ok_or_else(|| format!("{s:?}: sizes are whole pixels from 16 to 8192"))
-    };
-    Ok((parse(w)?, parse(h)?))
+    let bad = || format!("{s:?}: expected WIDTHxHEIGHT; sizes are whole pixels from 16 to 8192");
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
+    let parse = |v: &str| v.trim().parse::<u32>().ok().filter(|n| (16..=8192).contains(n));
+    parse(w).zip(parse(h)).ok_or_else(bad)
 }
 
-/// `value` of option `--flag` when finite and in `lo..=hi`, else an error naming both.
-fn within(flag: &str, value: f64, lo: f64, hi: f64) -> Result<f64> {
-    if !(value.is_finite() && (lo..=hi).contains(&value)) {
-        bail!("--{flag} {value}: must lie in [{lo}, {hi}]");
+/// A number option that must lie in `lo..=hi`, checked as it is parsed; the error names
+/// the option and the value.
+#[derive(Clone, Copy)]
+struct Within(f64, f64);
+
+impl clap::builder::TypedValueParser for Within {
+    type Value = f64;
+
+    fn parse_ref(
+        &self,
+        _: &clap::Command,
+        arg: Option<&clap::Arg>,
+        value: &std::ffi::OsStr,
+    ) -> Result<f64, clap::Error> {
+        let text = value.to_string_lossy();
+        match text.parse::<f64>() {
+            Ok(v) if v.is_finite() && (self.0..=self.1).contains(&v) => Ok(v),
+            _ => {
+                let flag = arg.and_then(clap::Arg::get_long).unwrap_or("value");
+                let why = format!("--{flag} {text}: must lie in [{}, {}]\n", self.0, self.1);
+                Err(clap::Error::raw(clap::error::ErrorKind::ValueValidation, why))
+            }
+        }
     }
-    Ok(value)
 }
 
 /// The landmarks of `--landmarks`, or the bundled HRL Bldg. 254 site.
@@ -127,46 +126,48 @@ fn site(path: Option<&Path>) -> Result<LandmarkSet> {
     Ok(landmarks::load_or_default(path)?)
 }
 
-/// Prints a log's first 20 bad lines (the walk counts them all).
-fn bad_lines() -> impl FnMut(&LogError) {
-    let mut shown = 0u32;
-    move |e| {
-        shown += 1;
-        match shown {
+/// What the terminal shows of long work: the first 20 bad lines, and a progress bar on
+/// stderr where stderr is a terminal (the core tells only of long work: logs past their
+/// first minute, simulations of more than a minute).
+struct Terminal {
+    shown: u32,
+    bar: Option<indicatif::ProgressBar>,
+    template: &'static str,
+}
+
+impl Terminal {
+    /// Over bytes of a log.
+    fn log() -> Self {
+        let template =
+            "{wide_bar} {binary_bytes}/{binary_total_bytes} {binary_bytes_per_sec}, {eta}";
+        Self { shown: 0, bar: None, template }
+    }
+
+    /// Over seconds simulated.
+    fn simulation() -> Self {
+        Self {
+            template: "{wide_bar} {pos}/{len} s simulated, {per_sec}, {eta} left",
+            ..Self::log()
+        }
+    }
+}
+
+impl sightline_core::progress::Watch for Terminal {
+    fn bad_line(&mut self, e: &LogError) {
+        self.shown += 1;
+        match self.shown {
             ..=20 => eprintln!("{e}"),
             21 => eprintln!("(further bad lines counted, not shown)"),
             _ => {}
         }
     }
-}
 
-/// A progress bar on stderr where stderr is a terminal; the core reports only long work
-/// (logs past their first minute, simulations of more than a minute).
-struct Bar(Option<indicatif::ProgressBar>, &'static str);
-
-impl Bar {
-    /// Over bytes of a log.
-    fn bytes() -> Self {
-        Self(
-            None,
-            "{wide_bar} {binary_bytes}/{binary_total_bytes} {binary_bytes_per_sec}, {eta} left",
-        )
-    }
-
-    /// Over seconds simulated.
-    fn seconds() -> Self {
-        Self(None, "{wide_bar} {pos}/{len} s simulated, {per_sec}, {eta} left")
-    }
-}
-
-impl sightline_core::progress::Progress for Bar {
-    fn report(&mut self, done: f64, total: f64) {
+    fn progress(&mut self, done: f64, total: f64) {
         if !std::io::stderr().is_terminal() {
             return;
         }
-        let template = self.1;
-        let bar = self.0.get_or_insert_with(|| {
-            let style = indicatif::ProgressStyle::with_template(template);
+        let style = indicatif::ProgressStyle::with_template(self.template);
+        let bar = self.bar.get_or_insert_with(|| {
             indicatif::ProgressBar::new(total as u64)
                 .with_style(style.unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()))
         });

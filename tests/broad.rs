@@ -44,8 +44,7 @@ fn total_rmse(log: &Path, mode: Mode, filter: FilterKind, latency_ms: f64) -> f6
         mode,
         &ReplayOptions::default(),
         None,
-        &mut |e| panic!("{e}"),
-        &mut sightline_core::progress::Quiet,
+        &mut |e: &sightline_core::sensors::log::LogError| panic!("{e}"),
     )
     .expect("replays");
     assert_eq!(summary.bad_lines, 0);

@@ -41,8 +41,9 @@ fn calibration_log(seed: u64, latency_s: f64) -> (PathBuf, Profile) {
 }
 
 fn run(path: &Path, site: Option<&LandmarkSet>) -> (Profile, Report) {
-    let c = Collected::from_log(path, &mut |e| panic!("{e}"), &mut sightline_core::progress::Quiet)
-        .expect("reads");
+    let c =
+        Collected::from_log(path, &mut |e: &sightline_core::sensors::log::LogError| panic!("{e}"))
+            .expect("reads");
     calibrate(&c, site, &Options::default())
 }
 
@@ -98,8 +99,9 @@ fn latency_map_and_bias_match_the_rig_over_seeds_and_latencies() {
 #[test]
 fn sightings_alone_and_a_sweep_with_one_sighting_still_make_a_map() {
     let (log, ideal) = calibration_log(6, 0.092);
-    let c = Collected::from_log(&log, &mut |e| panic!("{e}"), &mut sightline_core::progress::Quiet)
-        .expect("reads");
+    let c =
+        Collected::from_log(&log, &mut |e: &sightline_core::sensors::log::LogError| panic!("{e}"))
+            .expect("reads");
     // Sightings alone: the turntable events removed.
     let mut no_table = c.clone();
     no_table.turntable.clear();
@@ -159,8 +161,7 @@ fn calibration_lowers_the_errors_of_replay() {
             mode,
             &ReplayOptions::default(),
             None,
-            &mut |e| panic!("{e}"),
-            &mut sightline_core::progress::Quiet,
+            &mut |e: &sightline_core::sensors::log::LogError| panic!("{e}"),
         )
         .expect("replays")
         .broad

@@ -376,8 +376,7 @@ fn replay_frames_draw_a_logs_view_with_its_truth() {
     };
     let summary = sightline_viewer::frames::write_log_frames(
         &job,
-        &mut |e| panic!("{e}"),
-        &mut sightline_core::progress::Quiet,
+        &mut |e: &sightline_core::sensors::log::LogError| panic!("{e}"),
     )
     .expect("renders");
     // 12 frames from 2 s into a 5 s log with 200 Hz truth: every one has its truth.

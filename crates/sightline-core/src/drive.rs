@@ -20,7 +20,7 @@ use std::path::Path;
 use glam::DQuat;
 
 use crate::geo::Geodetic;
-use crate::progress::Progress;
+use crate::progress::Watch;
 use crate::sensors::Sample;
 use crate::sensors::log::{LogError, LogReader};
 
@@ -245,15 +245,14 @@ const PROGRESS_EVERY: u64 = 1 << 16;
 /// Logs shorter than this are not worth a progress report, s of log time.
 pub const PROGRESS_AFTER_S: f64 = 60.0;
 
-/// Walk the log at `path` once with `visitor`. Each bad line is handed to `on_bad_line`
-/// and the walk goes on; progress (bytes of the file read) is reported once the log has
-/// passed [`PROGRESS_AFTER_S`].
+/// Walk the log at `path` once with `visitor`. Each bad line is told to `watch` and the
+/// walk goes on; progress (bytes of the file read) is told once the log has passed
+/// [`PROGRESS_AFTER_S`].
 pub fn walk<V: Visitor>(
     path: &Path,
     frames: FrameOptions,
     visitor: &mut V,
-    on_bad_line: &mut dyn FnMut(&LogError),
-    progress: &mut dyn Progress,
+    watch: &mut dyn Watch,
 ) -> Result<Walk, V::Error> {
     let mut reader = LogReader::open(path)?;
     let mut walk = Walk { first_t_s: f64::NAN, ..Walk::default() };
@@ -261,9 +260,9 @@ pub fn walk<V: Visitor>(
     let mut context = Context::default();
     let mut matcher = TruthMatcher::default();
     let (mut to_match, mut matched) = (Vec::new(), Vec::new());
-    let report = |reader: &LogReader, progress: &mut dyn Progress| {
+    let report = |reader: &LogReader, watch: &mut dyn Watch| {
         if let (done, Some(size)) = reader.position() {
-            progress.report(done as f64, size as f64);
+            watch.progress(done as f64, size as f64);
         }
     };
     while !visitor.done() {
@@ -274,7 +273,7 @@ pub fn walk<V: Visitor>(
             Ok(r) => r,
             Err(e) => {
                 walk.bad_lines += 1;
-                on_bad_line(&e);
+                watch.bad_line(&e);
                 continue;
             }
         };
@@ -284,7 +283,7 @@ pub fn walk<V: Visitor>(
         }
         walk.last_t_s = t_s;
         if walk.records.is_multiple_of(PROGRESS_EVERY) && walk.duration_s() > PROGRESS_AFTER_S {
-            report(&reader, progress);
+            report(&reader, watch);
         }
         if let Some(clock) = clock.as_mut() {
             while let Some(render_t_s) = clock.next_before(t_s) {
@@ -315,7 +314,7 @@ pub fn walk<V: Visitor>(
     }
     walk.truncated = reader.truncated;
     if walk.duration_s() > PROGRESS_AFTER_S {
-        report(&reader, progress);
+        report(&reader, watch);
     }
     Ok(walk)
 }

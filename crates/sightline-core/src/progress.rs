@@ -1,16 +1,27 @@
-//! Progress of long work — hours simulated, a long log read — told to whoever shows it
-//! (the binary's terminal bar) or to no one. The core only counts.
+//! Whoever watches long work — a log walked, hours simulated — is told of each bad line
+//! and of the progress (the binary prints them and draws a terminal bar); the core only
+//! tells.
 
-/// Where progress goes.
-pub trait Progress {
-    /// The work is `done` of `total` (seconds simulated, bytes of a log read).
-    fn report(&mut self, done: f64, total: f64);
+use crate::sensors::log::LogError;
+
+/// What long work tells whoever watches it.
+pub trait Watch {
+    /// A line of the log that did not read; the work goes on past it.
+    fn bad_line(&mut self, _error: &LogError) {}
+
+    /// The work is `done` of `total` (bytes of a log read, seconds simulated).
+    fn progress(&mut self, _done: f64, _total: f64) {}
 }
 
-/// Progress nobody shows.
+/// Nobody watching.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Quiet;
 
-impl Progress for Quiet {
-    fn report(&mut self, _done: f64, _total: f64) {}
+impl Watch for Quiet {}
+
+/// A closure watches the bad lines (tests: `&mut |e: &LogError| panic!("{e}")`).
+impl<F: FnMut(&LogError)> Watch for F {
+    fn bad_line(&mut self, error: &LogError) {
+        self(error);
+    }
 }

@@ -103,3 +103,61 @@ impl<'a> LabelsDoc<'a> {
         }
     }
 }
+
+/// Why a still frame was not written.
+#[derive(Debug, thiserror::Error)]
+pub enum StillError {
+    /// It could not be rendered.
+    #[error(transparent)]
+    Render(#[from] RenderError),
+    /// The PNG could not be written.
+    #[error(transparent)]
+    Image(#[from] sightline_core::image::ImageError),
+    /// The labels JSON could not be written.
+    #[error("writing {path}: {source}")]
+    Labels {
+        /// The file.
+        path: String,
+        /// What the system said.
+        source: std::io::Error,
+    },
+}
+
+/// `sightline render`: one still frame of a landmark set, to a PNG and, if asked, its
+/// labels to JSON ([`LabelsDoc`]).
+#[derive(Clone, Debug)]
+pub struct Still<'a> {
+    /// The landmarks.
+    pub set: &'a LandmarkSet,
+    /// Where the eye is and looks.
+    pub view: View,
+    /// The frame's look.
+    pub style: OverlayStyle,
+    /// Which renderer.
+    pub renderer: RendererKind,
+    /// The PNG to write.
+    pub png: &'a std::path::Path,
+    /// The labels JSON to write.
+    pub labels: Option<&'a std::path::Path>,
+}
+
+impl Still<'_> {
+    /// Render and write; one line saying what was drawn.
+    pub fn write(&self) -> Result<String, StillError> {
+        let status = self.set.title.clone().unwrap_or_else(|| self.set.source.clone());
+        let hud = HudText { mode: "STATIC POSE".into(), status };
+        let frame = render_view(self.set, &self.view, self.style.clone(), &hud, self.renderer)?;
+        crate::write_png(self.png, frame.width_px, frame.height_px, &frame.rgba)?;
+        if let Some(path) = self.labels {
+            let doc = LabelsDoc::new(&self.view, self.style.refraction_k, &frame.labels);
+            let text = serde_json::to_string_pretty(&doc).unwrap_or_default() + "\n";
+            std::fs::write(path, text).map_err(|source| StillError::Labels {
+                path: path.display().to_string(),
+                source,
+            })?;
+        }
+        let shown = frame.labels.iter().filter(|l| l.shown).count();
+        let (png, all, by) = (self.png.display(), frame.labels.len(), &frame.renderer);
+        Ok(format!("{png}: {shown} of {all} landmarks in view labelled ({by})"))
+    }
+}

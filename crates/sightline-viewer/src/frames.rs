@@ -11,7 +11,7 @@ use sightline_core::drive::{Record, Visitor};
 use sightline_core::fusion::{Mode, Tracker, TrackerConfig};
 use sightline_core::geo::Geodetic;
 use sightline_core::landmarks::{LandmarkDb, LandmarkSet};
-use sightline_core::progress::Progress;
+use sightline_core::progress::Watch;
 use sightline_core::sensors::log::LogError;
 use sightline_render::overlay::HudText;
 use sightline_render::scene::Scene;
@@ -75,6 +75,10 @@ pub struct LogFrames<'a> {
 /// What [`write_log_frames`] did.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FramesSummary {
+    /// The log.
+    pub log: std::path::PathBuf,
+    /// The folder.
+    pub dir: std::path::PathBuf,
     /// Frames written.
     pub frames: u64,
     /// Of those, drawn with the truth (the world and the true pose behind the labels).
@@ -83,6 +87,18 @@ pub struct FramesSummary {
     pub bad_lines: u64,
     /// The renderer.
     pub adapter: String,
+}
+
+impl std::fmt::Display for FramesSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (log, dir) = (self.log.display(), self.dir.display());
+        let (frames, truth, bad, on) =
+            (self.frames, self.with_truth, self.bad_lines, &self.adapter);
+        write!(
+            f,
+            "{log}: {frames} frames ({truth} with the truth's world) into {dir} on {on}; {bad} bad lines"
+        )
+    }
 }
 
 /// The frames being drawn, as the walk's visitor.
@@ -163,11 +179,10 @@ impl Visitor for Drawing<'_> {
     }
 }
 
-/// Render the frames of `job`; bad lines go to `on_bad_line`, the walk goes on.
+/// Render the frames of `job`; bad lines are told to `watch`, the walk goes on.
 pub fn write_log_frames(
     job: &LogFrames<'_>,
-    on_bad_line: &mut dyn FnMut(&LogError),
-    progress: &mut dyn Progress,
+    watch: &mut dyn Watch,
 ) -> Result<FramesSummary, FramesError> {
     std::fs::create_dir_all(job.dir)
         .map_err(|source| FramesError::Folder { path: job.dir.display().to_string(), source })?;
@@ -196,8 +211,10 @@ pub fn write_log_frames(
         gpu,
     };
     let options = FrameOptions { rate_hz: Some(job.rate_hz), display_latency_s: 1.0 / job.rate_hz };
-    let walk = drive::walk(job.log, options, &mut frames, on_bad_line, progress)?;
+    let walk = drive::walk(job.log, options, &mut frames, watch)?;
     Ok(FramesSummary {
+        log: job.log.to_path_buf(),
+        dir: job.dir.to_path_buf(),
         frames: frames.frames,
         with_truth: frames.with_truth,
         bad_lines: walk.bad_lines,

@@ -9,5 +9,6 @@
 pub mod display;
 pub mod frames;
 pub mod pacing;
+pub mod session;
 pub mod ui;
 pub mod window;

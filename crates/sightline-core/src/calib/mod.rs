@@ -23,7 +23,7 @@ use crate::drive::{self, Context, FrameOptions, Record, Visitor};
 use crate::geo::{CalendarDate, Ecef, Geodetic};
 use crate::landmarks::LandmarkSet;
 use crate::profile::{Declination, Gyro, Profile};
-use crate::progress::Progress;
+use crate::progress::Watch;
 use crate::sensors::GyroSample;
 use crate::sensors::Sample;
 use crate::sensors::codec::PayloadError;
@@ -111,37 +111,35 @@ pub struct Collected {
 }
 
 impl Collected {
-    /// Read a log once; bad lines are counted and handed to `on_bad_line`.
-    pub fn from_log(
-        path: &Path,
-        on_bad_line: &mut dyn FnMut(&LogError),
-        progress: &mut dyn Progress,
-    ) -> Result<Self, LogError> {
-        /// Bad lines and bad events go to the one callback, in the log's order.
-        type Errors<'a> = std::cell::RefCell<&'a mut dyn FnMut(&LogError)>;
-        struct Collecting<'a, 'b> {
+    /// Read a log once; bad lines (and bad events) are counted and told to `watch`.
+    pub fn from_log(path: &Path, watch: &mut dyn Watch) -> Result<Self, LogError> {
+        /// The walk and the visitor both tell the one watcher, in the log's order.
+        struct Shared<'a, 'w>(&'a std::cell::RefCell<&'w mut dyn Watch>);
+        impl Watch for Shared<'_, '_> {
+            fn bad_line(&mut self, e: &LogError) {
+                self.0.borrow_mut().bad_line(e);
+            }
+            fn progress(&mut self, done: f64, total: f64) {
+                self.0.borrow_mut().progress(done, total);
+            }
+        }
+        struct Collecting<'a, 'w> {
             source: String,
             collected: Collected,
-            on_error: &'b Errors<'a>,
+            watch: Shared<'a, 'w>,
         }
         impl Visitor for Collecting<'_, '_> {
             type Error = LogError;
             fn record(&mut self, r: &Record<'_>, _: &Context) -> Result<(), LogError> {
-                let c = &mut self.collected;
-                let mut report = |e: &LogError| (self.on_error.borrow_mut())(e);
-                c.push(&self.source, r.line, r.t_s, r.sample, &mut report);
+                let mut report = |e: &LogError| self.watch.bad_line(e);
+                self.collected.push(&self.source, r.line, r.t_s, r.sample, &mut report);
                 Ok(())
             }
         }
-        let errors: Errors<'_> = std::cell::RefCell::new(on_bad_line);
-        let mut visitor = Collecting {
-            source: path.display().to_string(),
-            collected: Self::default(),
-            on_error: &errors,
-        };
-        let mut bad_line = |e: &LogError| (errors.borrow_mut())(e);
-        let walk =
-            drive::walk(path, FrameOptions::default(), &mut visitor, &mut bad_line, progress)?;
+        let shared = std::cell::RefCell::new(watch);
+        let source = path.display().to_string();
+        let mut visitor = Collecting { source, collected: Self::default(), watch: Shared(&shared) };
+        let walk = drive::walk(path, FrameOptions::default(), &mut visitor, &mut Shared(&shared))?;
         let mut c = visitor.collected;
         c.bad_lines += walk.bad_lines;
         c.finish();
@@ -169,7 +167,7 @@ impl Collected {
             }
             Sample::Tcm2(w) => match (w.usable, w.heading_rad, w.pitch_rad, w.roll_rad) {
                 (true, Some(h), Some(p), Some(r)) => {
-                    self.words.push(Word { t_s: t, heading_rad: h, pitch_rad: p, roll_rad: r })
+                    self.words.push(Word { t_s: t, heading_rad: h, pitch_rad: p, roll_rad: r });
                 }
                 _ => self.words_skipped += 1,
             },
@@ -582,10 +580,9 @@ pub fn calibrate_log(
     options: &Options,
     out: &Path,
     (csv, png): (Option<&Path>, Option<&Path>),
-    on_bad_line: &mut dyn FnMut(&LogError),
-    progress: &mut dyn Progress,
+    watch: &mut dyn Watch,
 ) -> Result<Calibrated, CalibrateError> {
-    let collected = Collected::from_log(log, on_bad_line, progress)?;
+    let collected = Collected::from_log(log, watch)?;
     let (profile, report) = calibrate(&collected, Some(site), options);
     profile.save(out)?;
     let curves = write_curves(&report, out, csv, png)?;

@@ -29,7 +29,7 @@ use crate::fusion::score::{BroadRmse, BroadScore, orientation_error};
 use crate::fusion::{FilterKind, Mode, Tracker, TrackerConfig};
 use crate::geo::{Geodetic, LocalNed, STANDARD_REFRACTION_K};
 use crate::landmarks::LandmarkSet;
-use crate::progress::Progress;
+use crate::progress::Watch;
 use crate::sensors::log::LogError;
 
 /// How frames are made.
@@ -371,8 +371,7 @@ pub struct EvalSetup<'a> {
 pub fn evaluate(
     path: &Path,
     setup: &EvalSetup<'_>,
-    on_bad_line: &mut dyn FnMut(&LogError),
-    progress: &mut dyn Progress,
+    watch: &mut dyn Watch,
 ) -> Result<Evaluation, LogError> {
     let EvalSetup { runs, config, site, model, collect_calibration } = *setup;
     let source = path.display().to_string();
@@ -401,7 +400,7 @@ pub fn evaluate(
     };
     let frames =
         FrameOptions { rate_hz: Some(model.rate_hz), display_latency_s: model.display_latency_s };
-    let walk = drive::walk(path, frames, &mut evaluator, on_bad_line, progress)?;
+    let walk = drive::walk(path, frames, &mut evaluator, watch)?;
     let collected = evaluator.calibration.take().map(|(_, mut c)| {
         c.bad_lines = walk.bad_lines;
         c.finish();

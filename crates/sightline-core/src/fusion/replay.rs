@@ -12,7 +12,7 @@ use super::score::{BroadRmse, BroadScore, orientation_error};
 use super::{Estimate, Health, Mode, Tracker, TrackerConfig};
 use crate::attitude::EulerZyx;
 use crate::drive::{self, Context, DisplayFrame, FrameOptions, FrameTime, Record, Visitor};
-use crate::progress::Progress;
+use crate::progress::Watch;
 use crate::sensors::Sample;
 use crate::sensors::log::LogError;
 
@@ -152,15 +152,14 @@ pub fn open_output(path: Option<&Path>) -> std::io::Result<Option<Box<dyn Write>
 }
 
 /// Replay the log at `path` through a tracker in `mode`; rows go to `out` when given;
-/// each bad line is handed to `on_bad_line` and the replay goes on.
+/// each bad line is told to `watch` and the replay goes on.
 pub fn replay(
     path: &Path,
     config: TrackerConfig,
     mode: Mode,
     options: &ReplayOptions,
     mut out: Option<&mut dyn Write>,
-    on_bad_line: &mut dyn FnMut(&LogError),
-    progress: &mut dyn Progress,
+    watch: &mut dyn Watch,
 ) -> Result<ReplaySummary, ReplayError> {
     if let Some(o) = out.as_deref_mut() {
         writeln!(o, "{CSV_HEADER}")?;
@@ -180,7 +179,7 @@ pub fn replay(
         score: BroadScore::default(),
         unscored: 0,
     };
-    let walk = drive::walk(path, frames, &mut visitor, on_bad_line, progress)?;
+    let walk = drive::walk(path, frames, &mut visitor, watch)?;
     if let Some(o) = visitor.out {
         o.flush()?;
     }

@@ -202,3 +202,15 @@ pub fn load_or_default(path: Option<&std::path::Path>) -> Result<LandmarkSet, La
         }),
     }
 }
+
+impl LandmarkSet {
+    /// Add the places of a gazetteer CSV; the rows left out, each with its reason.
+    pub fn add_gazetteer(
+        &mut self,
+        path: &std::path::Path,
+    ) -> Result<Vec<SkippedRow>, GazetteerError> {
+        let (places, skipped) = load_gazetteer_csv(path)?;
+        self.landmarks.extend(places.landmarks);
+        Ok(skipped)
+    }
+}

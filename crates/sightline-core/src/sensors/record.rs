@@ -13,6 +13,18 @@ use super::log::{LogError, LogWriter};
 use super::serial::{DeviceConfig, DeviceStatus};
 use super::source::{DeviceSource, LineWait};
 
+/// A flag set when standard input closes (Ctrl-D, or the parent process going away):
+/// what ends a recording given no duration.
+pub fn stop_when_stdin_closes() -> std::io::Result<std::sync::Arc<AtomicBool>> {
+    let stop = std::sync::Arc::new(AtomicBool::new(false));
+    let flag = std::sync::Arc::clone(&stop);
+    std::thread::Builder::new().name("sightline-stdin".into()).spawn(move || {
+        let _ = std::io::Read::read_to_end(&mut std::io::stdin(), &mut Vec::new());
+        flag.store(true, Ordering::Relaxed);
+    })?;
+    Ok(stop)
+}
+
 /// What a recording did.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct RecordSummary {
@@ -22,6 +34,12 @@ pub struct RecordSummary {
     pub duration_s: f64,
     /// Each device's final status.
     pub devices: Vec<(DeviceConfig, DeviceStatus)>,
+}
+
+impl std::fmt::Display for RecordSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} records in {:.1} s", self.records, self.duration_s)
+    }
 }
 
 /// Record `devices` into `out` until `duration_s` has passed (if given) or `stop` is set.

@@ -29,7 +29,7 @@ use crate::attitude::EulerZyx;
 use crate::geo::{Geodetic, LocalNed};
 use crate::landmarks::LandmarkSet;
 use crate::params::ParamError;
-use crate::progress::Progress;
+use crate::progress::Watch;
 
 /// The rig's physical parameters; every field states its unit and default.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -192,6 +192,17 @@ pub struct SimSummary {
     pub compass_unusable: u64,
     /// GPS sentences.
     pub gps: u64,
+}
+
+impl std::fmt::Display for SimSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (d, g, c, u, n) =
+            (self.duration_s, self.gyro, self.compass, self.compass_unusable, self.gps);
+        write!(
+            f,
+            "{d:.0} s simulated: {g} gyro samples, {c} compass words ({u} out of tilt range), {n} GPS sentences"
+        )
+    }
 }
 
 /// The compass's heading distortion (measured minus true magnetic), radians, at true
@@ -612,7 +623,7 @@ pub fn simulate(
     seed: u64,
     duration_s: Option<f64>,
     out: &std::path::Path,
-    progress: &mut dyn Progress,
+    watch: &mut dyn Watch,
 ) -> Result<SimSummary, LogError> {
     let mut rig = Rig::new(scenario, site, params, seed, duration_s);
     let scenario_name = scenario.to_string();
@@ -638,7 +649,7 @@ pub fn simulate(
             w.write_sample(s)?;
         }
         if reported && rig.step.is_multiple_of(report_every) {
-            progress.report(rig.time_s(), total_s);
+            watch.progress(rig.time_s(), total_s);
         }
         if !more {
             break;
@@ -646,7 +657,7 @@ pub fn simulate(
     }
     w.finish()?;
     if reported {
-        progress.report(total_s, total_s);
+        watch.progress(total_s, total_s);
     }
     Ok(rig.summary.clone())
 }

@@ -1,0 +1,119 @@
+//! `sightline view` as a library call: a [`ViewRequest`] (plain data, filled from the
+//! command line) becomes the session, the viewer over it and its window or headless
+//! frames.
+
+use std::path::PathBuf;
+
+use sightline_core::fusion::{Mode, TrackerConfig};
+use sightline_core::landmarks::LandmarkSet;
+use sightline_core::live::{Live, LiveError, SourceSpec};
+use sightline_core::profile::Profile;
+use sightline_render::world::{ModelLibrary, WorldError};
+
+use crate::display::{CameraError, DisplayConfig, DisplayKind, ImageSequence};
+use crate::pacing::FrameStats;
+use crate::ui::Viewer;
+use crate::window::{self, WindowError, WindowOptions};
+
+/// Why the viewer did not run.
+#[derive(Debug, thiserror::Error)]
+pub enum ViewError {
+    /// An option out of its range.
+    #[error("{name} {value}: must lie in [{lo}, {hi}]")]
+    Range {
+        /// The option.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// Its least.
+        lo: f64,
+        /// Its most.
+        hi: f64,
+    },
+    /// The session did not start.
+    #[error(transparent)]
+    Live(#[from] LiveError),
+    /// The models did not load.
+    #[error(transparent)]
+    Models(#[from] WorldError),
+    /// The camera folder cannot be shown.
+    #[error("the camera folder: {0}")]
+    Camera(#[from] CameraError),
+    /// The window or the headless frames failed.
+    #[error(transparent)]
+    Window(#[from] WindowError),
+}
+
+/// Everything `sightline view` is asked for.
+#[derive(Clone, Debug)]
+pub struct ViewRequest {
+    /// The landmarks.
+    pub site: LandmarkSet,
+    /// Where the samples come from.
+    pub source: SourceSpec,
+    /// The tracker (its profile is replaced by the one given or found).
+    pub tracker: TrackerConfig,
+    /// The profile given, and where it was read (the panel saves there).
+    pub profile: Option<(Profile, PathBuf)>,
+    /// Without a profile, calibrate a simulated rig from its own calibration run first.
+    pub calibrate_rig: bool,
+    /// The mode shown at start.
+    pub mode: Mode,
+    /// The display.
+    pub display: DisplayKind,
+    /// Its horizontal field of view, degrees (`None`: the display's).
+    pub hfov_deg: Option<f64>,
+    /// From a frame's render to its being seen, ms (`None`: one frame).
+    pub display_latency_ms: Option<f64>,
+    /// A folder of glTF models to use instead of the bundled ones, by name.
+    pub models: Option<PathBuf>,
+    /// Model scale (1: true size).
+    pub model_scale: f64,
+    /// The handheld camera as an image-sequence folder, and its frames per second.
+    pub camera: Option<(PathBuf, f64)>,
+    /// How the window runs (its rate and frame count serve headless frames too).
+    pub window: WindowOptions,
+    /// No window: frames into this folder.
+    pub headless: Option<PathBuf>,
+}
+
+fn range(name: &'static str, value: f64, lo: f64, hi: f64) -> Result<f64, ViewError> {
+    if value.is_finite() && (lo..=hi).contains(&value) {
+        Ok(value)
+    } else {
+        Err(ViewError::Range { name, value, lo, hi })
+    }
+}
+
+/// Run the viewer of `req` until its window closes or its frames are made.
+pub fn view(mut req: ViewRequest) -> Result<FrameStats, ViewError> {
+    let (given, path) = req.profile.take().unzip();
+    let (profile, report) = req.source.profile(&req.site, given, !req.calibrate_rig);
+    if let Some(report) = report {
+        eprintln!("sightline: calibrated the simulated rig from its calibration run");
+        for note in &report.notes {
+            eprintln!("sightline: calibration note: {note}");
+        }
+    }
+    req.tracker.profile = profile;
+    let mut display = DisplayConfig::new(req.display);
+    display.hfov_deg = range("hfov_deg", req.hfov_deg.unwrap_or(display.hfov_deg), 1.0, 170.0)?;
+    let rate_hz = range("frame_rate", req.window.rate_hz.unwrap_or(60.0), 1.0, 1000.0)?;
+    let latency_ms = req.display_latency_ms.unwrap_or(1000.0 / rate_hz);
+    let latency_s = range("display_latency_ms", latency_ms, 0.0, 999.0)? / 1000.0;
+    let mut models = ModelLibrary::bundled()?;
+    if let Some(dir) = &req.models {
+        models = models.with_dir(dir)?;
+    }
+    let live = Live::start(&req.source, req.site, req.tracker, req.mode, latency_s)?;
+    let mut viewer = Viewer::new(live, display.clone(), models, rate_hz);
+    viewer.set_model_scale(range("model_scale", req.model_scale, 1e-6, 1e6)?);
+    if let Some((dir, fps)) = &req.camera {
+        viewer.set_camera(ImageSequence::start(dir, *fps)?);
+    }
+    if let Some(p) = path {
+        viewer.panel.profile_path = p.display().to_string();
+    }
+    req.window.fullscreen |= display.fullscreen;
+    Ok(window::show(viewer, req.window, req.headless.as_deref())?)
+}
