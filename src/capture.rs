@@ -8,7 +8,6 @@ use sightline_core::attitude::EulerZyx;
 use sightline_core::camera::{Camera, View};
 use sightline_core::geo::{Geodetic, STANDARD_REFRACTION_K};
 use sightline_core::sensors::decode::{self, StreamKind};
-use sightline_core::sensors::log::LogError;
 use sightline_core::sensors::record;
 use sightline_core::sensors::serial::{DeviceConfig, DeviceKind, DeviceStatus};
 use sightline_core::sensors::simulate::{self, Rig, RigParams, Scenario};
@@ -138,16 +137,10 @@ pub struct DecodeArgs {
 }
 
 pub fn decode(args: &DecodeArgs) -> Result<()> {
-    let mut out = std::io::BufWriter::new(std::io::stdout().lock());
-    // `sightline decode … | head` closes the pipe: not an error.
-    let broken_pipe = |e: &std::io::Error| e.kind() == std::io::ErrorKind::BrokenPipe;
-    let (records, errors) = match decode::decode_file(&args.file, args.stream, &mut out) {
-        Err(LogError::Io { source, .. }) if broken_pipe(&source) => return Ok(()),
-        counts => counts?,
-    };
-    match std::io::Write::flush(&mut out) {
-        Err(e) if !broken_pipe(&e) => return Err(e.into()),
-        _ => eprintln!("{}: {records} records, {errors} not decoded", args.file.display()),
+    if let Some((records, errors)) =
+        decode::decode_file(&args.file, args.stream, std::io::stdout().lock())?
+    {
+        eprintln!("{}: {records} records, {errors} not decoded", args.file.display());
     }
     Ok(())
 }

@@ -13,6 +13,14 @@ use sightline_core::params::Choice;
 use sightline_core::profile::Profile;
 use sightline_core::sensors::log::LogError;
 
+/// A library struct from the flags that name its fields alike — `Type { field:
+/// args.field.clone(), … }` — and the rest given after the `;`.
+macro_rules! from_flags {
+    ($args:expr => $ty:ident { $($same:ident),* ; $($rest:tt)* }) => {
+        $ty { $($same: $args.$same.clone(),)* $($rest)* }
+    };
+}
+
 mod capture;
 mod logs;
 mod view;
@@ -26,8 +34,7 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// The viewer (what `sightline` alone runs): labels over the world, stable as the head
-    /// moves, with the panel (Tab), the modes (1, 2, 3) and live calibration.
+    /// The viewer (what `sightline` alone runs): labels over the world, held as the head moves.
     View(Box<view::ViewArgs>),
     /// Render one frame headless: a PNG and, if asked, the labels as JSON.
     Render(Box<capture::RenderArgs>),
@@ -37,8 +44,7 @@ enum Command {
     Record(capture::RecordArgs),
     /// A simulated rig at a site to a session log with truth.
     Simulate(capture::SimulateArgs),
-    /// A calibration profile from a log's still periods, turntable steps, sightings and
-    /// motion, with a readable report.
+    /// A calibration profile from a log's still periods, turntable steps, sightings, motion.
     Calibrate(logs::CalibrateArgs),
     /// Registration error per mode and filter against the log's truth, with plots.
     Eval(logs::EvalArgs),
@@ -110,14 +116,10 @@ impl clap::builder::TypedValueParser for Within {
         value: &std::ffi::OsStr,
     ) -> Result<f64, clap::Error> {
         let text = value.to_string_lossy();
-        match text.parse::<f64>() {
-            Ok(v) if v.is_finite() && (self.0..=self.1).contains(&v) => Ok(v),
-            _ => {
-                let flag = arg.and_then(clap::Arg::get_long).unwrap_or("value");
-                let why = format!("--{flag} {text}: must lie in [{}, {}]\n", self.0, self.1);
-                Err(clap::Error::raw(clap::error::ErrorKind::ValueValidation, why))
-            }
-        }
+        let v = text.parse::<f64>().ok().filter(|v| v.is_finite() && (self.0..=self.1).contains(v));
+        let flag = arg.and_then(clap::Arg::get_long).unwrap_or("value");
+        let why = format!("--{flag} {text}: must lie in [{}, {}]\n", self.0, self.1);
+        v.ok_or_else(|| clap::Error::raw(clap::error::ErrorKind::ValueValidation, why))
     }
 }
 
@@ -129,33 +131,28 @@ fn site(path: Option<&Path>) -> Result<LandmarkSet> {
 /// What the terminal shows of long work: the first 20 bad lines, and a progress bar on
 /// stderr where stderr is a terminal (the core tells only of long work: logs past their
 /// first minute, simulations of more than a minute).
-struct Terminal {
-    shown: u32,
-    bar: Option<indicatif::ProgressBar>,
-    template: &'static str,
-}
+struct Terminal(u32, Option<indicatif::ProgressBar>, &'static str);
 
 impl Terminal {
     /// Over bytes of a log.
     fn log() -> Self {
-        let template =
-            "{wide_bar} {binary_bytes}/{binary_total_bytes} {binary_bytes_per_sec}, {eta}";
-        Self { shown: 0, bar: None, template }
+        Self(
+            0,
+            None,
+            "{wide_bar} {binary_bytes}/{binary_total_bytes} {binary_bytes_per_sec}, {eta}",
+        )
     }
 
     /// Over seconds simulated.
     fn simulation() -> Self {
-        Self {
-            template: "{wide_bar} {pos}/{len} s simulated, {per_sec}, {eta} left",
-            ..Self::log()
-        }
+        Self(0, None, "{wide_bar} {pos}/{len} s simulated, {per_sec}, {eta} left")
     }
 }
 
 impl sightline_core::progress::Watch for Terminal {
     fn bad_line(&mut self, e: &LogError) {
-        self.shown += 1;
-        match self.shown {
+        self.0 += 1;
+        match self.0 {
             ..=20 => eprintln!("{e}"),
             21 => eprintln!("(further bad lines counted, not shown)"),
             _ => {}
@@ -166,11 +163,11 @@ impl sightline_core::progress::Watch for Terminal {
         if !std::io::stderr().is_terminal() {
             return;
         }
-        let style = indicatif::ProgressStyle::with_template(self.template);
-        let bar = self.bar.get_or_insert_with(|| {
-            indicatif::ProgressBar::new(total as u64)
-                .with_style(style.unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()))
-        });
+        let style = indicatif::ProgressStyle::with_template(self.2)
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar());
+        let bar = self
+            .1
+            .get_or_insert_with(|| indicatif::ProgressBar::new(total as u64).with_style(style));
         bar.set_length(total as u64);
         bar.set_position(done as u64);
         if done >= total {

@@ -18,7 +18,8 @@ use crate::{TrackArgs, Within, choice, parse_size};
 pub struct ViewArgs {
     #[arg(long, help = "Landmark file (GeoJSON); default: the bundled HRL Bldg. 254 site")]
     landmarks: Option<PathBuf>,
-    #[arg(long, conflicts_with_all = ["gps", "compass", "imu"], help = "A log in real time")]
+    /// Replay a session log in real time (pause, seek and speed in the panel).
+    #[arg(long, conflicts_with_all = ["gps", "compass", "imu"])]
     log: Option<PathBuf>,
     /// Serial devices (any of them; without `--log` or devices: the simulated rig).
     #[command(flatten)]
@@ -89,31 +90,16 @@ pub fn view(args: &ViewArgs) -> Result<()> {
         },
     };
     let profile = args.track.profile()?.zip(args.track.calibration.clone());
-    let window = WindowOptions {
-        size: args.size,
-        fullscreen: args.fullscreen,
-        monitor: args.monitor,
-        pace: args.pace,
-        rate_hz: args.frame_rate,
-        max_frames: args.max_frames,
-        stats_out: args.stats_out.clone(),
-        screenshot_dir: args.screenshot_dir.clone(),
-    };
-    run(ViewRequest {
-        site: crate::site(args.landmarks.as_deref())?,
-        source,
-        tracker: args.track.tracker(sightline_core::profile::Profile::default()),
-        profile,
-        calibrate_rig: !args.uncalibrated,
-        mode: args.track.mode,
-        display: args.display,
-        hfov_deg: args.hfov_deg,
-        display_latency_ms: args.display_latency_ms,
-        models: args.models.clone(),
-        model_scale: args.model_scale,
-        camera: args.camera_dir.clone().map(|dir| (dir, args.camera_fps)),
-        window,
-        headless: args.headless.clone(),
-    })?;
+    let window = from_flags!(args => WindowOptions {
+        size, fullscreen, monitor, pace, max_frames, stats_out, screenshot_dir; rate_hz: args.frame_rate
+    });
+    let (site, mode) = (crate::site(args.landmarks.as_deref())?, args.track.mode);
+    let tracker = args.track.tracker(sightline_core::profile::Profile::default());
+    let camera = args.camera_dir.clone().map(|dir| (dir, args.camera_fps));
+    run(
+        from_flags!(args => ViewRequest { display, hfov_deg, display_latency_ms, models, model_scale, headless;
+            site, source, tracker, profile, calibrate_rig: !args.uncalibrated, mode, camera, window
+        }),
+    )?;
     Ok(())
 }

@@ -143,14 +143,41 @@ pub fn decode_record(record: &Record<'_>) -> Value {
     result_json(record.line, record.stream, fields)
 }
 
-/// Decode a whole file to JSON lines on `out`. `stream` None: a session log if the file
-/// starts with the log's magic line, else raw lines (NMEA, with TCM2 words recognised).
-/// Returns (records, errors).
+/// Why `decode` stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum DecodeError {
+    /// The file could not be read.
+    #[error(transparent)]
+    Log(#[from] LogError),
+    /// The output could not be written.
+    #[error("writing the records: {0}")]
+    Output(#[source] std::io::Error),
+}
+
+/// Decode a whole file to JSON lines on `out` (buffered here). `stream` None: a session
+/// log if the file starts with the log's magic line, else raw lines (NMEA, with TCM2
+/// words recognised). Returns (records, errors), or `None` where whoever reads `out`
+/// closed it first (`| head`), which is not an error.
 pub fn decode_file(
     path: &std::path::Path,
     stream: Option<StreamKind>,
+    out: impl Write,
+) -> Result<Option<(u64, u64)>, DecodeError> {
+    let mut out = std::io::BufWriter::new(out);
+    let done = decode_into(path, stream, &mut out)
+        .and_then(|counts| out.flush().map(|()| counts).map_err(DecodeError::Output));
+    match done {
+        Ok(counts) => Ok(Some(counts)),
+        Err(DecodeError::Output(e)) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(None),
+        Err(e) => Err(e),
+    }
+}
+
+fn decode_into(
+    path: &std::path::Path,
+    stream: Option<StreamKind>,
     out: &mut dyn Write,
-) -> Result<(u64, u64), LogError> {
+) -> Result<(u64, u64), DecodeError> {
     let io = |source| LogError::Io { path: path.display().to_string(), source };
     let is_log = match stream {
         Some(StreamKind::Log) => true,
@@ -158,17 +185,17 @@ pub fn decode_file(
         None => match LogReader::open(path) {
             Ok(_) => true,
             Err(LogError::NotALog { .. }) => false,
-            Err(e) => return Err(e),
+            Err(e) => return Err(e.into()),
         },
     };
     let (mut records, mut errors) = (0, 0);
-    let mut emit = |v: Value, out: &mut dyn Write| -> Result<(), LogError> {
+    let mut emit = |v: Value, out: &mut dyn Write| -> Result<(), DecodeError> {
         records += 1;
         if v["ok"] == false {
             errors += 1;
         }
-        serde_json::to_writer(&mut *out, &v).map_err(|e| io(e.into()))?;
-        out.write_all(b"\n").map_err(io)
+        serde_json::to_writer(&mut *out, &v).map_err(|e| DecodeError::Output(e.into()))?;
+        out.write_all(b"\n").map_err(DecodeError::Output)
     };
     if is_log {
         let mut log = LogReader::open(path)?;
@@ -176,7 +203,7 @@ pub fn decode_file(
             let v = match r {
                 Ok(record) => decode_record(&record),
                 Err(LogError::Line { line, reason, .. }) => result_json(line, "log", Err(reason)),
-                Err(e) => return Err(e),
+                Err(e) => return Err(e.into()),
             };
             emit(v, out)?;
         }
