@@ -6,7 +6,7 @@ use std::sync::Arc;
 use anyhow::{Context as _, Result, bail};
 use sightline_core::attitude::EulerZyx;
 use sightline_core::camera::{Camera, View};
-use sightline_core::geo::{Geodetic, STANDARD_REFRACTION_K};
+use sightline_core::geo::STANDARD_REFRACTION_K;
 use sightline_core::sensors::decode::{self, StreamKind};
 use sightline_core::sensors::record;
 use sightline_core::sensors::serial::{DeviceConfig, DeviceKind, DeviceStatus};
@@ -15,7 +15,7 @@ use sightline_render::headless::{RendererKind, Still};
 use sightline_render::overlay::OverlayStyle;
 use sightline_render::scene::BackgroundKind;
 
-use crate::{Terminal, Within, choice, parse_size};
+use crate::{Terminal, choice, parse_size, within};
 
 /// Serial devices, as `record` and `view` take them: `PORT` or `PORT@BAUD`.
 #[derive(clap::Args, Clone, Debug, Default)]
@@ -40,15 +40,11 @@ pub struct DeviceArgs {
 impl DeviceArgs {
     /// The devices given (none: an empty list), at the old `--gps-baud` (…) where given.
     pub fn devices(&self) -> Vec<DeviceConfig> {
-        let given = [
-            (&self.gps, self.gps_baud),
-            (&self.compass, self.compass_baud),
-            (&self.imu, self.imu_baud),
-        ];
-        let with = |(d, baud): (&Option<DeviceConfig>, Option<u32>)| {
+        let at = |d: &Option<DeviceConfig>, baud: Option<u32>| {
             d.clone().map(|d| DeviceConfig { baud: baud.unwrap_or(d.baud), ..d })
         };
-        given.into_iter().filter_map(with).collect()
+        let (gps, compass) = (at(&self.gps, self.gps_baud), at(&self.compass, self.compass_baud));
+        [gps, compass, at(&self.imu, self.imu_baud)].into_iter().flatten().collect()
     }
 }
 
@@ -59,7 +55,7 @@ pub struct RecordArgs {
     #[arg(long, help = "The session log to write (`.gz` for gzip)")]
     out: PathBuf,
     /// Stop after this many seconds (default: when stdin closes).
-    #[arg(long, alias = "duration", value_parser = Within(1e-3, f64::MAX))]
+    #[arg(long, alias = "duration", value_parser = within(1e-3, f64::MAX))]
     duration_s: Option<f64>,
 }
 
@@ -68,16 +64,17 @@ pub fn record(args: &RecordArgs) -> Result<()> {
     if devices.is_empty() {
         bail!("give at least one of --gps, --compass, --imu");
     }
-    let duration_s = args.duration_s;
     // Without a duration, recording ends when stdin closes.
-    let stop =
-        if duration_s.is_some() { Arc::default() } else { record::stop_when_stdin_closes()? };
+    let stop = match args.duration_s {
+        Some(_) => Arc::default(),
+        None => record::stop_when_stdin_closes()?,
+    };
     let print = |all: &[(DeviceConfig, DeviceStatus)], now| {
         for (d, s) in all {
             eprintln!("{}", s.line(d, now));
         }
     };
-    let summary = record::record(&devices, &args.out, duration_s, &stop, print)?;
+    let summary = record::record(&devices, &args.out, args.duration_s, &stop, print)?;
     print(&summary.devices, summary.duration_s);
     eprintln!("{}: {summary}", args.out.display());
     Ok(())
@@ -92,7 +89,7 @@ pub struct SimulateArgs {
     #[arg(long, default_value_t = 1, help = "Random seed: the same seed gives the same log")]
     seed: u64,
     /// Length, s (default: the scenario's own; `long` is 5 hours).
-    #[arg(long, alias = "duration", value_parser = Within(1e-3, f64::MAX))]
+    #[arg(long, alias = "duration", value_parser = within(1e-3, f64::MAX))]
     duration_s: Option<f64>,
     #[arg(long = "param", value_name = "NAME=VALUE", help = "A rig parameter (see --list-params)")]
     params: Vec<String>,
@@ -112,10 +109,10 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&params)?);
         return Ok(());
     }
-    let duration = args.duration_s;
+    let (scenario, seed, duration) = (args.scenario, args.seed, args.duration_s);
     let (site, out) =
         (crate::site(args.landmarks.as_deref())?, args.out.as_deref().context("--out")?);
-    let (scenario, seed, watch) = (args.scenario, args.seed, &mut Terminal::simulation());
+    let watch = &mut Terminal::new(Terminal::SIMULATION);
     let summary = simulate::simulate(scenario, &site, &params, seed, duration, out, watch)?;
     if let Some(path) = &args.ideal_profile {
         // The same seed builds the same rig.
@@ -137,9 +134,8 @@ pub struct DecodeArgs {
 }
 
 pub fn decode(args: &DecodeArgs) -> Result<()> {
-    if let Some((records, errors)) =
-        decode::decode_file(&args.file, args.stream, std::io::stdout().lock())?
-    {
+    let out = std::io::stdout().lock();
+    if let Some((records, errors)) = decode::decode_file(&args.file, args.stream, out)? {
         eprintln!("{}: {records} records, {errors} not decoded", args.file.display());
     }
     Ok(())
@@ -152,25 +148,25 @@ pub struct RenderArgs {
     #[arg(long, help = "A gazetteer CSV (`lat,lon,name,...`, optionally .gz) to label as well")]
     gazetteer: Option<PathBuf>,
     /// Eye latitude, degrees (default: the file's standpoint).
-    #[arg(long, allow_hyphen_values = true, value_parser = Within(-90.0, 90.0))]
+    #[arg(long, allow_hyphen_values = true, value_parser = within(-90.0, 90.0))]
     lat: Option<f64>,
-    /// Eye longitude, degrees.
-    #[arg(long, allow_hyphen_values = true, value_parser = Within(-180.0, 180.0))]
+    #[arg(long, allow_hyphen_values = true, value_parser = within(-180.0, 180.0))]
+    #[arg(help = "Eye longitude, degrees")]
     lon: Option<f64>,
     /// Eye height, metres above sea level: from the Dead Sea shore to an aircraft's.
-    #[arg(long, allow_hyphen_values = true, value_parser = Within(-1000.0, 50_000.0))]
+    #[arg(long, allow_hyphen_values = true, value_parser = within(-1000.0, 50_000.0))]
     height: Option<f64>,
     /// Yaw of ned_from_sensor (true heading of the line of sight), degrees.
-    #[arg(long, allow_hyphen_values = true, default_value_t = 0.0, value_parser = Within(-1e6, 1e6))]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 0.0, value_parser = within(-1e6, 1e6))]
     heading: f64,
     /// Pitch (ZYX Euler), degrees, nose up positive.
-    #[arg(long, allow_hyphen_values = true, default_value_t = 0.0, value_parser = Within(-1e6, 1e6))]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 0.0, value_parser = within(-1e6, 1e6))]
     pitch: f64,
     /// Roll (ZYX Euler), degrees, right side down positive.
-    #[arg(long, allow_hyphen_values = true, default_value_t = 0.0, value_parser = Within(-1e6, 1e6))]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 0.0, value_parser = within(-1e6, 1e6))]
     roll: f64,
     /// Horizontal field of view, degrees.
-    #[arg(long, default_value_t = 40.0, value_parser = Within(1.0, 170.0))]
+    #[arg(long, default_value_t = 40.0, value_parser = within(1.0, 170.0))]
     hfov_deg: f64,
     #[arg(long, default_value = "1280x720", value_parser = parse_size, help = "Image size, WxH")]
     size: (u32, u32),
@@ -185,10 +181,10 @@ pub struct RenderArgs {
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u16).range(1..=1000))]
     max_labels: u16,
     /// Farthest landmark to label, metres.
-    #[arg(long, default_value_t = 100_000.0, value_parser = Within(1e-3, f64::MAX))]
+    #[arg(long, default_value_t = 100_000.0, value_parser = within(1e-3, f64::MAX))]
     max_range_m: f64,
     /// Refraction coefficient (0.13 standard; 1 would bend light with the earth's curve).
-    #[arg(long, default_value_t = STANDARD_REFRACTION_K, value_parser = Within(0.0, 0.999))]
+    #[arg(long, default_value_t = STANDARD_REFRACTION_K, value_parser = within(0.0, 0.999))]
     refraction_k: f64,
     /// Which renderer: gpu (wgpu; Mesa's software rasterizer without a GPU) or cpu.
     #[arg(long, value_parser = choice::<RendererKind>(), default_value_t = RendererKind::Gpu)]
@@ -199,39 +195,19 @@ pub struct RenderArgs {
 
 pub fn render(args: &RenderArgs) -> Result<()> {
     let mut set = crate::site(args.landmarks.as_deref())?;
-    let skipped =
-        args.gazetteer.as_deref().map(|gz| set.add_gazetteer(gz)).transpose()?.unwrap_or_default();
-    skipped.iter().take(10).for_each(|row| eprintln!("sightline: skipped {row}"));
-    if skipped.len() > 10 {
-        eprintln!("sightline: ... and {} more rows skipped", skipped.len() - 10);
+    if let Some(gazetteer) = &args.gazetteer {
+        set.add_gazetteer(gazetteer)?.to_string().lines().for_each(|l| eprintln!("sightline: {l}"));
     }
-    let at = set.default_standpoint().map(|s| s.position);
-    let no_standpoint = || {
-        anyhow::anyhow!("{}: no standpoint in the file: give --lat, --lon and --height", set.source)
-    };
-    let lat = args.lat.or(at.map(|s| s.lat_deg())).ok_or_else(no_standpoint)?;
-    let lon = args.lon.or(at.map(|s| s.lon_deg())).ok_or_else(no_standpoint)?;
-    let height = args.height.or(at.map(|s| s.height_m)).ok_or_else(no_standpoint)?;
-    let camera = Camera {
-        width_px: args.size.0,
-        height_px: args.size.1,
-        hfov_rad: args.hfov_deg.to_radians(),
-    };
+    let eye = set.eye(args.lat, args.lon, args.height).with_context(|| {
+        format!("{}: no standpoint in the file: give --lat, --lon and --height", set.source)
+    })?;
+    let (width_px, height_px, hfov_rad) = (args.size.0, args.size.1, args.hfov_deg.to_radians());
     let pose = EulerZyx::from_degrees(args.heading, args.pitch, args.roll).to_quat();
-    let view = View::new(Geodetic::from_degrees(lat, lon, height), pose, camera);
-    let (max_range_m, refraction_k, hud) = (args.max_range_m, args.refraction_k, !args.no_hud);
-    let mut style = OverlayStyle {
-        background: args.background,
-        max_range_m,
-        refraction_k,
-        hud,
-        ..Default::default()
-    };
+    let view = View::new(eye, pose, Camera { width_px, height_px, hfov_rad });
+    let mut style = from_flags!(args => OverlayStyle { background, max_range_m, refraction_k;
+        hud: !args.no_hud, ..Default::default() });
     style.layout.max_labels = usize::from(args.max_labels);
-    let (png, labels) = (&args.out, args.labels_out.as_deref());
-    eprintln!(
-        "{}",
-        Still { set: &set, view, style, renderer: args.renderer, png, labels }.write()?
-    );
+    let (png, labels, renderer) = (&args.out, args.labels_out.as_deref(), args.renderer);
+    eprintln!("{}", Still { set: &set, view, style, renderer, png, labels }.write()?);
     Ok(())
 }

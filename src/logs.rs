@@ -7,12 +7,12 @@ use sightline_core::calib::{self, calibrate_log};
 use sightline_core::camera::Camera;
 use sightline_core::eval::{self, EvalReport, EvalSetup, FrameModel};
 use sightline_core::fusion::replay::{self, ReplayOptions, ReplayReport};
-use sightline_core::fusion::{DeclinationSource, TrackerConfig, robust::RobustParams};
-use sightline_core::profile::{Declination, Profile};
+use sightline_core::fusion::{TrackerConfig, robust::RobustParams};
+use sightline_core::profile::Profile;
 use sightline_viewer::display::{DisplayConfig, DisplayKind};
 use sightline_viewer::frames::{LogFrames, write_log_frames};
 
-use crate::{Terminal, TrackArgs, Within, choice, parse_size};
+use crate::{Terminal, TrackArgs, choice, parse_size, within};
 
 #[derive(clap::Args)]
 pub struct ReplayArgs {
@@ -23,17 +23,17 @@ pub struct ReplayArgs {
     #[arg(long = "robust", value_name = "NAME=VALUE", help = "A robust-filter parameter")]
     robust: Vec<String>,
     /// Override the compass latency, ms (0: no latency compensation).
-    #[arg(long, value_parser = Within(0.0, 999.0))]
+    #[arg(long, value_parser = within(0.0, 999.0))]
     compass_latency_ms: Option<f64>,
     /// Override the declination, degrees east (default: the profile's, else WMM at the
     /// first GPS fix, else 0).
-    #[arg(long, allow_negative_numbers = true, value_parser = Within(-180.0, 180.0))]
+    #[arg(long, allow_negative_numbers = true, value_parser = within(-180.0, 180.0))]
     declination_deg: Option<f64>,
     /// Rows at display frames of this rate, Hz, instead of at every gyro sample.
-    #[arg(long, value_parser = Within(1e-3, 1e4))]
+    #[arg(long, value_parser = within(1e-3, 1e4))]
     frame_rate: Option<f64>,
     /// With --frame-rate: from rendering to display, ms (default: one frame).
-    #[arg(long, requires = "frame_rate", value_parser = Within(0.0, 9_999.0))]
+    #[arg(long, requires = "frame_rate", value_parser = within(0.0, 9_999.0))]
     display_latency_ms: Option<f64>,
     #[arg(long, help = "The CSV to write (`-`: standard output); none: only the summary")]
     out: Option<PathBuf>,
@@ -50,7 +50,7 @@ pub struct ReplayArgs {
     #[arg(long, default_value = "1280x720", value_parser = parse_size, help = "Image size, WxH")]
     size: (u32, u32),
     /// With --headless: start this far into the log, s.
-    #[arg(long, default_value_t = 0.0, value_parser = Within(0.0, f64::MAX))]
+    #[arg(long, default_value_t = 0.0, value_parser = within(0.0, f64::MAX))]
     start_s: f64,
     #[arg(long, default_value_t = 600, help = "With --headless: at most this many frames")]
     max_frames: u64,
@@ -63,8 +63,7 @@ fn tracker(args: &ReplayArgs) -> Result<TrackerConfig> {
         config.profile.latency.compass_ms = ms;
     }
     if let Some(deg) = args.declination_deg {
-        config.profile.declination = Some(Declination { deg });
-        config.declination = DeclinationSource::Fixed(deg.to_radians());
+        config = config.with_declination_deg(deg);
     }
     config.robust = RobustParams::default().with_overrides(&args.robust).context("--robust")?;
     Ok(config)
@@ -76,24 +75,11 @@ pub fn replay(args: &ReplayArgs) -> Result<()> {
     let latency_ms = args.display_latency_ms.unwrap_or(rate.map_or(0.0, |r| 1000.0 / r));
     if let Some(dir) = &args.headless {
         let (site, display) =
-            (&crate::site(args.landmarks.as_deref())?, &DisplayConfig::new(args.display));
-        let ((width_px, height_px), max_frames, start_s) =
-            (args.size, args.max_frames, args.start_s);
-        let (tracker, rate_hz) = (config, rate.unwrap_or(60.0));
-        let job = LogFrames {
-            log,
-            dir,
-            tracker,
-            mode,
-            site,
-            display,
-            width_px,
-            height_px,
-            rate_hz,
-            start_s,
-            max_frames,
-        };
-        eprintln!("{}", write_log_frames(&job, &mut Terminal::log())?);
+            (crate::site(args.landmarks.as_deref())?, DisplayConfig::new(args.display));
+        let job = from_flags!(args => LogFrames { start_s, max_frames; log, dir, tracker: config, mode,
+            site: &site, display: &display, width_px: args.size.0, height_px: args.size.1,
+            rate_hz: rate.unwrap_or(60.0) });
+        eprintln!("{}", write_log_frames(&job, &mut Terminal::new(Terminal::LOG))?);
         return Ok(());
     }
     let started = std::time::Instant::now();
@@ -101,7 +87,8 @@ pub fn replay(args: &ReplayArgs) -> Result<()> {
         .with_context(|| format!("--out {:?}", args.out))?;
     let options = ReplayOptions { frame_rate_hz: rate, display_latency_s: latency_ms / 1000.0 };
     let out = out.as_mut().map(|w| w as &mut dyn std::io::Write);
-    let summary = replay::replay(log, config.clone(), mode, &options, out, &mut Terminal::log())?;
+    let watch = &mut Terminal::new(Terminal::LOG);
+    let summary = replay::replay(log, config.clone(), mode, &options, out, watch)?;
     let report = ReplayReport::new(log, &config, mode, &summary, started.elapsed().as_secs_f64());
     if args.json {
         println!("{}", serde_json::to_string(&report)?);
@@ -119,16 +106,16 @@ pub struct EvalArgs {
     #[arg(long, help = "The landmarks (default: the bundled HRL Bldg. 254 site)")]
     landmarks: Option<PathBuf>,
     /// Display frames per second.
-    #[arg(long, default_value_t = 60.0, value_parser = Within(1e-3, 1000.0))]
+    #[arg(long, default_value_t = 60.0, value_parser = within(1e-3, 1000.0))]
     frame_rate: f64,
     /// From rendering to display, ms (default: one frame).
-    #[arg(long, value_parser = Within(0.0, 9_999.0))]
+    #[arg(long, value_parser = within(0.0, 9_999.0))]
     display_latency_ms: Option<f64>,
     /// The display's horizontal field of view, degrees (which landmarks are in view).
-    #[arg(long, default_value_t = 40.0, value_parser = Within(1.0, 179.0))]
+    #[arg(long, default_value_t = 40.0, value_parser = within(1.0, 179.0))]
     hfov_deg: f64,
     /// Not scored (but plotted): the first this many seconds of estimates, s.
-    #[arg(long, default_value_t = 2.0, value_parser = Within(0.0, f64::MAX))]
+    #[arg(long, default_value_t = 2.0, value_parser = within(0.0, f64::MAX))]
     warmup_s: f64,
     #[arg(long, help = "Print the results as JSON (schema in docs/contracts.md)")]
     json: bool,
@@ -144,15 +131,14 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
     let model = FrameModel { rate_hz, display_latency_s, camera, warmup_s };
     let profile = args.calibration.as_deref().map(Profile::load).transpose()?.unwrap_or_default();
     let (config, runs) = (TrackerConfig { profile, ..TrackerConfig::default() }, eval::runs());
-    let (site_ref, collect_calibration) = (Some(&site), args.plots.is_some());
     let setup = EvalSetup {
         runs: &runs,
         config: &config,
-        site: site_ref,
+        site: Some(&site),
         model: &model,
-        collect_calibration,
+        collect_calibration: args.plots.is_some(),
     };
-    let evaluation = eval::evaluate(&args.log, &setup, &mut Terminal::log())?;
+    let evaluation = eval::evaluate(&args.log, &setup, &mut Terminal::new(Terminal::LOG))?;
     let report = EvalReport::new(&args.log, &model, &evaluation);
     if args.json {
         println!("{}", serde_json::to_string(&report)?);
@@ -178,10 +164,10 @@ pub struct CalibrateArgs {
     out: PathBuf,
     /// Gyro scale per axis, a datasheet value: X,Y,Z (default 1,1,1).
     #[arg(long, value_delimiter = ',', num_args = 3, allow_negative_numbers = true)]
-    #[arg(value_parser = Within(1e-6, 1e6))]
+    #[arg(value_parser = within(1e-6, 1e6))]
     gyro_scale: Option<Vec<f64>>,
     /// Use this declination instead of WMM's, degrees east.
-    #[arg(long, allow_negative_numbers = true, value_parser = Within(-180.0, 180.0))]
+    #[arg(long, allow_negative_numbers = true, value_parser = within(-180.0, 180.0))]
     declination_deg: Option<f64>,
     #[arg(long, help = "The latency curve as CSV (default: `<out>.latency.csv`)")]
     curve_csv: Option<PathBuf>,
@@ -198,7 +184,14 @@ pub fn calibrate(args: &CalibrateArgs) -> Result<()> {
         options.gyro_scale = xyz;
     }
     let curves = (args.curve_csv.as_deref(), args.curve_png.as_deref());
-    let done = calibrate_log(&args.log, &site, &options, &args.out, curves, &mut Terminal::log())?;
+    let done = calibrate_log(
+        &args.log,
+        &site,
+        &options,
+        &args.out,
+        curves,
+        &mut Terminal::new(Terminal::LOG),
+    )?;
     // A closed pipe (`| head`) ends the report quietly.
     let _ = std::io::Write::write_all(&mut std::io::stdout().lock(), done.to_string().as_bytes());
     Ok(())

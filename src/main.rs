@@ -65,10 +65,10 @@ struct TrackArgs {
     #[arg(long, value_parser = choice::<FilterKind>(), default_value_t = FilterKind::Robust)]
     filter: FilterKind,
     /// The paper filter's compass gain g_c.
-    #[arg(long, default_value_t = PaperGains::default().compass, value_parser = Within(0.0, 1.0))]
+    #[arg(long, default_value_t = PaperGains::default().compass, value_parser = within(0.0, 1.0))]
     gain_compass: f64,
     /// The paper filter's gyro gain g_g.
-    #[arg(long, default_value_t = PaperGains::default().gyro, value_parser = Within(0.0, 1.0))]
+    #[arg(long, default_value_t = PaperGains::default().gyro, value_parser = within(0.0, 1.0))]
     gain_gyro: f64,
 }
 
@@ -101,26 +101,14 @@ fn parse_size(s: &str) -> Result<(u32, u32), String> {
     parse(w).zip(parse(h)).ok_or_else(bad)
 }
 
-/// A number option that must lie in `lo..=hi`, checked as it is parsed; the error names
-/// the option and the value.
-#[derive(Clone, Copy)]
-struct Within(f64, f64);
-
-impl clap::builder::TypedValueParser for Within {
-    type Value = f64;
-
-    fn parse_ref(
-        &self,
-        _: &clap::Command,
-        arg: Option<&clap::Arg>,
-        value: &std::ffi::OsStr,
-    ) -> Result<f64, clap::Error> {
-        let text = value.to_string_lossy();
-        let v = text.parse::<f64>().ok().filter(|v| v.is_finite() && (self.0..=self.1).contains(v));
-        let flag = arg.and_then(clap::Arg::get_long).unwrap_or("value");
-        let why = format!("--{flag} {text}: must lie in [{}, {}]\n", self.0, self.1);
-        v.ok_or_else(|| clap::Error::raw(clap::error::ErrorKind::ValueValidation, why))
-    }
+/// A number that must lie in `lo..=hi`, checked as clap parses it (clap's error names
+/// the option and the value).
+fn within(lo: f64, hi: f64) -> impl clap::builder::TypedValueParser<Value = f64> {
+    use clap::builder::TypedValueParser as _;
+    clap::builder::StringValueParser::new().try_map(move |s| {
+        let v = s.parse::<f64>().ok().filter(|v| v.is_finite() && (lo..=hi).contains(v));
+        v.ok_or_else(|| format!("must lie in [{lo}, {hi}]"))
+    })
 }
 
 /// The landmarks of `--landmarks`, or the bundled HRL Bldg. 254 site.
@@ -134,18 +122,14 @@ fn site(path: Option<&Path>) -> Result<LandmarkSet> {
 struct Terminal(u32, Option<indicatif::ProgressBar>, &'static str);
 
 impl Terminal {
-    /// Over bytes of a log.
-    fn log() -> Self {
-        Self(
-            0,
-            None,
-            "{wide_bar} {binary_bytes}/{binary_total_bytes} {binary_bytes_per_sec}, {eta}",
-        )
-    }
+    /// The bar over bytes of a log.
+    const LOG: &str =
+        "{wide_bar} {binary_bytes}/{binary_total_bytes} {binary_bytes_per_sec}, {eta}";
+    /// The bar over seconds simulated.
+    const SIMULATION: &str = "{wide_bar} {pos}/{len} s simulated, {per_sec}, {eta} left";
 
-    /// Over seconds simulated.
-    fn simulation() -> Self {
-        Self(0, None, "{wide_bar} {pos}/{len} s simulated, {per_sec}, {eta} left")
+    fn new(template: &'static str) -> Self {
+        Self(0, None, template)
     }
 }
 
@@ -160,18 +144,16 @@ impl sightline_core::progress::Watch for Terminal {
     }
 
     fn progress(&mut self, done: f64, total: f64) {
-        if !std::io::stderr().is_terminal() {
-            return;
-        }
-        let style = indicatif::ProgressStyle::with_template(self.2)
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar());
-        let bar = self
-            .1
-            .get_or_insert_with(|| indicatif::ProgressBar::new(total as u64).with_style(style));
-        bar.set_length(total as u64);
-        bar.set_position(done as u64);
-        if done >= total {
-            bar.finish_and_clear();
+        if std::io::stderr().is_terminal() {
+            let style = indicatif::ProgressStyle::with_template(self.2);
+            let style = style.unwrap_or_else(|_| indicatif::ProgressStyle::default_bar());
+            let bar =
+                self.1.get_or_insert_with(|| indicatif::ProgressBar::new(0).with_style(style));
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+            if done >= total {
+                bar.finish_and_clear();
+            }
         }
     }
 }

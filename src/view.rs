@@ -11,7 +11,7 @@ use sightline_viewer::session::{ViewRequest, view as run};
 use sightline_viewer::window::WindowOptions;
 
 use crate::capture::DeviceArgs;
-use crate::{TrackArgs, Within, choice, parse_size};
+use crate::{TrackArgs, choice, parse_size, within};
 
 /// The viewer's arguments.
 #[derive(clap::Args, Clone, Debug)]
@@ -29,7 +29,7 @@ pub struct ViewArgs {
     #[arg(long, default_value_t = 1, help = "The simulated rig's seed (its hardware and motion)")]
     seed: u64,
     /// The simulated rig's run, s (default: an hour).
-    #[arg(long, alias = "duration", value_parser = Within(1e-3, f64::MAX))]
+    #[arg(long, alias = "duration", value_parser = within(1e-3, f64::MAX))]
     duration_s: Option<f64>,
     #[arg(long = "param", alias = "rig", value_name = "NAME=VALUE", help = "A rig parameter")]
     params: Vec<String>,
@@ -40,7 +40,7 @@ pub struct ViewArgs {
     #[arg(long, value_parser = choice::<DisplayKind>(), default_value_t = DisplayKind::Monitor)]
     display: DisplayKind,
     /// Horizontal field of view, degrees (default: the display's).
-    #[arg(long, value_parser = Within(1.0, 170.0))]
+    #[arg(long, value_parser = within(1.0, 170.0))]
     hfov_deg: Option<f64>,
     #[arg(long, default_value = "1280x720", value_parser = parse_size, help = "Window size, WxH")]
     size: (u32, u32),
@@ -51,10 +51,10 @@ pub struct ViewArgs {
     #[arg(long, value_parser = choice::<PaceMode>(), default_value_t = PaceMode::Auto)]
     pace: PaceMode,
     /// The display's frame rate, Hz (default: the monitor's).
-    #[arg(long, alias = "fps", value_parser = Within(1.0, 1000.0))]
+    #[arg(long, alias = "fps", value_parser = within(1.0, 1000.0))]
     frame_rate: Option<f64>,
     /// From a frame's render to its being seen, ms (default: one frame).
-    #[arg(long, value_parser = Within(0.0, 999.0))]
+    #[arg(long, value_parser = within(0.0, 999.0))]
     display_latency_ms: Option<f64>,
     #[arg(long, alias = "frames", help = "Leave after this many frames")]
     max_frames: Option<u64>,
@@ -67,7 +67,7 @@ pub struct ViewArgs {
     #[arg(long, help = "A folder of glTF models (`.glb`) to use instead of the bundled ones")]
     models: Option<PathBuf>,
     /// Scale the models (1: true size).
-    #[arg(long, default_value_t = 1.0, value_parser = Within(1e-6, 1e6))]
+    #[arg(long, default_value_t = 1.0, value_parser = within(1e-6, 1e6))]
     model_scale: f64,
     #[arg(long, help = "The handheld camera: a folder of PNGs, looped, behind the labels")]
     camera_dir: Option<PathBuf>,

@@ -130,8 +130,13 @@ fn bad_arguments_are_refused_with_a_reason() {
         .args(["render", "--hfov-deg", "200", "--renderer", "cpu", "--out", "/dev/null"])
         .output()
         .expect("runs");
-    assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--hfov-deg 200"));
+    // clap's usage error (exit status 2) names the option, the value and the range.
+    assert_eq!(out.status.code(), Some(2));
+    let said = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        said.contains("'200' for '--hfov-deg") && said.contains("must lie in [1, 170]"),
+        "{said}"
+    );
 }
 
 #[test]

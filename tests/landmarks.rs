@@ -207,3 +207,32 @@ fn a_bad_gazetteer_row_names_its_line_and_column() {
     assert!(e.to_string().ends_with("bad.csv:1: expected the header lat,lon,name,..."), "{e}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn the_eye_is_what_is_given_else_the_standpoint() {
+    let hrl = landmarks::bundled_site("hrl-254").expect("bundled").expect("loads");
+    let at = hrl.default_standpoint().expect("a standpoint").position;
+    assert_eq!(hrl.eye(None, None, None), Some(at));
+    let eye = hrl.eye(Some(10.0), None, Some(5.0)).expect("the rest from the standpoint");
+    assert_eq!((eye.lat_deg(), eye.lon_deg(), eye.height_m), (10.0, at.lon_deg(), 5.0));
+    let none = landmarks::LandmarkSet::default();
+    assert_eq!(none.eye(Some(1.0), Some(2.0), None), None, "no standpoint to take the height from");
+    assert!(none.eye(Some(1.0), Some(2.0), Some(3.0)).is_some());
+}
+
+#[test]
+fn a_gazetteer_import_reports_ten_skipped_rows_and_counts_the_rest() {
+    let dir = std::env::temp_dir().join(format!("sightline-gz-skip-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join("many-bad.csv");
+    let rows = (0..13).map(|i| format!("{i}.0,abc,P{i},,,XX")).collect::<Vec<_>>().join("\n");
+    std::fs::write(&path, format!("lat,lon,name,admin1,admin2,cc\n1.0,2.0,Good,,,XX\n{rows}\n"))
+        .expect("write");
+    let mut set = landmarks::LandmarkSet::default();
+    let skipped = set.add_gazetteer(&path).expect("the good row loads");
+    assert_eq!((set.landmarks.len(), skipped.0.len()), (1, 13));
+    let shown = skipped.to_string();
+    assert_eq!(shown.lines().filter(|l| l.starts_with("skipped ")).count(), 10, "{shown}");
+    assert!(shown.ends_with("... and 3 more rows skipped\n"), "{shown}");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -136,6 +136,16 @@ impl Default for TrackerConfig {
     }
 }
 
+impl TrackerConfig {
+    /// Use `deg` (east) as the declination, in place of the profile's and of WMM's.
+    #[must_use]
+    pub fn with_declination_deg(mut self, deg: f64) -> Self {
+        self.profile.declination = Some(crate::profile::Declination { deg });
+        self.declination = DeclinationSource::Fixed(deg.to_radians());
+        self
+    }
+}
+
 /// A compass/tilt observation as the engines take it: calibrated angles (true heading)
 /// and the moment they describe.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -135,6 +135,21 @@ impl LandmarkSet {
         self.standpoints.first()
     }
 
+    /// Where to stand: each coordinate given, else the default standpoint's; `None` where
+    /// one is missing and the set has no standpoint.
+    #[must_use]
+    pub fn eye(
+        &self,
+        lat_deg: Option<f64>,
+        lon_deg: Option<f64>,
+        height_m: Option<f64>,
+    ) -> Option<Geodetic> {
+        let at = self.default_standpoint().map(|s| s.position);
+        let lat = lat_deg.or(at.map(|s| s.lat_deg()))?;
+        let lon = lon_deg.or(at.map(|s| s.lon_deg()))?;
+        Some(Geodetic::from_degrees(lat, lon, height_m.or(at.map(|s| s.height_m))?))
+    }
+
     /// A landmark (or standpoint) by id.
     #[must_use]
     pub fn get(&self, id: &str) -> Option<&Landmark> {
@@ -205,12 +220,23 @@ pub fn load_or_default(path: Option<&std::path::Path>) -> Result<LandmarkSet, La
 
 impl LandmarkSet {
     /// Add the places of a gazetteer CSV; the rows left out, each with its reason.
-    pub fn add_gazetteer(
-        &mut self,
-        path: &std::path::Path,
-    ) -> Result<Vec<SkippedRow>, GazetteerError> {
+    pub fn add_gazetteer(&mut self, path: &std::path::Path) -> Result<Skipped, GazetteerError> {
         let (places, skipped) = load_gazetteer_csv(path)?;
         self.landmarks.extend(places.landmarks);
-        Ok(skipped)
+        Ok(Skipped(skipped))
+    }
+}
+
+/// The rows an import left out; shown as the first ten, one a line, and a count of the rest.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Skipped(pub Vec<SkippedRow>);
+
+impl std::fmt::Display for Skipped {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.0.iter().take(10).try_for_each(|row| writeln!(f, "skipped {row}"))?;
+        match self.0.len() {
+            ..=10 => Ok(()),
+            n => writeln!(f, "... and {} more rows skipped", n - 10),
+        }
     }
 }
