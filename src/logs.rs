@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 
 use anyhow::{Context as _, Result, bail};
+use sightline_core::attitude::TiltConvention;
 use sightline_core::calib::{self, calibrate_log};
 use sightline_core::camera::Camera;
 use sightline_core::eval::{self, EvalReport, EvalSetup, FrameModel};
@@ -121,6 +122,9 @@ pub struct EvalArgs {
     json: bool,
     #[arg(long, help = "Write the plots (PNG) into this folder")]
     plots: Option<PathBuf>,
+    /// How the compass reports its tilt (default: the profile's, else the paper's).
+    #[arg(long, value_parser = choice::<TiltConvention>())]
+    compass_convention: Option<TiltConvention>,
 }
 
 pub fn eval(args: &EvalArgs) -> Result<()> {
@@ -129,7 +133,9 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
     let display_latency_s = args.display_latency_ms.unwrap_or(1000.0 / rate_hz) / 1000.0;
     let camera = Camera { width_px: 1280, height_px: 720, hfov_rad: args.hfov_deg.to_radians() };
     let model = FrameModel { rate_hz, display_latency_s, camera, warmup_s };
-    let profile = args.calibration.as_deref().map(Profile::load).transpose()?.unwrap_or_default();
+    let mut profile =
+        args.calibration.as_deref().map(Profile::load).transpose()?.unwrap_or_default();
+    profile.compass.convention = args.compass_convention.unwrap_or(profile.compass.convention);
     let (config, runs) = (TrackerConfig { profile, ..TrackerConfig::default() }, eval::runs());
     let setup = EvalSetup {
         runs: &runs,
@@ -173,12 +179,15 @@ pub struct CalibrateArgs {
     curve_csv: Option<PathBuf>,
     #[arg(long, help = "The latency curve as PNG, as the paper's Figure 7 (`<out>.latency.png`)")]
     curve_png: Option<PathBuf>,
+    /// How the compass reports its tilt (written into the profile).
+    #[arg(long, value_parser = choice::<TiltConvention>(), default_value_t = TiltConvention::Paper)]
+    compass_convention: TiltConvention,
 }
 
 pub fn calibrate(args: &CalibrateArgs) -> Result<()> {
     let site = crate::site(args.landmarks.as_deref())?;
-    let mut options =
-        calib::Options { declination_deg: args.declination_deg, ..Default::default() };
+    let (declination_deg, convention) = (args.declination_deg, args.compass_convention);
+    let mut options = calib::Options { declination_deg, convention, ..Default::default() };
     if let Some(scale) = &args.gyro_scale {
         let Ok(xyz) = scale[..].try_into() else { bail!("--gyro-scale {scale:?}: three numbers") };
         options.gyro_scale = xyz;

@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
+use sightline_core::attitude::TiltConvention;
 use sightline_core::fusion::{DeclinationSource, FilterKind, Mode, PaperGains, TrackerConfig};
 use sightline_core::geo::CalendarDate;
 use sightline_core::landmarks::{self, LandmarkSet};
@@ -70,19 +71,27 @@ struct TrackArgs {
     /// The paper filter's gyro gain g_g.
     #[arg(long, default_value_t = PaperGains::default().gyro, value_parser = within(0.0, 1.0))]
     gain_gyro: f64,
+    /// How the compass reports its tilt (default: the profile's, else the paper's).
+    #[arg(long, value_parser = choice::<TiltConvention>())]
+    compass_convention: Option<TiltConvention>,
 }
 
 impl TrackArgs {
-    /// The tracker with `profile`.
-    fn tracker(&self, profile: Profile) -> TrackerConfig {
+    /// The tracker with `profile` (and the compass convention given).
+    fn tracker(&self, mut profile: Profile) -> TrackerConfig {
+        profile.compass.convention = self.compass_convention.unwrap_or(profile.compass.convention);
         let gains = PaperGains { compass: self.gain_compass, gyro: self.gain_gyro };
         let declination = DeclinationSource::Wmm(CalendarDate::today());
         TrackerConfig { filter: self.filter, gains, profile, declination, ..Default::default() }
     }
 
-    /// The profile given, if any.
+    /// The profile given, if any, with the compass convention given.
     fn profile(&self) -> Result<Option<Profile>> {
-        Ok(self.calibration.as_deref().map(Profile::load).transpose()?)
+        let mut profile = self.calibration.as_deref().map(Profile::load).transpose()?;
+        if let (Some(p), Some(c)) = (&mut profile, self.compass_convention) {
+            p.compass.convention = c;
+        }
+        Ok(profile)
     }
 }
 

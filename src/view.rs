@@ -98,7 +98,8 @@ pub fn view(args: &ViewArgs) -> Result<()> {
     let camera = args.camera_dir.clone().map(|dir| (dir, args.camera_fps));
     run(
         from_flags!(args => ViewRequest { display, hfov_deg, display_latency_ms, models, model_scale, headless;
-            site, source, tracker, profile, calibrate_rig: !args.uncalibrated, mode, camera, window
+            site, source, tracker, profile, calibrate_rig: !args.uncalibrated, mode, camera, window,
+            compass_convention: args.track.compass_convention
         }),
     )?;
     Ok(())

@@ -4,9 +4,11 @@
 
 use std::path::{Path, PathBuf};
 
-use sightline_core::attitude::EulerZyx;
+use glam::DQuat;
+use sightline_core::attitude::{EulerZyx, TiltConvention};
 use sightline_core::geo::LocalNed;
 use sightline_core::landmarks;
+use sightline_core::progress::Quiet;
 use sightline_core::sensors::Sample;
 use sightline_core::sensors::log::LogReader;
 use sightline_core::sensors::simulate::{RigParams, Scenario, simulate};
@@ -242,4 +244,63 @@ fn the_compass_words_describe_the_moment_one_latency_before_their_receipt() {
     // hundredths of a degree remain.
     assert!(late < 0.1, "heading RMS against the truth one latency earlier: {late:.3}°");
     assert!(now > 10.0 * late, "against the truth at receipt: {now:.2}°");
+}
+
+#[test]
+fn the_compass_reports_its_tilt_in_the_convention_it_is_given() {
+    // Wide nods and rolls (up to 45°), an instant fluid sensor on the neck's pivot, no
+    // tilt noise: each word's tilt is the truth one latency before its receipt, in the
+    // rig's convention (DESIGN.md, "TCM2 angles"), to its 0.1° resolution, and not in the
+    // other one.
+    let site = landmarks::bundled_site("hrl-254").expect("bundled").expect("loads");
+    for (convention, other) in [
+        (TiltConvention::Paper, TiltConvention::Axis),
+        (TiltConvention::Axis, TiltConvention::Paper),
+    ] {
+        let params = RigParams::default()
+            .with_overrides(&[
+                format!("compass_convention={convention}"),
+                "nod_deg=15".into(),
+                "head_roll_deg=15".into(),
+                "tilt_noise_deg=0".into(),
+                "tilt_settle_s=0.0001".into(),
+                "lever_arm_m=0".into(),
+                "jitter_deg=0".into(),
+            ])
+            .expect("known names");
+        let path = temp(&format!("convention-{convention}.log"));
+        simulate(Scenario::Session, &site, &params, 3, Some(60.0), &path, &mut Quiet)
+            .expect("simulates");
+        let all = samples(&path);
+        let truth: Vec<(f64, DQuat)> = all
+            .iter()
+            .filter_map(|(t, s)| match s {
+                Sample::Truth(tr) => Some((*t, tr.ned_from_sensor)),
+                _ => None,
+            })
+            .collect();
+        let at = |t: f64| {
+            let k = truth.partition_point(|x| x.0 < t).clamp(1, truth.len() - 1);
+            let ((t0, a), (t1, b)) = (truth[k - 1], truth[k]);
+            a.slerp(b, ((t - t0) / (t1 - t0)).clamp(0.0, 1.0))
+        };
+        let rms = |c: TiltConvention| {
+            let mut sq = Vec::new();
+            for (t, s) in &all {
+                if let Sample::Tcm2(w) = s
+                    && w.usable
+                    && *t > 1.0
+                {
+                    let (p, r) = c.tilt_of(at(t - params.compass_latency_s));
+                    let (wp, wr) = (w.pitch_rad.expect("pitch"), w.roll_rad.expect("roll"));
+                    sq.push((wp - p).to_degrees().powi(2) + (wr - r).to_degrees().powi(2));
+                }
+            }
+            (sq.iter().sum::<f64>() / sq.len() as f64).sqrt()
+        };
+        let (own, theirs) = (rms(convention), rms(other));
+        // 0.1° steps leave 0.04° RMS in each of the two angles; the 200 Hz truth a little.
+        assert!(own < 0.1, "{convention}: {own:.3}° RMS against its own convention");
+        assert!(theirs > 5.0 * own, "{convention}: {theirs:.3}° against {other}");
+    }
 }

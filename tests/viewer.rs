@@ -217,8 +217,15 @@ fn panel_actions_reach_the_session() {
     viewer.live.stop();
 }
 
-/// A simulated calibration run written to a log, replayed in real time at 64×.
-fn fast_log(scenario: Scenario, seed: u64, duration_s: Option<f64>) -> (std::path::PathBuf, Live) {
+/// A simulated log replayed by a live session at `speed` times real time. The tap holds
+/// 4096 samples (`TAP_DEPTH`): at 24× a poll may come 170 ms late without a drop, which a
+/// loaded two-core test machine needs (at 64× it had 64 ms, and sometimes dropped).
+fn fast_log(
+    scenario: Scenario,
+    seed: u64,
+    duration_s: Option<f64>,
+    speed: f64,
+) -> (std::path::PathBuf, Live) {
     let site = hrl();
     let path = std::env::temp_dir().join(format!(
         "sightline-viewer-{:?}-{seed}-{}.log",
@@ -243,14 +250,14 @@ fn fast_log(scenario: Scenario, seed: u64, duration_s: Option<f64>) -> (std::pat
         1.0 / 60.0,
     )
     .expect("starts");
-    live.playback().expect("a log has playback").set_speed(64.0);
+    live.playback().expect("a log has playback").set_speed(speed);
     (path, live)
 }
 
 #[test]
 fn live_calibration_from_a_calibration_run_finds_the_rigs_latency_and_bias() {
-    let (path, mut live) = fast_log(Scenario::Calibration, 5, None);
-    // The calibration scenario is about 300 s: under 5 s at 64×.
+    let (path, mut live) = fast_log(Scenario::Calibration, 5, None, 24.0);
+    // The calibration scenario is about 300 s: under 15 s at 24×.
     let deadline = Instant::now() + Duration::from_mins(1);
     while !live.worker_counts().ended {
         assert!(Instant::now() < deadline, "the log did not finish");
@@ -283,7 +290,7 @@ fn live_calibration_from_a_calibration_run_finds_the_rigs_latency_and_bias() {
 
 #[test]
 fn a_bias_capture_while_the_head_moves_is_refused() {
-    let (path, mut live) = fast_log(Scenario::Session, 6, Some(60.0));
+    let (path, mut live) = fast_log(Scenario::Session, 6, Some(60.0), 64.0);
     // Some seconds in: the session scenario pans and nods.
     while live.now_s < 5.0 {
         live.poll();

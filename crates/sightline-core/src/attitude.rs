@@ -1,43 +1,34 @@
 //! Orientation math shared by the simulator, calibration and fusion: the ZYX Euler
-//! angles of `ned_from_sensor` (yaw = heading, pitch, roll), the TCM2's own angles
-//! (DESIGN.md: heading = ψ, pitch = atan(tan θ / cos φ), roll = φ), their quaternions,
-//! and the paper's A₁₂: how small rotations of the sensor change the TCM2 angles.
+//! angles of `ned_from_sensor` (yaw = heading, pitch, roll), the TCM2's own angles in
+//! the paper's convention (DESIGN.md, "TCM2 angles": heading = ψ, pitch = θ, roll r with
+//! tan r = tan φ / cos θ) and in the per-axis convention some compasses use, their
+//! quaternions, and the paper's A₁₂: how small rotations of the sensor change the TCM2
+//! angles.
 //!
 //! Knows nothing of sensors or filters.
 //!
-//! # A₁₂, derived
+//! # A₁₂, as printed
 //!
 //! Azuma et al. (section 4.3) step the TCM2 angles x = (r, p, h) with the gyro rates
-//! ω = (ωx, ωy, ωz) (FRD: about forward, right, down) as ẋ = A₁₂(r, p) ω, but the
-//! matrix printed in the paper is garbled and its derivation left out. Here it is.
-//!
-//! Start from the ZYX Euler kinematics of `ned_from_sensor` = Rz(ψ) Ry(θ) Rx(φ) with body
-//! rates ω:
+//! ω = (ωx, ωy, ωz) (FRD: about forward, right, down) as ẋ = A₁₂(r, p) ω, with
 //!
 //! ```text
-//! φ̇ = ωx + sin φ tan θ ωy + cos φ tan θ ωz
-//! θ̇ = cos φ ωy − sin φ ωz
-//! ψ̇ = (sin φ ωy + cos φ ωz) / cos θ
+//!         ⎡ cp c²r / a²    a sr cr sp (t²r + 2 / c²p)    a tp c²r / c²p ⎤
+//! A₁₂  =  ⎢ 0              a / cp                        −a tr          ⎥
+//!         ⎣ 0              a tr / cp                     a / c²p        ⎦
+//!
+//! a = 1 / √(1 + t²p + t²r)      (c = cos, s = sin, t = tan; cp = cos p, t²r = tan² r)
 //! ```
 //!
-//! The TCM2 angles are r = φ, h = ψ and p = atan(tan θ / cos φ), so tan θ = tan p cos r
-//! and 1 / cos θ = √(1 + cos²r tan²p) = cos r / a, with the paper's
-//! a = 1/√(1 + tan²p + tan²r) (= cos φ cos θ: the down component of gravity in the
-//! sensor frame). Substituting gives ṙ and ḣ at once. For ṗ, differentiate
-//! tan p = tan θ / cos φ: sec²p ṗ = sec²θ θ̇ / cos φ + tan θ tan φ sec φ φ̇, substitute
-//! φ̇ and θ̇ and simplify (done with SymPy, then checked here against numerical
-//! differentiation of the quaternion, in the tests). The result is pleasingly
-//! symmetric between roll and pitch:
-//!
-//! ```text
-//!         ⎡ 1                 sin r cos r tan p    cos²r tan p  ⎤
-//! A₁₂  =  ⎢ sin p cos p tan r  1                  −cos²p tan r  ⎥
-//!         ⎣ 0                 sin r / cos θ        cos r / cos θ ⎦
-//! ```
-//!
-//! with 1/cos θ = √(1 + cos²r tan²p). It is singular only where the TCM2 angles are
-//! (tilt at ±90°); [`a12`] keeps the tilt below [`MAX_TILT_RAD`] so nothing there becomes
-//! infinite or NaN.
+//! The matrix is exact, entry by entry, for the convention above: p is the Euler pitch θ
+//! and a = cos φ cos θ (the down component of gravity in the sensor frame), so rows 2 and
+//! 3 are the ZYX Euler kinematics θ̇ = cos φ ωy − sin φ ωz and
+//! ψ̇ = (sin φ ωy + cos φ ωz) / cos θ, and row 1 is the derivative of
+//! r = atan(tan φ / cos θ). The tests check it against DESIGN.md's numbers and against
+//! numerical differentiation of the quaternion at random poses. [`a12`] evaluates the
+//! printed entries as they stand; it is singular only where the TCM2 angles are (tilt at
+//! ±90°), and keeps the tilt below [`MAX_TILT_RAD`] so nothing there becomes infinite or
+//! NaN.
 
 use glam::{DMat3, DQuat, DVec3};
 
@@ -52,14 +43,66 @@ pub fn wrap_pi(a: f64) -> f64 {
     if w > std::f64::consts::PI { w - std::f64::consts::TAU } else { w }
 }
 
-/// The compass/tilt sensor's angles of an orientation (DESIGN.md, "TCM2 angles").
+/// How a compass/tilt sensor reports its tilt (DESIGN.md, "TCM2 angles"); its heading is
+/// ψ either way.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TiltConvention {
+    /// The paper's: pitch = θ, tan roll = tan φ / cos θ (the angles A₁₂ is printed for).
+    #[default]
+    Paper,
+    /// Per-axis liquid angles: tan pitch = tan θ / cos φ, roll = φ.
+    Axis,
+}
+
+crate::choices!(TiltConvention {
+    Paper => "paper",
+    Axis => "axis",
+});
+
+impl TiltConvention {
+    /// A reading's (heading, pitch, roll), radians, as the paper's angles.
+    #[must_use]
+    pub fn angles(self, heading_rad: f64, pitch_rad: f64, roll_rad: f64) -> Tcm2Angles {
+        match self {
+            Self::Paper => Tcm2Angles { heading_rad, pitch_rad, roll_rad },
+            Self::Axis => {
+                // θ = atan(tan p cos φ), written so that nothing divides by zero.
+                let (sp, cp) = pitch_rad.sin_cos();
+                let theta = (sp * roll_rad.cos()).atan2(cp.abs()) * cp.signum();
+                let e = EulerZyx { yaw_rad: heading_rad, pitch_rad: theta, roll_rad };
+                Tcm2Angles { heading_rad, ..Tcm2Angles::from_euler(e) }
+            }
+        }
+    }
+
+    /// The (pitch, roll) this convention reports for `ned_from_sensor`, radians.
+    #[must_use]
+    pub fn tilt_of(self, ned_from_sensor: DQuat) -> (f64, f64) {
+        let e = EulerZyx::from_quat(ned_from_sensor);
+        match self {
+            Self::Paper => {
+                let t = Tcm2Angles::from_euler(e);
+                (t.pitch_rad, t.roll_rad)
+            }
+            // tan p = tan θ / cos φ: the angle of gravity's forward component against
+            // its down component, (−sin θ, ·, cos φ cos θ), never dividing by zero.
+            Self::Axis => {
+                (e.pitch_rad.sin().atan2(e.pitch_rad.cos() * e.roll_rad.cos()), e.roll_rad)
+            }
+        }
+    }
+}
+
+/// The compass/tilt sensor's angles of an orientation, in the paper's convention
+/// (DESIGN.md, "TCM2 angles").
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Tcm2Angles {
     /// Heading of the line of sight, clockwise from north (ψ), radians.
     pub heading_rad: f64,
-    /// The TCM2's pitch, atan(tan θ / cos φ), radians.
+    /// Pitch: the elevation of the line of sight (θ), radians.
     pub pitch_rad: f64,
-    /// Roll (φ), radians.
+    /// Roll r, tan r = tan φ / cos θ, radians.
     pub roll_rad: f64,
 }
 
@@ -67,25 +110,28 @@ impl Tcm2Angles {
     /// The TCM2 angles of `ned_from_sensor`; heading in [0, 2π).
     #[must_use]
     pub fn from_quat(ned_from_sensor: DQuat) -> Self {
-        let e = EulerZyx::from_quat(ned_from_sensor);
-        // tan p = tan θ / cos φ, written so that no division can produce NaN: gravity in
-        // the sensor frame is (−sin θ, sin φ cos θ, cos φ cos θ), and p is the angle of
-        // its forward component against its down component.
-        let (s, c) = (e.pitch_rad.sin(), e.pitch_rad.cos() * e.roll_rad.cos());
-        let pitch_rad =
-            if c.abs() < 1e-300 { std::f64::consts::FRAC_PI_2.copysign(s) } else { (s / c).atan() };
-        Self { heading_rad: e.yaw_rad, pitch_rad, roll_rad: e.roll_rad }
+        Self::from_euler(EulerZyx::from_quat(ned_from_sensor))
     }
 
-    /// The ZYX Euler angles these describe (θ = atan(tan p cos r)); the tilt is clamped
+    /// The TCM2 angles of ZYX Euler angles. tan r = tan φ / cos θ is written as
+    /// atan2(sin φ, cos φ cos θ): r keeps φ's quadrant and nothing divides by zero.
+    #[must_use]
+    pub fn from_euler(e: EulerZyx) -> Self {
+        let (sf, cf) = e.roll_rad.sin_cos();
+        let roll_rad = sf.atan2(cf * e.pitch_rad.cos());
+        Self { heading_rad: e.yaw_rad, pitch_rad: e.pitch_rad, roll_rad }
+    }
+
+    /// The ZYX Euler angles these describe (tan φ = tan r cos θ); the pitch is clamped
     /// to ±[`MAX_TILT_RAD`] first.
     #[must_use]
     pub fn to_euler(&self) -> EulerZyx {
-        let p = self.pitch_rad.clamp(-MAX_TILT_RAD, MAX_TILT_RAD);
+        let theta = self.pitch_rad.clamp(-MAX_TILT_RAD, MAX_TILT_RAD);
+        let (sr, cr) = self.roll_rad.sin_cos();
         EulerZyx {
             yaw_rad: self.heading_rad,
-            pitch_rad: (p.tan() * self.roll_rad.cos()).atan(),
-            roll_rad: self.roll_rad,
+            pitch_rad: theta,
+            roll_rad: (sr * theta.cos()).atan2(cr),
         }
     }
 
@@ -108,9 +154,10 @@ impl Tcm2Angles {
     }
 }
 
-/// The paper's A₁₂ at TCM2 roll `r` and pitch `p`: maps body rates (ωx, ωy, ωz), rad/s,
-/// FRD, to the rates of the TCM2 angles (ṙ, ṗ, ḣ). Derived in the module docs. Tilts
-/// beyond ±[`MAX_TILT_RAD`] are clamped, so the result is always finite.
+/// The paper's A₁₂ at TCM2 roll `r` and pitch `p` (the paper's convention): maps body
+/// rates (ωx, ωy, ωz), rad/s, FRD, to the rates of the TCM2 angles (ṙ, ṗ, ḣ). The
+/// printed entries, as they stand (module docs). Tilts beyond ±[`MAX_TILT_RAD`] are
+/// clamped, so the result is always finite.
 #[must_use]
 pub fn a12(roll_rad: f64, pitch_rad: f64) -> DMat3 {
     let r = roll_rad.clamp(-MAX_TILT_RAD, MAX_TILT_RAD);
@@ -118,13 +165,18 @@ pub fn a12(roll_rad: f64, pitch_rad: f64) -> DMat3 {
     let (sr, cr) = r.sin_cos();
     let (sp, cp) = p.sin_cos();
     let (tr, tp) = (sr / cr, sp / cp);
-    let sec_theta = (1.0 + cr * cr * tp * tp).sqrt();
-    // Columns (glam is column-major): the effect of ωx, of ωy, of ωz.
-    DMat3::from_cols(
-        DVec3::new(1.0, sp * cp * tr, 0.0),
-        DVec3::new(sr * cr * tp, 1.0, sr * sec_theta),
-        DVec3::new(cr * cr * tp, -cp * cp * tr, cr * sec_theta),
-    )
+    let a = 1.0 / (1.0 + tp * tp + tr * tr).sqrt();
+    // Rows as printed; glam is column-major, so build the transpose's columns.
+    let rows = [
+        DVec3::new(
+            cp * cr * cr / (a * a),
+            a * sr * cr * sp * (tr * tr + 2.0 / (cp * cp)),
+            a * tp * cr * cr / (cp * cp),
+        ),
+        DVec3::new(0.0, a / cp, -a * tr),
+        DVec3::new(0.0, a * tr / cp, a / (cp * cp)),
+    ];
+    DMat3::from_cols(rows[0], rows[1], rows[2]).transpose()
 }
 
 /// ZYX Euler angles of `ned_from_sensor`, radians: rotate by `yaw` about down, then by
@@ -184,39 +236,95 @@ mod tests {
         Tcm2Angles::from_quat(x.to_quat() * DQuat::from_scaled_axis(omega * dt))
     }
 
-    #[test]
-    fn a12_matches_numerical_differentiation() {
-        // Central differences of the quaternion path, over a grid of tilts up to 80°
-        // (the TCM2's tilt range is ±50°; beyond that it reports E002) and headings.
+    /// Central differences of the TCM2 angles along the quaternion path, per body axis.
+    fn numerical_a12(x: Tcm2Angles) -> DMat3 {
         let dt = 1e-6;
-        let mut worst = 0.0f64;
-        for &r_deg in &[-80.0, -50.0, -20.0, 0.0, 5.0, 33.0, 60.0, 80.0] {
-            for &p_deg in &[-80.0, -45.0, -10.0, 0.0, 12.0, 50.0, 79.0] {
-                for &h_deg in &[0.5, 90.0, 181.0, 300.0] {
-                    let x = Tcm2Angles {
-                        heading_rad: f64::to_radians(h_deg),
-                        pitch_rad: f64::to_radians(p_deg),
-                        roll_rad: f64::to_radians(r_deg),
-                    };
-                    for omega in [DVec3::X, DVec3::Y, DVec3::Z, DVec3::new(0.3, -0.7, 0.2)] {
-                        let plus = angles_after(x, omega, dt).to_rph();
-                        let minus = angles_after(x, omega, -dt).to_rph();
-                        let mut d = plus - minus;
-                        d.z = wrap_pi(d.z);
-                        let numeric = d / (2.0 * dt);
-                        let analytic = a12(x.roll_rad, x.pitch_rad) * omega;
-                        let scale = 1.0 + analytic.abs().max_element();
-                        let err = (numeric - analytic).abs().max_element() / scale;
-                        worst = worst.max(err);
-                        assert!(
-                            err < 1e-6,
-                            "r {r_deg} p {p_deg} h {h_deg} ω {omega}: numeric {numeric} analytic {analytic}"
-                        );
-                    }
-                }
+        let col = |omega: DVec3| {
+            let mut d = angles_after(x, omega, dt).to_rph() - angles_after(x, omega, -dt).to_rph();
+            d.x = wrap_pi(d.x);
+            d.z = wrap_pi(d.z);
+            d / (2.0 * dt)
+        };
+        DMat3::from_cols(col(DVec3::X), col(DVec3::Y), col(DVec3::Z))
+    }
+
+    /// A deterministic generator for the random poses (SplitMix64), uniform in [lo, hi).
+    fn uniform(state: &mut u64, lo: f64, hi: f64) -> f64 {
+        *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = *state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        lo + (hi - lo) * (((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64)
+    }
+
+    #[test]
+    fn a12_as_printed_matches_design_md_entry_by_entry() {
+        // DESIGN.md ("TCM2 angles"): at (ψ, θ, φ) = (0.7, 0.3, 0.4) rad the printed matrix
+        // and the central-difference Jacobian agree to five digits, rows as below.
+        let x = Tcm2Angles::from_euler(EulerZyx { yaw_rad: 0.7, pitch_rad: 0.3, roll_rad: 0.4 });
+        let rows = [[1.03178, 0.22973, 0.24939], [0.0, 0.92106, -0.38942], [0.0, 0.40762, 0.96412]];
+        let (printed, numeric) = (a12(x.roll_rad, x.pitch_rad), numerical_a12(x));
+        for (i, row) in rows.iter().enumerate() {
+            for (j, &want) in row.iter().enumerate() {
+                let (p, n) = (printed.row(i)[j], numeric.row(i)[j]);
+                assert!((p - want).abs() < 1e-4, "printed ({i},{j}) = {p:.6}, DESIGN.md {want}");
+                assert!((n - want).abs() < 1e-4, "numeric ({i},{j}) = {n:.6}, DESIGN.md {want}");
             }
         }
-        assert!(worst.is_finite());
+        // a = 1/√(1 + tan²p + tan²r) is cos φ cos θ.
+        let a = 1.0 / (1.0 + x.pitch_rad.tan().powi(2) + x.roll_rad.tan().powi(2)).sqrt();
+        assert!((a - 0.4f64.cos() * 0.3f64.cos()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a12_as_printed_matches_numerical_differentiation_at_random_poses() {
+        // 2000 poses with Euler tilts up to ±80° (the TCM2 works to ±50° and reports E002
+        // beyond) and any heading.
+        let mut state = 12;
+        for _ in 0..2000 {
+            let tilt = 80f64.to_radians();
+            let e = EulerZyx {
+                yaw_rad: uniform(&mut state, -3.2, 3.2),
+                pitch_rad: uniform(&mut state, -tilt, tilt),
+                roll_rad: uniform(&mut state, -tilt, tilt),
+            };
+            let x = Tcm2Angles::from_euler(e);
+            let (printed, numeric) = (a12(x.roll_rad, x.pitch_rad), numerical_a12(x));
+            let scale = 1.0 + numeric.abs().to_cols_array().iter().fold(0.0f64, |m, v| m.max(*v));
+            let err =
+                (printed - numeric).abs().to_cols_array().iter().fold(0.0f64, |m, v| m.max(*v));
+            assert!(err / scale < 1e-6, "{e:?}: printed {printed} numeric {numeric}");
+        }
+    }
+
+    #[test]
+    fn the_axis_convention_is_the_per_axis_liquid_angles() {
+        // tan p = tan θ / cos φ and roll = φ; read back, the same orientation.
+        let mut state = 7;
+        for _ in 0..500 {
+            let tilt = 60f64.to_radians();
+            let e = EulerZyx {
+                yaw_rad: uniform(&mut state, 0.0, std::f64::consts::TAU),
+                pitch_rad: uniform(&mut state, -tilt, tilt),
+                roll_rad: uniform(&mut state, -tilt, tilt),
+            };
+            let q = e.to_quat();
+            let (p, r) = TiltConvention::Axis.tilt_of(q);
+            assert!((p.tan() - e.pitch_rad.tan() / e.roll_rad.cos()).abs() < 1e-9, "{e:?}");
+            assert!((r - e.roll_rad).abs() < 1e-12);
+            let back = TiltConvention::Axis.angles(e.yaw_rad, p, r).to_quat();
+            assert!(back.dot(q).abs() > 1.0 - 1e-12, "{e:?}");
+            let (pp, rp) = TiltConvention::Paper.tilt_of(q);
+            assert!(
+                (pp - e.pitch_rad).abs() < 1e-12
+                    && (rp.tan() - e.roll_rad.tan() / e.pitch_rad.cos()).abs() < 1e-9
+            );
+        }
+        // At 20°/20° the two differ by about 1°, at 30°/15° roll by about 2° (the issue's
+        // measure of the old misreading).
+        let q = EulerZyx::from_degrees(0.0, 30.0, 15.0).to_quat();
+        let (paper, axis) = (TiltConvention::Paper.tilt_of(q), TiltConvention::Axis.tilt_of(q));
+        assert!((paper.1 - axis.1).to_degrees().abs() > 1.5);
     }
 
     #[test]
@@ -242,14 +350,21 @@ mod tests {
 
     #[test]
     fn tcm2_angles_put_gravity_where_design_md_says() {
-        // DESIGN.md: gravity in the sensor frame is (−tan p, tan r, 1)/√(1+tan²p+tan²r).
+        // DESIGN.md: pitch is the elevation of the line of sight, and gravity's down
+        // component in the sensor frame is a = 1/√(1+tan²p+tan²r) = cos φ cos θ; so
+        // gravity there is (−sin p, a tan r cos p, a).
         for &(y, p, r) in &[(10.0, 20.0, 30.0), (200.0, -35.0, 12.0), (0.0, 49.0, -49.0)] {
             let q = EulerZyx::from_degrees(y, p, r).to_quat();
             let t = Tcm2Angles::from_quat(q);
             let g = q.inverse() * DVec3::Z;
             let (tp, tr) = (t.pitch_rad.tan(), t.roll_rad.tan());
-            let expect = DVec3::new(-tp, tr, 1.0) / (1.0 + tp * tp + tr * tr).sqrt();
+            let a = 1.0 / (1.0 + tp * tp + tr * tr).sqrt();
+            let expect = DVec3::new(-t.pitch_rad.sin(), a * tr * t.pitch_rad.cos(), a);
             assert!((g - expect).length() < 1e-12, "{y} {p} {r}: {g} vs {expect}");
+            assert!(
+                ((q * DVec3::X).z.asin().to_degrees() + p).abs() < 1e-9,
+                "pitch is the elevation"
+            );
             assert!(wrap_pi(t.heading_rad - f64::to_radians(y)).abs() < 1e-12);
             let back = t.to_quat();
             assert!(back.dot(q).abs() > 1.0 - 1e-12, "round trip {y} {p} {r}");

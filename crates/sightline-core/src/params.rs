@@ -44,8 +44,8 @@ pub enum ParamError {
     },
 }
 
-/// `params` with `overrides` (`["name=value", ...]`, values as JSON: numbers, arrays)
-/// applied. An unknown name is an error naming it and `what` ("rig parameter").
+/// `params` with `overrides` (`["name=value", ...]`, values as JSON: numbers, arrays,
+/// and names, quoted or bare) applied. An unknown name is an error naming it and `what` ("rig parameter").
 pub fn with_overrides<T: Serialize + DeserializeOwned>(
     params: &T,
     overrides: &[String],
@@ -61,9 +61,15 @@ pub fn with_overrides<T: Serialize + DeserializeOwned>(
         if !map.contains_key(key) {
             return Err(ParamError::Unknown { what, name: key.to_owned() });
         }
-        let parsed: serde_json::Value = serde_json::from_str(text.trim()).map_err(|e| {
-            ParamError::Value { name: key.to_owned(), text: text.to_owned(), reason: e.to_string() }
-        })?;
+        // A name (a string-valued parameter) may be given bare: `compass_convention=axis`.
+        let parsed: serde_json::Value = match serde_json::from_str(text.trim()) {
+            Ok(v) => v,
+            Err(_) if map[key].is_string() => serde_json::Value::String(text.trim().to_owned()),
+            Err(e) => {
+                let (name, text, reason) = (key.to_owned(), text.to_owned(), e.to_string());
+                return Err(ParamError::Value { name, text, reason });
+            }
+        };
         map.insert(key.to_owned(), parsed);
     }
     serde_json::from_value(value).map_err(|e| ParamError::Type(e.to_string()))

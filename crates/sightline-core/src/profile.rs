@@ -13,6 +13,8 @@
 //! [compass_map]
 //! step_deg = 5.0
 //! correction_deg = [ ... ]       # true minus measured (after declination), at measured 0, 5, ..., 355
+//! [compass]
+//! convention = "paper"           # or "axis": how the compass reports its tilt (DESIGN.md)
 //! ```
 //!
 //! A missing section takes its default: no declination (`deg = 0`), no bias, unit scale,
@@ -32,6 +34,8 @@ const PROFILE_HEADER: &str = "\
 # compass_map.step_deg      spacing of the map's samples, degrees
 # compass_map.correction_deg  true minus measured heading (after declination), degrees, at
 #                           measured headings 0, step, 2 step, ...; linear between, periodic
+# compass.convention        how the compass reports tilt: \"paper\" (pitch = elevation, tan roll =
+#                           tan phi / cos theta) or \"axis\" (per-axis liquid angles)
 ";
 
 /// The paper's measured compass latency, ms (section 4.2, Figure 7).
@@ -119,7 +123,6 @@ pub enum ValueError {
 
 /// `[declination]`.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
 pub struct Declination {
     /// True heading = magnetic heading + `deg`, degrees east.
     pub deg: f64,
@@ -127,7 +130,7 @@ pub struct Declination {
 
 /// `[gyro]`.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(default, deny_unknown_fields)]
+#[serde(default)]
 pub struct Gyro {
     /// Bias per axis, °/s, subtracted from the rates.
     pub bias_dps: [f64; 3],
@@ -143,7 +146,7 @@ impl Default for Gyro {
 
 /// `[latency]`.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(default, deny_unknown_fields)]
+#[serde(default)]
 pub struct Latency {
     /// How long before its receipt the moment a compass word describes lies, ms.
     pub compass_ms: f64,
@@ -158,7 +161,7 @@ impl Default for Latency {
 /// `[compass_map]`: the heading correction, true minus measured (after declination),
 /// sampled at measured headings 0, step, 2·step, … and linearly interpolated, periodic.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(default, deny_unknown_fields)]
+#[serde(default)]
 pub struct CompassMap {
     /// Spacing of the samples, degrees (5, as the paper's turntable maps).
     pub step_deg: f64,
@@ -200,9 +203,18 @@ pub struct Heading {
     pub calibrated_rad: f64,
 }
 
-/// A calibration profile; its default is [`Profile::uncalibrated`].
+/// `[compass]`: how the compass reports its tilt.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct Compass {
+    /// The paper's angles (the default) or per-axis liquid angles (DESIGN.md, "TCM2
+    /// angles").
+    pub convention: crate::attitude::TiltConvention,
+}
+
+/// A calibration profile; its default is [`Profile::uncalibrated`]. Keys it does not
+/// know are ignored (DESIGN.md), so a newer profile still reads.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
 pub struct Profile {
     /// Format version (1).
     pub version: u32,
@@ -219,6 +231,9 @@ pub struct Profile {
     /// Compass distortion map.
     #[serde(default)]
     pub compass_map: CompassMap,
+    /// How the compass reports its tilt.
+    #[serde(default)]
+    pub compass: Compass,
 }
 
 impl Default for Profile {
@@ -237,6 +252,7 @@ impl Profile {
             gyro: Gyro::default(),
             latency: Latency::default(),
             compass_map: CompassMap::default(),
+            compass: Compass::default(),
         }
     }
 
@@ -339,6 +355,7 @@ impl Profile {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::attitude::TiltConvention;
 
     #[test]
     fn round_trips_through_toml() {
@@ -370,8 +387,29 @@ mod tests {
             Profile::from_toml("version = 1\n[compass_map]\ncorrection_deg = [1, 2]\n", "p.toml")
                 .expect_err("wrong length");
         assert!(e.to_string().contains("needs 72"), "{e}");
-        let e = Profile::from_toml("version = 1\n[gyro]\nbias = 3\n", "p.toml").expect_err("key");
-        assert!(e.to_string().contains("bias"), "{e}");
+        let e =
+            Profile::from_toml("version = 1\n[gyro]\nbias_dps = 3\n", "p.toml").expect_err("type");
+        assert!(e.to_string().contains("bias_dps"), "{e}");
+    }
+
+    #[test]
+    fn keys_it_does_not_know_are_ignored() {
+        // DESIGN.md: "readers ignore keys they do not know" (a newer profile still reads).
+        let text = "version = 1\n[gyro]\nbias_dps = [0.1, 0, 0]\nnotch_q = 3\n[alignment]\nx = 1\n";
+        let p = Profile::from_toml(text, "p.toml").expect("reads");
+        assert!((p.gyro.bias_dps[0] - 0.1).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_compass_convention_is_the_papers_unless_the_profile_says_axis() {
+        assert_eq!(Profile::uncalibrated().compass.convention, TiltConvention::Paper);
+        let p = Profile::from_toml("version = 1\n[compass]\nconvention = \"axis\"\n", "p.toml")
+            .expect("reads");
+        assert_eq!(p.compass.convention, TiltConvention::Axis);
+        assert!(p.to_toml().contains("convention = \"axis\""));
+        let e = Profile::from_toml("version = 1\n[compass]\nconvention = \"liquid\"\n", "p.toml")
+            .expect_err("unknown convention");
+        assert!(e.to_string().contains("convention"), "{e}");
     }
 
     #[test]

@@ -4,6 +4,7 @@
 
 use std::path::PathBuf;
 
+use sightline_core::attitude::TiltConvention;
 use sightline_core::fusion::{Mode, TrackerConfig};
 use sightline_core::landmarks::LandmarkSet;
 use sightline_core::live::{Live, LiveError, SourceSpec};
@@ -57,6 +58,8 @@ pub struct ViewRequest {
     pub profile: Option<(Profile, PathBuf)>,
     /// Without a profile, calibrate a simulated rig from its own calibration run first.
     pub calibrate_rig: bool,
+    /// How the compass reports its tilt, where given: it overrides the profile's.
+    pub compass_convention: Option<TiltConvention>,
     /// The mode shown at start.
     pub mode: Mode,
     /// The display.
@@ -96,6 +99,9 @@ pub fn view(mut req: ViewRequest) -> Result<FrameStats, ViewError> {
         }
     }
     req.tracker.profile = profile;
+    if let Some(c) = req.compass_convention {
+        req.tracker.profile.compass.convention = c;
+    }
     let mut display = DisplayConfig::new(req.display);
     display.hfov_deg = range("hfov_deg", req.hfov_deg.unwrap_or(display.hfov_deg), 1.0, 170.0)?;
     let rate_hz = range("frame_rate", req.window.rate_hz.unwrap_or(60.0), 1.0, 1000.0)?;

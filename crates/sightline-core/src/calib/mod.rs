@@ -18,7 +18,7 @@ use std::path::Path;
 
 use glam::DVec3;
 
-use crate::attitude::wrap_pi;
+use crate::attitude::{TiltConvention, wrap_pi};
 use crate::drive::{self, Context, FrameOptions, Record, Visitor};
 use crate::geo::{CalendarDate, Ecef, Geodetic};
 use crate::landmarks::LandmarkSet;
@@ -33,7 +33,8 @@ use crate::sensors::log::LogError;
 /// calibrated from its first hour.
 pub const MAX_GYRO_SAMPLES: usize = 3_600_000;
 
-/// A usable compass word: receipt time and magnetic TCM2 angles, radians.
+/// A usable compass word: receipt time and magnetic TCM2 angles as the device reports
+/// them, radians ([`Word::paper`] turns them into the paper's convention).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Word {
     /// Receipt time, s.
@@ -44,6 +45,20 @@ pub struct Word {
     pub pitch_rad: f64,
     /// Roll.
     pub roll_rad: f64,
+}
+
+impl Word {
+    /// The word with its tilt in the paper's convention, from the device's `convention`.
+    #[must_use]
+    pub fn paper(&self, convention: TiltConvention) -> Self {
+        let a = convention.angles(self.heading_rad, self.pitch_rad, self.roll_rad);
+        Self { pitch_rad: a.pitch_rad, roll_rad: a.roll_rad, ..*self }
+    }
+}
+
+/// Words with their tilt in the paper's convention.
+fn paper_words(words: &[Word], convention: TiltConvention) -> Vec<Word> {
+    words.iter().map(|w| w.paper(convention)).collect()
 }
 
 /// A `still` … `moving` period: the rig held still (the gyro bias).
@@ -328,11 +343,18 @@ pub struct Options {
     pub declination_deg: Option<f64>,
     /// The date for WMM when the log has no RMC date.
     pub date: CalendarDate,
+    /// How the compass reports its tilt (written into the profile).
+    pub convention: TiltConvention,
 }
 
 impl Default for Options {
     fn default() -> Self {
-        Self { gyro_scale: [1.0; 3], declination_deg: None, date: CalendarDate::today() }
+        Self {
+            gyro_scale: [1.0; 3],
+            declination_deg: None,
+            date: CalendarDate::today(),
+            convention: TiltConvention::Paper,
+        }
     }
 }
 
@@ -374,6 +396,8 @@ pub fn calibrate(
     let mut report = Report { bad_lines: collected.bad_lines, ..Report::default() };
     let mut profile = Profile::uncalibrated();
     profile.gyro = Gyro { bias_dps: [0.0; 3], scale: options.gyro_scale };
+    profile.compass.convention = options.convention;
+    let words = paper_words(&collected.words, options.convention);
     if collected.gyro_truncated {
         report.notes.push(format!(
             "the log has more than {MAX_GYRO_SAMPLES} gyro samples: calibrated from the first ones only"
@@ -426,7 +450,7 @@ pub fn calibrate(
     report.declination = decl;
     // The gyro heading trajectory (bias and scale applied), for the map's rests, the
     // scale check and the latency.
-    let heading = gyro::heading_trajectory(&collected.gyro, &collected.words, bias, scale);
+    let heading = gyro::heading_trajectory(&collected.gyro, &words, bias, scale);
     // Compass map: turntable, then sightings.
     let standpoint = position.or_else(|| {
         let s = site.and_then(|s| s.default_standpoint()).map(|s| s.position);
@@ -450,7 +474,7 @@ pub fn calibrate(
         Err(why) => report.notes.push(format!("gyro scale not checked: {why}")),
     }
     // Latency, against the calibrated compass.
-    match latency_against(&heading, &collected.words, decl_rad, &profile) {
+    match latency_against(&heading, &words, decl_rad, &profile) {
         Ok(l) => {
             profile.latency.compass_ms = l.latency_s * 1000.0;
             report.latency = Some(l);
@@ -489,9 +513,10 @@ pub fn latency_from(
 ) -> Result<latency::LatencyEstimate, NotCalibrated> {
     let bias = profile.gyro_bias_rps();
     let scale = DVec3::from_array(profile.gyro.scale);
-    let heading = gyro::heading_trajectory(gyro, words, bias, scale);
+    let words = paper_words(words, profile.compass.convention);
+    let heading = gyro::heading_trajectory(gyro, &words, bias, scale);
     // Without a declination in the profile, none.
-    latency_against(&heading, words, 0.0, profile)
+    latency_against(&heading, &words, 0.0, profile)
 }
 
 /// Why the latency curve's files could not be written.

@@ -466,7 +466,7 @@ impl Tracker {
                     self.health.compass_skipped += 1;
                     return false;
                 }
-                let magnetic = Tcm2Angles { heading_rad: h, pitch_rad: p, roll_rad: r };
+                let magnetic = self.config.profile.compass.convention.angles(h, p, r);
                 self.has_tcm2 = true;
                 let field = c.field_ut.filter(|f| f.is_finite());
                 self.compass(

@@ -365,8 +365,7 @@ impl RobustFilter {
             / tau(p.compass_heading_tau_rest_s, p.compass_heading_tau_moving_s))
         .min(1.0);
         // Tilt: about a horizontal axis, from the gravity directions then.
-        let (tp, tr) = (measured.pitch_rad.tan(), measured.roll_rad.tan());
-        let g_meas = DVec3::new(-tp, tr, 1.0).normalize_or_zero();
+        let g_meas = measured.to_quat().inverse() * DVec3::Z;
         let g_est = then.inverse() * DVec3::Z;
         let cross = g_meas.cross(g_est);
         let e_tilt = cross.length().asin();

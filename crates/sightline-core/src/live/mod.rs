@@ -618,5 +618,6 @@ pub fn calibrate_simulated_rig(
         }
     }
     collected.finish();
-    calib::calibrate(&collected, Some(site), &calib::Options::default())
+    let options = calib::Options { convention: params.compass_convention, ..Default::default() };
+    calib::calibrate(&collected, Some(site), &options)
 }

@@ -79,9 +79,11 @@ pub struct CompassReading {
     pub t_s: f64,
     /// Magnetic heading of the line of sight, radians (None where absent).
     pub heading_rad: Option<f64>,
-    /// TCM2 pitch (see DESIGN.md: atan(tan θ / cos φ)), radians.
+    /// TCM2 pitch as the device reports it, radians: in the paper's convention the
+    /// elevation θ, in the per-axis one atan(tan θ / cos φ) (DESIGN.md, "TCM2 angles";
+    /// the profile's `[compass] convention` says which).
     pub pitch_rad: Option<f64>,
-    /// TCM2 roll, radians.
+    /// TCM2 roll as the device reports it, radians (paper: atan(tan φ / cos θ); axis: φ).
     pub roll_rad: Option<f64>,
     /// Magnetic field in the sensor frame, µT, where reported.
     pub field_ut: Option<DVec3>,

@@ -25,7 +25,7 @@ pub use plan::{Plan, Rng, plan};
 
 use super::log::{LogError, LogWriter};
 use super::{CompassReading, Event, FixQuality, GyroSample, Sample, Timed, Truth, nmea};
-use crate::attitude::EulerZyx;
+use crate::attitude::{EulerZyx, TiltConvention};
 use crate::geo::{Geodetic, LocalNed};
 use crate::landmarks::LandmarkSet;
 use crate::params::ParamError;
@@ -85,6 +85,13 @@ pub struct RigParams {
     pub max_pan_dps: f64,
     /// Wind jitter of the head while dwelling, degrees RMS (0.15).
     pub jitter_deg: f64,
+    /// How the compass reports its tilt ("paper", the default, or "axis"; DESIGN.md).
+    pub compass_convention: TiltConvention,
+    /// Spread of the head's nods while looking around, degrees RMS (4; clamped at three
+    /// times this).
+    pub nod_deg: f64,
+    /// Spread of the head's roll while looking around, degrees RMS (2).
+    pub head_roll_deg: f64,
 }
 
 impl Default for RigParams {
@@ -113,6 +120,9 @@ impl Default for RigParams {
             declination_deg: 11.5,
             max_pan_dps: 100.0,
             jitter_deg: 0.15,
+            compass_convention: TiltConvention::Paper,
+            nod_deg: 4.0,
+            head_roll_deg: 2.0,
         }
     }
 }
@@ -389,6 +399,7 @@ impl Rig {
             },
             latency: crate::profile::Latency { compass_ms: p.compass_latency_s * 1000.0 },
             compass_map: crate::profile::CompassMap { step_deg: 5.0, correction_deg },
+            compass: crate::profile::Compass { convention: p.compass_convention },
         }
     }
 
@@ -542,8 +553,9 @@ impl Rig {
             Some((p0, r0)) => (p0 + a * (pitch_apparent - p0), r0 + a * wrap(roll_apparent - r0)),
         };
         self.tilt = Some((pitch, roll));
-        // TCM2 pitch convention: atan(tan θ / cos φ) (DESIGN.md).
-        let tcm2_pitch = (pitch.tan() / roll.cos()).atan();
+        // The apparent vertical's Euler tilt, in the compass's convention (DESIGN.md).
+        let apparent = EulerZyx { yaw_rad: 0.0, pitch_rad: pitch, roll_rad: roll }.to_quat();
+        let (tcm2_pitch, tcm2_roll) = p.compass_convention.tilt_of(apparent);
         let magnetic = e.yaw_rad - p.declination_deg.to_radians();
         let drift = (p.compass_distortion_drift_deg_per_h * seen / 3600.0).to_radians();
         let rng = &mut self.rng;
@@ -558,7 +570,7 @@ impl Rig {
             t_s: t,
             heading_rad: Some(tenth(heading.rem_euclid(TAU)).rem_euclid(TAU)),
             pitch_rad: Some(tenth(tcm2_pitch + rng.gauss() * tilt_noise)),
-            roll_rad: Some(tenth(wrap(roll + rng.gauss() * tilt_noise))),
+            roll_rad: Some(tenth(wrap(tcm2_roll + rng.gauss() * tilt_noise))),
             field_ut: None,
             temperature_c: Some(21.5),
             error_code: if out_of_range { 0x002 } else { 0 },

@@ -80,6 +80,9 @@ struct Planner<'a> {
     pose: [f64; 3],
     rng: &'a mut Rng,
     max_rate: f64,
+    /// Spread of the nods (pitch) and of the head's roll, degrees.
+    nod_deg: f64,
+    roll_deg: f64,
 }
 
 impl Planner<'_> {
@@ -140,8 +143,9 @@ impl Planner<'_> {
     /// A pan at a random rate up to the peak, with a random nod.
     fn look_around(&mut self, headings: &[f64]) {
         let h = headings[(self.rng.uniform() * headings.len() as f64) as usize % headings.len()];
-        let pitch = (self.rng.gauss() * 4.0).clamp(-12.0, 12.0).to_radians();
-        let roll = (self.rng.gauss() * 2.0).to_radians();
+        let pitch =
+            (self.rng.gauss() * self.nod_deg).clamp(-3.0 * self.nod_deg, 3.0 * self.nod_deg);
+        let (pitch, roll) = (pitch.to_radians(), (self.rng.gauss() * self.roll_deg).to_radians());
         let rate = self.max_rate * (0.3 + 0.7 * self.rng.uniform());
         let saved = self.max_rate;
         self.max_rate = rate;
@@ -188,6 +192,8 @@ pub fn plan(
         pose: [first, 0.0, 0.0],
         rng,
         max_rate: params.max_pan_dps.to_radians(),
+        nod_deg: params.nod_deg,
+        roll_deg: params.head_roll_deg,
     };
     match scenario {
         Scenario::Calibration => {
