@@ -26,6 +26,7 @@ use crate::profile::{Declination, Gyro, Profile};
 use crate::progress::Watch;
 use crate::sensors::GyroSample;
 use crate::sensors::Sample;
+use crate::sensors::clock::StreamClock;
 use crate::sensors::codec::PayloadError;
 use crate::sensors::log::LogError;
 
@@ -123,6 +124,8 @@ pub struct Collected {
     pub still_since: Option<f64>,
     /// Time of the last sample taken, s.
     pub last_t_s: f64,
+    /// The gyro samples' times, where they arrive in bursts.
+    pub gyro_clock: StreamClock,
 }
 
 impl Collected {
@@ -174,8 +177,9 @@ impl Collected {
         self.last_t_s = t;
         match sample {
             Sample::Gyro(g) => {
+                let t_s = self.gyro_clock.time(t);
                 if self.gyro.len() < MAX_GYRO_SAMPLES {
-                    self.gyro.push(GyroSample { t_s: t, rate_rps: g.rate_rps });
+                    self.gyro.push(GyroSample { t_s, rate_rps: g.rate_rps });
                 } else {
                     self.gyro_truncated = true;
                 }

@@ -29,6 +29,7 @@ use crate::attitude::{Tcm2Angles, wrap_pi};
 use crate::geo::{CalendarDate, Geodetic};
 use crate::profile::Profile;
 use crate::sensors::Sample;
+use crate::sensors::clock::StreamClock;
 
 /// What the tracker reports (the paper's demonstration modes, section 5).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
@@ -318,6 +319,13 @@ pub fn quat_from_accel_mag(specific_force: DVec3, field: DVec3) -> Option<DQuat>
     Some(DQuat::from_mat3(&sensor_from_ned.transpose()).normalize())
 }
 
+/// Longest a compass word waits for the gyro samples of its moment, s: past this the
+/// gyro is taken to have stopped and the word goes to the engine at once.
+const MAX_COMPASS_WAIT_S: f64 = 0.1;
+
+/// Most compass words waiting at once.
+const MAX_WAITING: usize = 8;
+
 /// Body rates beyond this are refused as device faults, rad/s (about 5,700°/s; the
 /// paper's gyros saturate at ±500°/s, MEMS gyros at ±2,000–4,000°/s).
 pub const MAX_RATE_RPS: f64 = 100.0;
@@ -356,6 +364,13 @@ pub struct Tracker {
     /// The profile's gyro bias (rad/s) and scale, kept converted for the hot path.
     gyro_bias_rps: DVec3,
     gyro_scale: DVec3,
+    /// Sample times of the gyro, accelerometer and magnetometer streams, where they
+    /// arrive in bursts ([`StreamClock`]).
+    clocks: [StreamClock; 3],
+    /// The last gyro sample's receive time, s.
+    last_gyro_rx_s: f64,
+    /// Compass observations waiting for the gyro samples of their moment (in bursts).
+    waiting: std::collections::VecDeque<(CompassObs, bool)>,
 }
 
 impl Tracker {
@@ -371,9 +386,13 @@ impl Tracker {
         let engine = Engine::new(&config);
         let (gyro_bias_rps, gyro_scale) =
             (config.profile.gyro_bias_rps(), DVec3::from_array(config.profile.gyro.scale));
+        let clocks = [(); 3].map(|()| StreamClock::new(1.0 / config.nominal_gyro_rate_hz.max(1.0)));
         Self {
             gyro_bias_rps,
             gyro_scale,
+            clocks,
+            last_gyro_rx_s: f64::NEG_INFINITY,
+            waiting: std::collections::VecDeque::new(),
             config,
             mode: Mode::default(),
             engine,
@@ -446,6 +465,10 @@ impl Tracker {
                     self.health.rejected_samples += 1;
                     return false;
                 }
+                let (received, t_s) = (t_s, self.clocks[0].time(t_s));
+                // Words received before this sample's moment go first (as they would
+                // have, had the gyro not come in a burst).
+                self.release_waiting(t_s, false);
                 let rate = (g.rate_rps - self.gyro_bias_rps) * self.gyro_scale;
                 match &mut self.engine {
                     Engine::Paper(p) => p.gyro(t_s, rate),
@@ -454,6 +477,7 @@ impl Tracker {
                 }
                 self.health.gyro_samples += 1;
                 self.health.last_gyro_s = t_s;
+                self.last_gyro_rx_s = received;
                 true
             }
             Sample::Tcm2(c) => {
@@ -483,7 +507,7 @@ impl Tracker {
                     self.health.rejected_samples += 1;
                     return false;
                 }
-                let f = a.specific_force_mps2;
+                let (t_s, f) = (self.clocks[1].time(t_s), a.specific_force_mps2);
                 self.last_accel = Some(f);
                 match &mut self.engine {
                     Engine::Robust(r) => r.accel(t_s, f),
@@ -500,7 +524,7 @@ impl Tracker {
                     return false;
                 }
                 self.has_mag = true;
-                let accel = self.last_accel;
+                let (t_s, accel) = (self.clocks[2].time(t_s), self.last_accel);
                 match &mut self.engine {
                     Engine::Robust(r) if !self.has_tcm2 => r.mag(t_s, m.field_ut, accel),
                     Engine::Vqf(v) if !self.has_tcm2 => v.mag(m.field_ut),
@@ -587,6 +611,34 @@ impl Tracker {
         self.health.compass_used += 1;
         self.health.last_compass_s = t_rx;
         let obs = CompassObs { t_rx_s: t_rx, t_seen_s: t_seen, angles: cal, field_ut: field };
+        // A word received while the gyro's samples of the same moments are still on
+        // their way (a burst stamped later than the word) waits for them, so the engine
+        // takes it after the same gyro samples whether they came in bursts or not.
+        let gyro_behind = self.health.last_gyro_s < t_rx
+            && t_rx - self.last_gyro_rx_s < MAX_COMPASS_WAIT_S
+            && self.waiting.len() < MAX_WAITING;
+        if gyro_behind {
+            self.waiting.push_back((obs, from_tcm2));
+        } else {
+            self.release_waiting(f64::INFINITY, true);
+            self.feed(&obs, from_tcm2);
+        }
+    }
+
+    /// Feed the engine the waiting compass words received before `t_s` (or at it, with
+    /// `at_too`); times within a microsecond (a log's resolution) are the same.
+    fn release_waiting(&mut self, t_s: f64, at_too: bool) {
+        let due = |o: &CompassObs| o.t_rx_s < t_s - 1e-6 || (at_too && o.t_rx_s <= t_s + 1e-6);
+        while self.waiting.front().is_some_and(|(o, _)| due(o)) {
+            if let Some((obs, from_tcm2)) = self.waiting.pop_front() {
+                self.feed(&obs, from_tcm2);
+            }
+        }
+    }
+
+    /// The stabilized engine takes a compass observation.
+    fn feed(&mut self, obs: &CompassObs, from_tcm2: bool) {
+        let cal = obs.angles;
         match &mut self.engine {
             // The paper's filter takes the IMU's compass windows as TCM2 words, within
             // the TCM2's ±50° tilt range (beyond it a TCM2 reports E002).
@@ -595,12 +647,12 @@ impl Tracker {
                     || (cal.pitch_rad.abs() <= TCM2_TILT_RANGE_RAD
                         && cal.roll_rad.abs() <= TCM2_TILT_RANGE_RAD)
                 {
-                    p.compass(&obs);
+                    p.compass(obs);
                 }
             }
             // The 9-axis engines take the IMU's accel and mag directly.
-            Engine::Robust(r) if from_tcm2 => r.compass(&obs),
-            Engine::Vqf(v) if from_tcm2 => v.compass(&obs),
+            Engine::Robust(r) if from_tcm2 => r.compass(obs),
+            Engine::Vqf(v) if from_tcm2 => v.compass(obs),
             Engine::Robust(_) | Engine::Vqf(_) => {}
         }
     }

@@ -104,9 +104,10 @@ impl PaperFilter {
     /// (z_{i+1}); a second word before that step folds the first in at once.
     pub fn compass(&mut self, obs: &CompassObs) {
         if self.angles.is_none() {
-            // Start from the word, carried from its moment to now by the rate state.
-            let q =
-                super::rotate_by_rate(obs.angles.to_quat(), self.rates, obs.t_rx_s - obs.t_seen_s);
+            // Start from the word, carried from its moment to now (the last gyro
+            // sample's time) by the rate state.
+            let now = self.last_t_s.unwrap_or(obs.t_rx_s);
+            let q = super::rotate_by_rate(obs.angles.to_quat(), self.rates, now - obs.t_seen_s);
             self.angles = Some(normalized(Tcm2Angles::from_quat(q).to_rph()));
             return;
         }

@@ -271,6 +271,11 @@ impl RobustFilter {
             Some(_) => 0.0,
             None => self.nominal_dt_s,
         };
+        if self.last_t_s.is_none() {
+            // The low-pass starts at the first rate, not at zero (which would look like
+            // motion while it settles).
+            self.gyro_lp_rps = rate_rps;
+        }
         self.last_t_s = Some(t_s);
         self.first_t_s.get_or_insert(t_s);
         // Rest detection and the rest bias.
@@ -327,12 +332,12 @@ impl RobustFilter {
     pub fn compass(&mut self, obs: &CompassObs) {
         let t = obs.t_rx_s;
         if self.q.is_none() {
-            // Start from the word, carried from its moment to now by the gyros.
-            self.q = Some(super::rotate_by_rate(
-                obs.angles.to_quat(),
-                self.rate_rps,
-                obs.t_rx_s - obs.t_seen_s,
-            ));
+            // Start from the word, carried from its moment to now (the last gyro
+            // sample's time; gyro samples received in a burst after the word may be
+            // older than its receipt) by the gyros.
+            let now = self.last_t_s.unwrap_or(obs.t_rx_s);
+            let q = super::rotate_by_rate(obs.angles.to_quat(), self.rate_rps, now - obs.t_seen_s);
+            self.q = Some(q);
             self.first_t_s.get_or_insert(t);
             self.last_mag_s = Some(t);
             return;
@@ -368,7 +373,7 @@ impl RobustFilter {
         let g_meas = measured.to_quat().inverse() * DVec3::Z;
         let g_est = then.inverse() * DVec3::Z;
         let cross = g_meas.cross(g_est);
-        let e_tilt = cross.length().asin();
+        let e_tilt = cross.length().atan2(g_meas.dot(g_est));
         let w_tilt = huber(e_tilt, p.huber_deg.to_radians());
         let k_tilt =
             (boost * dt / tau(p.compass_tilt_tau_rest_s, p.compass_tilt_tau_moving_s)).min(1.0);

@@ -7,6 +7,7 @@
 //!
 //! Knows geodesy; knows nothing of calibration, fusion, layout or GPUs.
 
+pub mod clock;
 pub mod codec;
 pub mod decode;
 pub mod log;

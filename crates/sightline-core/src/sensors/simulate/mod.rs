@@ -92,6 +92,11 @@ pub struct RigParams {
     pub nod_deg: f64,
     /// Spread of the head's roll while looking around, degrees RMS (2).
     pub head_roll_deg: f64,
+    /// Gyro samples delivered together, with one receive time (1: each as it is taken;
+    /// 16: a USB serial adapter's bursts).
+    pub gyro_burst: u32,
+    /// From a burst's last sample to its receipt, s (0).
+    pub gyro_burst_delay_s: f64,
 }
 
 impl Default for RigParams {
@@ -123,6 +128,8 @@ impl Default for RigParams {
             compass_convention: TiltConvention::Paper,
             nod_deg: 4.0,
             head_roll_deg: 2.0,
+            gyro_burst: 1,
+            gyro_burst_delay_s: 0.0,
         }
     }
 }
@@ -283,6 +290,9 @@ pub struct Rig {
     step: u64,
     steps: u64,
     truth_cursor: usize,
+    /// Gyro samples of the burst being gathered, and bursts waiting for delivery.
+    burst: Vec<GyroSample>,
+    bursts: std::collections::VecDeque<(f64, Vec<GyroSample>)>,
     /// Counts so far.
     pub summary: SimSummary,
 }
@@ -338,6 +348,8 @@ impl Rig {
             step: 0,
             steps,
             truth_cursor: 0,
+            burst: Vec::new(),
+            bursts: std::collections::VecDeque::new(),
             summary: SimSummary { duration_s: 0.0, ..SimSummary::default() },
         };
         rig.prev_q = rig.orientation(0.0);
@@ -454,7 +466,22 @@ impl Rig {
     pub fn step(&mut self, out: &mut Vec<Timed>) -> bool {
         let dt = 1.0 / self.params.gyro_rate_hz;
         if self.step >= self.steps {
-            let end = self.plan.duration_s;
+            // What is left of the gyro's bursts arrives at the end.
+            let mut end = self.plan.duration_s;
+            if !self.burst.is_empty() {
+                let last = std::mem::take(&mut self.burst);
+                self.bursts.push_back((end, last));
+            }
+            for (due, samples) in std::mem::take(&mut self.bursts) {
+                end = end.max(due);
+                for g in samples {
+                    out.push(Timed {
+                        t_s: end,
+                        sample: Sample::Gyro(GyroSample { t_s: end, ..g }),
+                    });
+                    self.summary.gyro += 1;
+                }
+            }
             while self.next_event < self.plan.events.len() {
                 self.event(end, out);
             }
@@ -500,11 +527,8 @@ impl Rig {
             .clamp(DVec3::splat(-p.gyro_range_dps), DVec3::splat(p.gyro_range_dps));
         let lsb = p.gyro_lsb_dps;
         let quantized = if lsb > 0.0 { (measured / lsb).round() * lsb } else { measured };
-        out.push(Timed {
-            t_s: t,
-            sample: Sample::Gyro(GyroSample { t_s: t, rate_rps: quantized * PI / 180.0 }),
-        });
-        self.summary.gyro += 1;
+        let truth_period = 1.0 / p.truth_rate_hz;
+        self.deliver_gyro(t, GyroSample { t_s: t, rate_rps: quantized * PI / 180.0 }, out);
         if t >= self.next_truth_s {
             out.push(Timed {
                 t_s: t,
@@ -514,7 +538,7 @@ impl Rig {
                     position: Some(self.frame.origin),
                 }),
             });
-            self.next_truth_s += 1.0 / p.truth_rate_hz;
+            self.next_truth_s += truth_period;
         }
         // The compass word received now describes the moment one latency ago.
         if t >= self.next_compass_s {
@@ -531,6 +555,24 @@ impl Rig {
         }
         self.prev_q = q;
         true
+    }
+
+    /// Hand over the gyro sample taken at `t`: at once, or (`gyro_burst` > 1) with the
+    /// rest of its burst, all stamped with one receive time `gyro_burst_delay_s` after
+    /// the burst's last sample, as a USB serial adapter delivers them.
+    fn deliver_gyro(&mut self, t: f64, sample: GyroSample, out: &mut Vec<Timed>) {
+        let (burst, delay) = (self.params.gyro_burst.max(1), self.params.gyro_burst_delay_s);
+        self.burst.push(sample);
+        if self.burst.len() >= burst as usize {
+            self.bursts.push_back((t + delay, std::mem::take(&mut self.burst)));
+        }
+        while self.bursts.front().is_some_and(|(due, _)| *due <= t + 1e-9) {
+            let Some((_, samples)) = self.bursts.pop_front() else { break };
+            for g in samples {
+                out.push(Timed { t_s: t, sample: Sample::Gyro(GyroSample { t_s: t, ..g }) });
+                self.summary.gyro += 1;
+            }
+        }
     }
 
     /// The TCM2's word received at `t`, at its output resolution (0.1°).
