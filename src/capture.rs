@@ -10,7 +10,7 @@ use sightline_core::geo::STANDARD_REFRACTION_K;
 use sightline_core::sensors::decode::{self, StreamKind};
 use sightline_core::sensors::record;
 use sightline_core::sensors::serial::{DeviceConfig, DeviceKind, DeviceStatus};
-use sightline_core::sensors::simulate::{self, Rig, RigParams, Scenario};
+use sightline_core::sensors::simulate::{self, RigParams, Scenario};
 use sightline_render::headless::{RendererKind, Still};
 use sightline_render::overlay::OverlayStyle;
 use sightline_render::scene::BackgroundKind;
@@ -115,8 +115,7 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
     let watch = &mut Terminal::new(Terminal::SIMULATION);
     let summary = simulate::simulate(scenario, &site, &params, seed, duration, out, watch)?;
     if let Some(path) = &args.ideal_profile {
-        // The same seed builds the same rig.
-        Rig::new(scenario, &site, &params, seed, duration).ideal_profile().save(path)?;
+        summary.ideal_profile.save(path)?;
         eprintln!("{}: the rig's ideal calibration", path.display());
     }
     eprintln!("{}: {summary}", out.display());

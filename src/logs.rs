@@ -182,6 +182,8 @@ pub struct CalibrateArgs {
     /// How the compass reports its tilt (written into the profile).
     #[arg(long, value_parser = choice::<TiltConvention>(), default_value_t = TiltConvention::Paper)]
     compass_convention: TiltConvention,
+    #[arg(long, help = "Print what was found as JSON (schema in docs/contracts.md)")]
+    json: bool,
 }
 
 pub fn calibrate(args: &CalibrateArgs) -> Result<()> {
@@ -201,7 +203,9 @@ pub fn calibrate(args: &CalibrateArgs) -> Result<()> {
         curves,
         &mut Terminal::new(Terminal::LOG),
     )?;
+    let text =
+        if args.json { serde_json::to_string(&done.summary)? + "\n" } else { done.to_string() };
     // A closed pipe (`| head`) ends the report quietly.
-    let _ = std::io::Write::write_all(&mut std::io::stdout().lock(), done.to_string().as_bytes());
+    let _ = std::io::Write::write_all(&mut std::io::stdout().lock(), text.as_bytes());
     Ok(())
 }

@@ -210,9 +210,10 @@ fn bad_calibration_input_says_what_could_not_be_calibrated() {
     let (p, r) = run(&log, Some(&site()));
     let text = r.to_string();
     assert!(text.contains("gyro bias not calibrated: the log has no `still`"), "{text}");
-    assert!(text.contains("declination not calibrated: the log has no GPS fix"), "{text}");
-    assert!(text.contains("landmark file's standpoint"), "{text}");
-    assert!(p.declination.is_none() && p.gyro.bias_dps.iter().all(|b| b.abs() < 1e-12));
+    // Without GPS the declination is WMM's at the landmark file's standpoint (DESIGN.md's
+    // map is "after declination", whichever way the profile was made).
+    assert!(text.contains("WMM at the landmark file's standpoint"), "{text}");
+    assert!(p.declination.is_some() && p.gyro.bias_dps.iter().all(|b| b.abs() < 1e-12));
     assert!(r.latency.is_some() && r.map.is_some(), "{text}");
     // A sighting of an unknown landmark, and a sweep with a gap (steps 100°–160° gone).
     let lines = filtered(|l| {
@@ -279,4 +280,90 @@ fn the_command_writes_profile_report_and_curve() {
     png.push(".latency.png");
     let bytes = std::fs::read(PathBuf::from(png)).expect("curve png");
     assert_eq!(&bytes[1..4], b"PNG");
+}
+
+/// Simulate the calibration scenario with rig parameters `params` (overrides by name).
+fn calibration_log_with(name: &str, seed: u64, params: &[&str]) -> PathBuf {
+    let params: Vec<String> = params.iter().map(|p| (*p).to_owned()).collect();
+    let params = RigParams::default().with_overrides(&params).expect("known names");
+    let path = temp(name);
+    simulate(
+        Scenario::Calibration,
+        &site(),
+        &params,
+        seed,
+        None,
+        &path,
+        &mut sightline_core::progress::Quiet,
+    )
+    .expect("simulates");
+    path
+}
+
+#[test]
+fn turntable_rests_survive_a_noisy_biased_gyro_and_a_step_cut_short_is_named() {
+    // Issue 13: rests of 1 s after a turntable event are used with gyro noise up to
+    // 0.1 °/s/√Hz (3 °/s per sample at 1 kHz) and bias up to 0.5 °/s. The rig rests
+    // 1.5 s after each of its 72 events.
+    let log = calibration_log_with(
+        "noisy-gyro.log",
+        11,
+        &["gyro_noise_density_dps_rthz=0.1", "gyro_bias_dps=[0.5,-0.5,0.5]"],
+    );
+    let (_, r) = run(&log, Some(&site()));
+    let map = r.map.as_ref().expect("a map");
+    assert!(
+        map.turntable_steps >= 69,
+        "{} of 72 steps used (95 % asked)\n{r}",
+        map.turntable_steps
+    );
+    let noise = r.rest_noise.expect("measured in the still period");
+    let density = noise.density_rps_rthz().to_degrees();
+    assert!((0.08..0.12).contains(&density), "the still period's noise density {density} °/s/√Hz");
+    // One step whose event comes 1.45 s into its rest, 50 ms before the table turns on:
+    // left out, by line and reason.
+    let text = std::fs::read_to_string(&log).expect("log");
+    let mut lines: Vec<(f64, String)> = text
+        .lines()
+        .skip(1)
+        .filter(|l| !l.starts_with('#'))
+        .map(|l| {
+            (l.split_whitespace().next().and_then(|t| t.parse().ok()).unwrap_or(0.0), l.to_owned())
+        })
+        .collect();
+    let k = lines.iter().position(|(_, l)| l.ends_with(" event turntable 90.0")).expect("step");
+    let late = lines[k].0 + 1.45;
+    lines[k] = (late, format!("{late:.6} event turntable 90.0"));
+    lines.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let log =
+        write_log("step-cut-short.log", &lines.into_iter().map(|(_, l)| l).collect::<Vec<_>>());
+    let (_, r) = run(&log, Some(&site()));
+    let text = r.to_string();
+    assert!(text.contains("1 of 72 turntable steps left out: line"), "{text}");
+    assert!(text.contains("(90°): "), "{text}");
+    assert!(text.contains("moved") || text.contains("usable compass words"), "{text}");
+}
+
+#[test]
+fn a_profile_is_the_same_with_or_without_gps() {
+    // Issue 13's bug: without GPS, calibrate wrote no declination and folded it into
+    // the map, and the tracker then added WMM's again at the first fix. Now both give
+    // the declination and a map after it.
+    let with = calibration_log_with("with-gps.log", 12, &[]);
+    let lines: Vec<String> = std::fs::read_to_string(&with)
+        .expect("log")
+        .lines()
+        .skip(1)
+        .filter(|l| !l.starts_with('#') && !l.contains(" nmea "))
+        .map(str::to_owned)
+        .collect();
+    let without = write_log("without-gps.log", &lines);
+    let (a, _) = run(&with, Some(&site()));
+    let (b, rb) = run(&without, Some(&site()));
+    let da = a.declination.as_ref().expect("with GPS").deg;
+    let db = b.declination.as_ref().expect("without GPS").deg;
+    // The standpoint is within metres of the fixes: WMM's values agree to 0.01°.
+    assert!((da - db).abs() < 0.01, "{da} vs {db}\n{rb}");
+    let rms = heading_rms_deg(&a, &b);
+    assert!(rms < 0.05, "the corrected headings differ by {rms:.3}° RMS");
 }

@@ -64,7 +64,9 @@ pub fn with_overrides<T: Serialize + DeserializeOwned>(
         // A name (a string-valued parameter) may be given bare: `compass_convention=axis`.
         let parsed: serde_json::Value = match serde_json::from_str(text.trim()) {
             Ok(v) => v,
-            Err(_) if map[key].is_string() => serde_json::Value::String(text.trim().to_owned()),
+            Err(_) if map[key].is_string() || map[key].is_null() => {
+                serde_json::Value::String(text.trim().to_owned())
+            }
             Err(e) => {
                 let (name, text, reason) = (key.to_owned(), text.to_owned(), e.to_string());
                 return Err(ParamError::Value { name, text, reason });

@@ -16,7 +16,9 @@
 //!   order up to 4, one harmonic per four sightings, with a ridge that grows with the
 //!   order — by least squares: a smoother map.
 
-use super::gyro::{Trajectory, turntable_sign};
+use super::gyro::{
+    DEFAULT_REST_THRESHOLD_DPS, REST_WINDOW_S, RestNoise, Trajectory, turntable_sign,
+};
 use super::{Collected, circular_mean};
 use super::{Sighting, TurntableStep};
 use crate::attitude::wrap_pi;
@@ -31,6 +33,11 @@ pub const STEP_DEG: f64 = 5.0;
 pub const SETTLE_S: f64 = 0.35;
 /// Fewest words that make a measurement.
 pub const MIN_WORDS: usize = 3;
+/// A sighting's hold ends where a window of the gyros turns faster than this, °/s (a
+/// held head jitters by a few °/s; it turns away at tens).
+pub const SIGHTING_THRESHOLD_DPS: f64 = 10.0;
+/// Steps left out that the report names one by one.
+const MAX_FAULTS_SHOWN: usize = 5;
 /// A gap in the sweep wider than this is reported, degrees.
 pub const GAP_REPORT_DEG: f64 = 15.0;
 /// Width of the sighting blend, degrees.
@@ -74,20 +81,57 @@ pub struct MapEstimate {
     pub sightings: Vec<SightingResult>,
 }
 
-/// The circular mean heading (after declination) of the words received in [t0, t1]
-/// until the gyros say the rig turns faster than `max_rate_rps` (the rest is over).
+/// Why a rest after an event gave no heading.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RestFault {
+    /// The gyros say the rig moved before enough words were in.
+    Moved {
+        /// From the event to the window that moved, s.
+        after_s: f64,
+        /// That window's mean heading rate, °/s.
+        rate_dps: f64,
+        /// What a window may read at rest, °/s.
+        threshold_dps: f64,
+    },
+    /// Too few usable compass words in the rest.
+    FewWords {
+        /// The words there were.
+        words: usize,
+        /// How long the rest was, s.
+        rest_s: f64,
+    },
+}
+
+impl std::fmt::Display for RestFault {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            Self::Moved { after_s, rate_dps, threshold_dps } => write!(
+                f,
+                "the rig moved {after_s:.2} s after it (a {:.0} ms mean of {rate_dps:.2} °/s, where a rest reads under {threshold_dps:.2} °/s) with fewer than {MIN_WORDS} usable compass words in",
+                REST_WINDOW_S * 1000.0
+            ),
+            Self::FewWords { words, rest_s } => write!(
+                f,
+                "{words} usable compass words in its {rest_s:.2} s rest ({MIN_WORDS} needed)"
+            ),
+        }
+    }
+}
+
+/// The circular mean heading (after declination) of the words received from
+/// [`SETTLE_S`] after an event at `t` until the rig moves (the gyros' first window of
+/// [`REST_WINDOW_S`] over `threshold_rps`) or `t_limit`.
 fn measured_heading(
     c: &Collected,
     heading: &Trajectory,
-    t0: f64,
-    t1: f64,
+    t: f64,
+    t_limit: f64,
     decl_rad: f64,
-    max_rate_rps: f64,
-) -> Option<f64> {
-    let t1 = heading.still_until(t0 - SETTLE_S, t1, max_rate_rps);
-    if t1 <= t0 {
-        return None;
-    }
+    threshold_rps: f64,
+) -> Result<f64, RestFault> {
+    let moved = heading.moves_in(t, t_limit, REST_WINDOW_S, threshold_rps);
+    let t1 = moved.map_or(t_limit, |(at, _)| at);
+    let t0 = t + SETTLE_S;
     let start = c.words.partition_point(|w| w.t_s < t0);
     let words: Vec<f64> = c.words[start..]
         .iter()
@@ -95,9 +139,16 @@ fn measured_heading(
         .map(|w| w.heading_rad + decl_rad)
         .collect();
     if words.len() < MIN_WORDS {
-        return None;
+        return Err(match moved {
+            Some((at, rate)) => RestFault::Moved {
+                after_s: at - t,
+                rate_dps: rate.to_degrees(),
+                threshold_dps: threshold_rps.to_degrees(),
+            },
+            None => RestFault::FewWords { words: words.len(), rest_s: (t1 - t0).max(0.0) },
+        });
     }
-    circular_mean(words.into_iter())
+    circular_mean(words.into_iter()).ok_or(RestFault::FewWords { words: 0, rest_s: t1 - t0 })
 }
 
 /// The end of the rest after an event at `t`: the next event, or `limit_s` later.
@@ -205,32 +256,33 @@ fn fourier_fit(points: &[(f64, f64)], order: usize) -> Vec<f64> {
 pub fn estimate_map(
     c: &Collected,
     heading: &Trajectory,
+    noise: Option<RestNoise>,
     decl_rad: f64,
     site: Option<&LandmarkSet>,
     standpoint: Option<Geodetic>,
     notes: &mut Vec<String>,
 ) -> Option<MapEstimate> {
-    // The turntable's gross map.
+    // The turntable's gross map. A rest is over where a window of the gyros reads more
+    // than the still periods' noise allows.
     let sign = turntable_sign(heading, &c.turntable);
+    let threshold = noise.map_or(DEFAULT_REST_THRESHOLD_DPS.to_radians(), |n| n.threshold_rps());
     let mut steps = Vec::new();
-    let mut unusable = 0;
-    for &TurntableStep { t_s: t, reading_deg: reading, .. } in &c.turntable {
-        match measured_heading(
-            c,
-            heading,
-            t + SETTLE_S,
-            rest_end(c, t, 10.0),
-            decl_rad,
-            1f64.to_radians(),
-        ) {
-            Some(m) => steps.push((m, sign * reading.to_radians())),
-            None => unusable += 1,
+    let mut faults = Vec::new();
+    for &TurntableStep { t_s: t, reading_deg: reading, line } in &c.turntable {
+        match measured_heading(c, heading, t, rest_end(c, t, 10.0), decl_rad, threshold) {
+            Ok(m) => steps.push((m, sign * reading.to_radians())),
+            Err(why) => faults.push(format!("line {line} ({reading}°): {why}")),
         }
     }
-    if unusable > 0 {
+    if !faults.is_empty() {
+        let shown: Vec<&str> = faults.iter().take(MAX_FAULTS_SHOWN).map(String::as_str).collect();
+        let more = faults.len().saturating_sub(MAX_FAULTS_SHOWN);
         notes.push(format!(
-            "{unusable} of {} turntable steps had no still rest with {MIN_WORDS} or more usable compass words and were left out",
-            c.turntable.len()
+            "{} of {} turntable steps left out: {}{}",
+            faults.len(),
+            c.turntable.len(),
+            shown.join("; "),
+            if more > 0 { format!("; and {more} more") } else { String::new() }
         ));
     }
     let mut grid: Option<Vec<f64>> = None;
@@ -288,11 +340,14 @@ pub fn estimate_map(
                         continue;
                     };
                     let bearing = frame.observe(&l.position, STANDARD_REFRACTION_K).bearing_rad;
-                    match measured_heading(c, heading, t + SETTLE_S, rest_end(c, *t, 3.0), decl_rad, 10f64.to_radians()) {
-                        Some(m) => sightings.push((id.clone(), *line, bearing, m)),
-                        None => notes.push(format!(
-                            "sighting of {id:?} (line {line}) skipped: the rig was not held on it with {MIN_WORDS} or more usable compass words"
-                        )),
+                    // A hand or a head holds a landmark with jitter: a sighting's rest
+                    // ends where the head turns away.
+                    let held = threshold.max(SIGHTING_THRESHOLD_DPS.to_radians());
+                    match measured_heading(c, heading, *t, rest_end(c, *t, 3.0), decl_rad, held) {
+                        Ok(m) => sightings.push((id.clone(), *line, bearing, m)),
+                        Err(why) => {
+                            notes.push(format!("sighting of {id:?} (line {line}) skipped: {why}"));
+                        }
                     }
                 }
             }

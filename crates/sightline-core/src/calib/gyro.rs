@@ -97,17 +97,111 @@ impl Trajectory {
         interpolate(&self.t, &self.rate, t_s)
     }
 
-    /// The first time in [t0, t1] at which |rate| exceeds `max_rate_rps` (t1 if none).
+    /// The mean heading rate over [t0, t1] (the heading's change over the span), rad/s.
     #[must_use]
-    pub fn still_until(&self, t0: f64, t1: f64, max_rate_rps: f64) -> f64 {
-        let start = self.t.partition_point(|t| *t < t0);
-        self.t[start..]
-            .iter()
-            .zip(&self.rate[start..])
-            .take_while(|(t, _)| **t <= t1)
-            .find(|(_, r)| r.abs() > max_rate_rps)
-            .map_or(t1, |(t, _)| *t)
+    pub fn mean_rate(&self, t0: f64, t1: f64) -> Option<f64> {
+        let (a, b) = (self.heading_at(t0)?, self.heading_at(t1)?);
+        (t1 > t0).then(|| (b - a) / (t1 - t0))
     }
+
+    /// Where the rig starts to move in [t0, t1]: the first window of `rest.window_s`
+    /// whose mean heading rate exceeds `threshold_rps`, with that rate; `None` if it rests
+    /// throughout.
+    #[must_use]
+    pub fn moves_in(
+        &self,
+        t0: f64,
+        t1: f64,
+        window_s: f64,
+        threshold_rps: f64,
+    ) -> Option<(f64, f64)> {
+        let mut a = t0;
+        while a + window_s <= t1 + 1e-9 {
+            let rate = self.mean_rate(a, a + window_s)?;
+            if rate.abs() > threshold_rps {
+                return Some((a, rate));
+            }
+            a += window_s;
+        }
+        None
+    }
+}
+
+/// How still the gyros read at rest, from the still periods: the heading rate's spread
+/// over windows of [`REST_WINDOW_S`] (what rest detection compares a window against) and
+/// per sample (the noise density, for the report).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RestNoise {
+    /// The standard deviation of the windows' mean heading rates, rad/s.
+    pub window_sigma_rps: f64,
+    /// The standard deviation of single samples' heading rates, rad/s.
+    pub sample_sigma_rps: f64,
+    /// The gyro rate, Hz (samples per second over the still periods).
+    pub rate_hz: f64,
+    /// Windows measured.
+    pub windows: usize,
+}
+
+impl RestNoise {
+    /// The heading rate's noise density, rad/s/√Hz (sample σ over √rate).
+    #[must_use]
+    pub fn density_rps_rthz(&self) -> f64 {
+        self.sample_sigma_rps / self.rate_hz.max(1e-9).sqrt()
+    }
+
+    /// What a rest's window may read without the rig having moved: [`REST_SIGMAS`]
+    /// times the windows' spread, and never less than [`MIN_REST_THRESHOLD_DPS`] (what is
+    /// left of a bias that wanders after the still period).
+    #[must_use]
+    pub fn threshold_rps(&self) -> f64 {
+        (REST_SIGMAS * self.window_sigma_rps).max(MIN_REST_THRESHOLD_DPS.to_radians())
+    }
+}
+
+/// The window rest detection averages the gyros over, s: long enough that the noise of
+/// an ordinary MEMS gyro (0.1 °/s/√Hz: 3 °/s per sample at 1 kHz) averages to 0.3 °/s,
+/// short against a turntable step.
+pub const REST_WINDOW_S: f64 = 0.1;
+/// A window reading more than this many of the still periods' window σ has moved.
+pub const REST_SIGMAS: f64 = 5.0;
+/// The least rest threshold, °/s.
+pub const MIN_REST_THRESHOLD_DPS: f64 = 1.0;
+/// The rest threshold where the log has no still period to measure the noise in, °/s.
+pub const DEFAULT_REST_THRESHOLD_DPS: f64 = 2.0;
+
+/// The gyros' noise at rest over the still periods (each trimmed by [`STILL_TRIM_S`]);
+/// `None` without two windows of still.
+#[must_use]
+pub fn rest_noise(heading: &Trajectory, still: &[StillPeriod]) -> Option<RestNoise> {
+    let (mut means, mut sq, mut n, mut span) = (Vec::new(), 0.0, 0u64, 0.0);
+    for p in still {
+        let (a, b) = (p.start_s + STILL_TRIM_S, p.end_s - STILL_TRIM_S);
+        let mut w = a;
+        while w + REST_WINDOW_S <= b {
+            means.extend(heading.mean_rate(w, w + REST_WINDOW_S));
+            w += REST_WINDOW_S;
+        }
+        let start = heading.t.partition_point(|t| *t < a);
+        let end = heading.t.partition_point(|t| *t <= b);
+        let rates = &heading.rate[start..end];
+        if rates.len() > 1 {
+            let mean = rates.iter().sum::<f64>() / rates.len() as f64;
+            sq += rates.iter().map(|r| (r - mean) * (r - mean)).sum::<f64>();
+            n += rates.len() as u64;
+            span += b - a;
+        }
+    }
+    if means.len() < 2 || n < 2 {
+        return None;
+    }
+    let m = means.iter().sum::<f64>() / means.len() as f64;
+    let var = means.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (means.len() - 1) as f64;
+    Some(RestNoise {
+        window_sigma_rps: var.sqrt(),
+        sample_sigma_rps: (sq / (n - 1) as f64).sqrt(),
+        rate_hz: n as f64 / span,
+        windows: means.len(),
+    })
 }
 
 fn interpolate(t: &[f64], v: &[f64], at: f64) -> Option<f64> {

@@ -378,6 +378,8 @@ pub struct Report {
     pub bias: Option<gyro::BiasEstimate>,
     /// The open-loop check over turntable steps.
     pub scale_check: Option<gyro::ScaleCheck>,
+    /// The gyros' noise at rest, if there was a still period.
+    pub rest_noise: Option<gyro::RestNoise>,
     /// The declination and where it came from.
     pub declination: Option<DeclinationFound>,
     /// The latency estimate and its curve.
@@ -388,6 +390,69 @@ pub struct Report {
     pub notes: Vec<String>,
     /// Bad lines in the log.
     pub bad_lines: u64,
+}
+
+/// What calibration found, in numbers (`sightline calibrate --json`; docs/contracts.md).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Summary {
+    /// The gyro bias, °/s per axis (`null`: not calibrated).
+    pub bias_dps: Option<[f64; 3]>,
+    /// Its standard error per axis, °/s.
+    pub bias_sigma_dps: Option<[f64; 3]>,
+    /// The still time it was averaged over, s.
+    pub still_s: Option<f64>,
+    /// The gyros' noise density in heading at rest, °/s/√Hz.
+    pub gyro_noise_density_dps_rthz: Option<f64>,
+    /// The rest threshold turntable steps were held to, °/s.
+    pub rest_threshold_dps: Option<f64>,
+    /// The declination, degrees east.
+    pub declination_deg: Option<f64>,
+    /// The compass latency and its standard error, ms.
+    pub latency_ms: Option<f64>,
+    /// Its standard error, ms.
+    pub latency_sigma_ms: Option<f64>,
+    /// `turntable` events in the log.
+    pub turntable_steps: usize,
+    /// Those the map was made from.
+    pub turntable_steps_used: usize,
+    /// `sighting` events in the log.
+    pub sightings: usize,
+    /// Those the map took in.
+    pub sightings_used: usize,
+    /// How the map was made, in words (`null`: no map).
+    pub map: Option<String>,
+    /// What could not be calibrated, and why.
+    pub notes: Vec<String>,
+    /// Bad lines in the log.
+    pub bad_lines: u64,
+}
+
+impl Summary {
+    /// The numbers of `report`, for a log with `turntable_steps` and `sightings` events.
+    #[must_use]
+    pub fn new(report: &Report, turntable_steps: usize, sightings: usize) -> Self {
+        let deg3 = |v: DVec3| v.to_array().map(f64::to_degrees);
+        let map = report.map.as_ref();
+        Self {
+            bias_dps: report.bias.map(|b| deg3(b.bias_rps)),
+            bias_sigma_dps: report.bias.map(|b| deg3(b.sigma_rps)),
+            still_s: report.bias.map(|b| b.duration_s),
+            gyro_noise_density_dps_rthz: report
+                .rest_noise
+                .map(|n| n.density_rps_rthz().to_degrees()),
+            rest_threshold_dps: report.rest_noise.map(|n| n.threshold_rps().to_degrees()),
+            declination_deg: report.declination.as_ref().map(|d| d.rad.to_degrees()),
+            latency_ms: report.latency.as_ref().map(|l| l.latency_s * 1000.0),
+            latency_sigma_ms: report.latency.as_ref().map(|l| l.sigma_s * 1000.0),
+            turntable_steps,
+            turntable_steps_used: map.map_or(0, |m| m.turntable_steps),
+            sightings,
+            sightings_used: map.map_or(0, |m| m.sightings.len()),
+            map: map.map(|m| m.source.clone()),
+            notes: report.notes.clone(),
+            bad_lines: report.bad_lines,
+        }
+    }
 }
 
 /// Calibrate from what `collected` holds, with landmarks `site` for the sightings.
@@ -440,9 +505,30 @@ pub fn calibrate(
                 None
             }
         }
+    } else if let Some(s) = site.and_then(|s| s.default_standpoint()) {
+        // Without GPS, WMM at the landmark file's standpoint: the map is fitted after the
+        // declination either way, so a profile is the same however it was made.
+        let (p, date) = (s.position, collected.date.unwrap_or(options.date));
+        match crate::geo::declination_rad(&p, date) {
+            Ok(rad) => Some(DeclinationFound {
+                rad,
+                source: format!(
+                    "WMM at the landmark file's standpoint {:?} ({:.5}°, {:.5}°), {}-{:03}: the log has no GPS fix",
+                    s.name,
+                    p.lat_deg(),
+                    p.lon_deg(),
+                    date.year,
+                    date.ordinal_day
+                ),
+            }),
+            Err(e) => {
+                report.notes.push(format!("declination not calibrated: {e}"));
+                None
+            }
+        }
     } else {
         report.notes.push(
-            "declination not calibrated: the log has no GPS fix (give --declination-deg); sightings then absorb it into the map"
+            "declination not calibrated: the log has no GPS fix and there is no standpoint to take WMM's at (give --declination-deg); sightings then absorb it into the map"
                 .to_owned(),
         );
         None
@@ -466,8 +552,17 @@ pub fn calibrate(
         }
         s
     });
-    let map =
-        compass::estimate_map(collected, &heading, decl_rad, site, standpoint, &mut report.notes);
+    let noise = gyro::rest_noise(&heading, &collected.still);
+    report.rest_noise = noise;
+    let map = compass::estimate_map(
+        collected,
+        &heading,
+        noise,
+        decl_rad,
+        site,
+        standpoint,
+        &mut report.notes,
+    );
     if let Some(m) = &map {
         profile.compass_map = m.map.clone();
     }
@@ -583,6 +678,8 @@ pub enum CalibrateError {
 pub struct Calibrated {
     /// What calibration found, and why not the rest.
     pub report: Report,
+    /// The same in numbers.
+    pub summary: Summary,
     /// The profile written.
     pub profile: std::path::PathBuf,
     /// The latency curve's CSV and PNG, where the log gave one.
@@ -615,7 +712,8 @@ pub fn calibrate_log(
     let (profile, report) = calibrate(&collected, Some(site), options);
     profile.save(out)?;
     let curves = write_curves(&report, out, csv, png)?;
-    Ok(Calibrated { report, profile: out.to_path_buf(), curves })
+    let summary = Summary::new(&report, collected.turntable.len(), collected.sightings.len());
+    Ok(Calibrated { report, summary, profile: out.to_path_buf(), curves })
 }
 
 impl std::fmt::Display for Report {
@@ -633,6 +731,17 @@ impl std::fmt::Display for Report {
                 b.sigma_rps.max_element().to_degrees()
             )?,
             None => writeln!(f, "  gyro bias: not calibrated")?,
+        }
+        if let Some(n) = &self.rest_noise {
+            writeln!(
+                f,
+                "  gyro noise at rest: {:.4} °/s/√Hz in heading ({:.0} ms means spread {:.3} °/s over {} windows): a rest ends above {:.2} °/s",
+                n.density_rps_rthz().to_degrees(),
+                gyro::REST_WINDOW_S * 1000.0,
+                n.window_sigma_rps.to_degrees(),
+                n.windows,
+                n.threshold_rps().to_degrees()
+            )?;
         }
         if let Some(c) = &self.scale_check {
             writeln!(

@@ -18,13 +18,18 @@ use std::f64::consts::{PI, TAU};
 
 use glam::{DQuat, DVec3};
 
+mod compass;
+mod gps;
 mod plan;
+mod preset;
 
+pub use compass::{CompassModel, Magnetics, distortion_rad};
 use plan::{Jitter, wrap};
 pub use plan::{Plan, Rng, plan};
+pub use preset::Preset;
 
 use super::log::{LogError, LogWriter};
-use super::{CompassReading, Event, FixQuality, GyroSample, Sample, Timed, Truth, nmea};
+use super::{CompassReading, Event, GyroSample, Sample, Timed, Truth};
 use crate::attitude::{EulerZyx, TiltConvention};
 use crate::geo::{Geodetic, LocalNed};
 use crate::landmarks::LandmarkSet;
@@ -97,6 +102,44 @@ pub struct RigParams {
     pub gyro_burst: u32,
     /// From a burst's last sample to its receipt, s (0).
     pub gyro_burst_delay_s: f64,
+    /// Gyro white noise as a density, °/s/√Hz (0; on top of `gyro_noise_dps`: at rate
+    /// f a sample carries density × √f RMS, so 0.03 is about 1 °/s per sample at 1 kHz).
+    pub gyro_noise_density_dps_rthz: f64,
+    /// A noise spike on every gyro axis at this frequency, Hz (0: none; the paper's
+    /// GyroChips had one near 322 Hz, removed by an analog notch).
+    pub gyro_spike_hz: f64,
+    /// The spike's amplitude, °/s (0).
+    pub gyro_spike_dps: f64,
+    /// How the compass makes its heading: "harmonic" (the default: `compass_distortion_pp_deg`
+    /// as two harmonics of the heading) or "magnetometer" (the field through
+    /// `soft_iron` and `hard_iron_ut`, levelled with the fluid tilt).
+    pub compass_model: CompassModel,
+    /// The earth's field strength at the site, µT (47: Malibu, WMM2025).
+    pub field_ut: f64,
+    /// Its dip below the horizontal, degrees (58.6: Malibu, WMM2025).
+    pub dip_deg: f64,
+    /// Hard iron in the sensor frame, µT ([3.9, -2.8, 0.4]: about 25° peak to peak).
+    pub hard_iron_ut: [f64; 3],
+    /// Soft iron, the matrix (row by row) the field is multiplied by in the sensor frame
+    /// ([1.02, 0.015, 0, 0.015, 0.98, 0, 0, 0, 1]).
+    pub soft_iron: [f64; 9],
+    /// Landmark survey error, m (0): the simulated world's landmarks lie 1/5 to all of
+    /// this from where the landmark file (what calibration and the viewer hold) puts them.
+    pub survey_error_m: f64,
+    /// GPS dropouts (no fix) per minute, on average (0).
+    pub gps_dropouts_per_min: f64,
+    /// A dropout's typical length, s (5; each lasts 0.5–1.5 times this).
+    pub gps_dropout_s: f64,
+    /// Changes between differential and autonomous fixes per minute, on average (0).
+    pub gps_quality_changes_per_min: f64,
+    /// A preset drawn per seed into every parameter not given by name ("hard"; none by
+    /// default; see [`Preset`]).
+    pub preset: Option<Preset>,
+    /// Which preset the values were drawn from, where they were (written by the draw).
+    pub preset_drawn: Option<String>,
+    /// The parameters given by name (`with_overrides`), which a preset leaves alone.
+    #[serde(skip)]
+    pub given: Vec<String>,
 }
 
 impl Default for RigParams {
@@ -130,6 +173,21 @@ impl Default for RigParams {
             head_roll_deg: 2.0,
             gyro_burst: 1,
             gyro_burst_delay_s: 0.0,
+            gyro_noise_density_dps_rthz: 0.0,
+            gyro_spike_hz: 0.0,
+            gyro_spike_dps: 0.0,
+            compass_model: CompassModel::Harmonic,
+            field_ut: 47.0,
+            dip_deg: 58.6,
+            hard_iron_ut: [3.9, -2.8, 0.4],
+            soft_iron: [1.02, 0.015, 0.0, 0.015, 0.98, 0.0, 0.0, 0.0, 1.0],
+            survey_error_m: 0.0,
+            gps_dropouts_per_min: 0.0,
+            gps_dropout_s: 5.0,
+            gps_quality_changes_per_min: 0.0,
+            preset: None,
+            preset_drawn: None,
+            given: Vec::new(),
         }
     }
 }
@@ -138,7 +196,10 @@ impl RigParams {
     /// Override parameters by name: `["gyro_noise_dps=0.05", "gyro_bias_dps=[0,0,0]"]`.
     /// Values are JSON (numbers, arrays); an unknown name is an error naming it.
     pub fn with_overrides(&self, overrides: &[String]) -> Result<Self, ParamError> {
-        let params = crate::params::with_overrides(self, overrides, "rig parameter")?;
+        let mut params: Self = crate::params::with_overrides(self, overrides, "rig parameter")?;
+        params.given.clone_from(&self.given);
+        let names = overrides.iter().filter_map(|o| o.split_once('=')).map(|(n, _)| n.trim());
+        params.given.extend(names.map(str::to_owned));
         params.validate()?;
         Ok(params)
     }
@@ -154,6 +215,8 @@ impl RigParams {
             ("tilt_settle_s", self.tilt_settle_s),
             ("gps_error_tau_s", self.gps_error_tau_s),
             ("max_pan_dps", self.max_pan_dps),
+            ("field_ut", self.field_ut),
+            ("gps_dropout_s", self.gps_dropout_s),
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {
@@ -165,6 +228,27 @@ impl RigParams {
                 name: "compass_latency_s",
                 value: self.compass_latency_s,
                 reason: "must lie in [0, 1)",
+            });
+        }
+        let non_negative = [
+            ("gyro_noise_density_dps_rthz", self.gyro_noise_density_dps_rthz),
+            ("gyro_spike_hz", self.gyro_spike_hz),
+            ("gyro_spike_dps", self.gyro_spike_dps),
+            ("survey_error_m", self.survey_error_m),
+            ("gps_dropouts_per_min", self.gps_dropouts_per_min),
+            ("gps_quality_changes_per_min", self.gps_quality_changes_per_min),
+            ("gyro_burst_delay_s", self.gyro_burst_delay_s),
+        ];
+        for (name, v) in non_negative {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(ParamError::Range { name, value: v, reason: "must be 0 or more" });
+            }
+        }
+        if !self.dip_deg.is_finite() || self.dip_deg.abs() >= 90.0 {
+            return Err(ParamError::Range {
+                name: "dip_deg",
+                value: self.dip_deg,
+                reason: "must lie in (-90, 90)",
             });
         }
         if self.gyro_rate_hz < self.compass_rate_hz || self.gyro_rate_hz > 10_000.0 {
@@ -209,6 +293,9 @@ pub struct SimSummary {
     pub compass_unusable: u64,
     /// GPS sentences.
     pub gps: u64,
+    /// What a perfect calibration would find for the rig ([`Rig::ideal_profile`] at the
+    /// end of the run).
+    pub ideal_profile: crate::profile::Profile,
 }
 
 impl std::fmt::Display for SimSummary {
@@ -220,18 +307,6 @@ impl std::fmt::Display for SimSummary {
             "{d:.0} s simulated: {g} gyro samples, {c} compass words ({u} out of tilt range), {n} GPS sentences"
         )
     }
-}
-
-/// The compass's heading distortion (measured minus true magnetic), radians, at true
-/// magnetic heading `h`: two harmonics scaled to `pp_deg` peak to peak, their phases
-/// drifting by `drift_rad`.
-#[must_use]
-pub fn distortion_rad(h: f64, pp_deg: f64, phases: [f64; 2], drift_rad: f64) -> f64 {
-    // 0.8 sin + 0.45 sin 2θ peaks at ±~1.09 (numerically): scale so p-p = pp_deg.
-    const PEAK: f64 = 1.0968;
-    let a = pp_deg.to_radians() / (2.0 * PEAK);
-    a * (0.8 * (h + phases[0] + drift_rad).sin()
-        + 0.45 * (2.0 * h + phases[1] + 0.5 * drift_rad).sin())
 }
 
 /// A value rounded to the nearest multiple of `step`: what a device's output resolution
@@ -282,7 +357,12 @@ pub struct Rig {
     next_compass_s: f64,
     next_gps_s: f64,
     next_truth_s: f64,
-    gps_error_ned_m: DVec3,
+    gps: gps::Receiver,
+    magnetics: Magnetics,
+    /// The true gyro bias summed over the still period in progress (°/s, samples), and
+    /// its mean over each still period that ended.
+    still_bias: Option<(DVec3, u64)>,
+    still_means_dps: Vec<[f64; 3]>,
     frame: LocalNed,
     next_event: usize,
     prev_q: DQuat,
@@ -311,11 +391,14 @@ impl Rig {
         let eye = site
             .default_standpoint()
             .map_or(Geodetic::from_degrees(34.0452, -118.6938, 161.7), |s| s.position);
-        let mut params = params.clone();
+        let mut params = params.drawn(seed);
         if scenario == Scenario::Long && params.compass_distortion_drift_deg_per_h == 0.0 {
             params.compass_distortion_drift_deg_per_h = 6.0;
         }
-        let plan = plan(scenario, site, &eye, &params, &mut rng, duration_s);
+        // The world's landmarks, where the rig looks and sights: the file's, off by the
+        // survey error.
+        let world = surveyed_world(site, &eye, params.survey_error_m, seed);
+        let plan = plan(scenario, &world, &eye, &params, &mut rng, duration_s);
         let jitter = Jitter::new(&mut rng, params.jitter_deg.to_radians());
         // The rig's hardware (its compass distortion) depends on the seed alone, not on
         // the scenario, so a calibration log and a session log with the same seed are
@@ -323,6 +406,7 @@ impl Rig {
         let mut hardware = Rng::new(seed ^ 0x5EED_0FC0_4A55);
         let phases = [hardware.uniform() * TAU, hardware.uniform() * TAU];
         let steps = (plan.duration_s * params.gyro_rate_hz).ceil() as u64;
+        let magnetics = Magnetics::new(&params);
         let spec =
             RigSpec { scenario, site: site.clone(), params: params.clone(), seed, duration_s };
         let mut rig = Self {
@@ -340,7 +424,10 @@ impl Rig {
             cursor: 0,
             history: std::collections::VecDeque::new(),
             tilt: None,
-            gps_error_ned_m: DVec3::ZERO,
+            gps: gps::Receiver::new(seed),
+            magnetics,
+            still_bias: None,
+            still_means_dps: Vec::new(),
             frame: LocalNed::new(eye),
             next_event: 0,
             prev_q: DQuat::IDENTITY,
@@ -381,8 +468,9 @@ impl Rig {
         &self.params
     }
 
-    /// The calibration a perfect calibration would find for this rig at its start:
-    /// the declination, the initial gyro bias, the inverse of the scale error, the
+    /// The calibration a perfect calibration would find for this rig: the declination,
+    /// the gyro bias (its true mean over the first still period that has ended, else its
+    /// initial value), the inverse of the scale error, the
     /// compass latency and the distortion map (true minus measured, at measured headings
     /// every 5°, found by inverting the distortion). What `calibrate` should approach,
     /// and what tests use to separate the tracker from the calibration.
@@ -390,23 +478,28 @@ impl Rig {
     pub fn ideal_profile(&self) -> crate::profile::Profile {
         let p = &self.params;
         let decl = p.declination_deg.to_radians();
-        let correction_deg = (0..72)
-            .map(|k| {
-                // Measured (after declination) m = true − decl + d(true − decl) + decl;
-                // find the magnetic heading h with h + d(h) = m − decl by fixed point.
-                let m = f64::from(k) * 5f64.to_radians() - decl;
-                let mut h = m;
-                for _ in 0..50 {
-                    h = m - distortion_rad(h, p.compass_distortion_pp_deg, self.phases, 0.0);
-                }
-                crate::attitude::wrap_pi(h - m).to_degrees()
-            })
-            .collect();
+        let correction_deg = match p.compass_model {
+            CompassModel::Harmonic => (0..72)
+                .map(|k| {
+                    // Measured (after declination) m = true − decl + d(true − decl) + decl;
+                    // find the magnetic heading h with h + d(h) = m − decl by fixed point.
+                    let m = f64::from(k) * 5f64.to_radians() - decl;
+                    let mut h = m;
+                    for _ in 0..50 {
+                        h = m - distortion_rad(h, p.compass_distortion_pp_deg, self.phases, 0.0);
+                    }
+                    crate::attitude::wrap_pi(h - m).to_degrees()
+                })
+                .collect(),
+            CompassModel::Magnetometer => self.magnetics.level_map_deg(decl),
+        };
+        // The bias: its true mean over the first still period, once there has been one.
+        let bias_dps = self.still_means_dps.first().copied().unwrap_or(p.gyro_bias_dps);
         crate::profile::Profile {
             version: 1,
             declination: Some(crate::profile::Declination { deg: p.declination_deg }),
             gyro: crate::profile::Gyro {
-                bias_dps: p.gyro_bias_dps,
+                bias_dps,
                 scale: p.gyro_scale_error.map(|e| 1.0 / (1.0 + e)),
             },
             latency: crate::profile::Latency { compass_ms: p.compass_latency_s * 1000.0 },
@@ -454,11 +547,35 @@ impl Rig {
         .to_quat()
     }
 
-    /// An event of the plan, received at `t_s`.
+    /// An event of the plan, received at `t_s`. A still period's end is followed by a
+    /// `bias-truth X Y Z` event: the true gyro bias over the period, °/s (what a perfect
+    /// calibration finds there; readers that do not know it ignore it).
     fn event(&mut self, t_s: f64, out: &mut Vec<Timed>) {
-        let e = &self.plan.events[self.next_event];
+        let e = self.plan.events[self.next_event].clone();
         self.next_event += 1;
-        out.push(Timed { t_s, sample: Sample::Event(Event { t_s, ..e.clone() }) });
+        let kind = e.kind.clone();
+        out.push(Timed { t_s, sample: Sample::Event(Event { t_s, ..e }) });
+        match kind.as_str() {
+            "still" => self.still_bias = Some((DVec3::ZERO, 0)),
+            "moving" => {
+                if let Some((sum, n)) = self.still_bias.take()
+                    && n > 0
+                {
+                    let mean = (sum / n as f64).to_array();
+                    self.still_means_dps.push(mean);
+                    let args = format!("{:.6} {:.6} {:.6}", mean[0], mean[1], mean[2]);
+                    let kind = "bias-truth".to_owned();
+                    out.push(Timed { t_s, sample: Sample::Event(Event { t_s, kind, args }) });
+                }
+            }
+            _ => {}
+        }
+    }
+
+    /// The true mean gyro bias over each still period that has ended, °/s.
+    #[must_use]
+    pub fn still_bias_means_dps(&self) -> &[[f64; 3]] {
+        &self.still_means_dps
     }
 
     /// Advance one gyro sample, appending its samples (in time order) to `out`. `false`
@@ -522,8 +639,19 @@ impl Rig {
         let rng = &mut self.rng;
         self.bias_dps += DVec3::new(rng.gauss(), rng.gauss(), rng.gauss())
             * (p.gyro_bias_walk_dps_per_sqrt_s * dt.sqrt());
-        let noise = DVec3::new(rng.gauss(), rng.gauss(), rng.gauss()) * p.gyro_noise_dps;
-        let measured = (omega.to_degrees_vec() * self.scale + self.bias_dps + noise)
+        let sigma = p.gyro_noise_dps.hypot(p.gyro_noise_density_dps_rthz * p.gyro_rate_hz.sqrt());
+        let noise = DVec3::new(rng.gauss(), rng.gauss(), rng.gauss()) * sigma;
+        let spike = if p.gyro_spike_dps > 0.0 {
+            let phase = TAU * p.gyro_spike_hz * t;
+            DVec3::new(phase.sin(), (phase + 2.1).sin(), (phase + 4.2).sin()) * p.gyro_spike_dps
+        } else {
+            DVec3::ZERO
+        };
+        if let Some((sum, n)) = &mut self.still_bias {
+            *sum += self.bias_dps;
+            *n += 1;
+        }
+        let measured = (omega.to_degrees_vec() * self.scale + self.bias_dps + noise + spike)
             .clamp(DVec3::splat(-p.gyro_range_dps), DVec3::splat(p.gyro_range_dps));
         let lsb = p.gyro_lsb_dps;
         let quantized = if lsb > 0.0 { (measured / lsb).round() * lsb } else { measured };
@@ -547,7 +675,8 @@ impl Rig {
             self.next_compass_s += compass_period;
         }
         if t >= self.next_gps_s {
-            for sentence in self.gps_sentences(t) {
+            self.summary.gps += 2;
+            for sentence in self.gps.sentences(&self.params, &mut self.rng, &self.frame, t) {
                 let fix = sentence.fix(t);
                 out.push(Timed { t_s: t, sample: Sample::Nmea(sentence, fix) });
             }
@@ -595,24 +724,40 @@ impl Rig {
             Some((p0, r0)) => (p0 + a * (pitch_apparent - p0), r0 + a * wrap(roll_apparent - r0)),
         };
         self.tilt = Some((pitch, roll));
-        // The apparent vertical's Euler tilt, in the compass's convention (DESIGN.md).
-        let apparent = EulerZyx { yaw_rad: 0.0, pitch_rad: pitch, roll_rad: roll }.to_quat();
-        let (tcm2_pitch, tcm2_roll) = p.compass_convention.tilt_of(apparent);
-        let magnetic = e.yaw_rad - p.declination_deg.to_radians();
-        let drift = (p.compass_distortion_drift_deg_per_h * seen / 3600.0).to_radians();
-        let rng = &mut self.rng;
-        let heading = magnetic
-            + distortion_rad(magnetic, p.compass_distortion_pp_deg, self.phases, drift)
-            + rng.gauss() * p.compass_noise_deg.to_radians();
         let tilt_noise = p.tilt_noise_deg.to_radians();
+        let rng = &mut self.rng;
+        let (heading, tcm2_pitch, tcm2_roll) = match p.compass_model {
+            CompassModel::Harmonic => {
+                // The apparent vertical's Euler tilt, in the compass's convention.
+                let apparent = EulerZyx { yaw_rad: 0.0, pitch_rad: pitch, roll_rad: roll };
+                let (tp, tr) = p.compass_convention.tilt_of(apparent.to_quat());
+                let magnetic = e.yaw_rad - p.declination_deg.to_radians();
+                let drift = (p.compass_distortion_drift_deg_per_h * seen / 3600.0).to_radians();
+                let heading = magnetic
+                    + distortion_rad(magnetic, p.compass_distortion_pp_deg, self.phases, drift)
+                    + rng.gauss() * p.compass_noise_deg.to_radians();
+                (heading, tp + rng.gauss() * tilt_noise, wrap(tr + rng.gauss() * tilt_noise))
+            }
+            CompassModel::Magnetometer => {
+                // The compass levels its field with the tilt it measures (noise and
+                // all), so tilt error leaks into the heading.
+                let (pn, rn) = (pitch + rng.gauss() * tilt_noise, roll + rng.gauss() * tilt_noise);
+                let field = self.magnetics.measured(q_seen);
+                let heading = Magnetics::heading(field, pn, rn)
+                    + rng.gauss() * p.compass_noise_deg.to_radians();
+                let apparent = EulerZyx { yaw_rad: 0.0, pitch_rad: pn, roll_rad: rn };
+                let (tp, tr) = p.compass_convention.tilt_of(apparent.to_quat());
+                (heading, tp, tr)
+            }
+        };
         let range = p.tilt_range_deg.to_radians();
         let out_of_range = pitch.abs() > range || roll.abs() > range;
         let tenth = |rad: f64| resolved(rad.to_degrees(), 0.1).to_radians();
         let reading = CompassReading {
             t_s: t,
             heading_rad: Some(tenth(heading.rem_euclid(TAU)).rem_euclid(TAU)),
-            pitch_rad: Some(tenth(tcm2_pitch + rng.gauss() * tilt_noise)),
-            roll_rad: Some(tenth(wrap(tcm2_roll + rng.gauss() * tilt_noise))),
+            pitch_rad: Some(tenth(tcm2_pitch)),
+            roll_rad: Some(tenth(wrap(tcm2_roll))),
             field_ut: None,
             temperature_c: Some(21.5),
             error_code: if out_of_range { 0x002 } else { 0 },
@@ -622,51 +767,25 @@ impl Rig {
         self.summary.compass_unusable += u64::from(out_of_range);
         reading
     }
+}
 
-    /// The receiver's GGA and RMC at `t`, at their output resolution (0.0001′, 0.1 m).
-    fn gps_sentences(&mut self, t: f64) -> [nmea::Sentence; 2] {
-        let p = &self.params;
-        // A first-order Gauss–Markov error, horizontal and (×1.5) vertical.
-        let period = 1.0 / p.gps_rate_hz;
-        let phi = (-period / p.gps_error_tau_s).exp();
-        let sigma = p.gps_error_m / 2f64.sqrt() * (1.0 - phi * phi).sqrt();
-        let rng = &mut self.rng;
-        self.gps_error_ned_m = self.gps_error_ned_m * phi
-            + DVec3::new(rng.gauss(), rng.gauss(), 1.5 * rng.gauss()) * sigma;
-        let pos = self.frame.to_geodetic(self.gps_error_ned_m);
-        let time_s = Some((12.0 * 3600.0 + t).rem_euclid(86_400.0));
-        let minutes = |deg: f64| Some(resolved(deg * 60.0, 1e-4) / 60.0);
-        let (lat_deg, lon_deg) = (minutes(pos.lat_deg()), minutes(pos.lon_deg()));
-        self.summary.gps += 2;
-        let sentence = |data| nmea::Sentence { talker: "GP".into(), checksum_present: true, data };
-        [
-            sentence(nmea::Data::Gga(nmea::Gga {
-                time_s,
-                lat_deg,
-                lon_deg,
-                quality_code: Some(2),
-                quality: Some(FixQuality::Dgps),
-                satellites: Some(8),
-                hdop: Some(1.0),
-                height_m: Some(resolved(pos.height_m, 0.1)),
-                geoid_sep_m: Some(-35.0),
-                dgps_age_s: Some(1.0),
-                dgps_station: Some(1),
-            })),
-            sentence(nmea::Data::Rmc(nmea::Rmc {
-                time_s,
-                status: Some(nmea::Status::Valid),
-                lat_deg,
-                lon_deg,
-                speed_knots: Some(0.0),
-                track_deg: Some(0.0),
-                date: Some(nmea::Date { year: 2026, month: 12, day: 13 }),
-                magvar_deg: Some(11.5),
-                mode: Some(nmea::Mode::Differential),
-                nav_status: None,
-            })),
-        ]
+/// The site as the world has it: each landmark moved horizontally by 1/5 to all of
+/// `error_m` in a direction of its own (drawn per seed), the standpoints where they are.
+fn surveyed_world(site: &LandmarkSet, eye: &Geodetic, error_m: f64, seed: u64) -> LandmarkSet {
+    if error_m <= 0.0 {
+        return site.clone();
     }
+    let mut rng = Rng::new(seed ^ 0x5_0C7E_0000);
+    let mut world = site.clone();
+    let frame = LocalNed::new(*eye);
+    for l in &mut world.landmarks {
+        let (r, at) = (error_m * (0.2 + 0.8 * rng.uniform()), rng.uniform() * TAU);
+        let ned = frame.to_ned(&l.position) + DVec3::new(r * at.cos(), r * at.sin(), 0.0);
+        let mut moved = frame.to_geodetic(ned);
+        moved.height_m = l.position.height_m;
+        l.position = moved;
+    }
+    world
 }
 
 /// Simulate `scenario` at `site` (the eye at its first standpoint) into `out`.
@@ -713,7 +832,7 @@ pub fn simulate(
     if reported {
         watch.progress(total_s, total_s);
     }
-    Ok(rig.summary.clone())
+    Ok(SimSummary { ideal_profile: rig.ideal_profile(), ..rig.summary.clone() })
 }
 
 trait ToDegrees {

@@ -1,0 +1,158 @@
+//! The simulated compass's heading: either two harmonics of the heading (the default
+//! model: distortion as the paper's turntable saw it, independent of tilt), or a
+//! tilt-compensated magnetometer as a TCM2 is one — the earth's field (strength, dip,
+//! declination) seen in the sensor frame through soft and hard iron fixed to the rig,
+//! levelled with the compass's own (fluid, lagging, accelerated) tilt. The second model
+//! makes the distortion depend on tilt as well as heading, and leaks tilt error into
+//! heading as tilt error × tan(dip), as a real tilt-compensated compass does.
+
+use std::f64::consts::TAU;
+
+use glam::{DMat3, DQuat, DVec3};
+
+use super::RigParams;
+use crate::attitude::{EulerZyx, wrap_pi};
+
+/// How the simulated compass makes its heading.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CompassModel {
+    /// Two harmonics of the heading, `compass_distortion_pp_deg` peak to peak.
+    #[default]
+    Harmonic,
+    /// A magnetometer behind soft and hard iron, levelled with the fluid tilt.
+    Magnetometer,
+}
+
+crate::choices!(CompassModel {
+    Harmonic => "harmonic",
+    Magnetometer => "magnetometer",
+});
+
+/// The compass's heading distortion (measured minus true magnetic), radians, at true
+/// magnetic heading `h`: two harmonics scaled to `pp_deg` peak to peak, their phases
+/// drifting by `drift_rad`.
+#[must_use]
+pub fn distortion_rad(h: f64, pp_deg: f64, phases: [f64; 2], drift_rad: f64) -> f64 {
+    // 0.8 sin + 0.45 sin 2θ peaks at ±~1.09 (numerically): scale so p-p = pp_deg.
+    const PEAK: f64 = 1.0968;
+    let a = pp_deg.to_radians() / (2.0 * PEAK);
+    a * (0.8 * (h + phases[0] + drift_rad).sin()
+        + 0.45 * (2.0 * h + phases[1] + 0.5 * drift_rad).sin())
+}
+
+/// The magnetometer model's physics.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Magnetics {
+    /// The earth's field in true NED, µT.
+    pub field_ned_ut: DVec3,
+    /// Soft iron: the measured field is `soft_iron · field + hard_iron` (sensor frame).
+    pub soft_iron: DMat3,
+    /// Hard iron, µT, sensor frame.
+    pub hard_iron_ut: DVec3,
+}
+
+impl Magnetics {
+    /// From the rig's parameters.
+    #[must_use]
+    pub fn new(p: &RigParams) -> Self {
+        let (dip, decl) = (p.dip_deg.to_radians(), p.declination_deg.to_radians());
+        let horizontal = p.field_ut * dip.cos();
+        let field_ned_ut =
+            DVec3::new(horizontal * decl.cos(), horizontal * decl.sin(), p.field_ut * dip.sin());
+        let s = p.soft_iron;
+        let soft_iron = DMat3::from_cols_array(&s).transpose();
+        Self { field_ned_ut, soft_iron, hard_iron_ut: DVec3::from_array(p.hard_iron_ut) }
+    }
+
+    /// The field the magnetometer measures at orientation `ned_from_sensor`, µT.
+    #[must_use]
+    pub fn measured(&self, ned_from_sensor: DQuat) -> DVec3 {
+        self.soft_iron * (ned_from_sensor.inverse() * self.field_ned_ut) + self.hard_iron_ut
+    }
+
+    /// The magnetic heading a compass computes from the field `m` (sensor frame),
+    /// levelled with its own Euler tilt `pitch`, `roll`: radians in [0, 2π).
+    #[must_use]
+    pub fn heading(m: DVec3, pitch_rad: f64, roll_rad: f64) -> f64 {
+        let level = EulerZyx { yaw_rad: 0.0, pitch_rad, roll_rad }.to_quat();
+        let h = level * m;
+        (-h.y).atan2(h.x).rem_euclid(TAU)
+    }
+
+    /// The heading map a perfect calibration finds on a level turntable: true minus
+    /// measured heading, degrees, at measured headings (after declination, as the
+    /// profile's map) 0, 5, …, 355.
+    #[must_use]
+    pub fn level_map_deg(&self, declination_rad: f64) -> Vec<f64> {
+        // Measured heading of every true one, a tenth of a degree apart, then inverted.
+        let n = 3600;
+        let measured: Vec<(f64, f64)> = (0..n)
+            .map(|k| {
+                let h = f64::from(k) * TAU / f64::from(n);
+                let q = DQuat::from_rotation_z(h + declination_rad);
+                (h, Self::heading(self.measured(q), 0.0, 0.0))
+            })
+            .collect();
+        (0..72)
+            .map(|k| {
+                // The measured magnetic heading whose true reading is k · 5°.
+                let m = f64::from(k) * 5f64.to_radians() - declination_rad;
+                // The true heading whose measurement is nearest m, refined linearly.
+                let (i, _) = measured.iter().enumerate().fold((0, f64::MAX), |(bi, bd), (i, x)| {
+                    let d = wrap_pi(x.1 - m).abs();
+                    if d < bd { (i, d) } else { (bi, bd) }
+                });
+                let (h0, m0) = measured[i];
+                let (h1, m1) = measured[(i + 1) % measured.len()];
+                let slope = wrap_pi(m1 - m0) / wrap_pi(h1 - h0);
+                let h = h0 + if slope.abs() > 1e-9 { wrap_pi(m - m0) / slope } else { 0.0 };
+                wrap_pi(h - m).to_degrees()
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_clean_magnetometer_reads_the_magnetic_heading_and_tilt_error_leaks_by_tan_dip() {
+        let identity = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+        let p = RigParams { hard_iron_ut: [0.0; 3], soft_iron: identity, ..RigParams::default() };
+        let m = Magnetics::new(&p);
+        let decl = p.declination_deg.to_radians();
+        for yaw_deg in [0.0, 37.0, 181.0, 300.0] {
+            let e = EulerZyx::from_degrees(yaw_deg, 12.0, -7.0);
+            let h = Magnetics::heading(m.measured(e.to_quat()), e.pitch_rad, e.roll_rad);
+            assert!(wrap_pi(h - (e.yaw_rad - decl)).abs() < 1e-12, "{yaw_deg}");
+        }
+        // Facing magnetic north, a 1° roll error tilts the levelled field's vertical part
+        // into its east component: about tan(dip) degrees of heading.
+        let north = EulerZyx::from_degrees(p.declination_deg, 0.0, 0.0);
+        let h = Magnetics::heading(m.measured(north.to_quat()), 0.0, 1f64.to_radians());
+        let leak = wrap_pi(h).to_degrees().abs();
+        let expect = p.dip_deg.to_radians().tan();
+        assert!((leak - expect).abs() < 0.05 * expect, "{leak} vs tan(dip) {expect}");
+    }
+
+    #[test]
+    fn the_level_map_undoes_hard_iron() {
+        let p = RigParams { hard_iron_ut: [4.0, -2.0, 1.0], ..RigParams::default() };
+        let m = Magnetics::new(&p);
+        let decl = p.declination_deg.to_radians();
+        let map =
+            crate::profile::CompassMap { step_deg: 5.0, correction_deg: m.level_map_deg(decl) };
+        // As the profile applies it: measured magnetic + declination, then the map.
+        let (lo, hi) =
+            map.correction_deg.iter().fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
+        assert!(hi - lo > 15.0, "4.5 µT of hard iron against ~25 µT horizontal: {lo}..{hi}");
+        for yaw_deg in (0..360).step_by(7) {
+            let h_true = f64::from(yaw_deg).to_radians();
+            let h = Magnetics::heading(m.measured(DQuat::from_rotation_z(h_true + decl)), 0.0, 0.0);
+            let corrected = h + decl + map.correction_rad(h + decl);
+            assert!(wrap_pi(corrected - (h_true + decl)).to_degrees().abs() < 0.05, "{yaw_deg}");
+        }
+    }
+}
