@@ -87,9 +87,15 @@ def one(seed, work):
         for r in ev["runs"]:
             if r["mode"] == "stabilized":
                 rows[(name, r["filter"])] = r["registration"]
+    # The gyro's delivery delay (from a burst's last sample to its receipt) cannot be
+    # told from the stamps: the tracker compares compass words against gyro samples
+    # that late, so the latency it needs, and calibration finds, is the compass's less
+    # that delay.
+    delay_ms = 1000.0 * rig.get("gyro_burst_delay_s", 0.0)
     return {
         "seed": seed,
-        "latency_truth_ms": latency_ms,
+        "latency_compass_ms": latency_ms,
+        "latency_truth_ms": latency_ms - delay_ms,
         "latency_ms": found.get("latency_ms"),
         "bias_error_dps": bias_err,
         "bias_bound_dps": max(0.01, three_se),
@@ -124,13 +130,13 @@ def main():
     work.mkdir(parents=True, exist_ok=True)
     results = [one(s, work) for s in seeds(args.seeds)]
     fmt = lambda v, f="{:.2f}": "–" if v is None else f.format(v)
-    print("| seed | latency truth / found, ms | bias error / bound, °/s | turntable steps used | sightings used |"
+    print("| seed | latency: compass, less the gyro's delay / found, ms | bias error / bound, °/s | turntable steps used | sightings used |"
           " robust typical / p95 / peak | paper typical / p95 / peak | robust with the ideal profile, typical / peak |")
     print("|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in results:
         reg = r["registration"]
         rob, pap, ide = reg.get("calibrated/robust", {}), reg.get("calibrated/paper", {}), reg.get("ideal/robust", {})
-        print(f"| {r['seed']} | {r['latency_truth_ms']:.1f} / {fmt(r['latency_ms'], '{:.1f}')} |"
+        print(f"| {r['seed']} | {r['latency_compass_ms']:.1f}, {r['latency_truth_ms']:.1f} / {fmt(r['latency_ms'], '{:.1f}')} |"
               f" {fmt(r['bias_error_dps'], '{:.4f}')} / {r['bias_bound_dps']:.4f} |"
               f" {r['turntable_used']}/{r['turntable']} | {r['sightings_used']}/{r['sightings']} |"
               f" {fmt(rob.get('typical_deg'))} / {fmt(rob.get('p95_deg'))} / {fmt(rob.get('peak_deg'))} |"
@@ -149,7 +155,8 @@ def main():
     ratio = max(r["registration"]["calibrated/paper"]["typical_deg"] / r["registration"]["calibrated/robust"]["typical_deg"]
                 for r in results)
     print()
-    print(f"- latency within ±2 ms on every seed: {'yes' if lat_ok else 'no'}")
+    worst_lat = max(abs((r["latency_ms"] or 1e9) - r["latency_truth_ms"]) for r in results)
+    print(f"- latency within ±2 ms on every seed: {'yes' if lat_ok else 'no'} (worst {worst_lat:.1f} ms)")
     print(f"- gyro bias within max(0.01 °/s, 3 SE) of the still period's true mean on every seed: {'yes' if bias_ok else 'no'}")
     print(f"- turntable steps used: {100 * steps:.1f} % (≥ 95 % asked)")
     print(f"- best filter typical ≤ 0.3° and peak ≤ 1.0° on every seed: {'yes' if reg_ok else 'no'}"

@@ -82,6 +82,11 @@ pub struct Trajectory {
     pub heading: Vec<f64>,
     /// Heading rate, rad/s.
     pub rate: Vec<f64>,
+    /// TCM2 roll and pitch (the paper's convention), radians: the gyros' integral held to
+    /// the compass words' tilt over 20 s, to set the words' own tilt against.
+    pub roll: Vec<f64>,
+    /// Pitch, likewise.
+    pub pitch: Vec<f64>,
 }
 
 impl Trajectory {
@@ -89,6 +94,12 @@ impl Trajectory {
     #[must_use]
     pub fn heading_at(&self, t_s: f64) -> Option<f64> {
         interpolate(&self.t, &self.heading, t_s)
+    }
+
+    /// The integrated (roll, pitch) at `t_s`.
+    #[must_use]
+    pub fn tilt_at(&self, t_s: f64) -> Option<(f64, f64)> {
+        Some((interpolate(&self.t, &self.roll, t_s)?, interpolate(&self.t, &self.pitch, t_s)?))
     }
 
     /// The heading rate at `t_s`.
@@ -234,30 +245,47 @@ pub fn heading_trajectory(
         t: Vec::with_capacity(gyro.len()),
         heading: Vec::with_capacity(gyro.len()),
         rate: Vec::with_capacity(gyro.len()),
+        roll: Vec::with_capacity(gyro.len()),
+        pitch: Vec::with_capacity(gyro.len()),
     };
     let mut w = 0usize;
-    let (mut roll, mut pitch) = (0.0, 0.0);
+    // The tilt (r, p): integrated from the gyros and pulled toward each compass word's
+    // tilt over 20 s, so that neither a word's fluid error (which swings with the
+    // motion) nor the gyros' drift turns the heading rate or passes for the tilt; the
+    // heading from 0.
+    let (mut tilt, mut started) = (glam::DVec2::ZERO, false);
     let mut h = 0.0;
     let mut prev: Option<(f64, f64)> = None;
     for &GyroSample { t_s: t, rate_rps: raw } in gyro {
         while w < words.len() && words[w].t_s <= t + PRIOR_LATENCY_S {
-            roll = words[w].roll_rad;
-            pitch = words[w].pitch_rad;
+            let seen = glam::DVec2::new(words[w].roll_rad, words[w].pitch_rad);
+            tilt = if started { tilt + (seen - tilt) * TILT_GAIN } else { seen };
+            started = true;
             w += 1;
         }
         let omega = (raw - bias_rps) * scale;
-        let rate = a12(roll, pitch).row(2).dot(omega);
+        // (ṙ, ṗ, ḣ) from the printed A₁₂.
+        let rates = a12(tilt.x, tilt.y) * omega;
+        let rate = rates.z;
         if let Some((t0, r0)) = prev {
             let dt = (t - t0).clamp(0.0, 0.1);
             h += 0.5 * (r0 + rate) * dt;
+            tilt += glam::DVec2::new(rates.x, rates.y) * dt;
         }
         prev = Some((t, rate));
         out.t.push(t);
         out.heading.push(h);
         out.rate.push(rate);
+        out.roll.push(tilt.x);
+        out.pitch.push(tilt.y);
     }
     out
 }
+
+/// How far each compass word pulls the gyros' tilt toward its own: one word of the
+/// TCM2's 16 a second over a 20 s time constant (shorter ones follow the fluid's
+/// errors, and the latency the tilt leak is fitted against comes out low).
+const TILT_GAIN: f64 = 1.0 / (16.0 * 20.0);
 
 /// Which way the turntable's readings run: +1 clockwise (with heading), −1 against.
 #[must_use]

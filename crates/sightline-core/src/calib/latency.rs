@@ -3,12 +3,18 @@
 //! the squared difference between it and the compass' heading trajectory; the τ that
 //! minimizes it is the latency.
 //!
-//! Two refinements. The comparison is made in windows of motion 2 s long, each with its
-//! own offset removed, so the unknown start of the gyro integral, its slow drift and
-//! what is left of the compass distortion do not pull on the answer. The minimum is
-//! refined below the 1 ms grid by a parabola through it and its neighbours, and its
-//! standard error is that of a one-parameter least-squares fit: σ_τ = √(s² / Σ ḣᵢ²),
-//! s² the residual variance per word and ḣᵢ the heading rate at each word.
+//! Three refinements. The comparison is made in windows of motion 2 s long, each with
+//! its own offset removed, so the unknown start of the gyro integral, its slow drift and
+//! what is left of the compass distortion do not pull on the answer. A tilt-compensated
+//! compass's heading follows its tilt sensor's error (a head that swings accelerates the
+//! fluid): to first order by k (δφ cos ψ − δθ sin ψ), k = tan(dip) for a magnetometer,
+//! δ the compass's tilt less the gyros' and ψ the magnetic heading; at each shift that
+//! term's k is fitted by least squares and its part taken out, so the leak, which moves
+//! with the motion, does not pass for latency (k is reported; a compass that does not
+//! leak fits k ≈ 0). The minimum is refined below the 1 ms grid by a parabola through
+//! it and its neighbours, and its standard error is that of a one-parameter
+//! least-squares fit: σ_τ = √(s² / Σ ḣᵢ²), s² the residual variance per word and ḣᵢ the
+//! heading rate at each word.
 
 use std::fmt::Write as _;
 
@@ -47,31 +53,49 @@ pub struct LatencyEstimate {
     pub windows: usize,
     /// The curve, as the paper's Figure 7.
     pub curve: Vec<CurvePoint>,
+    /// The fitted tilt-to-heading coupling k at the minimum (tan(dip) for a
+    /// tilt-compensated magnetometer; about 0 for a compass that does not leak).
+    pub tilt_coupling: f64,
 }
 
-/// Estimate the latency of compass headings `compass` (receipt time, true heading rad)
-/// against the gyro trajectory `heading`.
+/// A compass word as the latency takes it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LatencyWord {
+    /// Receipt time, s.
+    pub t_s: f64,
+    /// Calibrated true heading, radians.
+    pub heading_rad: f64,
+    /// Magnetic heading as measured, radians (the tilt leak's phase).
+    pub magnetic_rad: f64,
+    /// The compass's roll and pitch (the paper's convention), radians.
+    pub roll_rad: f64,
+    /// Pitch.
+    pub pitch_rad: f64,
+}
+
+/// Estimate the latency of compass words `compass` against the gyro trajectory
+/// `heading`.
 pub fn estimate(
     heading: &Trajectory,
-    compass: &[(f64, f64)],
+    compass: &[LatencyWord],
 ) -> Result<LatencyEstimate, NotCalibrated> {
     if compass.len() < 10 {
         return Err(NotCalibrated::TooFewWords(compass.len()));
     }
     // Cut the words into windows of motion: at most WINDOW_S long, broken where words
     // are missing (E002 stretches), each turning enough by the gyros.
-    let mut windows: Vec<&[(f64, f64)]> = Vec::new();
+    let mut windows: Vec<&[LatencyWord]> = Vec::new();
     let mut start = 0;
     for i in 1..=compass.len() {
         let end = i == compass.len()
-            || compass[i].0 - compass[start].0 >= WINDOW_S
-            || compass[i].0 - compass[i - 1].0 > MAX_WORD_GAP_S;
+            || compass[i].t_s - compass[start].t_s >= WINDOW_S
+            || compass[i].t_s - compass[i - 1].t_s > MAX_WORD_GAP_S;
         if !end {
             continue;
         }
         let w = &compass[start..i];
         start = i;
-        let (t0, t1) = (w[0].0, w[w.len() - 1].0);
+        let (t0, t1) = (w[0].t_s, w[w.len() - 1].t_s);
         let a = heading.t.partition_point(|t| *t < t0 - MAX_SHIFT_S);
         let b = heading.t.partition_point(|t| *t <= t1);
         let span = &heading.heading[a..b];
@@ -91,27 +115,42 @@ pub fn estimate(
         });
     }
     // Per window: the compass minus the shifted gyro heading, about its circular mean
-    // (no unwrapping needed), squared.
-    let cost = |shift: f64| -> f64 {
-        let mut total = 0.0;
-        let mut n = 0;
-        let mut diffs = Vec::with_capacity(64);
+    // (no unwrapping needed), and the tilt leak's regressor, both about their means;
+    // then the leak's k fitted over all windows and its part taken out.
+    let fit = |shift: f64| -> (f64, f64) {
+        let (mut srr, mut srx, mut sxx, mut n) = (0.0, 0.0, 0.0, 0);
+        let mut rows: Vec<(f64, f64)> = Vec::with_capacity(64);
         for w in &windows {
-            diffs.clear();
-            diffs.extend(
-                w.iter().filter_map(|&(t, h)| heading.heading_at(t - shift).map(|g| h - g)),
-            );
-            if diffs.len() < 2 {
+            rows.clear();
+            rows.extend(w.iter().filter_map(|c| {
+                let g = heading.heading_at(c.t_s - shift)?;
+                let (roll, pitch) = heading.tilt_at(c.t_s - shift)?;
+                let (dr, dp) = (c.roll_rad - roll, c.pitch_rad - pitch);
+                let (s, co) = c.magnetic_rad.sin_cos();
+                Some((c.heading_rad - g, dr * co - dp * s))
+            }));
+            if rows.len() < 2 {
                 continue;
             }
-            let centre = super::circular_mean(diffs.iter().copied()).unwrap_or(0.0);
-            let r: Vec<f64> = diffs.iter().map(|d| wrap_pi(d - centre)).collect();
-            let mean = r.iter().sum::<f64>() / r.len() as f64;
-            total += r.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>();
-            n += r.len() - 1;
+            let centre = super::circular_mean(rows.iter().map(|r| r.0)).unwrap_or(0.0);
+            let m = rows.len() as f64;
+            let r_mean = rows.iter().map(|r| wrap_pi(r.0 - centre)).sum::<f64>() / m;
+            let x_mean = rows.iter().map(|r| r.1).sum::<f64>() / m;
+            for &(r, x) in &rows {
+                let (r, x) = (wrap_pi(r - centre) - r_mean, x - x_mean);
+                srr += r * r;
+                srx += r * x;
+                sxx += x * x;
+            }
+            n += rows.len() - 1;
         }
-        if n > 0 { total / n as f64 } else { f64::INFINITY }
+        if n < 3 {
+            return (f64::INFINITY, 0.0);
+        }
+        let k = if sxx > 0.0 { srx / sxx } else { 0.0 };
+        ((srr - k * srx) / (n - 1) as f64, k)
     };
+    let cost = |shift: f64| fit(shift).0;
     let steps = (MAX_SHIFT_S / STEP_S).round() as usize;
     let curve: Vec<CurvePoint> = (0..=steps)
         .map(|k| {
@@ -134,14 +173,14 @@ pub fn estimate(
     let denom = y0 - 2.0 * y1 + y2;
     let offset = if denom > 0.0 { 0.5 * (y0 - y2) / denom } else { 0.0 };
     let latency_s = curve[best].shift_s + offset.clamp(-1.0, 1.0) * STEP_S;
-    let residual_var = cost(latency_s);
+    let (residual_var, tilt_coupling) = fit(latency_s);
     // σ_τ from the heading rates at the compared words, about each window's mean (a
     // steady turn only moves the window's offset, which is removed).
     let mut sum_rate_sq = 0.0;
     let mut words = 0;
     for w in &windows {
         let rates: Vec<f64> =
-            w.iter().filter_map(|&(t, _)| heading.rate_at(t - latency_s)).collect();
+            w.iter().filter_map(|c| heading.rate_at(c.t_s - latency_s)).collect();
         if rates.is_empty() {
             continue;
         }
@@ -164,6 +203,7 @@ pub fn estimate(
         words,
         windows: windows.len(),
         curve,
+        tilt_coupling,
     })
 }
 

@@ -595,10 +595,16 @@ fn latency_against(
     decl_rad: f64,
     profile: &Profile,
 ) -> Result<latency::LatencyEstimate, NotCalibrated> {
-    let calibrated: Vec<(f64, f64)> = words
+    let calibrated: Vec<latency::LatencyWord> = words
         .iter()
         .filter(|w| w.pitch_rad.abs().max(w.roll_rad.abs()) <= latency::MAX_TILT_DEG.to_radians())
-        .map(|w| (w.t_s, profile.heading(w.heading_rad, decl_rad).calibrated_rad))
+        .map(|w| latency::LatencyWord {
+            t_s: w.t_s,
+            heading_rad: profile.heading(w.heading_rad, decl_rad).calibrated_rad,
+            magnetic_rad: w.heading_rad,
+            roll_rad: w.roll_rad,
+            pitch_rad: w.pitch_rad,
+        })
         .collect();
     latency::estimate(heading, &calibrated)
 }
@@ -762,12 +768,13 @@ impl std::fmt::Display for Report {
         match &self.latency {
             Some(l) => writeln!(
                 f,
-                "  compass latency: {:.1} ms ± {:.1} ms (1σ), from {} words in {} windows of motion; residual {:.2}° RMS",
+                "  compass latency: {:.1} ms ± {:.1} ms (1σ), from {} words in {} windows of motion; residual {:.2}° RMS; tilt error leaking into heading × {:.2}",
                 l.latency_s * 1000.0,
                 l.sigma_s * 1000.0,
                 l.words,
                 l.windows,
-                l.residual_deg
+                l.residual_deg,
+                l.tilt_coupling
             )?,
             None => writeln!(f, "  compass latency: not calibrated")?,
         }

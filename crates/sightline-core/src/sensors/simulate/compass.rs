@@ -138,6 +138,28 @@ mod tests {
     }
 
     #[test]
+    fn tilt_error_leaks_as_tan_dip_times_roll_cos_minus_pitch_sin_of_the_heading() {
+        // The first-order leak calibration and the tracker model (calib::latency):
+        // δψ = tan(dip) (δφ cos ψ − δθ sin ψ), ψ the magnetic heading.
+        let identity = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+        let p = RigParams { hard_iron_ut: [0.0; 3], soft_iron: identity, ..RigParams::default() };
+        let m = Magnetics::new(&p);
+        let (decl, k) = (p.declination_deg.to_radians(), p.dip_deg.to_radians().tan());
+        for psi_deg in [0.0, 30.0, 90.0, 135.0, 250.0] {
+            for (d_pitch, d_roll) in [(0.2f64, 0.0f64), (0.0, 0.2), (-0.1, 0.15)] {
+                let psi = f64::to_radians(psi_deg);
+                let e = EulerZyx { yaw_rad: psi + decl, pitch_rad: 0.05, roll_rad: -0.03 };
+                let (dp, dr) = (d_pitch.to_radians(), d_roll.to_radians());
+                let h = Magnetics::heading(m.measured(e.to_quat()), e.pitch_rad + dp, e.roll_rad + dr);
+                let leak = wrap_pi(h - psi);
+                let model = k * (dr * psi.cos() - dp * psi.sin());
+                // To first order: what is left is of the order of tilt × tilt error (0.01°).
+                assert!((leak - model).abs() < 0.05 * model.abs() + 2e-4, "{psi_deg} {d_pitch} {d_roll}: {leak} vs {model}");
+            }
+        }
+    }
+
+    #[test]
     fn the_level_map_undoes_hard_iron() {
         let p = RigParams { hard_iron_ut: [4.0, -2.0, 1.0], ..RigParams::default() };
         let m = Magnetics::new(&p);
