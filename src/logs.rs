@@ -125,6 +125,8 @@ pub struct EvalArgs {
     /// How the compass reports its tilt (default: the profile's, else the paper's).
     #[arg(long, value_parser = choice::<TiltConvention>())]
     compass_convention: Option<TiltConvention>,
+    #[arg(long = "robust", value_name = "NAME=VALUE", help = "A robust-filter parameter")]
+    robust: Vec<String>,
 }
 
 pub fn eval(args: &EvalArgs) -> Result<()> {
@@ -136,7 +138,9 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
     let mut profile =
         args.calibration.as_deref().map(Profile::load).transpose()?.unwrap_or_default();
     profile.compass.convention = args.compass_convention.unwrap_or(profile.compass.convention);
-    let (config, runs) = (TrackerConfig { profile, ..TrackerConfig::default() }, eval::runs());
+    let robust = RobustParams::default().with_overrides(&args.robust).context("--robust")?;
+    let (config, runs) =
+        (TrackerConfig { profile, robust, ..TrackerConfig::default() }, eval::runs());
     let setup = EvalSetup {
         runs: &runs,
         config: &config,

@@ -179,8 +179,7 @@ pub fn estimate(
     let mut sum_rate_sq = 0.0;
     let mut words = 0;
     for w in &windows {
-        let rates: Vec<f64> =
-            w.iter().filter_map(|c| heading.rate_at(c.t_s - latency_s)).collect();
+        let rates: Vec<f64> = w.iter().filter_map(|c| heading.rate_at(c.t_s - latency_s)).collect();
         if rates.is_empty() {
             continue;
         }

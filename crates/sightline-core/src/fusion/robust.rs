@@ -38,6 +38,9 @@ use crate::attitude::Tcm2Angles;
 /// Standard gravity, m/s² (the accelerometer's 1 g).
 const G: f64 = 9.806_65;
 
+/// The short average the gyro's unsteadiness is measured on, s.
+const FAST_TAU_S: f64 = 0.05;
+
 /// The robust filter's parameters; times in seconds.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -176,7 +179,9 @@ pub struct RobustFilter {
     rate_rps: DVec3,
     /// Low-passed raw gyro (for rest detection and the rest bias), rad/s.
     gyro_lp_rps: DVec3,
-    /// Low-passed |rate − lp|: how unsteady the gyro is, rad/s.
+    /// The gyro low-passed over 50 ms, rad/s.
+    gyro_fast_rps: DVec3,
+    /// Low-passed |fast − lp|: how unsteady the gyro is, rad/s.
     gyro_unsteady_rps: f64,
     rest_since_s: Option<f64>,
     last_t_s: Option<f64>,
@@ -202,6 +207,7 @@ impl RobustFilter {
             bias_rps: DVec3::ZERO,
             rate_rps: DVec3::ZERO,
             gyro_lp_rps: DVec3::ZERO,
+            gyro_fast_rps: DVec3::ZERO,
             gyro_unsteady_rps: 0.0,
             rest_since_s: None,
             last_t_s: None,
@@ -272,17 +278,21 @@ impl RobustFilter {
             None => self.nominal_dt_s,
         };
         if self.last_t_s.is_none() {
-            // The low-pass starts at the first rate, not at zero (which would look like
-            // motion while it settles).
+            // The low-passes start at the first rate, not at zero (which would look like
+            // motion while they settle).
             self.gyro_lp_rps = rate_rps;
+            self.gyro_fast_rps = rate_rps;
         }
         self.last_t_s = Some(t_s);
         self.first_t_s.get_or_insert(t_s);
         // Rest detection and the rest bias.
         let a = (dt / 0.5).min(1.0);
         self.gyro_lp_rps += a * (rate_rps - self.gyro_lp_rps);
+        // Unsteadiness from a 50 ms average rather than single samples: a MEMS gyro's
+        // noise (3 °/s per sample at 0.1 °/s/√Hz and 1 kHz) would look like motion.
+        self.gyro_fast_rps += (dt / FAST_TAU_S).min(1.0) * (rate_rps - self.gyro_fast_rps);
         self.gyro_unsteady_rps +=
-            a * ((rate_rps - self.gyro_lp_rps).length() - self.gyro_unsteady_rps);
+            a * ((self.gyro_fast_rps - self.gyro_lp_rps).length() - self.gyro_unsteady_rps);
         let still = (self.gyro_lp_rps - self.bias_rps).length() < self.p.rest_rate_dps.to_radians()
             && self.gyro_unsteady_rps < self.p.rest_unsteady_dps.to_radians();
         if still {

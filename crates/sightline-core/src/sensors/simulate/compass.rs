@@ -150,11 +150,15 @@ mod tests {
                 let psi = f64::to_radians(psi_deg);
                 let e = EulerZyx { yaw_rad: psi + decl, pitch_rad: 0.05, roll_rad: -0.03 };
                 let (dp, dr) = (d_pitch.to_radians(), d_roll.to_radians());
-                let h = Magnetics::heading(m.measured(e.to_quat()), e.pitch_rad + dp, e.roll_rad + dr);
+                let h =
+                    Magnetics::heading(m.measured(e.to_quat()), e.pitch_rad + dp, e.roll_rad + dr);
                 let leak = wrap_pi(h - psi);
                 let model = k * (dr * psi.cos() - dp * psi.sin());
                 // To first order: what is left is of the order of tilt × tilt error (0.01°).
-                assert!((leak - model).abs() < 0.05 * model.abs() + 2e-4, "{psi_deg} {d_pitch} {d_roll}: {leak} vs {model}");
+                assert!(
+                    (leak - model).abs() < 0.05 * model.abs() + 2e-4,
+                    "{psi_deg} {d_pitch} {d_roll}: {leak} vs {model}"
+                );
             }
         }
     }
