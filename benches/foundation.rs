@@ -53,6 +53,7 @@ fn synthetic(n: usize, half_side_m: f64, seed: u64) -> Vec<Landmark> {
                 description: None,
                 position,
                 approximate: true,
+                uncertainty_m: None,
             }
         })
         .collect()

@@ -309,6 +309,7 @@ mod tests {
             // 2 km east, top 60 m above sea level.
             position: LocalNed::new(eye).to_geodetic(DVec3::new(0.0, 2000.0, -60.0 + 161.7)),
             approximate: false,
+            uncertainty_m: None,
         };
         let place = Landmark { class: LandmarkClass::Place, ..tower.clone() };
         let mut view = WorldView::default();

@@ -8,17 +8,21 @@
 //!   unknown, so the corrections c = zero + reading − m are known up to a constant: the
 //!   gross map is made zero-mean, and the sightings supply the constant.
 //! - **Sightings.** At each `sighting <id>` the line of sight is on the landmark; the
-//!   words of the hold that follows give the measured heading. With a turntable map,
-//!   the mean residual is the map's constant, and what remains is blended in with a
-//!   periodic Gaussian kernel (σ = 20°), damped so that one sighting moves the map by
-//!   at most 4/5 of its residual and only near its heading — no step at 0°/360°.
+//!   words of the hold that follows give the measured heading. Each counts by the angle
+//!   its landmark's position uncertainty subtends ([`super::sightings`]). With a
+//!   turntable map, their weighted, robust mean residual is the map's constant (a
+//!   sighting too far from the others is reported and left out), and what remains is
+//!   blended in with a periodic Gaussian kernel (σ = 20°), each sighting by its weight
+//!   against the map's own ([`MAP_SIGMA_DEG`]): no step at 0°/360°, and a loosely known
+//!   landmark barely bends it.
 //! - **Sightings alone** fit a periodic function of the heading — a Fourier series of
 //!   order up to 4, one harmonic per four sightings, with a ridge that grows with the
-//!   order — by least squares: a smoother map.
+//!   order — by weighted least squares, refitted without what lies too far off.
 
 use super::gyro::{
     DEFAULT_REST_THRESHOLD_DPS, REST_WINDOW_S, RestNoise, Trajectory, turntable_sign,
 };
+use super::sightings::{self, Sight};
 use super::{Collected, circular_mean};
 use super::{Sighting, TurntableStep};
 use crate::attitude::wrap_pi;
@@ -42,8 +46,10 @@ const MAX_FAULTS_SHOWN: usize = 5;
 pub const GAP_REPORT_DEG: f64 = 15.0;
 /// Width of the sighting blend, degrees.
 pub const BLEND_SIGMA_DEG: f64 = 20.0;
-/// The blend's damping: a lone sighting moves the map by 1/(1 + λ) of its residual.
-pub const BLEND_LAMBDA: f64 = 0.25;
+/// The turntable map's own uncertainty, degrees (1σ): what a sighting's weight is set
+/// against in the blend, so that a lone far landmark (±0.15°) moves the map by about
+/// 4/5 of its residual there and a near, loosely surveyed one (±1.5°) by a few %.
+pub const MAP_SIGMA_DEG: f64 = 0.3;
 
 /// Highest harmonic a map from sightings alone may have (fewer with fewer sightings:
 /// four sightings per harmonic).
@@ -66,6 +72,13 @@ pub struct SightingResult {
     pub residual_before_rad: f64,
     /// … and with the final map.
     pub residual_after_rad: f64,
+    /// Its uncertainty as an angle: the landmark's position uncertainty at its range,
+    /// with the aim's, radians (1σ).
+    pub sigma_rad: f64,
+    /// The landmark's range, m.
+    pub range_m: f64,
+    /// Left out of the map: too far from what the others say for its uncertainty.
+    pub outlier: bool,
 }
 
 /// The map and how it was made.
@@ -193,8 +206,9 @@ fn widest_gap(headings: &[f64]) -> (f64, f64) {
     best
 }
 
-/// Least-squares periodic fit c(h) = a₀ + Σₖ aₖ cos kh + bₖ sin kh, order `order`.
-fn fourier_fit(points: &[(f64, f64)], order: usize) -> Vec<f64> {
+/// Weighted least-squares periodic fit c(h) = a₀ + Σₖ aₖ cos kh + bₖ sin kh, order
+/// `order`, each point with its weight.
+fn fourier_fit(points: &[(f64, f64)], weights: &[f64], order: usize) -> Vec<f64> {
     let m = 1 + 2 * order;
     let basis = |h: f64| -> Vec<f64> {
         let mut v = vec![1.0];
@@ -206,20 +220,21 @@ fn fourier_fit(points: &[(f64, f64)], order: usize) -> Vec<f64> {
     };
     // Normal equations with a whisper of ridge, solved by Gaussian elimination.
     let mut a = vec![vec![0.0; m + 1]; m];
-    for &(h, y) in points {
+    for (&(h, y), &w) in points.iter().zip(weights) {
         let b = basis(h);
         for i in 0..m {
             for j in 0..m {
-                a[i][j] += b[i] * b[j];
+                a[i][j] += w * b[i] * b[j];
             }
-            a[i][m] += b[i] * y;
+            a[i][m] += w * b[i] * y;
         }
     }
     // Ridge on the harmonics, growing with their order: where sightings leave a gap,
     // the fit stays smooth instead of swinging.
+    let total: f64 = weights.iter().sum();
     for (i, row) in a.iter_mut().enumerate().skip(1) {
         let k = i.div_ceil(2) as f64;
-        row[i] += RIDGE * points.len() as f64 * k * k;
+        row[i] += RIDGE * total * k * k;
     }
     for col in 0..m {
         let pivot =
@@ -312,8 +327,8 @@ pub fn estimate_map(
             steps.len()
         ));
     }
-    // Sightings.
-    let mut sightings: Vec<(String, u64, f64, f64)> = Vec::new();
+    // Sightings, each with the uncertainty of its landmark's position as an angle.
+    let mut sightings: Vec<Sight> = Vec::new();
     if c.sightings.is_empty() {
         notes.push(
             "no sightings: the map has no absolute reference".to_owned()
@@ -339,12 +354,12 @@ pub fn estimate_map(
                         ));
                         continue;
                     };
-                    let bearing = frame.observe(&l.position, STANDARD_REFRACTION_K).bearing_rad;
+                    let seen = frame.observe(&l.position, STANDARD_REFRACTION_K);
                     // A hand or a head holds a landmark with jitter: a sighting's rest
                     // ends where the head turns away.
                     let held = threshold.max(SIGHTING_THRESHOLD_DPS.to_radians());
                     match measured_heading(c, heading, *t, rest_end(c, *t, 3.0), decl_rad, held) {
-                        Ok(m) => sightings.push((id.clone(), *line, bearing, m)),
+                        Ok(m) => sightings.push(Sight::new(id, *line, &seen, m, l.uncertainty_m)),
                         Err(why) => {
                             notes.push(format!("sighting of {id:?} (line {line}) skipped: {why}"));
                         }
@@ -358,36 +373,46 @@ pub fn estimate_map(
     };
     let before: Vec<f64> = sightings
         .iter()
-        .map(|(_, _, b, m)| wrap_pi(b - (m + grid.as_deref().map_or(0.0, |g| map_at(g, *m)))))
+        .map(|s| {
+            wrap_pi(
+                s.bearing_rad
+                    - (s.measured_rad + grid.as_deref().map_or(0.0, |g| map_at(g, s.measured_rad))),
+            )
+        })
         .collect();
+    let sigmas: Vec<f64> = sightings.iter().map(|s| s.sigma_rad).collect();
     let grid = match (grid, sightings.is_empty()) {
         (None, true) => return None,
         (Some(g), true) => g,
         (Some(mut g), false) => {
-            // The constant from the sightings, then a smooth local blend.
-            let offset = circular_mean(before.iter().copied()).unwrap_or(0.0);
+            // The constant from the sightings, weighted by their uncertainty and robust
+            // to a bad landmark; then the rest blended in locally, each sighting by its
+            // weight against the turntable map's own.
+            let (offset, outliers) = sightings::robust_offset(&before, &sigmas);
             for v in &mut g {
                 *v += offset.to_degrees();
             }
             let sigma = BLEND_SIGMA_DEG.to_radians();
-            let residuals: Vec<(f64, f64)> = sightings
-                .iter()
-                .zip(&before)
-                .map(|((_, _, _, m), e)| (*m, wrap_pi(e - offset)))
-                .collect();
+            let prior = 1.0 / MAP_SIGMA_DEG.to_radians().powi(2);
             for (k, v) in g.iter_mut().enumerate() {
                 let h = (k as f64 * STEP_DEG).to_radians();
-                let (mut num, mut den) = (0.0, BLEND_LAMBDA);
-                for &(m, r) in &residuals {
-                    let d = wrap_pi(h - m);
-                    let w = (-0.5 * (d / sigma).powi(2)).exp();
-                    num += w * r;
+                let (mut num, mut den) = (0.0, prior);
+                for ((s, e), out) in sightings.iter().zip(&before).zip(&outliers) {
+                    if *out {
+                        continue;
+                    }
+                    let d = wrap_pi(h - s.measured_rad);
+                    let w = (-0.5 * (d / sigma).powi(2)).exp() / s.sigma_rad.powi(2);
+                    num += w * wrap_pi(e - offset);
                     den += w;
                 }
                 *v += (num / den).to_degrees();
             }
+            for (s, out) in sightings.iter_mut().zip(&outliers) {
+                s.outlier = *out;
+            }
             source.push(format!(
-                "{} sightings: their mean residual {:+.2}° sets the constant, the rest blended in",
+                "{} sightings: their weighted mean residual {:+.2}° sets the constant, the rest blended in by weight",
                 sightings.len(),
                 offset.to_degrees()
             ));
@@ -396,25 +421,42 @@ pub fn estimate_map(
         (None, false) => {
             let order = ((sightings.len() - 1) / 4).min(MAX_ORDER);
             let points: Vec<(f64, f64)> =
-                sightings.iter().zip(&before).map(|((_, _, _, m), e)| (*m, *e)).collect();
+                sightings.iter().zip(&before).map(|(s, e)| (s.measured_rad, *e)).collect();
+            let (fit, outliers) =
+                sightings::robust_fit(&points, &sigmas, |p, w| fourier_fit(p, w, order));
+            for (s, out) in sightings.iter_mut().zip(&outliers) {
+                s.outlier = *out;
+            }
             source.push(format!(
-                "{} sightings alone: a periodic fit of order {order}",
+                "{} sightings alone: a periodic fit of order {order}, weighted by their uncertainty",
                 sightings.len()
             ));
-            fourier_fit(&points, order)
+            fit
         }
     };
+    let left_out: Vec<String> = sightings
+        .iter()
+        .zip(&before)
+        .filter(|(s, _)| s.outlier)
+        .map(|(s, e)| s.outlier_note(*e))
+        .collect();
+    notes.extend(left_out);
     let map = CompassMap { step_deg: STEP_DEG, correction_deg: grid };
     let results = sightings
         .into_iter()
         .zip(before)
-        .map(|((id, line, b, m), e)| SightingResult {
-            residual_after_rad: wrap_pi(b - (m + map.correction_rad(m))),
-            id,
-            line,
-            true_bearing_rad: b,
-            measured_rad: m,
+        .map(|(s, e)| SightingResult {
+            residual_after_rad: wrap_pi(
+                s.bearing_rad - (s.measured_rad + map.correction_rad(s.measured_rad)),
+            ),
+            id: s.id,
+            line: s.line,
+            true_bearing_rad: s.bearing_rad,
+            measured_rad: s.measured_rad,
             residual_before_rad: e,
+            sigma_rad: s.sigma_rad,
+            range_m: s.range_m,
+            outlier: s.outlier,
         })
         .collect();
     Some(MapEstimate {

@@ -13,6 +13,7 @@
 pub mod compass;
 pub mod gyro;
 pub mod latency;
+pub mod sightings;
 
 use std::path::Path;
 
@@ -802,13 +803,16 @@ impl std::fmt::Display for Report {
             for s in &m.sightings {
                 writeln!(
                     f,
-                    "    sighting {} (line {}): true bearing {:.2}°, compass {:.2}° → residual before {:+.2}°, after {:+.2}°",
+                    "    sighting {} (line {}, {:.1} km, ±{:.2}°): true bearing {:.2}°, compass {:.2}° → residual before {:+.2}°, after {:+.2}°{}",
                     s.id,
                     s.line,
+                    s.range_m / 1000.0,
+                    s.sigma_rad.to_degrees(),
                     s.true_bearing_rad.to_degrees().rem_euclid(360.0),
                     s.measured_rad.to_degrees().rem_euclid(360.0),
                     wrap_pi(s.residual_before_rad).to_degrees(),
-                    wrap_pi(s.residual_after_rad).to_degrees()
+                    wrap_pi(s.residual_after_rad).to_degrees(),
+                    if s.outlier { " (left out)" } else { "" }
                 )?;
             }
         } else {

@@ -123,6 +123,7 @@ pub fn load_gazetteer_csv(path: &Path) -> Result<(LandmarkSet, Vec<SkippedRow>),
             description: country,
             position: Geodetic::from_degrees(lat_deg, lon_deg, 0.0),
             approximate: true,
+            uncertainty_m: None,
         });
     }
     Ok((set, skipped))

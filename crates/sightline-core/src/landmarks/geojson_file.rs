@@ -1,6 +1,6 @@
 //! GeoJSON landmark files: a FeatureCollection of Points `[lon, lat, height_m]` with
 //! properties `name` (required), `id`, `class`, `priority`, `model`, `description`,
-//! `approximate`. A file loads whole or not at all; an error names the file, the line,
+//! `approximate`, `uncertainty_m`. A file loads whole or not at all; an error names the file, the line,
 //! the feature and the field.
 
 use std::collections::HashMap;
@@ -229,6 +229,13 @@ fn landmark_from_feature(feature: &Feature) -> Result<Landmark, (&'static str, S
             ));
         }
     };
+    let uncertainty_m = match props.get("uncertainty_m") {
+        None | Some(Value::Null) => None,
+        Some(v) => Some(v.as_f64().filter(|u| u.is_finite() && *u >= 0.0).ok_or((
+            "properties.uncertainty_m",
+            format!("expected a distance in metres, 0 or more, found {v}"),
+        ))?),
+    };
     let id = match string("id")? {
         Some(id) if id.trim().is_empty() => {
             return Err(("properties.id", "empty".to_owned()));
@@ -249,6 +256,7 @@ fn landmark_from_feature(feature: &Feature) -> Result<Landmark, (&'static str, S
         description: string("description")?,
         position: Geodetic::from_degrees(lat_deg, lon_deg, height_m),
         approximate,
+        uncertainty_m,
     })
 }
 

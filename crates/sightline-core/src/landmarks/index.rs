@@ -153,6 +153,7 @@ mod tests {
             description: None,
             position: Geodetic::from_degrees(lat, lon, 0.0),
             approximate: false,
+            uncertainty_m: None,
         }
     }
 

@@ -111,7 +111,14 @@ pub struct Landmark {
     pub position: Geodetic,
     /// The coordinates are approximate (the file says so).
     pub approximate: bool,
+    /// How far off the position may be, m (1σ, horizontal; the file's `uncertainty_m`;
+    /// `None`: not said, and calibration takes [`DEFAULT_UNCERTAINTY_M`]).
+    pub uncertainty_m: Option<f64>,
 }
+
+/// The position uncertainty taken for a landmark whose file does not give one, m (1σ):
+/// a building or peak placed from a map or an aerial photograph.
+pub const DEFAULT_UNCERTAINTY_M: f64 = 30.0;
 
 /// A loaded landmark file or gazetteer: landmarks to label and observation points.
 #[derive(Clone, Debug, Default)]
