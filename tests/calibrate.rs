@@ -367,3 +367,43 @@ fn a_profile_is_the_same_with_or_without_gps() {
     let rms = heading_rms_deg(&a, &b);
     assert!(rms < 0.05, "the corrected headings differ by {rms:.3}° RMS");
 }
+
+#[test]
+fn a_gyro_noise_spike_is_found_at_rest_and_notched() {
+    // The paper's GyroChips had a noise spike near 322 Hz (section 4.2). A rig with a
+    // 3 °/s one: calibration finds it in the still period and writes the notch, and the
+    // tracker's rate (what it predicts the display with) loses it.
+    let log = calibration_log_with("spike.log", 13, &["gyro_spike_hz=322", "gyro_spike_dps=3"]);
+    let (with_notch, r) = run(&log, Some(&site()));
+    let line = r.gyro_line.expect("a spectrum");
+    assert!(line.is_spike() && (line.hz - 322.0).abs() < 1.0, "{line:?}");
+    assert!(with_notch.gyro.notch_hz.is_some_and(|f| (f - 322.0).abs() < 1.0));
+    let clean = calibration_log_with("no-spike.log", 13, &[]);
+    let (_, r) = run(&clean, Some(&site()));
+    assert!(!r.gyro_line.expect("a spectrum").is_spike(), "white noise has no spike");
+    let mut without = with_notch.clone();
+    without.gyro.notch_hz = None;
+    let rate_rms = |profile: &Profile| {
+        let config = sightline_core::fusion::TrackerConfig {
+            profile: profile.clone(),
+            ..Default::default()
+        };
+        let mut tracker = sightline_core::fusion::Tracker::new(config);
+        let mut log = sightline_core::sensors::log::LogReader::open(&log).expect("opens");
+        let mut rates = Vec::new();
+        while let Some(rec) = log.next_record() {
+            let rec = rec.expect("well formed");
+            let sample = rec.sample().expect("decodes");
+            if tracker.push(rec.t_s, &sample) && (2.0..9.0).contains(&rec.t_s) {
+                rates.push(tracker.estimate().rate_rps * (180.0 / std::f64::consts::PI));
+            }
+        }
+        let mean = rates.iter().fold(glam::DVec3::ZERO, |a, r| a + *r) / rates.len() as f64;
+        (rates.iter().map(|r| (*r - mean).length_squared()).sum::<f64>() / rates.len() as f64)
+            .sqrt()
+    };
+    let (a, b) = (rate_rms(&without), rate_rms(&with_notch));
+    // The spike is 3 °/s in amplitude on each axis (3.7 °/s RMS of the three together);
+    // the rest is the rig's 0.05 °/s of noise.
+    assert!(a > 3.0 && b < 0.5, "rate RMS at rest: {a:.2} °/s without the notch, {b:.2} with it");
+}

@@ -8,6 +8,7 @@
 //! [gyro]
 //! bias_dps = [0.0, 0.0, 0.0]     # subtracted from the gyro rates
 //! scale = [1.0, 1.0, 1.0]        # multiplies the rates after the bias
+//! notch_hz = 322.0               # optional: a noise spike notched out (notch_width_hz, 30)
 //! [latency]
 //! compass_ms = 92.0              # the compass word describes the moment this long before its receipt
 //! [compass_map]
@@ -30,6 +31,7 @@ const PROFILE_HEADER: &str = "\
 # declination.deg           true heading = magnetic heading + this, degrees east
 # gyro.bias_dps             subtracted from the gyro rates, deg/s, per axis (x fwd, y right, z down)
 # gyro.scale                multiplies the rates after the bias, per axis
+# gyro.notch_hz, notch_width_hz  (optional) a noise spike notched out of the rates, Hz
 # latency.compass_ms        a compass word describes the moment this long before its receipt
 # compass_map.step_deg      spacing of the map's samples, degrees
 # compass_map.correction_deg  true minus measured heading (after declination), degrees, at
@@ -95,6 +97,14 @@ pub enum ValueError {
         /// Its value.
         value: f64,
     },
+    /// A notch that is not a positive frequency, or a width that is not positive.
+    #[error("gyro.{key} = {value}: must be a positive frequency, Hz")]
+    Notch {
+        /// `notch_hz` or `notch_width_hz`.
+        key: &'static str,
+        /// Its value.
+        value: f64,
+    },
     /// A latency out of range.
     #[error("latency.compass_ms = {0}: must lie in [0, 1000)")]
     Latency(f64),
@@ -136,11 +146,18 @@ pub struct Gyro {
     pub bias_dps: [f64; 3],
     /// Scale per axis (a datasheet value), multiplying the rates after the bias.
     pub scale: [f64; 3],
+    /// A noise spike to notch out of the rates, Hz (the paper's GyroChips: about 322;
+    /// `None`: no notch).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub notch_hz: Option<f64>,
+    /// The notch's stop band, Hz (default 30: the paper's 310–340 Hz).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub notch_width_hz: Option<f64>,
 }
 
 impl Default for Gyro {
     fn default() -> Self {
-        Self { bias_dps: [0.0; 3], scale: [1.0; 3] }
+        Self { bias_dps: [0.0; 3], scale: [1.0; 3], notch_hz: None, notch_width_hz: None }
     }
 }
 
@@ -303,6 +320,15 @@ impl Profile {
         for (axis, &value) in self.gyro.scale.iter().enumerate() {
             if !(value.is_finite() && value > 0.0) {
                 return Err(ValueError::GyroScale { axis, value });
+            }
+        }
+        for (key, v) in
+            [("notch_hz", self.gyro.notch_hz), ("notch_width_hz", self.gyro.notch_width_hz)]
+        {
+            if let Some(value) = v
+                && !(value.is_finite() && value > 0.0)
+            {
+                return Err(ValueError::Notch { key, value });
             }
         }
         let l = self.latency.compass_ms;

@@ -14,6 +14,7 @@ pub mod compass;
 pub mod gyro;
 pub mod latency;
 pub mod sightings;
+pub mod spectrum;
 
 use std::path::Path;
 
@@ -381,6 +382,8 @@ pub struct Report {
     pub scale_check: Option<gyro::ScaleCheck>,
     /// The gyros' noise at rest, if there was a still period.
     pub rest_noise: Option<gyro::RestNoise>,
+    /// The strongest line of the gyros' spectrum at rest (a spike gets a notch).
+    pub gyro_line: Option<spectrum::Line>,
     /// The declination and where it came from.
     pub declination: Option<DeclinationFound>,
     /// The latency estimate and its curve.
@@ -406,6 +409,8 @@ pub struct Summary {
     pub gyro_noise_density_dps_rthz: Option<f64>,
     /// The rest threshold turntable steps were held to, °/s.
     pub rest_threshold_dps: Option<f64>,
+    /// A noise spike found in the gyros at rest and notched, Hz.
+    pub gyro_spike_hz: Option<f64>,
     /// The declination, degrees east.
     pub declination_deg: Option<f64>,
     /// The compass latency and its standard error, ms.
@@ -442,6 +447,7 @@ impl Summary {
                 .rest_noise
                 .map(|n| n.density_rps_rthz().to_degrees()),
             rest_threshold_dps: report.rest_noise.map(|n| n.threshold_rps().to_degrees()),
+            gyro_spike_hz: report.gyro_line.filter(spectrum::Line::is_spike).map(|l| l.hz),
             declination_deg: report.declination.as_ref().map(|d| d.rad.to_degrees()),
             latency_ms: report.latency.as_ref().map(|l| l.latency_s * 1000.0),
             latency_sigma_ms: report.latency.as_ref().map(|l| l.sigma_s * 1000.0),
@@ -465,7 +471,7 @@ pub fn calibrate(
 ) -> (Profile, Report) {
     let mut report = Report { bad_lines: collected.bad_lines, ..Report::default() };
     let mut profile = Profile::uncalibrated();
-    profile.gyro = Gyro { bias_dps: [0.0; 3], scale: options.gyro_scale };
+    profile.gyro = Gyro { scale: options.gyro_scale, ..Gyro::default() };
     profile.compass.convention = options.convention;
     let words = paper_words(&collected.words, options.convention);
     if collected.gyro_truncated {
@@ -480,6 +486,11 @@ pub fn calibrate(
             report.bias = Some(b);
         }
         Err(why) => report.notes.push(format!("gyro bias not calibrated: {why}")),
+    }
+    // A noise spike in the gyros at rest: notched where it lies below Nyquist.
+    report.gyro_line = spectrum::strongest_line(&collected.gyro, &collected.still);
+    if let Some(line) = report.gyro_line.filter(spectrum::Line::is_spike) {
+        profile.gyro.notch_hz = Some((line.hz * 10.0).round() / 10.0);
     }
     let bias = DVec3::from_array(profile.gyro.bias_dps).map(f64::to_radians);
     let scale = DVec3::from_array(profile.gyro.scale);
@@ -749,6 +760,21 @@ impl std::fmt::Display for Report {
                 n.windows,
                 n.threshold_rps().to_degrees()
             )?;
+        }
+        if let Some(l) = &self.gyro_line {
+            if l.is_spike() {
+                writeln!(
+                    f,
+                    "  gyro spectrum at rest: a spike at {:.1} Hz, {:.0} dB over the floor: notched ([gyro] notch_hz = {:.1})",
+                    l.hz, l.over_floor_db, l.hz
+                )?;
+            } else {
+                writeln!(
+                    f,
+                    "  gyro spectrum at rest: no spike (the strongest line, at {:.1} Hz, is {:.1} dB over the floor; {} segments at {:.0} Hz)",
+                    l.hz, l.over_floor_db, l.segments, l.rate_hz
+                )?;
+            }
         }
         if let Some(c) = &self.scale_check {
             writeln!(

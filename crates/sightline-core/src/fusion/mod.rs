@@ -16,6 +16,7 @@
 //! internals, windows or GPUs.
 
 pub mod history;
+pub mod notch;
 pub mod paper;
 pub mod replay;
 pub mod robust;
@@ -371,6 +372,8 @@ pub struct Tracker {
     last_gyro_rx_s: f64,
     /// Compass observations waiting for the gyro samples of their moment (in bursts).
     waiting: std::collections::VecDeque<(CompassObs, bool)>,
+    /// The profile's gyro notch, where it asks for one (made once the rate is known).
+    notch: Option<notch::GyroNotch>,
 }
 
 impl Tracker {
@@ -393,6 +396,7 @@ impl Tracker {
             clocks,
             last_gyro_rx_s: f64::NEG_INFINITY,
             waiting: std::collections::VecDeque::new(),
+            notch: None,
             config,
             mode: Mode::default(),
             engine,
@@ -452,6 +456,11 @@ impl Tracker {
         }
         self.gyro_bias_rps = profile.gyro_bias_rps();
         self.gyro_scale = DVec3::from_array(profile.gyro.scale);
+        if profile.gyro.notch_hz != self.config.profile.gyro.notch_hz
+            || profile.gyro.notch_width_hz != self.config.profile.gyro.notch_width_hz
+        {
+            self.notch = None;
+        }
         self.config.profile = profile;
         self.health.declination_rad = self.declination_rad;
     }
@@ -466,10 +475,11 @@ impl Tracker {
                     return false;
                 }
                 let (received, t_s) = (t_s, self.clocks[0].time(t_s));
+                let raw = self.notched(g.rate_rps);
                 // Words received before this sample's moment go first (as they would
                 // have, had the gyro not come in a burst).
                 self.release_waiting(t_s, false);
-                let rate = (g.rate_rps - self.gyro_bias_rps) * self.gyro_scale;
+                let rate = (raw - self.gyro_bias_rps) * self.gyro_scale;
                 match &mut self.engine {
                     Engine::Paper(p) => p.gyro(t_s, rate),
                     Engine::Robust(r) => r.gyro(t_s, rate),
@@ -560,6 +570,23 @@ impl Tracker {
             }
             Sample::Truth(_) | Sample::Event(_) | Sample::Unknown { .. } => false,
         }
+    }
+
+    /// The gyro rates through the profile's notch, once the stream's rate is measured
+    /// (the notch is made for it, and made again if it changes by more than 1 %).
+    fn notched(&mut self, rate: DVec3) -> DVec3 {
+        let Some(f0) = self.config.profile.gyro.notch_hz else {
+            return rate;
+        };
+        let Some(period) = self.clocks[0].period_s() else {
+            return rate;
+        };
+        let fs = 1.0 / period;
+        if self.notch.as_ref().is_none_or(|n| (n.rate_hz() / fs - 1.0).abs() > 0.01) {
+            let width = self.config.profile.gyro.notch_width_hz.unwrap_or(notch::DEFAULT_WIDTH_HZ);
+            self.notch = notch::GyroNotch::new(f0, width, fs);
+        }
+        self.notch.as_mut().map_or(rate, |n| n.apply(rate))
     }
 
     /// Accumulate the 9-axis IMU into 16 Hz compass windows.

@@ -501,6 +501,8 @@ impl Rig {
             gyro: crate::profile::Gyro {
                 bias_dps,
                 scale: p.gyro_scale_error.map(|e| 1.0 / (1.0 + e)),
+                notch_hz: (p.gyro_spike_dps > 0.0).then_some(p.gyro_spike_hz),
+                notch_width_hz: None,
             },
             latency: crate::profile::Latency { compass_ms: p.compass_latency_s * 1000.0 },
             compass_map: crate::profile::CompassMap { step_deg: 5.0, correction_deg },
