@@ -83,6 +83,12 @@ pub struct RobustParams {
     /// their disturbances for bias.) It is what keeps hours of bias random walk from
     /// pulling the estimate off the compass while the rig keeps moving.
     pub bias_integral_tau_s: f64,
+    /// Longest integral time constant of the bias from the tilt corrections (gravity,
+    /// which no magnetic distortion touches); 0: off.
+    pub bias_tilt_integral_tau_s: f64,
+    /// The tilt's integral time constant as a multiple of its proportional one (so fast
+    /// at rest, slow in motion), up to `bias_tilt_integral_tau_s`.
+    pub bias_tilt_integral_ratio: f64,
     /// Gains start this many times larger and settle to nominal over `startup_s`.
     pub startup_boost: f64,
     /// How long the start-up boost lasts.
@@ -109,6 +115,8 @@ impl Default for RobustParams {
             rest_time_s: 1.5,
             bias_rest_tau_s: 3.0,
             bias_integral_tau_s: 300.0,
+            bias_tilt_integral_tau_s: 300.0,
+            bias_tilt_integral_ratio: 10.0,
             startup_boost: 10.0,
             startup_s: 3.0,
         }
@@ -313,15 +321,26 @@ impl RobustFilter {
     }
 
     /// Apply an earth-frame correction rotation `delta_ned` (rotation vector) to the
-    /// present estimate, and feed it to the bias integral over the interval `dt_s`.
-    fn apply(&mut self, delta_ned: DVec3, dt_s: f64, integrate: bool) {
+    /// present estimate.
+    fn apply(&mut self, delta_ned: DVec3) {
+        if let Some(q) = self.q {
+            self.q = Some((DQuat::from_scaled_axis(delta_ned) * q).normalize());
+        }
+    }
+
+    /// [`Self::apply`] and feed the correction to the bias integral: the tilt's over
+    /// `tilt_integral_tau_s`, the heading's over `bias_integral_tau_s`.
+    fn apply_with(&mut self, delta_ned: DVec3, dt_s: f64, tilt_integral_tau_s: f64) {
+        self.apply(delta_ned);
         let Some(q) = self.q else { return };
-        let q = (DQuat::from_scaled_axis(delta_ned) * q).normalize();
-        self.q = Some(q);
-        if integrate && dt_s > 0.0 && self.p.bias_integral_tau_s > 0.0 {
-            // The integral term: corrections that keep pointing one way are a bias.
-            let delta_body = q.inverse() * delta_ned;
-            self.bias_rps -= delta_body / self.p.bias_integral_tau_s;
+        if dt_s > 0.0 {
+            // The integral term: corrections that keep pointing one way are a bias. The
+            // tilt's (gravity: a clean reference at rest) apart from the heading's (the
+            // compass: what is left of its distortion).
+            let inv = |tau: f64| if tau > 0.0 { 1.0 / tau } else { 0.0 };
+            let tilt = DVec3::new(delta_ned.x, delta_ned.y, 0.0) * inv(tilt_integral_tau_s);
+            let heading = DVec3::new(0.0, 0.0, delta_ned.z) * inv(self.p.bias_integral_tau_s);
+            self.bias_rps -= q.inverse() * (tilt + heading);
         }
     }
 
@@ -390,7 +409,13 @@ impl RobustFilter {
         let tilt_ned = then * (cross.normalize_or_zero() * e_tilt * k_tilt * w_tilt);
         let delta = DVec3::new(tilt_ned.x, tilt_ned.y, 0.0)
             + DVec3::Z * (e_heading * k_heading * w_heading);
-        self.apply(delta, dt, true);
+        // The tilt's integral follows its proportional gain: fast while the compass's
+        // tilt is trusted (at rest), slow while it moves (when a fluid tilt sensor, or
+        // an accelerometer, reads accelerations).
+        let tilt_tau = tau(p.compass_tilt_tau_rest_s, p.compass_tilt_tau_moving_s);
+        let tilt_integral_tau_s =
+            (p.bias_tilt_integral_ratio * tilt_tau).min(p.bias_tilt_integral_tau_s);
+        self.apply_with(delta, dt, tilt_integral_tau_s);
     }
 
     /// An accelerometer sample (9-axis), specific force in m/s².
@@ -403,7 +428,7 @@ impl RobustFilter {
         let down_meas = q * (-f / G);
         let cross = down_meas.cross(DVec3::Z);
         let k = (self.boost(t_s) * dt / self.p.accel_tau_s).min(1.0);
-        self.apply(DVec3::new(cross.x, cross.y, 0.0) * k, dt, false);
+        self.apply(DVec3::new(cross.x, cross.y, 0.0) * k);
     }
 
     /// A magnetometer sample (9-axis), µT; `accel` the latest specific force, used to
@@ -433,6 +458,6 @@ impl RobustFilter {
         let w = huber(e, 3.0 * self.p.huber_deg.to_radians());
         self.weight = w;
         let k = (self.boost(t_s) * dt / self.p.mag_tau_s).min(1.0);
-        self.apply(DVec3::Z * (e * k * w), dt, false);
+        self.apply(DVec3::Z * (e * k * w));
     }
 }

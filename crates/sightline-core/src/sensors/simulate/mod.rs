@@ -623,7 +623,8 @@ impl Rig {
         };
         // The sensor's acceleration from turning about the neck (lever arm forward).
         let r = DVec3::new(p.lever_arm_m, 0.0, 0.0);
-        let alpha = (omega - self.prev_omega) / dt;
+        // (At the first step there is no rate before: the rig was already turning so.)
+        let alpha = if self.step == 1 { DVec3::ZERO } else { (omega - self.prev_omega) / dt };
         let accel_body = alpha.cross(r) + omega.cross(omega.cross(r));
         self.prev_omega = omega;
         self.history.push_back(Past {
