@@ -259,7 +259,10 @@ pub fn heading_trajectory(
     for &GyroSample { t_s: t, rate_rps: raw } in gyro {
         while w < words.len() && words[w].t_s <= t + PRIOR_LATENCY_S {
             let seen = glam::DVec2::new(words[w].roll_rad, words[w].pitch_rad);
-            tilt = if started { tilt + (seen - tilt) * TILT_GAIN } else { seen };
+            // Far from the word (the integral lost, or a long E002 stretch behind): start
+            // again from it.
+            let far = (seen - tilt).abs().max_element() > TILT_RESET_RAD;
+            tilt = if started && !far { tilt + (seen - tilt) * TILT_GAIN } else { seen };
             started = true;
             w += 1;
         }
@@ -286,6 +289,10 @@ pub fn heading_trajectory(
 /// TCM2's 16 a second over a 20 s time constant (shorter ones follow the fluid's
 /// errors, and the latency the tilt leak is fitted against comes out low).
 const TILT_GAIN: f64 = 1.0 / (16.0 * 20.0);
+
+/// Where the gyros' tilt lies this far from a word's, it starts again from the word,
+/// radians (10°: beyond what a fluid tilt sensor's lag and the head's accelerations give).
+const TILT_RESET_RAD: f64 = 10.0 * std::f64::consts::PI / 180.0;
 
 /// Which way the turntable's readings run: +1 clockwise (with heading), −1 against.
 #[must_use]
