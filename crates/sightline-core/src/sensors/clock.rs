@@ -21,7 +21,7 @@
 pub const WINDOW: usize = 33;
 
 /// Bursts between refreshes of the window's statistics, once it is full.
-const REFRESH: usize = 4;
+const REFRESH: usize = 16;
 
 /// Receive times closer than this are one burst, s (a log prints times to 1 µs).
 const SAME_S: f64 = 2e-6;
