@@ -134,8 +134,8 @@ pub struct DecodeArgs {
 
 pub fn decode(args: &DecodeArgs) -> Result<()> {
     let out = std::io::stdout().lock();
-    if let Some((records, errors)) = decode::decode_file(&args.file, args.stream, out)? {
-        eprintln!("{}: {records} records, {errors} not decoded", args.file.display());
+    if let Some(counts) = decode::decode_file(&args.file, args.stream, out)? {
+        eprintln!("{}: {counts}", args.file.display());
     }
     Ok(())
 }

@@ -171,6 +171,24 @@ fn decode_prints_one_json_object_per_record() {
     }
     assert!(String::from_utf8_lossy(&out.stderr).contains("3 records, 1 not decoded"));
 
+    // gpsd's leniency (tests/fixtures/nmea/lenient.log): nothing lost, each form counted,
+    // a field left out named in the record.
+    let lenient =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/nmea/lenient.log");
+    let out = sightline().arg("decode").arg(&lenient).output().expect("runs");
+    assert!(out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let counts =
+        "11 records, 0 not decoded, 3 of unknown type, 1 proprietary, 4 with a field left out";
+    assert!(stderr.contains(counts), "{stderr}");
+    let records: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("JSON"))
+        .collect();
+    let dated = records.iter().find(|r| r["line"] == 10).expect("line 10");
+    assert_eq!(dated["warnings"][0], "field 9 (date): \"18A207\" is not ddmmyy", "{dated}");
+    assert!(dated["lat_deg"].is_number(), "the position stands: {dated}");
+
     // A session log: records carry their time.
     let log = dir.join("s.log");
     std::fs::write(

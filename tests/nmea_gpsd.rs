@@ -468,3 +468,66 @@ fn most_capture_lines_are_accepted() {
         );
     }
 }
+
+/// The lenient forms of `tests/fixtures/nmea/lenient.log` (issue 14: RMC's NMEA 2.3 short
+/// form, status `D`, a malformed date or HDOP, addresses gpsd knows but no standard
+/// names), against what gpsd 3.22 made of each (`lenient.log.chk`, written by
+/// `make_lenient.py` with gpsd's own `gpsfake`). Shipped with the repository: never
+/// skipped.
+#[test]
+fn lenient_forms_decode_as_gpsd_decodes_them() {
+    use sightline_core::sensors::nmea::SentenceClass;
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/nmea");
+    let chk = std::fs::read_to_string(dir.join("lenient.log.chk")).expect("lenient.log.chk");
+    let log = std::fs::read_to_string(dir.join("lenient.log")).expect("lenient.log");
+    let sentences: Vec<&str> = log.lines().filter(|l| is_sentence(l)).collect();
+    let blocks = blocks(&chk);
+    assert!(sentences.len() >= 10, "{} sentences", sentences.len());
+    let mut compared = 0;
+    for line in &sentences {
+        let s = parse_no_panic(line).unwrap_or_else(|e| panic!("{line}: rejected: {e}"));
+        let block = blocks.iter().find(|b| b.sentence == *line);
+        // Where gpsd reported a fix from the sentence, ours is the same place.
+        if let Some(tpv) = block.and_then(tpv_with_fix) {
+            let fix = s.fix(0.0).unwrap_or_else(|| panic!("{line}: gpsd has a fix, we none"));
+            let (lat, lon) = (tpv["lat"].as_f64().unwrap(), tpv["lon"].as_f64().unwrap());
+            assert!((fix.position.lat_deg() - lat).abs() <= LATLON_TOL_DEG, "{line}: lat");
+            assert!((fix.position.lon_deg() - lon).abs() <= LATLON_TOL_DEG, "{line}: lon");
+            if tpv["status"] == 2 {
+                assert_eq!(fix.quality, FixQuality::Dgps, "{line}");
+            }
+            compared += 1;
+        }
+    }
+    assert_eq!(compared, 4, "gpsd's fixes compared");
+    let find = |needle: &str| {
+        let line = sentences.iter().find(|l| l.contains(needle)).expect(needle);
+        parse_no_panic(line).expect(needle)
+    };
+    // The short form: the mode read from where the direction would be, no variation.
+    match find(",181207,0,A*").data {
+        Data::Rmc(r) => {
+            assert_eq!(r.magvar_deg, None);
+            assert_eq!(r.mode, Some(nmea::Mode::Autonomous));
+        }
+        other => panic!("{other:?}"),
+    }
+    // A malformed date, a malformed HDOP, an odd variation direction: the position stands
+    // (gpsd 3.22 reports no fix for the first two only because its cycle detector needs
+    // the time); the field is named.
+    for (needle, field) in [("18A207", 9), ("0101-1", 9), (",1.x,", 8), (",3.1,X,", 11)] {
+        let s = find(needle);
+        assert!(s.fix(0.0).is_some(), "{needle}: the position is kept");
+        assert!(
+            matches!(s.warnings.as_slice(), [NmeaError::Field { index, .. }] if *index == field),
+            "{needle}: {:?}",
+            s.warnings
+        );
+    }
+    // Sentences no standard names: counted as unknown or proprietary, not errors.
+    assert_eq!(find("$STI,").class(), SentenceClass::Unknown);
+    assert_eq!(find("$GPACCURACY").class(), SentenceClass::Unknown);
+    assert_eq!(find("$KSXT").class(), SentenceClass::Unknown);
+    assert_eq!(find("$PXYZA").class(), SentenceClass::Proprietary);
+    assert_eq!(find(",181207,0,A*").class(), SentenceClass::Decoded);
+}

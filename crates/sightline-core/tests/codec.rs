@@ -232,6 +232,7 @@ fn sentence() -> impl Strategy<Value = Sentence> {
         talker,
         checksum_present,
         data,
+        warnings: Vec::new(),
     })
 }
 

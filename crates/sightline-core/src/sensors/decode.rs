@@ -143,6 +143,31 @@ pub fn decode_record(record: &Record<'_>) -> Value {
     result_json(record.line, record.stream, fields)
 }
 
+/// What `decode` found in a file.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct DecodeCounts {
+    /// Records (lines that are not comments or blank).
+    pub records: u64,
+    /// Records that did not decode (each printed with its error).
+    pub errors: u64,
+    /// Well-formed NMEA sentences of a type not decoded here (GSV, `$STI`, ...).
+    pub unknown: u64,
+    /// Well-formed proprietary NMEA sentences not decoded here (`$PGRME`, ...).
+    pub proprietary: u64,
+    /// Records that decoded with a malformed field left out (each named in `warnings`).
+    pub warnings: u64,
+}
+
+impl std::fmt::Display for DecodeCounts {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} records, {} not decoded, {} of unknown type, {} proprietary, {} with a field left out",
+            self.records, self.errors, self.unknown, self.proprietary, self.warnings
+        )
+    }
+}
+
 /// Why `decode` stopped.
 #[derive(Debug, thiserror::Error)]
 pub enum DecodeError {
@@ -156,13 +181,13 @@ pub enum DecodeError {
 
 /// Decode a whole file to JSON lines on `out` (buffered here). `stream` None: a session
 /// log if the file starts with the log's magic line, else raw lines (NMEA, with TCM2
-/// words recognised). Returns (records, errors), or `None` where whoever reads `out`
-/// closed it first (`| head`), which is not an error.
+/// words recognised). Returns what it found, or `None` where whoever reads `out` closed
+/// it first (`| head`), which is not an error.
 pub fn decode_file(
     path: &std::path::Path,
     stream: Option<StreamKind>,
     out: impl Write,
-) -> Result<Option<(u64, u64)>, DecodeError> {
+) -> Result<Option<DecodeCounts>, DecodeError> {
     let mut out = std::io::BufWriter::new(out);
     let done = decode_into(path, stream, &mut out)
         .and_then(|counts| out.flush().map(|()| counts).map_err(DecodeError::Output));
@@ -177,7 +202,7 @@ fn decode_into(
     path: &std::path::Path,
     stream: Option<StreamKind>,
     out: &mut dyn Write,
-) -> Result<(u64, u64), DecodeError> {
+) -> Result<DecodeCounts, DecodeError> {
     let io = |source| LogError::Io { path: path.display().to_string(), source };
     let is_log = match stream {
         Some(StreamKind::Log) => true,
@@ -188,12 +213,13 @@ fn decode_into(
             Err(e) => return Err(e.into()),
         },
     };
-    let (mut records, mut errors) = (0, 0);
+    let mut counts = DecodeCounts::default();
     let mut emit = |v: Value, out: &mut dyn Write| -> Result<(), DecodeError> {
-        records += 1;
-        if v["ok"] == false {
-            errors += 1;
-        }
+        counts.records += 1;
+        counts.errors += u64::from(v["ok"] == false);
+        counts.unknown += u64::from(v["class"] == "unknown");
+        counts.proprietary += u64::from(v["class"] == "proprietary");
+        counts.warnings += u64::from(v.get("warnings").is_some());
         serde_json::to_writer(&mut *out, &v).map_err(|e| DecodeError::Output(e.into()))?;
         out.write_all(b"\n").map_err(DecodeError::Output)
     };
@@ -231,5 +257,5 @@ fn decode_into(
             emit(v, out)?;
         }
     }
-    Ok((records, errors))
+    Ok(counts)
 }

@@ -9,9 +9,25 @@ use super::{
 pub(super) struct Fields<'a> {
     pub(super) kind: &'a str,
     pub(super) fields: &'a [&'a str],
+    /// Fields that were malformed and left out, the rest of the sentence decoded
+    /// ([`Fields::soft`]).
+    pub(super) warnings: std::cell::RefCell<Vec<NmeaError>>,
 }
 
-impl Fields<'_> {
+impl<'a> Fields<'a> {
+    pub(super) fn new(kind: &'a str, fields: &'a [&'a str]) -> Self {
+        Self { kind, fields, warnings: std::cell::RefCell::new(Vec::new()) }
+    }
+
+    /// A field the sentence's fix does not depend on, read leniently as gpsd reads it: a
+    /// malformed one is left out (`None`) and its error kept as a warning.
+    fn soft<T>(&self, read: Result<Option<T>, NmeaError>) -> Option<T> {
+        read.unwrap_or_else(|e| {
+            self.warnings.borrow_mut().push(e);
+            None
+        })
+    }
+
     pub(super) fn need(&self, data_fields: usize) -> Result<(), NmeaError> {
         let found = self.fields.len().saturating_sub(1);
         if found < data_fields {
@@ -101,10 +117,14 @@ impl Fields<'_> {
         }
     }
 
-    pub(super) fn status(&self, i: usize) -> Result<Option<Status>, NmeaError> {
-        Ok(self
-            .letter(i, "status", "AV")?
-            .map(|c| if c == 'A' { Status::Valid } else { Status::Invalid }))
+    /// `A` valid or `V` invalid; RMC also `D`, valid and differential, as some receivers
+    /// send it (gpsd takes it so).
+    pub(super) fn status(&self, i: usize, allowed: &str) -> Result<Option<Status>, NmeaError> {
+        Ok(self.letter(i, "status", allowed)?.map(|c| match c {
+            'A' => Status::Valid,
+            'D' => Status::Differential,
+            _ => Status::Invalid,
+        }))
     }
 
     pub(super) fn mode(&self, i: usize) -> Result<Option<Mode>, NmeaError> {
@@ -224,36 +244,48 @@ impl Fields<'_> {
             8 => FixQuality::Simulated,
             _ => FixQuality::Gps,
         });
-        self.unit(10, "altitude unit", "M")?;
-        self.unit(12, "geoid separation unit", "M")?;
+        let unit = |i, name, unit| self.soft(self.unit(i, name, unit).map(|()| Some(())));
+        let height_m = unit(10, "altitude unit", "M").and(self.soft(self.f64(9, "altitude")));
+        let geoid = unit(12, "geoid separation unit", "M");
         Ok(Gga {
-            time_s: self.time(1)?,
+            time_s: self.soft(self.time(1)),
             lat_deg: self.coordinate(2, true)?,
             lon_deg: self.coordinate(4, false)?,
             quality_code,
             quality,
-            satellites: self.uint(7, "satellites", 99)?,
-            hdop: self.nonneg(8, "HDOP")?,
-            height_m: self.f64(9, "altitude")?,
-            geoid_sep_m: self.f64(11, "geoid separation")?,
-            dgps_age_s: self.nonneg(13, "DGPS age")?,
-            dgps_station: self.uint(14, "DGPS station", 9999)?,
+            satellites: self.soft(self.uint(7, "satellites", 99)),
+            hdop: self.soft(self.nonneg(8, "HDOP")),
+            height_m,
+            geoid_sep_m: geoid.and(self.soft(self.f64(11, "geoid separation"))),
+            dgps_age_s: self.soft(self.nonneg(13, "DGPS age")),
+            dgps_station: self.soft(self.uint(14, "DGPS station", 9999)),
         })
     }
 
     pub(super) fn rmc(&self) -> Result<Rmc, NmeaError> {
         self.need(9)?;
+        // NMEA 2.3's short form (Motorola, SAAB): eleven data fields, the FAA mode where
+        // the variation's E/W would be (`…,181207,0,A`). `E` reads as the direction (it
+        // is a mode letter too, but the eleven-field form before 2.3 is far more common).
+        let short = self.fields.len() == 12
+            && matches!(self.get(11), "A" | "D" | "F" | "M" | "N" | "P" | "R" | "S");
+        let (magvar_deg, mode) = if short {
+            (None, self.soft(self.mode(11)))
+        } else {
+            let magvar = self.soft(self.east_west(10, "magnetic variation", "variation E/W"));
+            (magvar, self.soft(self.mode(12)))
+        };
         Ok(Rmc {
-            time_s: self.time(1)?,
-            status: self.status(2)?,
+            time_s: self.soft(self.time(1)),
+            status: self.status(2, "AVD")?,
             lat_deg: self.coordinate(3, true)?,
             lon_deg: self.coordinate(5, false)?,
-            speed_knots: self.nonneg(7, "speed")?,
-            track_deg: self.angle(8, "track")?,
-            date: self.date_ddmmyy(9)?,
-            magvar_deg: self.east_west(10, "magnetic variation", "variation E/W")?,
-            mode: self.mode(12)?,
-            nav_status: self.letter(13, "navigational status", "SCUV")?,
+            speed_knots: self.soft(self.nonneg(7, "speed")),
+            track_deg: self.soft(self.angle(8, "track")),
+            date: self.soft(self.date_ddmmyy(9)),
+            magvar_deg,
+            mode,
+            nav_status: self.soft(self.letter(13, "navigational status", "SCUV")),
         })
     }
 
@@ -285,9 +317,9 @@ impl Fields<'_> {
         Ok(Gll {
             lat_deg: self.coordinate(1, true)?,
             lon_deg: self.coordinate(3, false)?,
-            time_s: self.time(5)?,
-            status: self.status(6)?,
-            mode: self.mode(7)?,
+            time_s: self.soft(self.time(5)),
+            status: self.status(6, "AV")?,
+            mode: self.soft(self.mode(7)),
         })
     }
 

@@ -73,6 +73,7 @@ fn status(out: &mut String, s: Option<Status>) {
         s.map(|s| match s {
             Status::Valid => 'A',
             Status::Invalid => 'V',
+            Status::Differential => 'D',
         }),
     );
 }

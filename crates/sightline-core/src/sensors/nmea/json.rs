@@ -4,7 +4,7 @@ use std::fmt::Write as _;
 
 use serde_json::{Map, Value, json};
 
-use super::{Data, Date, HeadingRef, Mode, Sentence, Status};
+use super::{Data, Date, HeadingRef, Mode, Sentence, SentenceClass, Status};
 
 /// `hh:mm:ss.sss` for seconds since midnight (a leap second shows as `23:59:60.xxx`).
 #[must_use]
@@ -113,7 +113,20 @@ impl Sentence {
                 o.put("roll_deg", h.roll_deg);
                 o.put("roll_status", h.roll_status.map(String::from));
             }
-            Data::Other { fields, .. } => o.put("fields", Some(json!(fields))),
+            Data::Other { fields, .. } => {
+                o.put("fields", Some(json!(fields)));
+                o.put(
+                    "class",
+                    Some(match self.class() {
+                        SentenceClass::Proprietary => "proprietary",
+                        _ => "unknown",
+                    }),
+                );
+            }
+        }
+        if !self.warnings.is_empty() {
+            let warnings: Vec<String> = self.warnings.iter().map(ToString::to_string).collect();
+            o.put("warnings", Some(json!(warnings)));
         }
         if let Some((_, reference)) = self.heading() {
             o.put(
@@ -132,6 +145,7 @@ fn status_name(s: Status) -> &'static str {
     match s {
         Status::Valid => "valid",
         Status::Invalid => "invalid",
+        Status::Differential => "differential",
     }
 }
 

@@ -146,6 +146,8 @@ pub enum Status {
     Valid,
     /// `V`: data invalid (navigation receiver warning).
     Invalid,
+    /// `D`: data valid, differential (RMC from some receivers; not in the standard).
+    Differential,
 }
 
 /// The NMEA 2.3+ mode indicator (RMC, GLL, VTG).
@@ -412,16 +414,33 @@ pub enum HeadingRef {
     Magnetic,
 }
 
+/// What a well-formed sentence is to this parser.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SentenceClass {
+    /// A type decoded here (GGA, RMC, ..., `$PTNTHPR`).
+    Decoded,
+    /// A proprietary sentence (`$P` and a maker's code) not decoded here.
+    Proprietary,
+    /// Any other type: a standard one not decoded here (GSV, TXT, ...) or an address
+    /// that is neither a talker and a type nor proprietary (SkyTraq's `$STI`, Unicore's
+    /// `$KSXT`, MediaTek's `$GPACCURACY`).
+    Unknown,
+}
+
 /// One decoded NMEA sentence.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Sentence {
-    /// The talker id (`GP`, `GN`, `HC`, ...); `P` for proprietary sentences.
+    /// The talker id (`GP`, `GN`, `HC`, ...); `P` for proprietary sentences; empty for an
+    /// address that is neither ([`SentenceClass::Unknown`]).
     pub talker: String,
     /// Whether the sentence carried a `*hh` checksum (it matched: a wrong one is an
     /// error).
     pub checksum_present: bool,
     /// The decoded fields.
     pub data: Data,
+    /// Fields that were malformed and left out while the rest decoded, as gpsd reads
+    /// them: an RMC's position stands when only its date is bad. Each names its field.
+    pub warnings: Vec<NmeaError>,
 }
 
 /// Parses one sentence as received.
@@ -463,7 +482,7 @@ pub fn parse(line: &str) -> Result<Sentence, NmeaError> {
     let fields: Vec<&str> = body.split(',').collect();
     let address = fields.first().copied().unwrap_or("");
     let (talker, kind) = split_address(address)?;
-    let f = Fields { kind, fields: &fields };
+    let f = Fields::new(kind, &fields);
     let data = match kind {
         "GGA" => Data::Gga(f.gga()?),
         "RMC" => Data::Rmc(f.rmc()?),
@@ -480,7 +499,8 @@ pub fn parse(line: &str) -> Result<Sentence, NmeaError> {
             fields: fields[1..].iter().map(|s| (*s).to_owned()).collect(),
         },
     };
-    Ok(Sentence { talker: talker.to_owned(), checksum_present, data })
+    let warnings = f.warnings.into_inner();
+    Ok(Sentence { talker: talker.to_owned(), checksum_present, data, warnings })
 }
 
 fn parse_checksum(text: &str) -> Result<u8, NmeaError> {
@@ -492,7 +512,8 @@ fn parse_checksum(text: &str) -> Result<u8, NmeaError> {
 }
 
 /// Splits the address into talker and type: `GPGGA` → (`GP`, `GGA`); proprietary `PGRME`
-/// → (`P`, `PGRME`).
+/// → (`P`, `PGRME`); any other address of letters and digits (`STI`, `KSXT`,
+/// `GPACCURACY`) → (``, the address), a sentence of a type not known here.
 fn split_address(address: &str) -> Result<(&str, &str), NmeaError> {
     let bad = |why: &str| NmeaError::Field {
         index: 0,
@@ -505,19 +526,29 @@ fn split_address(address: &str) -> Result<(&str, &str), NmeaError> {
     if !address.bytes().all(|b| b.is_ascii_uppercase() || b.is_ascii_digit()) {
         return Err(bad("is not upper-case letters and digits"));
     }
-    if address.starts_with('P') {
-        if address.len() < 2 {
-            return Err(bad("is a proprietary prefix without a maker code"));
-        }
+    if address.starts_with('P') && address.len() >= 2 {
         return Ok(("P", address));
     }
-    if address.len() != 5 || !address.as_bytes()[..2].iter().all(u8::is_ascii_uppercase) {
-        return Err(bad("is not a two-letter talker id and a three-letter type"));
+    if address.len() == 5 && address.as_bytes()[..2].iter().all(u8::is_ascii_uppercase) {
+        return Ok(address.split_at(2));
     }
-    Ok(address.split_at(2))
+    if address.len() < 3 {
+        return Err(bad("is neither a talker id and a type nor a proprietary address"));
+    }
+    Ok(("", address))
 }
 
 impl Sentence {
+    /// Whether the sentence was decoded, is proprietary, or of a type unknown here.
+    #[must_use]
+    pub fn class(&self) -> SentenceClass {
+        match (&self.data, self.talker.as_str()) {
+            (Data::Other { .. }, "P") => SentenceClass::Proprietary,
+            (Data::Other { .. }, _) => SentenceClass::Unknown,
+            _ => SentenceClass::Decoded,
+        }
+    }
+
     /// The sentence type: `GGA`, `RMC`, ..., `PTNTHPR`, or an [`Data::Other`]'s type.
     #[must_use]
     pub fn kind(&self) -> &str {
@@ -609,12 +640,15 @@ impl Sentence {
     }
 }
 
-/// GGA quality from an RMC/GLL status and mode: a fix needs status `A` and a mode other than
-/// `N` (no mode letter, before NMEA 2.3: autonomous).
+/// GGA quality from an RMC/GLL status and mode: a fix needs status `A` (or RMC's `D`) and a
+/// mode other than `N` (no mode letter, before NMEA 2.3: autonomous, or differential with
+/// status `D`).
 fn fix_quality(status: Option<Status>, mode: Option<Mode>) -> Option<FixQuality> {
-    if status != Some(Status::Valid) {
-        return None;
-    }
-    let q = mode.map_or(FixQuality::Gps, Mode::quality);
+    let unmoded = match status {
+        Some(Status::Valid) => FixQuality::Gps,
+        Some(Status::Differential) => FixQuality::Dgps,
+        _ => return None,
+    };
+    let q = mode.map_or(unmoded, Mode::quality);
     (q != FixQuality::None).then_some(q)
 }

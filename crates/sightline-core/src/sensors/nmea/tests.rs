@@ -15,6 +15,17 @@ fn err(line: &str) -> NmeaError {
     }
 }
 
+/// A sentence that decodes with one field left out: its position stands (where it has
+/// one), and the warning names the field.
+fn warned(line: &str) -> NmeaError {
+    let s = ok(line);
+    assert_eq!(s.warnings.len(), 1, "{line}: {:?}", s.warnings);
+    if matches!(s.data, Data::Gga(_) | Data::Rmc(_) | Data::Gll(_)) {
+        assert!(s.fix(0.0).is_some(), "{line}: the fix is kept");
+    }
+    s.warnings[0].clone()
+}
+
 fn close(a: Option<f64>, b: f64) -> bool {
     a.is_some_and(|a| (a - b).abs() < 1e-9)
 }
@@ -118,9 +129,11 @@ fn rmc_void_and_old_style_and_1990s_date() {
     // Mode N: no fix even with status A.
     let s = ok(&with_checksum("GPRMC,225446,A,4916.45,N,12311.12,W,000.5,054.7,191199,020.3,E,N"));
     assert!(s.fix(0.0).is_none());
-    // 30 February is not a date.
-    let e = err(&with_checksum("GPRMC,225446,A,4916.45,N,12311.12,W,000.5,054.7,300299,020.3,E"));
+    // 30 February is not a date: the position stands, the date is left out and named.
+    let line = with_checksum("GPRMC,225446,A,4916.45,N,12311.12,W,000.5,054.7,300299,020.3,E");
+    let e = warned(&line);
     assert!(matches!(e, NmeaError::Field { index: 9, name: "date", .. }), "{e}");
+    assert!(matches!(ok(&line).data, Data::Rmc(Rmc { date: None, .. })));
 }
 
 #[test]
@@ -287,7 +300,8 @@ fn garbage() {
     assert!(matches!(err("$GPGGA\t,1"), NmeaError::NonAscii { position: 6 }));
     let e = err(&with_checksum("GPGGA,125106,32x8.91,N,07726.4523,W,8,10,2.0,268.8,M,-33.9,M,,"));
     assert_eq!(e.to_string(), "field 2 (latitude): \"32x8.91\" is not ddmm.mmmm");
-    let e = err(&with_checksum("GPGGA,256106,3854.5087,N,07726.4523,W,8,10,2.0,268.8,M,-33.9,M,,"));
+    let e =
+        warned(&with_checksum("GPGGA,256106,3854.5087,N,07726.4523,W,8,10,2.0,268.8,M,-33.9,M,,"));
     assert!(matches!(e, NmeaError::Field { index: 1, name: "UTC time", .. }), "{e}");
     let e = err(&with_checksum("GPGGA,125106,9154.5087,N,07726.4523,W,8,10,2.0,268.8,M,-33.9,M,,"));
     assert!(matches!(e, NmeaError::Field { index: 2, .. }), "{e}");
@@ -318,10 +332,10 @@ fn non_utf8_and_very_long_lines() {
     assert!(matches!(parse("$GPGGA,é"), Err(NmeaError::NonAscii { position: 7 })));
     let long = format!("$GPGGA,{}", "9".repeat(5000));
     assert!(matches!(parse(&long), Err(NmeaError::TooLong { len: 5007, .. })));
-    // Just under the limit: a huge number is an error, not infinity.
+    // Just under the limit: a huge number is an error (the height left out), not infinity.
     let body =
         format!("GPGGA,125106,3854.5087,N,07726.4523,W,8,10,2.0,{},M,-33.9,M,,", "9".repeat(400));
-    let e = err(&with_checksum(&body));
+    let e = warned(&with_checksum(&body));
     assert!(matches!(e, NmeaError::Field { index: 9, name: "altitude", .. }), "{e}");
 }
 
@@ -333,12 +347,12 @@ fn nan_and_other_non_decimals_are_errors() {
         let line = with_checksum(&format!(
             "GPGGA,125106,3854.5087,N,07726.4523,W,1,10,2.0,{bad},M,-33.9,M,,"
         ));
-        let e = err(&line);
+        let e = warned(&line);
         assert!(matches!(e, NmeaError::Field { index: 9, name: "altitude", .. }), "{bad}: {e}");
         let line = with_checksum(&format!("HEHDT,{bad},T"));
         assert!(matches!(err(&line), NmeaError::Field { index: 1, .. }), "{bad}");
     }
-    let e = err(&with_checksum("GPGGA,nan,3854.5087,N,07726.4523,W,1,10,2.0,1,M,-33.9,M,,"));
+    let e = warned(&with_checksum("GPGGA,nan,3854.5087,N,07726.4523,W,1,10,2.0,1,M,-33.9,M,,"));
     assert!(matches!(e, NmeaError::Field { index: 1, .. }), "{e}");
     let e = err(&with_checksum("GPGGA,125106,nan,N,07726.4523,W,1,10,2.0,1,M,-33.9,M,,"));
     assert!(matches!(e, NmeaError::Field { index: 2, .. }), "{e}");

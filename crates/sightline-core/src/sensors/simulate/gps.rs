@@ -71,7 +71,12 @@ impl Receiver {
             (true, false) => (FixQuality::Dgps, 2, nmea::Mode::Differential),
         };
         let differential = fix && !self.autonomous;
-        let sentence = |data| nmea::Sentence { talker: "GP".into(), checksum_present: true, data };
+        let sentence = |data| nmea::Sentence {
+            talker: "GP".into(),
+            checksum_present: true,
+            data,
+            warnings: Vec::new(),
+        };
         [
             sentence(nmea::Data::Gga(nmea::Gga {
                 time_s,
