@@ -490,7 +490,7 @@ fn lenient_forms_decode_as_gpsd_decodes_them() {
         // Where gpsd reported a fix from the sentence, ours is the same place.
         if let Some(tpv) = block.and_then(tpv_with_fix) {
             let fix = s.fix(0.0).unwrap_or_else(|| panic!("{line}: gpsd has a fix, we none"));
-            let (lat, lon) = (tpv["lat"].as_f64().unwrap(), tpv["lon"].as_f64().unwrap());
+            let (lat, lon) = (tpv["lat"].as_f64().expect("lat"), tpv["lon"].as_f64().expect("lon"));
             assert!((fix.position.lat_deg() - lat).abs() <= LATLON_TOL_DEG, "{line}: lat");
             assert!((fix.position.lon_deg() - lon).abs() <= LATLON_TOL_DEG, "{line}: lon");
             if tpv["status"] == 2 {

@@ -8,15 +8,15 @@ use super::{
 /// The fields of one sentence, with the decoding helpers (field 0 is the address).
 pub(super) struct Fields<'a> {
     pub(super) kind: &'a str,
-    pub(super) fields: &'a [&'a str],
+    pub(super) parts: &'a [&'a str],
     /// Fields that were malformed and left out, the rest of the sentence decoded
     /// ([`Fields::soft`]).
     pub(super) warnings: std::cell::RefCell<Vec<NmeaError>>,
 }
 
 impl<'a> Fields<'a> {
-    pub(super) fn new(kind: &'a str, fields: &'a [&'a str]) -> Self {
-        Self { kind, fields, warnings: std::cell::RefCell::new(Vec::new()) }
+    pub(super) fn new(kind: &'a str, parts: &'a [&'a str]) -> Self {
+        Self { kind, parts, warnings: std::cell::RefCell::new(Vec::new()) }
     }
 
     /// A field the sentence's fix does not depend on, read leniently as gpsd reads it: a
@@ -29,7 +29,7 @@ impl<'a> Fields<'a> {
     }
 
     pub(super) fn need(&self, data_fields: usize) -> Result<(), NmeaError> {
-        let found = self.fields.len().saturating_sub(1);
+        let found = self.parts.len().saturating_sub(1);
         if found < data_fields {
             return Err(NmeaError::TooShort {
                 kind: self.kind.to_owned(),
@@ -42,7 +42,7 @@ impl<'a> Fields<'a> {
 
     /// The field's text; missing trailing fields read as empty.
     pub(super) fn get(&self, i: usize) -> &str {
-        self.fields.get(i).copied().unwrap_or("")
+        self.parts.get(i).copied().unwrap_or("")
     }
 
     pub(super) fn f64(&self, i: usize, name: &'static str) -> Result<Option<f64>, NmeaError> {
@@ -267,7 +267,7 @@ impl<'a> Fields<'a> {
         // NMEA 2.3's short form (Motorola, SAAB): eleven data fields, the FAA mode where
         // the variation's E/W would be (`…,181207,0,A`). `E` reads as the direction (it
         // is a mode letter too, but the eleven-field form before 2.3 is far more common).
-        let short = self.fields.len() == 12
+        let short = self.parts.len() == 12
             && matches!(self.get(11), "A" | "D" | "F" | "M" | "N" | "P" | "R" | "S");
         let (magvar_deg, mode) = if short {
             (None, self.soft(self.mode(11)))
@@ -326,7 +326,7 @@ impl<'a> Fields<'a> {
     pub(super) fn vtg(&self) -> Result<Vtg, NmeaError> {
         self.need(4)?;
         // NMEA 2.0+: track,T,track,M,speed,N,speed,K[,mode]; older: track,track,knots,kmh.
-        if self.get(2) == "T" || self.fields.len() > 6 {
+        if self.get(2) == "T" || self.parts.len() > 6 {
             self.need(8)?;
             self.unit(2, "true track unit", "T")?;
             self.unit(4, "magnetic track unit", "M")?;
