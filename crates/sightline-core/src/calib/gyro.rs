@@ -258,6 +258,12 @@ pub fn heading_trajectory(
     let mut prev: Option<(f64, f64)> = None;
     for &GyroSample { t_s: t, rate_rps: raw } in gyro {
         while w < words.len() && words[w].t_s <= t + PRIOR_LATENCY_S {
+            if !words[w].tilt {
+                // A heading-only compass: the gyros' tilt from level, as it starts.
+                started = true;
+                w += 1;
+                continue;
+            }
             let seen = glam::DVec2::new(words[w].roll_rad, words[w].pitch_rad);
             // Far from the word (the integral lost, or a long E002 stretch behind): start
             // again from it.

@@ -71,6 +71,9 @@ pub struct LatencyWord {
     pub roll_rad: f64,
     /// Pitch.
     pub pitch_rad: f64,
+    /// Whether the tilt is measured (not a heading-only compass): without it there is no
+    /// tilt leak to fit.
+    pub tilt: bool,
 }
 
 /// Estimate the latency of compass words `compass` against the gyro trajectory
@@ -125,7 +128,8 @@ pub fn estimate(
             rows.extend(w.iter().filter_map(|c| {
                 let g = heading.heading_at(c.t_s - shift)?;
                 let (roll, pitch) = heading.tilt_at(c.t_s - shift)?;
-                let (dr, dp) = (c.roll_rad - roll, c.pitch_rad - pitch);
+                let (dr, dp) =
+                    if c.tilt { (c.roll_rad - roll, c.pitch_rad - pitch) } else { (0.0, 0.0) };
                 let (s, co) = c.magnetic_rad.sin_cos();
                 Some((c.heading_rad - g, dr * co - dp * s))
             }));

@@ -48,6 +48,10 @@ pub struct Word {
     pub pitch_rad: f64,
     /// Roll.
     pub roll_rad: f64,
+    /// Whether pitch and roll are measured: a heading-only compass (HDM, HDG) gives 0
+    /// for both (the turntable and the sightings hold the rig level), and its words pull
+    /// no tilt.
+    pub tilt: bool,
 }
 
 impl Word {
@@ -102,8 +106,11 @@ pub struct Collected {
     pub gyro: Vec<GyroSample>,
     /// Usable compass words.
     pub words: Vec<Word>,
-    /// Compass words skipped (E002/E004, missing fields).
+    /// Compass words skipped (E002/E004, missing fields, `$PTNTHPR` alarms).
     pub words_skipped: u64,
+    /// True headings (HDT, a GNSS compass): no map or declination to calibrate, and not
+    /// used for the latency here.
+    pub true_headings: u64,
     /// `still` … `moving` periods.
     pub still: Vec<StillPeriod>,
     /// `turntable <deg>` events.
@@ -188,11 +195,29 @@ impl Collected {
             }
             Sample::Tcm2(w) => match (w.usable, w.heading_rad, w.pitch_rad, w.roll_rad) {
                 (true, Some(h), Some(p), Some(r)) => {
-                    self.words.push(Word { t_s: t, heading_rad: h, pitch_rad: p, roll_rad: r });
+                    let w = Word { t_s: t, heading_rad: h, pitch_rad: p, roll_rad: r, tilt: true };
+                    self.words.push(w);
                 }
                 _ => self.words_skipped += 1,
             },
             Sample::Nmea(sentence, fix) => {
+                match sentence.compass() {
+                    Some(c) if c.north == crate::sensors::nmea::HeadingRef::True => {
+                        self.true_headings += 1;
+                    }
+                    Some(c) if c.usable && c.heading_rad.is_finite() => {
+                        let tilt = c
+                            .pitch_rad
+                            .zip(c.roll_rad)
+                            .filter(|(p, r)| p.is_finite() && r.is_finite());
+                        let (pitch_rad, roll_rad) = tilt.unwrap_or((0.0, 0.0));
+                        let heading_rad = c.heading_rad.rem_euclid(std::f64::consts::TAU);
+                        let tilt = tilt.is_some();
+                        self.words.push(Word { t_s: t, heading_rad, pitch_rad, roll_rad, tilt });
+                    }
+                    Some(_) => self.words_skipped += 1,
+                    None => {}
+                }
                 if let Some(date) = sentence.rmc_date() {
                     self.date = Some(date);
                 }
@@ -474,6 +499,12 @@ pub fn calibrate(
     profile.gyro = Gyro { scale: options.gyro_scale, ..Gyro::default() };
     profile.compass.convention = options.convention;
     let words = paper_words(&collected.words, options.convention);
+    if collected.true_headings > 0 {
+        report.notes.push(format!(
+            "{} true headings (HDT, a GNSS compass) not used: they need no map or declination, and their latency is not measured here",
+            collected.true_headings
+        ));
+    }
     if collected.gyro_truncated {
         report.notes.push(format!(
             "the log has more than {MAX_GYRO_SAMPLES} gyro samples: calibrated from the first ones only"
@@ -616,6 +647,7 @@ fn latency_against(
             magnetic_rad: w.heading_rad,
             roll_rad: w.roll_rad,
             pitch_rad: w.pitch_rad,
+            tilt: w.tilt,
         })
         .collect();
     latency::estimate(heading, &calibrated)

@@ -160,6 +160,19 @@ pub struct CompassObs {
     pub angles: Tcm2Angles,
     /// The magnetic field in the sensor frame, µT, where the word carries it.
     pub field_ut: Option<DVec3>,
+    /// Whether the pitch and roll are measured (a TCM2 word, `$PTNTHPR`); a heading-only
+    /// compass (HDM, HDG, HDT) carries the estimate's own tilt, which corrects nothing.
+    pub tilt: bool,
+}
+
+/// Which north a compass heading is referred to, and how it becomes true.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum North {
+    /// Magnetic and distorted: the profile's map and declination apply (this declination
+    /// where the profile has none).
+    Magnetic(f64),
+    /// True (a GNSS compass): neither applies.
+    True,
 }
 
 /// How the tracker is doing, for the status panel and logs.
@@ -503,13 +516,9 @@ impl Tracker {
                 let magnetic = self.config.profile.compass.convention.angles(h, p, r);
                 self.has_tcm2 = true;
                 let field = c.field_ut.filter(|f| f.is_finite());
-                self.compass(
-                    t_s,
-                    t_s - self.config.profile.compass_latency_s(),
-                    magnetic,
-                    field,
-                    true,
-                );
+                let seen = t_s - self.config.profile.compass_latency_s();
+                let north = North::Magnetic(self.declination_rad);
+                self.compass(t_s, seen, magnetic, north, field, true, true);
                 false
             }
             Sample::Accel(a) => {
@@ -544,6 +553,9 @@ impl Tracker {
                 false
             }
             Sample::Nmea(sentence, fix) => {
+                if let Some(c) = sentence.compass() {
+                    self.nmea_compass(t_s, &c);
+                }
                 if let Some(date) = sentence.rmc_date() {
                     self.rmc_date = Some(date);
                 }
@@ -607,37 +619,45 @@ impl Tracker {
         let a = w.accel_sum / f64::from(w.accel_n);
         let m = w.mag_sum / f64::from(w.mag_n);
         *w = ImuCompass { window_start_s: Some(t_s), ..ImuCompass::default() };
-        if let Some(q) = quat_from_accel_mag(a, m) {
+        // A compass of its own (TCM2 or NMEA) is the compass; the IMU's windows are not.
+        if let Some(q) = quat_from_accel_mag(a, m).filter(|_| !self.has_tcm2) {
             let magnetic = Tcm2Angles::from_quat(q);
             // The window's average describes its middle.
-            self.compass(t_s, 0.5 * (start + t_s), magnetic, Some(m), false);
+            let north = North::Magnetic(self.declination_rad);
+            self.compass(t_s, 0.5 * (start + t_s), magnetic, north, Some(m), true, false);
         }
     }
 
     /// A usable compass reading (magnetic heading): the raw and calibrated modes, and
     /// the stabilized engine when it takes compass words.
+    #[allow(clippy::too_many_arguments)]
     fn compass(
         &mut self,
         t_rx: f64,
         t_seen: f64,
-        magnetic: Tcm2Angles,
+        measured: Tcm2Angles,
+        north: North,
         field: Option<DVec3>,
+        tilt: bool,
         from_tcm2: bool,
     ) {
-        let heading = self.config.profile.heading(magnetic.heading_rad, self.declination_rad);
-        let raw = Tcm2Angles {
-            heading_rad: heading.raw_rad.rem_euclid(std::f64::consts::TAU),
-            ..magnetic
+        let (raw_rad, calibrated_rad) = match north {
+            North::Magnetic(declination_rad) => {
+                let h = self.config.profile.heading(measured.heading_rad, declination_rad);
+                (h.raw_rad, h.calibrated_rad)
+            }
+            North::True => (measured.heading_rad, measured.heading_rad),
         };
+        let raw = Tcm2Angles { heading_rad: raw_rad.rem_euclid(std::f64::consts::TAU), ..measured };
         let cal = Tcm2Angles {
-            heading_rad: heading.calibrated_rad.rem_euclid(std::f64::consts::TAU),
-            ..magnetic
+            heading_rad: calibrated_rad.rem_euclid(std::f64::consts::TAU),
+            ..measured
         };
         self.raw = Some((t_rx, raw.to_quat()));
         self.calibrated = Some((t_rx, cal.to_quat()));
         self.health.compass_used += 1;
         self.health.last_compass_s = t_rx;
-        let obs = CompassObs { t_rx_s: t_rx, t_seen_s: t_seen, angles: cal, field_ut: field };
+        let obs = CompassObs { t_rx_s: t_rx, t_seen_s: t_seen, angles: cal, field_ut: field, tilt };
         // A word received while the gyro's samples of the same moments are still on
         // their way (a burst stamped later than the word) waits for them, so the engine
         // takes it after the same gyro samples whether they came in bursts or not.
@@ -650,6 +670,41 @@ impl Tracker {
             self.release_waiting(f64::INFINITY, true);
             self.feed(&obs, from_tcm2);
         }
+    }
+
+    /// An NMEA compass' reading: `$PTNTHPR` as a TCM2 word (heading, pitch and roll in the
+    /// profile's convention); HDM, HDG and HDT heading only, with the tilt of the estimate
+    /// (level before there is one). HDG's own variation is the declination only where the
+    /// profile has none; HDT is true already. The latency is the profile's.
+    fn nmea_compass(&mut self, t_s: f64, c: &crate::sensors::nmea::NmeaCompass) {
+        if !(c.usable && c.heading_rad.is_finite() && t_s.is_finite()) {
+            self.health.compass_skipped += 1;
+            return;
+        }
+        let h = c.heading_rad.rem_euclid(std::f64::consts::TAU);
+        let (angles, tilt) = match (c.pitch_rad, c.roll_rad) {
+            (Some(p), Some(r)) if p.is_finite() && r.is_finite() => {
+                (self.config.profile.compass.convention.angles(h, p, r), true)
+            }
+            _ => {
+                let (pitch_rad, roll_rad) = self.stabilized().map_or((0.0, 0.0), |(q, _)| {
+                    let a = Tcm2Angles::from_quat(q);
+                    (a.pitch_rad, a.roll_rad)
+                });
+                (Tcm2Angles { heading_rad: h, pitch_rad, roll_rad }, false)
+            }
+        };
+        let north = match c.north {
+            crate::sensors::nmea::HeadingRef::True => North::True,
+            crate::sensors::nmea::HeadingRef::Magnetic => North::Magnetic(
+                c.variation_rad
+                    .filter(|v| v.is_finite() && self.config.profile.declination.is_none())
+                    .unwrap_or(self.declination_rad),
+            ),
+        };
+        self.has_tcm2 = true;
+        let seen = t_s - self.config.profile.compass_latency_s();
+        self.compass(t_s, seen, angles, north, None, tilt, true);
     }
 
     /// Feed the engine the waiting compass words received before `t_s` (or at it, with
@@ -679,7 +734,9 @@ impl Tracker {
             }
             // The 9-axis engines take the IMU's accel and mag directly.
             Engine::Robust(r) if from_tcm2 => r.compass(obs),
-            Engine::Vqf(v) if from_tcm2 => v.compass(obs),
+            // VQF's corrections are an accelerometer's and a magnetometer's: a heading
+            // without a tilt is neither.
+            Engine::Vqf(v) if from_tcm2 && obs.tilt => v.compass(obs),
             Engine::Robust(_) | Engine::Vqf(_) => {}
         }
     }

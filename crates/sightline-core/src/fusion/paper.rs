@@ -139,8 +139,12 @@ impl PaperFilter {
         };
         let z = obs.angles.to_rph();
         let predicted = then + step;
-        let innovation =
+        let mut innovation =
             DVec3::new(wrap_pi(z.x - predicted.x), z.y - predicted.y, wrap_pi(z.z - predicted.z));
+        if !obs.tilt {
+            // A heading-only compass (HDM, HDG, HDT) tells nothing of the tilt.
+            (innovation.x, innovation.y) = (0.0, 0.0);
+        }
         *angles += self.gains.compass * innovation;
         *angles = normalized(*angles);
     }

@@ -406,6 +406,8 @@ impl RobustFilter {
         let w_tilt = huber(e_tilt, p.huber_deg.to_radians());
         let k_tilt =
             (boost * dt / tau(p.compass_tilt_tau_rest_s, p.compass_tilt_tau_moving_s)).min(1.0);
+        // A heading-only compass (HDM, HDG, HDT) tells nothing of the tilt.
+        let k_tilt = if obs.tilt { k_tilt } else { 0.0 };
         let tilt_ned = then * (cross.normalize_or_zero() * e_tilt * k_tilt * w_tilt);
         let delta = DVec3::new(tilt_ned.x, tilt_ned.y, 0.0)
             + DVec3::Z * (e_heading * k_heading * w_heading);

@@ -86,16 +86,6 @@ fn object(v: Value) -> Map<String, Value> {
     }
 }
 
-/// Whether a raw line looks like a TCM2 word: `$C` then a digit, a field letter or the
-/// end (NMEA sentences have a five-letter address there).
-fn looks_like_tcm2(text: &str) -> bool {
-    let b = text.as_bytes();
-    b.len() >= 2
-        && b[0] == b'$'
-        && b[1] == b'C'
-        && b.get(2).is_none_or(|c| c.is_ascii_digit() || b"PRXYZTE*.".contains(c))
-}
-
 /// One raw line of a capture, decoded as `stream` (`None`: TCM2 words are told from
 /// NMEA sentences by their look).
 #[must_use]
@@ -103,7 +93,7 @@ pub fn decode_raw_line(line: u64, text: &str, stream: Option<StreamKind>) -> Val
     let tcm2 = match stream {
         Some(StreamKind::Tcm2) => true,
         Some(StreamKind::Nmea) => false,
-        _ => looks_like_tcm2(text),
+        _ => tcm2::looks_like(text),
     };
     if tcm2 {
         let fields = tcm2::parse(text, 0.0).map(|r| compass_json(&r));

@@ -231,9 +231,14 @@ pub fn classify(kind: DeviceKind, line: &str) -> Result<(&'static str, String), 
         DeviceKind::Gps => {
             nmea::parse(line).map(|_| ("nmea", line.to_owned())).map_err(|e| bad("nmea", e.into()))
         }
-        DeviceKind::Compass => tcm2::parse(line, 0.0)
+        // TCM2 words or NMEA (HDM, HDG, HDT, `$PTNTHPR`), told apart by their look, line
+        // by line: a compass that changes protocol mid-run loses nothing.
+        DeviceKind::Compass if tcm2::looks_like(line) => tcm2::parse(line, 0.0)
             .map(|_| ("tcm2", line.to_owned()))
             .map_err(|e| bad("tcm2", e.into())),
+        DeviceKind::Compass => {
+            nmea::parse(line).map(|_| ("nmea", line.to_owned())).map_err(|e| bad("nmea", e.into()))
+        }
         DeviceKind::Imu => {
             let (word, rest) = line.split_once(' ').unwrap_or((line, ""));
             let stream = match word {

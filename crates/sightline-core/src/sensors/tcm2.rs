@@ -167,6 +167,17 @@ pub fn format(reading: &CompassReading) -> String {
     super::framed(&body)
 }
 
+/// Whether a raw line looks like a TCM2 word: `$C` then a digit, a field letter or the
+/// end (NMEA sentences have a five-letter address there).
+#[must_use]
+pub fn looks_like(text: &str) -> bool {
+    let b = text.as_bytes();
+    b.len() >= 2
+        && b[0] == b'$'
+        && b[1] == b'C'
+        && b.get(2).is_none_or(|c| c.is_ascii_digit() || b"PRXYZTE*.".contains(c))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -232,5 +243,14 @@ mod tests {
             parse(&with_checksum("C5.5P-3.2R170.0X1.00Y2.00Z3.00T-4.5E002"), 7.0).expect("valid");
         let again = parse(&format(&r), 7.0).expect("formatted words parse");
         assert_eq!(r, again);
+    }
+
+    #[test]
+    fn tcm2_words_are_told_from_nmea_by_their_look() {
+        assert!(looks_like("$C121.3P0.2R-0.3T21.5*0E"));
+        assert!(looks_like("$C"));
+        assert!(!looks_like("$HCHDM,121.3,M*2B"));
+        assert!(!looks_like("$PTNTHPR,85.9,N,-0.9,N,0.8,N*2C"));
+        assert!(!looks_like("$CCHDT,1.0,T"));
     }
 }

@@ -427,6 +427,24 @@ pub enum SentenceClass {
     Unknown,
 }
 
+/// An NMEA compass' reading (HDT, HDG, HDM, `$PTNTHPR`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NmeaCompass {
+    /// The heading of the line of sight, radians: magnetic (HDG with its deviation, HDM,
+    /// `$PTNTHPR`) or true (HDT, a GNSS compass).
+    pub heading_rad: f64,
+    /// Which north the heading is referred to.
+    pub north: HeadingRef,
+    /// `$PTNTHPR`'s pitch and roll, radians, as the device reports them.
+    pub pitch_rad: Option<f64>,
+    /// See `pitch_rad`.
+    pub roll_rad: Option<f64>,
+    /// HDG's magnetic variation, radians, east positive (true = magnetic + variation).
+    pub variation_rad: Option<f64>,
+    /// Whether the reading may be used (`$PTNTHPR`: no alarm in its status letters).
+    pub usable: bool,
+}
+
 /// One decoded NMEA sentence.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Sentence {
@@ -631,6 +649,33 @@ impl Sentence {
             Data::Ptnthpr(h) => h.heading_deg.map(|d| (d, HeadingRef::Magnetic)),
             _ => None,
         }
+    }
+
+    /// The sentence as a compass reading, where it is one (HDT, HDG, HDM, `$PTNTHPR`).
+    #[must_use]
+    pub fn compass(&self) -> Option<NmeaCompass> {
+        let (heading_deg, north) = self.heading()?;
+        let mut c = NmeaCompass {
+            heading_rad: heading_deg.to_radians(),
+            north,
+            pitch_rad: None,
+            roll_rad: None,
+            variation_rad: None,
+            usable: heading_deg.is_finite(),
+        };
+        match &self.data {
+            Data::Hdg(h) => c.variation_rad = h.variation_deg.map(f64::to_radians),
+            Data::Ptnthpr(h) => {
+                c.pitch_rad = h.pitch_deg.map(f64::to_radians);
+                c.roll_rad = h.roll_deg.map(f64::to_radians);
+                // True North's status letters: N normal, M and O low and high warnings;
+                // L and P alarms (out of range), C tuning, V invalid.
+                let fine = |s: Option<char>| s.is_none_or(|c| matches!(c, 'N' | 'M' | 'O'));
+                c.usable &= fine(h.heading_status) && fine(h.pitch_status) && fine(h.roll_status);
+            }
+            _ => {}
+        }
+        Some(c)
     }
 
     /// The heading in degrees (see [`Sentence::heading`] for its reference).

@@ -370,3 +370,26 @@ fn time_formatting() {
     let s = ok(&with_checksum("GPGLL,3854.5087,N,07726.4523,W,235960.50,A,A"));
     assert_eq!(s.utc_time_s(), Some(86_400.5));
 }
+
+#[test]
+fn compass_readings_from_heading_sentences() {
+    // HDG: the sensor heading plus its deviation (magnetic), and the variation apart.
+    let c = ok(&with_checksum("HCHDG,101.1,2.0,E,11.5,W")).compass().expect("a compass");
+    assert!((c.heading_rad.to_degrees() - 103.1).abs() < 1e-9);
+    assert_eq!(c.north, HeadingRef::Magnetic);
+    assert!((c.variation_rad.expect("variation").to_degrees() + 11.5).abs() < 1e-9);
+    assert!(c.usable && c.pitch_rad.is_none());
+    // HDT is true.
+    let c = ok(&with_checksum("GPHDT,274.07,T")).compass().expect("a compass");
+    assert_eq!(c.north, HeadingRef::True);
+    // $PTNTHPR with its tilt; an alarm letter (L: below range) makes it unusable.
+    let c = ok(&with_checksum("PTNTHPR,85.9,N,-0.9,N,0.8,N")).compass().expect("a compass");
+    assert!(c.usable && (c.pitch_rad.expect("pitch").to_degrees() + 0.9).abs() < 1e-9);
+    let c = ok(&with_checksum("PTNTHPR,85.9,N,-55.0,L,0.8,N")).compass().expect("a compass");
+    assert!(!c.usable);
+    assert!(
+        ok(&with_checksum("GPGGA,125106,3854.5087,N,07726.4523,W,1,10,2.0,1,M,-33.9,M,,"))
+            .compass()
+            .is_none()
+    );
+}
