@@ -1,7 +1,6 @@
 //! The commands that make data or a frame: `record`, `simulate`, `decode`, `render`.
 
 use std::path::PathBuf;
-use std::sync::Arc;
 
 use anyhow::{Context as _, Result, bail};
 use sightline_core::attitude::EulerZyx;
@@ -64,17 +63,16 @@ pub fn record(args: &RecordArgs) -> Result<()> {
     if devices.is_empty() {
         bail!("give at least one of --gps, --compass, --imu");
     }
-    // Without a duration, recording ends when stdin closes.
-    let stop = match args.duration_s {
-        Some(_) => Arc::default(),
-        None => record::stop_when_stdin_closes()?,
-    };
+    // Events typed on stdin; without a duration, recording ends when stdin closes.
+    let input = record::stdin_lines()?;
+    eprintln!("record: {}", record::COMMANDS_HELP);
+    let echo = |kind: &str, args: &str, t_s: f64| eprintln!("event {kind} {args} at {t_s:.3} s");
     let print = |all: &[(DeviceConfig, DeviceStatus)], now| {
         for (d, s) in all {
             eprintln!("{}", s.line(d, now));
         }
     };
-    let summary = record::record(&devices, &args.out, args.duration_s, &stop, print)?;
+    let summary = record::record(&devices, &args.out, args.duration_s, &input, echo, print)?;
     print(&summary.devices, summary.duration_s);
     eprintln!("{}: {summary}", args.out.display());
     Ok(())

@@ -2,6 +2,7 @@
 //! reader: termios, blocking reads, EIO when the other end goes away). The GPS is
 //! unplugged mid-recording and plugged back in under the same name.
 
+use std::fmt::Write as _;
 use std::io::Write;
 use std::os::unix::fs::symlink;
 use std::path::{Path, PathBuf};
@@ -164,5 +165,106 @@ fn record_from_ptys_survives_a_device_vanishing_and_returning() {
     let compass_status = last_status("compass");
     assert!(count(&compass_status, "bad") >= 10, "bad checksums are counted: {compass_status}");
     assert_eq!(count(&compass_status, "reconnects"), 0, "{compass_status}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// `record`'s commands typed at its terminal (a pty as its standard input), with an IMU
+/// streaming (bursts of 16 lines per write, as a USB serial adapter delivers them) and an
+/// NMEA compass (`$HCHDM`) beside it: each command an event at the moment it is typed,
+/// in time order with the devices' lines; `q` stops.
+#[test]
+fn record_writes_the_events_typed_at_its_terminal() {
+    let dir = temp_dir().join("commands");
+    std::fs::create_dir_all(&dir).expect("dir");
+    let (imu_link, compass_link) = (dir.join("imu"), dir.join("compass"));
+    let mut imu = plug(&imu_link);
+    let mut compass = plug(&compass_link);
+    let mut terminal = plug(&dir.join("tty"));
+    let tty = std::fs::File::options().read(true).write(true).open(dir.join("tty")).expect("tty");
+    let out = dir.join("typed.log");
+    let child = Command::new(env!("CARGO_BIN_EXE_sightline"))
+        .arg("record")
+        .arg("--imu")
+        .arg(&imu_link)
+        .arg("--compass")
+        .arg(&compass_link)
+        .arg("--out")
+        .arg(&out)
+        .stdin(tty)
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("starts");
+    std::thread::sleep(Duration::from_millis(400));
+    let typed = [
+        (0.3, "s"),
+        (0.6, "t 45"),
+        (0.9, "g tower"),
+        (1.2, "hello there"),
+        (1.5, "t x"),
+        (1.8, "m"),
+        (2.1, "q"),
+    ];
+    let start = Instant::now();
+    let (mut k, mut next) = (0u32, 0);
+    while start.elapsed() < Duration::from_secs(4) && next <= typed.len() {
+        let t = start.elapsed().as_secs_f64();
+        let mut burst = String::new();
+        for i in 0..16 {
+            let _ = writeln!(burst, "gyro {:.3} 0.5 -0.25", f64::from(k + i) * 0.001);
+        }
+        let _ = imu.write_all(burst.as_bytes());
+        if k.is_multiple_of(64) {
+            let _ =
+                compass.write_all(nmea(&format!("HCHDM,{:.1},M", f64::from(k % 360))).as_bytes());
+        }
+        if next < typed.len() && t >= typed[next].0 {
+            terminal.write_all(format!("{}\n", typed[next].1).as_bytes()).expect("type");
+            next += 1;
+        } else if next == typed.len() && t > 3.0 {
+            next += 1;
+        }
+        k += 16;
+        std::thread::sleep(Duration::from_millis(16));
+    }
+    let output = child.wait_with_output().expect("exits");
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{stderr}");
+    assert!(stderr.contains("event turntable 45 at"), "echoed: {stderr}");
+
+    let mut log = LogReader::open(&out).expect("a log");
+    let (mut events, mut last_t, mut gyro, mut headings) = (Vec::new(), f64::NEG_INFINITY, 0, 0);
+    while let Some(r) = log.next_record() {
+        let r = r.expect("well-formed records");
+        assert!(r.t_s >= last_t, "times never decrease");
+        last_t = r.t_s;
+        match r.sample().expect("decodes") {
+            Sample::Event(e) => events.push((r.t_s, e.kind.clone(), e.args.clone())),
+            Sample::Gyro(_) => gyro += 1,
+            Sample::Nmea(s, _) => headings += usize::from(s.compass().is_some()),
+            other => panic!("unexpected {other:?}"),
+        }
+    }
+    let kinds: Vec<(&str, &str)> =
+        events.iter().map(|(_, k, a)| (k.as_str(), a.as_str())).collect();
+    assert_eq!(
+        kinds,
+        [
+            ("still", ""),
+            ("turntable", "45"),
+            ("sighting", "tower"),
+            ("note", "hello there"),
+            ("note", "t x"),
+            ("moving", "")
+        ],
+        "{stderr}"
+    );
+    // Typed 0.3 s apart, each stamped when it arrived (within the recorder's 10 ms poll
+    // and the terminal's delivery).
+    for w in events.windows(2) {
+        let gap = w[1].0 - w[0].0;
+        assert!((0.2..0.45).contains(&gap), "events {w:?}");
+    }
+    assert!(gyro > 1000, "{gyro} gyro lines");
+    assert!(headings > 3, "{headings} compass headings");
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -5,24 +5,89 @@
 //! [`super::source::REORDER_S`] and hands them out in time order, so the log's times
 //! never decrease.
 
+use std::collections::VecDeque;
 use std::path::Path;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::Receiver;
 use std::time::{Duration, Instant};
 
 use super::log::{LogError, LogWriter};
 use super::serial::{DeviceConfig, DeviceStatus};
-use super::source::{DeviceSource, LineWait};
+use super::source::{DeviceSource, LineWait, REORDER_S};
 
-/// A flag set when standard input closes (Ctrl-D, or the parent process going away):
-/// what ends a recording given no duration.
-pub fn stop_when_stdin_closes() -> std::io::Result<std::sync::Arc<AtomicBool>> {
-    let stop = std::sync::Arc::new(AtomicBool::new(false));
-    let flag = std::sync::Arc::clone(&stop);
+/// What the operator typed at the recorder (`sightline record` reads its standard input).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Command {
+    /// An event to write now: its kind (`still`, `moving`, `turntable`, `sighting`,
+    /// `note`) and arguments.
+    Event {
+        /// The event's kind.
+        kind: &'static str,
+        /// Its arguments (the turntable reading, the landmark id, the note's text).
+        args: String,
+    },
+    /// Stop recording (`q`).
+    Stop,
+}
+
+/// The recorder's commands, as its prompt shows them.
+pub const COMMANDS_HELP: &str =
+    "s still · m moving · t DEG turntable · g ID sighting · q stop · anything else a note";
+
+impl Command {
+    /// One typed line: `s` still, `m` moving, `t <deg>` a turntable step, `g <id>` a
+    /// sighting, `q` stop, anything else a note with the line as its text (a `t`
+    /// without a finite reading or a `g` without an id too, so nothing typed is lost).
+    /// `None` for a blank line.
+    #[must_use]
+    pub fn parse(line: &str) -> Option<Self> {
+        let line = line.trim();
+        if line.is_empty() {
+            return None;
+        }
+        let (word, rest) = line.split_once(char::is_whitespace).unwrap_or((line, ""));
+        let rest = rest.trim();
+        let event = |kind, args: &str| Some(Self::Event { kind, args: args.to_owned() });
+        match word {
+            "q" if rest.is_empty() => Some(Self::Stop),
+            "s" if rest.is_empty() => event("still", ""),
+            "m" if rest.is_empty() => event("moving", ""),
+            "t" if rest.parse::<f64>().is_ok_and(f64::is_finite) => event("turntable", rest),
+            "g" if !rest.is_empty() && !rest.contains(char::is_whitespace) => {
+                event("sighting", rest)
+            }
+            _ => event("note", line),
+        }
+    }
+}
+
+/// What the recorder's input gives: typed lines, then its end.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Input {
+    /// A line typed.
+    Line(String),
+    /// The input closed (Ctrl-D, or the parent process going away).
+    End,
+}
+
+/// Standard input's lines on a channel, read by a thread of their own.
+pub fn stdin_lines() -> std::io::Result<std::sync::mpsc::Receiver<Input>> {
+    let (tx, rx) = std::sync::mpsc::sync_channel(64);
     std::thread::Builder::new().name("sightline-stdin".into()).spawn(move || {
-        let _ = std::io::Read::read_to_end(&mut std::io::stdin(), &mut Vec::new());
-        flag.store(true, Ordering::Relaxed);
+        let mut line = String::new();
+        loop {
+            line.clear();
+            match std::io::BufRead::read_line(&mut std::io::stdin().lock(), &mut line) {
+                Ok(0) | Err(_) => break,
+                Ok(_) => {
+                    if tx.send(Input::Line(line.clone())).is_err() {
+                        return;
+                    }
+                }
+            }
+        }
+        let _ = tx.send(Input::End);
     })?;
-    Ok(stop)
+    Ok(rx)
 }
 
 /// What a recording did.
@@ -42,13 +107,17 @@ impl std::fmt::Display for RecordSummary {
     }
 }
 
-/// Record `devices` into `out` until `duration_s` has passed (if given) or `stop` is set.
-/// `report` is called about once a second with the devices' status and the session time.
+/// Record `devices` into `out` until `duration_s` has passed (if given), `q` is typed,
+/// or — without a duration — the input ends. Each typed line on `input` is an event at
+/// the moment it arrives ([`Command::parse`]), kept in time order with the devices'
+/// lines; `echo` is told of each. `report` is called about once a second with the
+/// devices' status and the session time.
 pub fn record(
     devices: &[DeviceConfig],
     out: &Path,
     duration_s: Option<f64>,
-    stop: &AtomicBool,
+    input: &Receiver<Input>,
+    mut echo: impl FnMut(&str, &str, f64),
     mut report: impl FnMut(&[(DeviceConfig, DeviceStatus)], f64),
 ) -> Result<RecordSummary, LogError> {
     let ports: Vec<String> =
@@ -71,17 +140,41 @@ pub fn record(
         .map_err(|e| LogError::Io { path: out.display().to_string(), source: e })?;
     let mut records = 0u64;
     let mut next_report = 1.0;
+    // Events typed and not yet written: each waits for the device lines received before it.
+    let mut events: VecDeque<(f64, &'static str, String)> = VecDeque::new();
+    let (mut input_open, mut quit) = (true, false);
     loop {
         let now = source.now_s();
-        if stop.load(Ordering::Relaxed) || duration_s.is_some_and(|d| now >= d) {
+        while input_open
+            && !quit
+            && let Ok(typed) = input.try_recv()
+        {
+            match typed {
+                Input::Line(line) => match Command::parse(&line) {
+                    Some(Command::Event { kind, args }) => {
+                        echo(kind, &args, now);
+                        events.push_back((now, kind, args));
+                    }
+                    Some(Command::Stop) => quit = true,
+                    None => {}
+                },
+                Input::End => input_open = false,
+            }
+        }
+        // Without a duration, the end of the input ends the recording (as Ctrl-D does).
+        let ended = !input_open && duration_s.is_none();
+        if quit || ended || duration_s.is_some_and(|d| now >= d) {
             break;
         }
+        // Every line received up to here has been handed out once the source is idle.
+        let ready = now - REORDER_S;
         match source.next_line(Instant::now() + Duration::from_millis(10)) {
             LineWait::Line(line) => {
+                records += write_events(&mut writer, &mut events, line.t_s)?;
                 writer.write(line.t_s, line.stream, &line.payload)?;
                 records += 1;
             }
-            LineWait::Idle => {}
+            LineWait::Idle => records += write_events(&mut writer, &mut events, ready)?,
             LineWait::Ended => break,
         }
         writer.flush_if_due()?;
@@ -93,9 +186,53 @@ pub fn record(
     let devices_status = source.status();
     let duration_s = source.now_s();
     for line in source.finish() {
+        records += write_events(&mut writer, &mut events, line.t_s)?;
         writer.write(line.t_s, line.stream, &line.payload)?;
         records += 1;
     }
+    records += write_events(&mut writer, &mut events, f64::INFINITY)?;
     writer.finish()?;
     Ok(RecordSummary { records, duration_s, devices: devices_status })
+}
+
+/// Write the events typed at or before `t_s`; returns how many.
+fn write_events(
+    writer: &mut LogWriter,
+    events: &mut VecDeque<(f64, &'static str, String)>,
+    t_s: f64,
+) -> Result<u64, LogError> {
+    let mut n = 0;
+    while events.front().is_some_and(|e| e.0 <= t_s) {
+        if let Some((t, kind, args)) = events.pop_front() {
+            let payload = if args.is_empty() { kind.to_owned() } else { format!("{kind} {args}") };
+            writer.write(t, "event", &payload)?;
+            n += 1;
+        }
+    }
+    Ok(n)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Command;
+
+    fn event(kind: &'static str, args: &str) -> Command {
+        Command::Event { kind, args: args.to_owned() }
+    }
+
+    #[test]
+    fn typed_lines_become_events() {
+        assert_eq!(Command::parse("s\n"), Some(event("still", "")));
+        assert_eq!(Command::parse(" m "), Some(event("moving", "")));
+        assert_eq!(Command::parse("t -12.5"), Some(event("turntable", "-12.5")));
+        assert_eq!(Command::parse("g hrl-tower"), Some(event("sighting", "hrl-tower")));
+        assert_eq!(Command::parse("q"), Some(Command::Stop));
+        assert_eq!(Command::parse("   "), None);
+        // Nothing typed is lost: what is not a command is a note.
+        assert_eq!(Command::parse("t nan"), Some(event("note", "t nan")));
+        assert_eq!(Command::parse("t"), Some(event("note", "t")));
+        assert_eq!(Command::parse("g two words"), Some(event("note", "g two words")));
+        assert_eq!(Command::parse("quit now"), Some(event("note", "quit now")));
+        assert_eq!(Command::parse("wind picked up"), Some(event("note", "wind picked up")));
+    }
 }
