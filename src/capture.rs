@@ -79,6 +79,35 @@ pub fn record(args: &RecordArgs) -> Result<()> {
 }
 
 #[derive(clap::Args)]
+pub struct DevicesArgs {
+    /// Ports to listen to (default: every serial port the system lists).
+    ports: Vec<String>,
+    #[arg(long, help = "A JSON object per port instead of a line")]
+    json: bool,
+}
+
+pub fn devices(args: &DevicesArgs) -> Result<()> {
+    use sightline_core::sensors::sniff;
+    let ports = if args.ports.is_empty() {
+        sniff::ports()
+    } else {
+        args.ports.iter().map(|p| (p.clone(), None)).collect()
+    };
+    if ports.is_empty() {
+        eprintln!("no serial ports found");
+    }
+    for (port, usb) in ports {
+        let report = sniff::sniff(&port, usb, &sniff::BAUDS, std::time::Duration::from_secs(2));
+        if args.json {
+            println!("{}", serde_json::to_string(&report)?);
+        } else {
+            println!("{report}");
+        }
+    }
+    Ok(())
+}
+
+#[derive(clap::Args)]
 pub struct SimulateArgs {
     #[arg(long, value_parser = choice::<Scenario>(), default_value_t = Scenario::Session)]
     scenario: Scenario,

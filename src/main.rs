@@ -43,6 +43,8 @@ enum Command {
     Decode(capture::DecodeArgs),
     /// Serial devices to a session log.
     Record(capture::RecordArgs),
+    /// The serial ports and what each speaks (NMEA, TCM2, MAVLink, IMU lines).
+    Devices(capture::DevicesArgs),
     /// A simulated rig at a site to a session log with truth.
     Simulate(capture::SimulateArgs),
     /// A calibration profile from a log's still periods, turntable steps, sightings, motion.
@@ -175,6 +177,7 @@ fn main() -> std::process::ExitCode {
         Some(Command::Render(args)) => capture::render(&args),
         Some(Command::Decode(args)) => capture::decode(&args),
         Some(Command::Record(args)) => capture::record(&args),
+        Some(Command::Devices(args)) => capture::devices(&args),
         Some(Command::Simulate(args)) => capture::simulate(&args),
         Some(Command::Replay(args)) => logs::replay(&args),
         Some(Command::Calibrate(args)) => logs::calibrate(&args),

@@ -268,3 +268,51 @@ fn record_writes_the_events_typed_at_its_terminal() {
     assert!(headings > 3, "{headings} compass headings");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `sightline devices PORT…`: a pty streaming NMEA and one streaming IMU lines are told
+/// apart by what they send (at the first rate tried: a pty has none of its own); a port
+/// that is not there is named with the error.
+#[test]
+fn devices_tells_what_each_port_speaks() {
+    let dir = temp_dir().join("devices");
+    std::fs::create_dir_all(&dir).expect("dir");
+    let (gps_link, imu_link) = (dir.join("gps"), dir.join("imu"));
+    let mut gps = plug(&gps_link);
+    let mut imu = plug(&imu_link);
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let flag = std::sync::Arc::clone(&stop);
+    let writer = std::thread::Builder::new().name("devices-writer".into()).spawn(move || {
+        let gga = nmea("GPGGA,120000.00,3402.7000,N,11841.6000,W,2,08,1.0,160.0,M,-35.0,M,,");
+        while !flag.load(std::sync::atomic::Ordering::Relaxed) {
+            let _ = gps.write_all(gga.as_bytes());
+            let _ = imu.write_all(b"gyro 0.1 0.2 0.3\n");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    });
+    let writer = writer.expect("writer thread");
+    let out = Command::new(env!("CARGO_BIN_EXE_sightline"))
+        .arg("devices")
+        .arg(&gps_link)
+        .arg(&imu_link)
+        .arg(dir.join("absent"))
+        .arg("--json")
+        .output()
+        .expect("runs");
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    writer.join().expect("writer");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let reports: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("JSON"))
+        .collect();
+    assert_eq!(reports.len(), 3, "{reports:?}");
+    assert_eq!(reports[0]["speaks"], "nmea", "{}", reports[0]);
+    assert_eq!(reports[0]["baud"], 4800, "the first rate tried that hears it");
+    assert_eq!(reports[1]["speaks"], "imu_lines", "{}", reports[1]);
+    assert!(
+        reports[2]["error"].as_str().is_some_and(|e| e.contains("cannot open")),
+        "{}",
+        reports[2]
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

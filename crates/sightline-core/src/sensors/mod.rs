@@ -15,6 +15,7 @@ pub mod nmea;
 pub mod record;
 pub mod serial;
 pub mod simulate;
+pub mod sniff;
 pub mod source;
 pub mod tcm2;
 
