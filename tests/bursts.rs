@@ -12,6 +12,7 @@ use sightline_core::landmarks::{self, LandmarkSet};
 use sightline_core::profile::Profile;
 use sightline_core::progress::Quiet;
 use sightline_core::sensors::Sample;
+use sightline_core::sensors::clock::DEVICE_WINDOW_S;
 use sightline_core::sensors::log::LogReader;
 use sightline_core::sensors::simulate::{Rig, RigParams, Scenario, simulate};
 
@@ -27,13 +28,26 @@ fn site() -> LandmarkSet {
 
 /// The same rig and seed, its gyro delivered sample by sample and in bursts of 16.
 fn twins(scenario: Scenario, seed: u64, duration_s: Option<f64>) -> (PathBuf, PathBuf, Profile) {
+    twins_with(scenario, seed, duration_s, &[])
+}
+
+/// The same rig and seed, its gyro delivered sample by sample and in bursts of 16 with
+/// `more` rig parameters.
+fn twins_with(
+    scenario: Scenario,
+    seed: u64,
+    duration_s: Option<f64>,
+    more: &[&str],
+) -> (PathBuf, PathBuf, Profile) {
     let site = site();
     let mut paths = Vec::new();
     for burst in [1, 16] {
-        let params = RigParams::default()
-            .with_overrides(&[format!("gyro_burst={burst}")])
-            .expect("known name");
-        let path = temp(&format!("{scenario}-{seed}-burst-{burst}.log"));
+        let mut given = vec![format!("gyro_burst={burst}")];
+        if burst > 1 {
+            given.extend(more.iter().map(|m| (*m).to_owned()));
+        }
+        let params = RigParams::default().with_overrides(&given).expect("known name");
+        let path = temp(&format!("{scenario}-{seed}-burst-{burst}-{}.log", more.len()));
         simulate(scenario, &site, &params, seed, duration_s, &path, &mut Quiet).expect("simulates");
         paths.push(path);
     }
@@ -79,6 +93,40 @@ fn a_burst_stamped_log_tracks_as_its_ideally_stamped_twin() {
         let worst = both.map(|(p, q)| p.angle_between(q).to_degrees()).fold(0.0, f64::max);
         let started = a.iter().zip(&b).position(|(p, q)| p.is_some() && q.is_some());
         assert!(started.is_some_and(|k| k < 200), "both start within 0.2 s: {started:?}");
+        assert!(worst < 0.05, "{filter}: worst difference {worst:.4}°");
+    }
+}
+
+/// Device clocks (issue 14): the gyro's lines carry the device's own sample time (its
+/// clock 100 s ahead and 50 ppm fast), delivered in bursts of 16 with up to 8 ms of
+/// jitter on top — the tracker maps the device times onto the session clock and tracks
+/// as the ideally stamped twin, within 0.05° matched by sample index.
+#[test]
+fn a_jittery_bursty_stream_with_device_times_tracks_as_its_ideal_twin() {
+    let more = ["gyro_burst_jitter_s=0.008", "gyro_device_clock=true"];
+    let (ideal, bursty, profile) = twins_with(Scenario::Session, 4, Some(60.0), &more);
+    let first_gyro = std::fs::read_to_string(&bursty)
+        .expect("log")
+        .lines()
+        .find(|l| l.contains(" gyro "))
+        .map(str::to_owned)
+        .expect("a gyro line");
+    assert_eq!(first_gyro.split_whitespace().count(), 6, "t gyro gx gy gz dev_t_s: {first_gyro}");
+    for filter in [FilterKind::Robust, FilterKind::Paper] {
+        let config = TrackerConfig { filter, profile: profile.clone(), ..TrackerConfig::default() };
+        let (a, _) = estimates(&ideal, &config);
+        let (b, share) = estimates(&bursty, &config);
+        assert_eq!(a.len(), b.len(), "the same gyro samples");
+        assert!(share > 0.9, "bursts: {share}");
+        // From the first sample after the device clock's window has filled (before it, its
+        // least lag still holds the first bursts' jitter: the mapping is late by up to
+        // their least jitter, a few ms, as any such driver is while it converges).
+        let settled = (DEVICE_WINDOW_S * 1000.0) as usize;
+        let both = a.iter().zip(&b).skip(settled).filter_map(|(p, q)| p.zip(*q));
+        let worst = both.map(|(p, q)| p.angle_between(q).to_degrees()).fold(0.0, f64::max);
+        let early = a.iter().zip(&b).take(settled).filter_map(|(p, q)| p.zip(*q));
+        let early = early.map(|(p, q)| p.angle_between(q).to_degrees()).fold(0.0, f64::max);
+        println!("{filter}: worst {worst:.4}° after the window, {early:.4}° before it");
         assert!(worst < 0.05, "{filter}: worst difference {worst:.4}°");
     }
 }

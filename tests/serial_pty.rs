@@ -169,8 +169,8 @@ fn record_from_ptys_survives_a_device_vanishing_and_returning() {
 }
 
 /// `record`'s commands typed at its terminal (a pty as its standard input), with an IMU
-/// streaming (bursts of 16 lines per write, as a USB serial adapter delivers them) and an
-/// NMEA compass (`$HCHDM`) beside it: each command an event at the moment it is typed,
+/// streaming (bursts of 16 lines per write, as a USB serial adapter delivers them, each
+/// with the device's sample time) and an NMEA compass (`$HCHDM`) beside it: each command an event at the moment it is typed,
 /// in time order with the devices' lines; `q` stops.
 #[test]
 fn record_writes_the_events_typed_at_its_terminal() {
@@ -210,12 +210,17 @@ fn record_writes_the_events_typed_at_its_terminal() {
         let t = start.elapsed().as_secs_f64();
         let mut burst = String::new();
         for i in 0..16 {
-            let _ = writeln!(burst, "gyro {:.3} 0.5 -0.25", f64::from(k + i) * 0.001);
+            // With the device's own sample time (its clock 100 s ahead).
+            let dev = 100.0 + f64::from(k + i) * 0.001;
+            let _ = writeln!(burst, "gyro {:.3} 0.5 -0.25 {dev:.6}", f64::from(k + i) * 0.001);
         }
-        let _ = imu.write_all(burst.as_bytes());
-        if k.is_multiple_of(64) {
-            let _ =
-                compass.write_all(nmea(&format!("HCHDM,{:.1},M", f64::from(k % 360))).as_bytes());
+        // Nothing reads the ports once `q` is typed: writing on would fill them and block.
+        if next < typed.len() {
+            let _ = imu.write_all(burst.as_bytes());
+            if k.is_multiple_of(64) {
+                let hdm = nmea(&format!("HCHDM,{:.1},M", f64::from(k % 360)));
+                let _ = compass.write_all(hdm.as_bytes());
+            }
         }
         if next < typed.len() && t >= typed[next].0 {
             terminal.write_all(format!("{}\n", typed[next].1).as_bytes()).expect("type");
@@ -239,7 +244,12 @@ fn record_writes_the_events_typed_at_its_terminal() {
         last_t = r.t_s;
         match r.sample().expect("decodes") {
             Sample::Event(e) => events.push((r.t_s, e.kind.clone(), e.args.clone())),
-            Sample::Gyro(_) => gyro += 1,
+            Sample::Gyro(g) => {
+                // The device time kept as received, the receive time as stamped.
+                let dev = g.device_t_s.expect("the line's device time");
+                assert!(dev >= 100.0 && r.t_s < dev, "{:?}", r.payload);
+                gyro += 1;
+            }
             Sample::Nmea(s, _) => headings += usize::from(s.compass().is_some()),
             other => panic!("unexpected {other:?}"),
         }

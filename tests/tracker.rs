@@ -23,7 +23,7 @@ const COMPASS_HZ: f64 = 16.0;
 const LATENCY_S: f64 = 0.092;
 
 fn gyro(t: f64, rate_rps: DVec3) -> Sample {
-    Sample::Gyro(GyroSample { t_s: t, rate_rps })
+    Sample::Gyro(GyroSample { t_s: t, rate_rps, device_t_s: None })
 }
 
 fn word(t: f64, a: Tcm2Angles, error_code: u16) -> Sample {

@@ -51,7 +51,7 @@ fn input() -> impl Strategy<Value = Input> {
 
 fn sample(t: f64, i: &Input) -> Sample {
     match i {
-        Input::Gyro(w) => Sample::Gyro(GyroSample { t_s: t, rate_rps: *w }),
+        Input::Gyro(w) => Sample::Gyro(GyroSample { t_s: t, rate_rps: *w, device_t_s: None }),
         Input::Word(h, p, r, e) => Sample::Tcm2(CompassReading {
             t_s: t,
             heading_rad: *h,

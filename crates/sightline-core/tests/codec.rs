@@ -268,10 +268,13 @@ fn sample() -> impl Strategy<Value = Sample> {
             Sample::Nmea(s, fix)
         }),
         compass().prop_map(Sample::Tcm2),
-        vec3(50_000_000, 1e-5).prop_map(|dps| Sample::Gyro(GyroSample {
-            t_s: 0.0,
-            rate_rps: dps * std::f64::consts::PI / 180.0,
-        })),
+        (vec3(50_000_000, 1e-5), maybe(grid(0, 1_000_000_000, 1e-6))).prop_map(|(dps, dev)| {
+            Sample::Gyro(GyroSample {
+                t_s: 0.0,
+                rate_rps: dps * std::f64::consts::PI / 180.0,
+                device_t_s: dev,
+            })
+        }),
         vec3(20_000_000, 1e-5)
             .prop_map(|a| Sample::Accel(AccelSample { t_s: 0.0, specific_force_mps2: a })),
         vec3(10_000_000, 1e-4).prop_map(|b| Sample::Mag(MagSample { t_s: 0.0, field_ut: b })),
@@ -341,6 +344,7 @@ fn same_to_resolution(sent: &Sample, back: &Sample) -> bool {
         }
         (Sample::Gyro(a), Sample::Gyro(b)) => {
             ((a.rate_rps - b.rate_rps).abs().max_element()).to_degrees() <= 0.5e-5 + 1e-9
+                && within(a.device_t_s, b.device_t_s, 0.5e-6 + 1e-9)
         }
         (Sample::Accel(a), Sample::Accel(b)) => {
             (a.specific_force_mps2 - b.specific_force_mps2).abs().max_element() <= 0.5e-5 + 1e-9

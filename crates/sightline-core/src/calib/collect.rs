@@ -13,7 +13,7 @@ use crate::geo::{CalendarDate, Ecef, Geodetic};
 use crate::progress::Watch;
 use crate::sensors::GyroSample;
 use crate::sensors::Sample;
-use crate::sensors::clock::StreamClock;
+use crate::sensors::clock::SampleClock;
 use crate::sensors::codec::PayloadError;
 use crate::sensors::log::LogError;
 
@@ -115,7 +115,7 @@ pub struct Collected {
     /// Time of the last sample taken, s.
     pub last_t_s: f64,
     /// The gyro samples' times, where they arrive in bursts.
-    pub gyro_clock: StreamClock,
+    pub gyro_clock: SampleClock,
 }
 
 impl Collected {
@@ -167,9 +167,9 @@ impl Collected {
         self.last_t_s = t;
         match sample {
             Sample::Gyro(g) => {
-                let t_s = self.gyro_clock.time(t);
+                let t_s = self.gyro_clock.time(t, g.device_t_s);
                 if self.gyro.len() < MAX_GYRO_SAMPLES {
-                    self.gyro.push(GyroSample { t_s, rate_rps: g.rate_rps });
+                    self.gyro.push(GyroSample { t_s, ..*g });
                 } else {
                     self.gyro_truncated = true;
                 }

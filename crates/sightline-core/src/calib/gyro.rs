@@ -256,7 +256,7 @@ pub fn heading_trajectory(
     let (mut tilt, mut started) = (glam::DVec2::ZERO, false);
     let mut h = 0.0;
     let mut prev: Option<(f64, f64)> = None;
-    for &GyroSample { t_s: t, rate_rps: raw } in gyro {
+    for &GyroSample { t_s: t, rate_rps: raw, .. } in gyro {
         while w < words.len() && words[w].t_s <= t + PRIOR_LATENCY_S {
             if !words[w].tilt {
                 // A heading-only compass: the gyros' tilt from level, as it starts.

@@ -30,7 +30,7 @@ use crate::attitude::{Tcm2Angles, wrap_pi};
 use crate::geo::{CalendarDate, Geodetic};
 use crate::profile::Profile;
 use crate::sensors::Sample;
-use crate::sensors::clock::StreamClock;
+use crate::sensors::clock::{SampleClock, StreamClock};
 
 /// What the tracker reports (the paper's demonstration modes, section 5).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
@@ -202,6 +202,9 @@ pub struct Health {
     pub declination_rad: f64,
     /// Compass words older than the history ring (compared against its oldest entry).
     pub history_short: u64,
+    /// Times the gyro's device clock stalled, went back or jumped (each started its
+    /// mapping onto the session clock again).
+    pub device_time_resets: u64,
 }
 
 impl Default for Health {
@@ -218,6 +221,7 @@ impl Default for Health {
             compass_weight: 1.0,
             declination_rad: 0.0,
             history_short: 0,
+            device_time_resets: 0,
         }
     }
 }
@@ -378,9 +382,11 @@ pub struct Tracker {
     /// The profile's gyro bias (rad/s) and scale, kept converted for the hot path.
     gyro_bias_rps: DVec3,
     gyro_scale: DVec3,
-    /// Sample times of the gyro, accelerometer and magnetometer streams, where they
-    /// arrive in bursts ([`StreamClock`]).
-    clocks: [StreamClock; 3],
+    /// The gyro's sample times: the device's own where its lines carry them, else from
+    /// the stream's rate where it arrives in bursts ([`SampleClock`]).
+    gyro_clock: SampleClock,
+    /// The accelerometer's and the magnetometer's.
+    clocks: [StreamClock; 2],
     /// The last gyro sample's receive time, s.
     last_gyro_rx_s: f64,
     /// Compass observations waiting for the gyro samples of their moment (in bursts).
@@ -402,10 +408,13 @@ impl Tracker {
         let engine = Engine::new(&config);
         let (gyro_bias_rps, gyro_scale) =
             (config.profile.gyro_bias_rps(), DVec3::from_array(config.profile.gyro.scale));
-        let clocks = [(); 3].map(|()| StreamClock::new(1.0 / config.nominal_gyro_rate_hz.max(1.0)));
+        let period = 1.0 / config.nominal_gyro_rate_hz.max(1.0);
+        let (gyro_clock, clocks) =
+            (SampleClock::new(period), [(); 2].map(|()| StreamClock::new(period)));
         Self {
             gyro_bias_rps,
             gyro_scale,
+            gyro_clock,
             clocks,
             last_gyro_rx_s: f64::NEG_INFINITY,
             waiting: std::collections::VecDeque::new(),
@@ -487,7 +496,7 @@ impl Tracker {
                     self.health.rejected_samples += 1;
                     return false;
                 }
-                let (received, t_s) = (t_s, self.clocks[0].time(t_s));
+                let (received, t_s) = (t_s, self.gyro_clock.time(t_s, g.device_t_s));
                 let raw = self.notched(g.rate_rps);
                 // Words received before this sample's moment go first (as they would
                 // have, had the gyro not come in a burst).
@@ -526,7 +535,7 @@ impl Tracker {
                     self.health.rejected_samples += 1;
                     return false;
                 }
-                let (t_s, f) = (self.clocks[1].time(t_s), a.specific_force_mps2);
+                let (t_s, f) = (self.clocks[0].time(t_s), a.specific_force_mps2);
                 self.last_accel = Some(f);
                 match &mut self.engine {
                     Engine::Robust(r) => r.accel(t_s, f),
@@ -543,7 +552,7 @@ impl Tracker {
                     return false;
                 }
                 self.has_mag = true;
-                let (t_s, accel) = (self.clocks[2].time(t_s), self.last_accel);
+                let (t_s, accel) = (self.clocks[1].time(t_s), self.last_accel);
                 match &mut self.engine {
                     Engine::Robust(r) if !self.has_tcm2 => r.mag(t_s, m.field_ut, accel),
                     Engine::Vqf(v) if !self.has_tcm2 => v.mag(m.field_ut),
@@ -590,7 +599,7 @@ impl Tracker {
         let Some(f0) = self.config.profile.gyro.notch_hz else {
             return rate;
         };
-        let Some(period) = self.clocks[0].period_s() else {
+        let Some(period) = self.gyro_clock.stream.period_s() else {
             return rate;
         };
         let fs = 1.0 / period;
@@ -708,9 +717,18 @@ impl Tracker {
     }
 
     /// Feed the engine the waiting compass words received before `t_s` (or at it, with
-    /// `at_too`); times within a microsecond (a log's resolution) are the same.
+    /// `at_too`). Times within half a gyro period are the same: a word received at a
+    /// sample's moment goes after that sample, as it does when nothing comes in bursts,
+    /// though a device clock's mapping (its least lag holding a little jitter and drift)
+    /// puts the sample a fraction of a millisecond late.
     fn release_waiting(&mut self, t_s: f64, at_too: bool) {
-        let due = |o: &CompassObs| o.t_rx_s < t_s - 1e-6 || (at_too && o.t_rx_s <= t_s + 1e-6);
+        let period = self
+            .gyro_clock
+            .stream
+            .period_s()
+            .unwrap_or(1.0 / self.config.nominal_gyro_rate_hz.max(1.0));
+        let same = (0.5 * period).max(1e-6);
+        let due = |o: &CompassObs| o.t_rx_s < t_s - same || (at_too && o.t_rx_s <= t_s + same);
         while self.waiting.front().is_some_and(|(o, _)| due(o)) {
             if let Some((obs, from_tcm2)) = self.waiting.pop_front() {
                 self.feed(&obs, from_tcm2);
@@ -764,6 +782,7 @@ impl Tracker {
         health.bias_rps = bias;
         health.compass_weight = weight;
         health.history_short = short;
+        health.device_time_resets = self.gyro_clock.device.resets();
         let stabilized = self.stabilized();
         health.initialized = stabilized.is_some();
         let base = Estimate {

@@ -452,6 +452,7 @@ impl Live {
         let health = self.worker.latest().health;
         self.status.compass_unusable = health.compass_skipped;
         self.status.rejected = health.rejected_samples;
+        self.status.device_time_resets = health.device_time_resets;
     }
 
     fn take(&mut self, timed: &Timed) {

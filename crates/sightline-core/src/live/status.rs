@@ -58,6 +58,8 @@ pub struct SensorStatus {
     pub compass_unusable: u64,
     /// Samples the tracker refused as not finite or physically impossible.
     pub rejected: u64,
+    /// Times the gyro's device clock stalled, went back or jumped.
+    pub device_time_resets: u64,
     /// The serial devices, where the source is devices.
     pub devices: Vec<(DeviceConfig, DeviceStatus)>,
 }

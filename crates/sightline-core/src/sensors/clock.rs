@@ -133,6 +133,99 @@ impl StreamClock {
     }
 }
 
+/// Device time over which the least lag is taken, s: long enough to hold a burst whose
+/// delivery was quick, short enough that a clock's drift moves the lag by little (50 ppm:
+/// 0.1 ms) within it.
+pub const DEVICE_WINDOW_S: f64 = 2.0;
+
+/// A device time this far past the previous one is a restart, not a gap, s.
+const DEVICE_JUMP_S: f64 = 10.0;
+
+/// A stream whose lines carry the device's own sample time, mapped onto the session
+/// clock as ROS and PTP drivers do: the session time of a sample is its device time plus
+/// the least lag (receipt minus device time) over the last [`DEVICE_WINDOW_S`] — the
+/// lag of the sample delivered quickest, which holds the clocks' offset and the least
+/// delivery delay (latency, as with [`StreamClock`]) and none of a burst's or a busy
+/// host's jitter. Never later than its receipt, never before the previous sample. A
+/// device time that stalls, goes back or jumps ahead (a restart) starts the estimate
+/// again from that sample, counted in [`DeviceClock::resets`].
+#[derive(Clone, Debug, Default)]
+pub struct DeviceClock {
+    /// (device time, lag) of recent samples, lags increasing from the front (the
+    /// sliding window's minimum at the front).
+    lags: std::collections::VecDeque<(f64, f64)>,
+    last_device_s: Option<f64>,
+    last_t_s: f64,
+    resets: u64,
+}
+
+impl DeviceClock {
+    /// The session time of a sample received at `rx_s` with device time `device_s`.
+    pub fn time(&mut self, rx_s: f64, device_s: f64) -> f64 {
+        if let Some(last) = self.last_device_s
+            && !(device_s > last && device_s - last < DEVICE_JUMP_S)
+        {
+            self.lags.clear();
+            self.resets += 1;
+        }
+        self.last_device_s = Some(device_s);
+        let lag = rx_s - device_s;
+        while self.lags.back().is_some_and(|b| b.1 >= lag) {
+            self.lags.pop_back();
+        }
+        self.lags.push_back((device_s, lag));
+        while self.lags.front().is_some_and(|f| f.0 < device_s - DEVICE_WINDOW_S) {
+            self.lags.pop_front();
+        }
+        let offset = self.lags.front().map_or(lag, |f| f.1);
+        let t = (device_s + offset).min(rx_s).max(self.last_t_s);
+        self.last_t_s = t;
+        t
+    }
+
+    /// Times the device's clock stalled, went back or jumped (each started the estimate
+    /// again).
+    #[must_use]
+    pub fn resets(&self) -> u64 {
+        self.resets
+    }
+}
+
+/// A gyro stream's sample times: the device's own, mapped ([`DeviceClock`]), where its
+/// lines carry them; else from the stream's rate ([`StreamClock`]).
+#[derive(Clone, Debug, Default)]
+pub struct SampleClock {
+    /// From receive times alone.
+    pub stream: StreamClock,
+    /// From device times.
+    pub device: DeviceClock,
+    last_t_s: f64,
+}
+
+impl SampleClock {
+    /// A clock for a nominally `nominal_period_s` stream.
+    #[must_use]
+    pub fn new(nominal_period_s: f64) -> Self {
+        Self {
+            stream: StreamClock::new(nominal_period_s),
+            device: DeviceClock::default(),
+            last_t_s: f64::NEG_INFINITY,
+        }
+    }
+
+    /// The time of a sample received at `rx_s`, with its device time where it has one.
+    pub fn time(&mut self, rx_s: f64, device_s: Option<f64>) -> f64 {
+        // The stream clock follows every sample (its rate stays measured for the notch).
+        let from_stream = self.stream.time(rx_s);
+        let t = match device_s {
+            Some(d) if d.is_finite() => self.device.time(rx_s, d),
+            _ => from_stream,
+        };
+        self.last_t_s = t.max(self.last_t_s);
+        self.last_t_s
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -203,5 +296,54 @@ mod tests {
         // calibration measures); beyond it, off by a lost line's period until the next
         // burst at most.
         assert!(worst < 0.002 + 0.001 + 1e-9, "worst {worst}");
+    }
+
+    /// A device clock 100 s ahead running 50 ppm fast, its lines delivered in bursts of
+    /// 16 with 0–8 ms of jitter on top of 1 ms of delay.
+    #[test]
+    fn device_times_map_onto_the_session_through_bursts_and_jitter() {
+        let mut clock = DeviceClock::default();
+        let mut worst = 0.0f64;
+        let mut jitter = 0.3f64;
+        for k in 0..60_000usize {
+            let t = k as f64 * 0.001;
+            let device = 100.0 + t * (1.0 + 50e-6);
+            let last = ((k / 16) * 16 + 15) as f64 * 0.001;
+            if k % 16 == 0 {
+                jitter = (jitter * 7.3 + 0.11).fract();
+            }
+            let rx = last + 0.001 + 0.008 * jitter;
+            let mapped = clock.time(rx, device);
+            assert!(mapped <= rx);
+            if k > 2000 {
+                // The least delay (1 ms) stays in; beyond it, within a drift's worth.
+                worst = worst.max((mapped - (t + 0.001)).abs());
+            }
+        }
+        assert!(worst < 0.5e-3, "worst {worst}");
+        assert_eq!(clock.resets(), 0);
+    }
+
+    #[test]
+    fn a_device_clock_that_goes_back_or_stalls_starts_again() {
+        let mut clock = DeviceClock::default();
+        let mut last = f64::NEG_INFINITY;
+        for k in 0..3000 {
+            let t = f64::from(k) * 0.001;
+            // Restarted at sample 1000 (back to 0); stalled at 2000 (sample 1999's time
+            // again).
+            let device = match k {
+                0..1000 => 50.0 + t,
+                2000 => 0.999,
+                _ => t - 1.0,
+            };
+            let mapped = clock.time(t, device);
+            assert!(mapped >= last && mapped <= t, "sample {k}: {mapped}");
+            last = mapped;
+            if k > 1100 && k != 2000 && k < 1990 {
+                assert!((mapped - t).abs() < 1e-9, "sample {k}: {mapped} for {t}");
+            }
+        }
+        assert_eq!(clock.resets(), 2, "the restart and the stall");
     }
 }

@@ -85,6 +85,24 @@ pub fn parse_vec3(payload: &str) -> Result<DVec3, PayloadError> {
     Ok(DVec3::from_array(v))
 }
 
+/// A gyro payload: `gx gy gz [dev_t_s]`, deg/s and the device's own sample time.
+pub fn parse_gyro(payload: &str) -> Result<(DVec3, Option<f64>), PayloadError> {
+    let mut words = payload.split_ascii_whitespace();
+    let rates: Vec<&str> = words.by_ref().take(3).collect();
+    let dps = parse_vec3(&rates.join(" "))?;
+    let device_t_s = match (words.next(), words.next()) {
+        (None, _) => None,
+        (Some(text), None) => Some(
+            text.parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| PayloadError::NotANumber { index: 4, text: text.to_owned() })?,
+        ),
+        (Some(_), Some(_)) => return Err(PayloadError::TooMany),
+    };
+    Ok((dps, device_t_s))
+}
+
 /// Decode `payload` of `stream`, received at `t_s`.
 pub fn decode(t_s: f64, stream: &str, payload: &str) -> Result<Sample, PayloadError> {
     match stream {
@@ -94,8 +112,9 @@ pub fn decode(t_s: f64, stream: &str, payload: &str) -> Result<Sample, PayloadEr
             Ok(Sample::Nmea(sentence, fix))
         }
         "tcm2" => Ok(Sample::Tcm2(tcm2::parse(payload, t_s)?)),
-        "gyro" => parse_vec3(payload).map(|dps| {
-            Sample::Gyro(GyroSample { t_s, rate_rps: dps * std::f64::consts::PI / 180.0 })
+        "gyro" => parse_gyro(payload).map(|(dps, device_t_s)| {
+            let rate_rps = dps * std::f64::consts::PI / 180.0;
+            Sample::Gyro(GyroSample { t_s, rate_rps, device_t_s })
         }),
         "accel" => {
             parse_vec3(payload).map(|a| Sample::Accel(AccelSample { t_s, specific_force_mps2: a }))
@@ -163,7 +182,12 @@ pub fn encode(sample: &Sample, out: &mut String) {
     match sample {
         Sample::Nmea(sentence, _) => out.push_str(&sentence.to_nmea()),
         Sample::Tcm2(reading) => out.push_str(&tcm2::format(reading)),
-        Sample::Gyro(g) => vec3(out, g.rate_rps * (180.0 / std::f64::consts::PI), 5),
+        Sample::Gyro(g) => {
+            vec3(out, g.rate_rps * (180.0 / std::f64::consts::PI), 5);
+            if let Some(d) = g.device_t_s {
+                let _ = write!(out, " {d:.6}");
+            }
+        }
         Sample::Accel(a) => vec3(out, a.specific_force_mps2, 5),
         Sample::Mag(m) => vec3(out, m.field_ut, 4),
         Sample::Truth(t) => {

@@ -104,6 +104,10 @@ pub struct GyroSample {
     pub t_s: f64,
     /// Angular rate, rad/s (the log stores deg/s).
     pub rate_rps: DVec3,
+    /// The device's own sample time, s, where its line carries one (`gyro gx gy gz
+    /// dev_t_s`): on the device's clock, mapped onto the session's by
+    /// [`clock::DeviceClock`].
+    pub device_t_s: Option<f64>,
 }
 
 /// An accelerometer sample: specific force in the sensor frame, m/s².

@@ -247,7 +247,11 @@ pub fn classify(kind: DeviceKind, line: &str) -> Result<(&'static str, String), 
                 "mag" => "mag",
                 other => return Err(LineError::UnknownImuLine(other.to_owned())),
             };
-            super::codec::parse_vec3(rest).map_err(|e| bad(stream, e))?;
+            if stream == "gyro" {
+                super::codec::parse_gyro(rest).map_err(|e| bad(stream, e))?;
+            } else {
+                super::codec::parse_vec3(rest).map_err(|e| bad(stream, e))?;
+            }
             let numbers: Vec<&str> = rest.split_ascii_whitespace().collect();
             Ok((stream, numbers.join(" ")))
         }

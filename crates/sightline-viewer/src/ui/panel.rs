@@ -415,9 +415,14 @@ fn sensors_ui(ui: &mut egui::Ui, live: &Live) {
     let c = live.worker_counts();
     let (samples, errors, dropped, ended) = (c.samples, c.source_errors, c.tap_dropped, c.ended);
     ui.label(format!(
-        "worker: {samples} samples, {errors} bad records, {} unusable words, {} refused samples{}{}",
+        "worker: {samples} samples, {errors} bad records, {} unusable words, {} refused samples{}{}{}",
         st.compass_unusable,
         st.rejected,
+        if st.device_time_resets > 0 {
+            format!(", the gyro's device clock restarted {} times", st.device_time_resets)
+        } else {
+            String::new()
+        },
         if dropped > 0 {
             format!(", {dropped} dropped from the panel's tap")
         } else {

@@ -102,6 +102,14 @@ pub struct RigParams {
     pub gyro_burst: u32,
     /// From a burst's last sample to its receipt, s (0).
     pub gyro_burst_delay_s: f64,
+    /// More delay, drawn per burst from 0 to this, s (0: none; a busy host's scheduling).
+    pub gyro_burst_jitter_s: f64,
+    /// Whether each gyro line carries the device's own sample time (`gyro gx gy gz
+    /// dev_t_s`, false): its clock started 100 s before the session's and runs
+    /// `gyro_device_clock_drift_ppm` fast.
+    pub gyro_device_clock: bool,
+    /// The device clock's rate error, parts per million (50, a crystal's).
+    pub gyro_device_clock_drift_ppm: f64,
     /// Gyro white noise as a density, °/s/√Hz (0; on top of `gyro_noise_dps`: at rate
     /// f a sample carries density × √f RMS, so 0.03 is about 1 °/s per sample at 1 kHz).
     pub gyro_noise_density_dps_rthz: f64,
@@ -173,6 +181,9 @@ impl Default for RigParams {
             head_roll_deg: 2.0,
             gyro_burst: 1,
             gyro_burst_delay_s: 0.0,
+            gyro_burst_jitter_s: 0.0,
+            gyro_device_clock: false,
+            gyro_device_clock_drift_ppm: 50.0,
             gyro_noise_density_dps_rthz: 0.0,
             gyro_spike_hz: 0.0,
             gyro_spike_dps: 0.0,
@@ -238,6 +249,7 @@ impl RigParams {
             ("gps_dropouts_per_min", self.gps_dropouts_per_min),
             ("gps_quality_changes_per_min", self.gps_quality_changes_per_min),
             ("gyro_burst_delay_s", self.gyro_burst_delay_s),
+            ("gyro_burst_jitter_s", self.gyro_burst_jitter_s),
         ];
         for (name, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {
@@ -373,6 +385,8 @@ pub struct Rig {
     /// Gyro samples of the burst being gathered, and bursts waiting for delivery.
     burst: Vec<GyroSample>,
     bursts: std::collections::VecDeque<(f64, Vec<GyroSample>)>,
+    /// The latest time written (a burst's receipt is stamped no earlier).
+    stamped_s: f64,
     /// Counts so far.
     pub summary: SimSummary,
 }
@@ -437,6 +451,7 @@ impl Rig {
             truth_cursor: 0,
             burst: Vec::new(),
             bursts: std::collections::VecDeque::new(),
+            stamped_s: 0.0,
             summary: SimSummary { duration_s: 0.0, ..SimSummary::default() },
         };
         rig.prev_q = rig.orientation(0.0);
@@ -557,6 +572,7 @@ impl Rig {
         self.next_event += 1;
         let kind = e.kind.clone();
         out.push(Timed { t_s, sample: Sample::Event(Event { t_s, ..e }) });
+        self.stamped_s = self.stamped_s.max(t_s);
         match kind.as_str() {
             "still" => self.still_bias = Some((DVec3::ZERO, 0)),
             "moving" => {
@@ -659,7 +675,12 @@ impl Rig {
         let lsb = p.gyro_lsb_dps;
         let quantized = if lsb > 0.0 { (measured / lsb).round() * lsb } else { measured };
         let truth_period = 1.0 / p.truth_rate_hz;
-        self.deliver_gyro(t, GyroSample { t_s: t, rate_rps: quantized * PI / 180.0 }, out);
+        let device_t_s = self.device_time(t);
+        self.deliver_gyro(
+            t,
+            GyroSample { t_s: t, rate_rps: quantized * PI / 180.0, device_t_s },
+            out,
+        );
         if t >= self.next_truth_s {
             out.push(Timed {
                 t_s: t,
@@ -696,15 +717,29 @@ impl Rig {
         let (burst, delay) = (self.params.gyro_burst.max(1), self.params.gyro_burst_delay_s);
         self.burst.push(sample);
         if self.burst.len() >= burst as usize {
-            self.bursts.push_back((t + delay, std::mem::take(&mut self.burst)));
+            // The jitter from its own hash of the burst's time, so that the rig's noise
+            // is the same with and without it (a twin differs only in its stamps).
+            let jitter = self.params.gyro_burst_jitter_s * unit_hash(t.to_bits());
+            let due = (t + delay + jitter).max(self.bursts.back().map_or(0.0, |b| b.0));
+            self.bursts.push_back((due, std::mem::take(&mut self.burst)));
         }
         while self.bursts.front().is_some_and(|(due, _)| *due <= t + 1e-9) {
-            let Some((_, samples)) = self.bursts.pop_front() else { break };
+            let Some((due, samples)) = self.bursts.pop_front() else { break };
+            // Received when due, not at the next gyro step.
+            let rx = due.min(t).max(self.stamped_s);
+            self.stamped_s = rx;
             for g in samples {
-                out.push(Timed { t_s: t, sample: Sample::Gyro(GyroSample { t_s: t, ..g }) });
+                out.push(Timed { t_s: rx, sample: Sample::Gyro(GyroSample { t_s: rx, ..g }) });
                 self.summary.gyro += 1;
             }
         }
+    }
+
+    /// The device's own time of the gyro sample taken at `t`, to the microsecond, where
+    /// the rig's lines carry it.
+    fn device_time(&self, t: f64) -> Option<f64> {
+        let drift = 1.0 + self.params.gyro_device_clock_drift_ppm * 1e-6;
+        self.params.gyro_device_clock.then(|| ((100.0 + t * drift) * 1e6).round() / 1e6)
     }
 
     /// The TCM2's word received at `t`, at its output resolution (0.1°).
@@ -846,4 +881,12 @@ impl ToDegrees for DVec3 {
     fn to_degrees_vec(self) -> DVec3 {
         self * (180.0 / PI)
     }
+}
+
+/// A number in [0, 1) from `x` (splitmix64's finalizer).
+fn unit_hash(x: u64) -> f64 {
+    let mut z = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    (z ^ (z >> 31)) as f64 / 2f64.powi(64)
 }
