@@ -73,6 +73,14 @@ pub enum DeviceSpecError {
         /// What was given.
         spec: String,
     },
+    /// A gpsd address for a device that is not a GPS.
+    #[error("{kind} device {spec:?}: only the GPS may be read through gpsd")]
+    GpsdNotGps {
+        /// The device.
+        kind: &'static str,
+        /// What was given.
+        spec: String,
+    },
     /// A baud rate that is not one.
     #[error("{kind} device {spec:?}: {baud:?} is not a serial baud rate (1 to 4000000)")]
     Baud {
@@ -86,8 +94,24 @@ pub enum DeviceSpecError {
 }
 
 impl DeviceConfig {
-    /// A device of `kind` at `PORT` or `PORT@BAUD` (without a rate: the device's usual).
+    /// A device of `kind` at `PORT` or `PORT@BAUD` (without a rate: the device's usual),
+    /// or for the GPS `gpsd://HOST[:PORT]` (gpsd's NMEA, 127.0.0.1:2947 by default).
     pub fn parse(kind: DeviceKind, spec: &str) -> Result<Self, DeviceSpecError> {
+        if let Some(addr) = spec.strip_prefix("gpsd://") {
+            if kind != DeviceKind::Gps {
+                return Err(DeviceSpecError::GpsdNotGps {
+                    kind: kind.name(),
+                    spec: spec.to_owned(),
+                });
+            }
+            let addr = if addr.is_empty() { "127.0.0.1".to_owned() } else { addr.to_owned() };
+            let addr = if addr.rsplit_once(':').is_some_and(|(_, p)| p.parse::<u16>().is_ok()) {
+                addr
+            } else {
+                format!("{addr}:2947")
+            };
+            return Ok(Self { kind, port: format!("gpsd://{addr}"), baud: kind.default_baud() });
+        }
         let (port, baud) = match spec.rsplit_once('@') {
             Some((port, baud)) => {
                 let bad = || DeviceSpecError::Baud {
@@ -340,11 +364,9 @@ fn run(
 ) {
     let mut opened_before = false;
     let mut rate = RateWindow { start_s: clock.now_s(), lines: 0 };
+    let gpsd = config.gpsd_address().is_some();
     while !stop.load(Ordering::Relaxed) {
-        let port = serialport::new(config.port.as_str(), config.baud)
-            .timeout(Duration::from_millis(50))
-            .open();
-        let mut port = match port {
+        let mut port = match open(config) {
             Ok(p) => p,
             Err(e) => {
                 let msg = format!("{}: cannot open: {e}", config.port);
@@ -378,7 +400,12 @@ fn run(
                     break 'read;
                 }
                 Ok(n) => n,
-                Err(e) if e.kind() == std::io::ErrorKind::TimedOut => {
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        std::io::ErrorKind::TimedOut | std::io::ErrorKind::WouldBlock
+                    ) =>
+                {
                     rate.tick(clock.now_s(), status);
                     continue;
                 }
@@ -408,7 +435,8 @@ fn run(
                 let text = text.trim_end_matches('\r').trim();
                 let result = if overlong {
                     Err(LineError::TooLong)
-                } else if text.is_empty() {
+                } else if text.is_empty() || (gpsd && text.starts_with('{')) {
+                    // gpsd's own JSON reports (VERSION, DEVICES, WATCH) are not the GPS's.
                     line.clear();
                     continue;
                 } else {
@@ -448,8 +476,65 @@ fn run(
     }
 }
 
+impl DeviceConfig {
+    /// The gpsd server's `HOST:PORT`, where the device is read through gpsd.
+    #[must_use]
+    pub fn gpsd_address(&self) -> Option<&str> {
+        self.port.strip_prefix("gpsd://")
+    }
+}
+
+/// The device's bytes: its serial port at its rate, or a gpsd server asked for the NMEA
+/// of its devices (`?WATCH={"enable":true,"nmea":true}`). Reads time out after 50 ms.
+fn open(config: &DeviceConfig) -> std::io::Result<Box<dyn Read + Send>> {
+    let Some(addr) = config.gpsd_address() else {
+        let port = serialport::new(config.port.as_str(), config.baud)
+            .timeout(Duration::from_millis(50))
+            .open()?;
+        return Ok(Box::new(port));
+    };
+    let mut last = std::io::Error::new(std::io::ErrorKind::NotFound, "no address");
+    for a in std::net::ToSocketAddrs::to_socket_addrs(addr)? {
+        match std::net::TcpStream::connect_timeout(&a, Duration::from_secs(1)) {
+            Ok(mut stream) => {
+                stream.set_read_timeout(Some(Duration::from_millis(50)))?;
+                std::io::Write::write_all(
+                    &mut stream,
+                    b"?WATCH={\"enable\":true,\"nmea\":true}\n",
+                )?;
+                return Ok(Box::new(stream));
+            }
+            Err(e) => last = e,
+        }
+    }
+    Err(last)
+}
+
 /// A bounded channel for device lines: `capacity` lines of backlog at most.
 #[must_use]
 pub fn channel(capacity: usize) -> (SyncSender<RawLine>, Receiver<RawLine>) {
     std::sync::mpsc::sync_channel(capacity)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn device_addresses() {
+        let d = DeviceConfig::parse(DeviceKind::Imu, "/dev/ttyACM0@921600").expect("parses");
+        assert_eq!((d.port.as_str(), d.baud, d.gpsd_address()), ("/dev/ttyACM0", 921_600, None));
+        let g = |s| DeviceConfig::parse(DeviceKind::Gps, s).expect("parses");
+        assert_eq!(g("gpsd://").gpsd_address(), Some("127.0.0.1:2947"));
+        assert_eq!(g("gpsd://10.1.2.3").gpsd_address(), Some("10.1.2.3:2947"));
+        assert_eq!(g("gpsd://localhost:29470").gpsd_address(), Some("localhost:29470"));
+        assert!(matches!(
+            DeviceConfig::parse(DeviceKind::Compass, "gpsd://"),
+            Err(DeviceSpecError::GpsdNotGps { .. })
+        ));
+        assert!(matches!(
+            DeviceConfig::parse(DeviceKind::Gps, "/dev/x@fast"),
+            Err(DeviceSpecError::Baud { .. })
+        ));
+    }
 }
