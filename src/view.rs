@@ -73,6 +73,9 @@ pub struct ViewArgs {
     camera_dir: Option<PathBuf>,
     #[arg(long, default_value_t = 30.0, help = "The camera folder's frames per second")]
     camera_fps: f64,
+    /// Record every sample and the panel's calibration captures to this session log.
+    #[arg(long)]
+    record: Option<PathBuf>,
 }
 
 /// Run the viewer.
@@ -97,7 +100,7 @@ pub fn view(args: &ViewArgs) -> Result<()> {
     let tracker = args.track.tracker(sightline_core::profile::Profile::default());
     let camera = args.camera_dir.clone().map(|dir| (dir, args.camera_fps));
     run(
-        from_flags!(args => ViewRequest { display, hfov_deg, display_latency_ms, models, model_scale, headless;
+        from_flags!(args => ViewRequest { display, hfov_deg, display_latency_ms, models, model_scale, headless, record;
             site, source, tracker, profile, calibrate_rig: !args.uncalibrated, mode, camera, window,
             compass_convention: args.track.compass_convention
         }),

@@ -395,3 +395,74 @@ fn replay_frames_draw_a_logs_view_with_its_truth() {
     assert!(!dir.join("frame-00012.png").exists());
     let _ = std::fs::remove_file(log);
 }
+
+/// `view --record`: every sample the worker takes goes to a session log, with the
+/// panel's capture as events among them; the recording reads back as the source did
+/// and calibrate can read it.
+#[test]
+fn the_viewer_records_every_sample_and_its_captures() {
+    let site = hrl();
+    let dir = std::env::temp_dir().join(format!("sightline-view-record-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let (played, recorded) = (dir.join("played.log"), dir.join("recorded.log.gz"));
+    let params = RigParams::default();
+    sightline_core::sensors::simulate::simulate(
+        Scenario::Session,
+        &site,
+        &params,
+        3,
+        Some(12.0),
+        &played,
+        &mut sightline_core::progress::Quiet,
+    )
+    .expect("simulates");
+    let mut live = Live::start_recording(
+        &SourceSpec::Log(played.clone()),
+        site,
+        TrackerConfig::default(),
+        Mode::Stabilized,
+        1.0 / 60.0,
+        Some(&recorded),
+    )
+    .expect("starts");
+    live.playback().expect("a log has playback").set_speed(16.0);
+    while live.now_s < 3.0 {
+        live.poll();
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let until_s = live.now_s + 1.0;
+    live.start_capture(Capture::Turntable { reading_deg: 45.0, until_s }).expect("starts");
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while !live.worker_counts().ended {
+        assert!(Instant::now() < deadline, "the log did not finish");
+        live.poll();
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    live.stop();
+
+    let count = |path: &std::path::Path| {
+        let mut log = sightline_core::sensors::log::LogReader::open(path).expect("opens");
+        let (mut samples, mut events, mut last) = (0usize, Vec::new(), f64::NEG_INFINITY);
+        while let Some(r) = log.next_record() {
+            let r = r.expect("well formed");
+            assert!(r.t_s >= last, "time order");
+            last = r.t_s;
+            match r.sample().expect("decodes") {
+                sightline_core::sensors::Sample::Event(e) => {
+                    events.push(format!("{} {}", e.kind, e.args))
+                }
+                _ => samples += 1,
+            }
+        }
+        (samples, events)
+    };
+    let (played_samples, _) = count(&played);
+    let (recorded_samples, events) = count(&recorded);
+    assert_eq!(recorded_samples, played_samples, "every sample recorded");
+    assert_eq!(events, ["turntable 45", "moving "], "the capture's events");
+    let collected =
+        sightline_core::calib::Collected::from_log(&recorded, &mut sightline_core::progress::Quiet)
+            .expect("calibrate reads it");
+    assert_eq!(collected.turntable.len(), 1);
+    let _ = std::fs::remove_dir_all(&dir);
+}

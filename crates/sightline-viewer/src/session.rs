@@ -78,6 +78,8 @@ pub struct ViewRequest {
     pub window: WindowOptions,
     /// No window: frames into this folder.
     pub headless: Option<PathBuf>,
+    /// Record every sample and the panel's calibration captures to this session log.
+    pub record: Option<PathBuf>,
 }
 
 fn range(name: &'static str, value: f64, lo: f64, hi: f64) -> Result<f64, ViewError> {
@@ -111,7 +113,9 @@ pub fn view(mut req: ViewRequest) -> Result<FrameStats, ViewError> {
     if let Some(dir) = &req.models {
         models = models.with_dir(dir)?;
     }
-    let live = Live::start(&req.source, req.site, req.tracker, req.mode, latency_s)?;
+    let record = req.record.as_deref();
+    let live =
+        Live::start_recording(&req.source, req.site, req.tracker, req.mode, latency_s, record)?;
     let mut viewer = Viewer::new(live, display.clone(), models, rate_hz);
     viewer.set_model_scale(range("model_scale", req.model_scale, 1e-6, 1e6)?);
     if let Some((dir, fps)) = &req.camera {

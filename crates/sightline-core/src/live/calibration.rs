@@ -58,6 +58,8 @@ pub struct LiveCalibration {
     pub messages: VecDeque<String>,
     events: u64,
     running: Option<Receiver<(Profile, calib::Report)>>,
+    /// Where the captures' events are recorded too (`view --record`).
+    pub(super) outbox: Option<std::sync::mpsc::SyncSender<crate::sensors::record::RecordedEvent>>,
 }
 
 impl LiveCalibration {
@@ -70,6 +72,11 @@ impl LiveCalibration {
 
     pub(super) fn event(&mut self, t_s: f64, kind: &str, args: &str) {
         self.events += 1;
+        if let Some(outbox) = &self.outbox
+            && outbox.try_send((t_s, kind.to_owned(), args.to_owned())).is_err()
+        {
+            self.say(format!("event {kind} {args} not recorded: the recording fell behind"));
+        }
         let sample = Sample::Event(crate::sensors::Event {
             t_s,
             kind: kind.to_owned(),
@@ -83,6 +90,13 @@ impl LiveCalibration {
         if self.collected.gyro.first().is_some_and(|g| g.t_s < t_s - CALIBRATION_WINDOW_S - 60.0) {
             self.collected.forget_before(t_s - CALIBRATION_WINDOW_S);
         }
+    }
+
+    /// Live calibration whose events also go to `outbox` (a recording), where given.
+    pub(super) fn recorded_to(
+        outbox: Option<std::sync::mpsc::SyncSender<crate::sensors::record::RecordedEvent>>,
+    ) -> Self {
+        Self { outbox, ..Self::default() }
     }
 
     /// Start a capture at source time `now_s` (one at a time).

@@ -25,6 +25,7 @@ use crate::landmarks::LandmarkSet;
 use crate::profile::Profile;
 use crate::sensors::Sample;
 use crate::sensors::Timed;
+use crate::sensors::record::Recording;
 use crate::sensors::serial::{DeviceConfig, DeviceStatus};
 use crate::sensors::simulate::{Rig, RigParams, Scenario};
 use crate::sensors::source::{DeviceSource, LogSource, Pace, Playback, SimSource, Source};
@@ -281,6 +282,19 @@ impl Live {
         mode: Mode,
         display_latency_s: f64,
     ) -> Result<Self, LiveError> {
+        Self::start_recording(spec, site, tracker, mode, display_latency_s, None)
+    }
+
+    /// [`Live::start`], every sample the worker takes also written to the session log
+    /// `record` (where given) with the panel's calibration captures as events.
+    pub fn start_recording(
+        spec: &SourceSpec,
+        site: LandmarkSet,
+        tracker: TrackerConfig,
+        mode: Mode,
+        display_latency_s: f64,
+        record: Option<&Path>,
+    ) -> Result<Self, LiveError> {
         let (source, playback, truth, devices): (Box<dyn Source>, _, _, _) = match spec {
             SourceSpec::Sim { scenario, seed, duration_s, params } => {
                 let playback = Arc::new(Playback::default());
@@ -303,6 +317,13 @@ impl Live {
                 let handles = source.status_handles();
                 (Box::new(source), None, Truth::None, handles)
             }
+        };
+        let (source, outbox): (Box<dyn Source>, _) = match record {
+            Some(path) => {
+                let (recording, events) = Recording::start(source, path)?;
+                (Box::new(recording), Some(events))
+            }
+            None => (source, None),
         };
         let source_name = source.describe();
         let (tap_tx, tap) = sync_channel(TAP_DEPTH);
@@ -327,7 +348,7 @@ impl Live {
             display_latency_s,
             status: SensorStatus::default(),
             plots: Plots::default(),
-            calibration: LiveCalibration::default(),
+            calibration: LiveCalibration::recorded_to(outbox),
             registration: None,
             recent_errors: VecDeque::new(),
             last_report: None,

@@ -212,6 +212,109 @@ fn write_events(
     Ok(n)
 }
 
+/// The events a [`Recording`] is sent (the viewer's calibration captures): source time,
+/// kind and arguments.
+pub type RecordedEvent = (f64, String, String);
+
+/// Events waiting for a [`Recording`] at most; more are dropped and counted.
+pub const EVENT_QUEUE: usize = 256;
+
+/// A source whose every sample is also written to a session log as it is handed out
+/// (`view --record FILE`), with events sent on its channel (the panel's calibration
+/// captures) written in time order among them. The log is the samples as decoded
+/// (the log codec's round trip: DESIGN.md's payloads at the devices' resolution; an NMEA
+/// sentence as [`super::nmea::Sentence::to_nmea`] writes it back, a malformed field
+/// left out). A write error stops the recording, never the source; [`Source::describe`]
+/// names it.
+pub struct Recording {
+    inner: Box<dyn super::source::Source>,
+    writer: Option<LogWriter>,
+    path: String,
+    events: Receiver<RecordedEvent>,
+    last_t_s: f64,
+    records: u64,
+    failed: Option<String>,
+}
+
+impl Recording {
+    /// Record `inner` into `out`; events arrive on the returned sender.
+    pub fn start(
+        inner: Box<dyn super::source::Source>,
+        out: &Path,
+    ) -> Result<(Self, std::sync::mpsc::SyncSender<RecordedEvent>), LogError> {
+        let source = inner.describe();
+        let writer =
+            LogWriter::create(out, &[("source", "sightline view --record"), ("devices", &source)])?;
+        let (tx, events) = std::sync::mpsc::sync_channel(EVENT_QUEUE);
+        let path = out.display().to_string();
+        let rec = Self {
+            inner,
+            writer: Some(writer),
+            path,
+            events,
+            last_t_s: 0.0,
+            records: 0,
+            failed: None,
+        };
+        Ok((rec, tx))
+    }
+
+    fn write(&mut self, f: impl FnOnce(&mut LogWriter) -> Result<(), LogError>) {
+        if let Some(w) = self.writer.as_mut()
+            && let Err(e) = f(w)
+        {
+            self.failed = Some(e.to_string());
+            self.writer = None;
+        }
+    }
+
+    /// Write the events sent so far, at their time or the last sample's, whichever is later.
+    fn write_events(&mut self) {
+        while let Ok((t_s, kind, args)) = self.events.try_recv() {
+            let t_s = t_s.max(self.last_t_s);
+            let payload = if args.is_empty() { kind } else { format!("{kind} {args}") };
+            self.write(|w| w.write(t_s, "event", &payload));
+            self.last_t_s = t_s;
+            self.records += 1;
+        }
+    }
+}
+
+impl super::source::Source for Recording {
+    fn next_sample(&mut self, deadline: Instant) -> super::source::Next {
+        let next = self.inner.next_sample(deadline);
+        self.write_events();
+        match &next {
+            super::source::Next::Sample(timed) => {
+                let timed = timed.clone();
+                self.last_t_s = self.last_t_s.max(timed.t_s);
+                let timed = super::Timed { t_s: self.last_t_s, ..timed };
+                self.write(|w| w.write_sample(&timed));
+                self.records += 1;
+            }
+            _ => self.write(LogWriter::flush_if_due),
+        }
+        next
+    }
+
+    fn describe(&self) -> String {
+        let inner = self.inner.describe();
+        match &self.failed {
+            Some(e) => format!("{inner}; recording to {} stopped: {e}", self.path),
+            None => format!("{inner}; recording to {} ({} records)", self.path, self.records),
+        }
+    }
+}
+
+impl Drop for Recording {
+    fn drop(&mut self) {
+        self.write_events();
+        if let Some(w) = self.writer.take() {
+            let _ = w.finish();
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::Command;
