@@ -449,7 +449,7 @@ fn the_viewer_records_every_sample_and_its_captures() {
             last = r.t_s;
             match r.sample().expect("decodes") {
                 sightline_core::sensors::Sample::Event(e) => {
-                    events.push(format!("{} {}", e.kind, e.args))
+                    events.push(format!("{} {}", e.kind, e.args));
                 }
                 _ => samples += 1,
             }
