@@ -17,8 +17,10 @@ use crate::{Terminal, TrackArgs, choice, parse_size, within};
 
 #[derive(clap::Args)]
 pub struct ReplayArgs {
-    #[arg(help = "The session log (`.gz` for gzip)")]
+    #[arg(help = "The session log (`.gz` for gzip) or a MAVLink telemetry log (`.tlog`)")]
     log: PathBuf,
+    #[arg(long, help = "Truth and events from this log (for a .tlog that has none)")]
+    truth: Option<PathBuf>,
     #[command(flatten)]
     track: TrackArgs,
     #[arg(long = "robust", value_name = "NAME=VALUE", help = "A robust-filter parameter")]
@@ -86,7 +88,9 @@ pub fn replay(args: &ReplayArgs) -> Result<()> {
     let started = std::time::Instant::now();
     let mut out = replay::open_output(args.out.as_deref())
         .with_context(|| format!("--out {:?}", args.out))?;
-    let options = ReplayOptions { frame_rate_hz: rate, display_latency_s: latency_ms / 1000.0 };
+    let truth = args.truth.as_deref();
+    let options =
+        ReplayOptions { frame_rate_hz: rate, display_latency_s: latency_ms / 1000.0, truth };
     let out = out.as_mut().map(|w| w as &mut dyn std::io::Write);
     let watch = &mut Terminal::new(Terminal::LOG);
     let summary = replay::replay(log, config.clone(), mode, &options, out, watch)?;
@@ -100,8 +104,10 @@ pub fn replay(args: &ReplayArgs) -> Result<()> {
 
 #[derive(clap::Args)]
 pub struct EvalArgs {
-    #[arg(help = "The session log, with truth (`.gz` for gzip)")]
+    #[arg(help = "The session log, with truth (`.gz` for gzip), or a MAVLink `.tlog`")]
     log: PathBuf,
+    #[arg(long, help = "Truth and events from this log (for a .tlog that has none)")]
+    truth: Option<PathBuf>,
     #[arg(long, help = "A calibration profile (TOML)")]
     calibration: Option<PathBuf>,
     #[arg(long, help = "The landmarks (default: the bundled HRL Bldg. 254 site)")]
@@ -147,6 +153,7 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
         site: Some(&site),
         model: &model,
         collect_calibration: args.plots.is_some(),
+        truth: args.truth.as_deref(),
     };
     let evaluation = eval::evaluate(&args.log, &setup, &mut Terminal::new(Terminal::LOG))?;
     let report = EvalReport::new(&args.log, &model, &evaluation);

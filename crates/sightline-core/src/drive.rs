@@ -245,6 +245,44 @@ const PROGRESS_EVERY: u64 = 1 << 16;
 /// Logs shorter than this are not worth a progress report, s of log time.
 pub const PROGRESS_AFTER_S: f64 = 60.0;
 
+/// A log and, where given, the truth and events of a second one, merged by time.
+struct Merged {
+    main: LogReader,
+    side: Option<LogReader>,
+    main_next: Option<Result<(u64, f64, Sample), LogError>>,
+    side_next: Option<(u64, f64, Sample)>,
+}
+
+impl Merged {
+    /// The next item in time: the main log's, or the second log's truth or event where
+    /// it comes first (the second log's bad lines go to `watch`).
+    fn next(&mut self, watch: &mut dyn Watch) -> Option<Result<(u64, f64, Sample), LogError>> {
+        if self.main_next.is_none() {
+            self.main_next = self.main.next_sample();
+        }
+        if let Some(side) = self.side.as_mut()
+            && self.side_next.is_none()
+        {
+            self.side_next = loop {
+                match side.next_sample() {
+                    Some(Ok(item @ (_, _, Sample::Truth(_) | Sample::Event(_)))) => {
+                        break Some(item);
+                    }
+                    Some(Ok(_)) => {}
+                    Some(Err(e)) => watch.bad_line(&e),
+                    None => break None,
+                }
+            };
+        }
+        let side_first = match (&self.main_next, &self.side_next) {
+            (Some(Ok((_, t, _))), Some((_, side_t, _))) => side_t <= t,
+            (None, Some(_)) => true,
+            _ => false,
+        };
+        if side_first { self.side_next.take().map(Ok) } else { self.main_next.take() }
+    }
+}
+
 /// Walk the log at `path` once with `visitor`. Each bad line is told to `watch` and the
 /// walk goes on; progress (bytes of the file read) is told once the log has passed
 /// [`PROGRESS_AFTER_S`].
@@ -254,19 +292,37 @@ pub fn walk<V: Visitor>(
     visitor: &mut V,
     watch: &mut dyn Watch,
 ) -> Result<Walk, V::Error> {
-    let mut reader = LogReader::open(path)?;
+    walk_with_truth(path, None, frames, visitor, watch)
+}
+
+/// [`walk`], with the truth and events of a second log (`--truth LOG`: a test rig's, or
+/// a trial's own log, beside a MAVLink `.tlog` that has none) merged in by time; its
+/// other records are not read.
+pub fn walk_with_truth<V: Visitor>(
+    path: &Path,
+    truth: Option<&Path>,
+    frames: FrameOptions,
+    visitor: &mut V,
+    watch: &mut dyn Watch,
+) -> Result<Walk, V::Error> {
+    let mut reader = Merged {
+        main: LogReader::open(path)?,
+        side: truth.map(LogReader::open).transpose()?,
+        main_next: None,
+        side_next: None,
+    };
     let mut walk = Walk { first_t_s: f64::NAN, ..Walk::default() };
     let mut clock = frames.rate_hz.filter(|r| r.is_finite() && *r > 0.0).map(FrameClock::new);
     let mut context = Context::default();
     let mut matcher = TruthMatcher::default();
     let (mut to_match, mut matched) = (Vec::new(), Vec::new());
-    let report = |reader: &LogReader, watch: &mut dyn Watch| {
-        if let (done, Some(size)) = reader.position() {
+    let report = |reader: &Merged, watch: &mut dyn Watch| {
+        if let (done, Some(size)) = reader.main.position() {
             watch.progress(done as f64, size as f64);
         }
     };
     while !visitor.done() {
-        let Some(item) = reader.next_sample() else {
+        let Some(item) = reader.next(watch) else {
             break;
         };
         let (line, t_s, sample) = match item {
@@ -312,7 +368,7 @@ pub fn walk<V: Visitor>(
         }
         visitor.record(&Record { line, t_s, sample: &sample }, &context)?;
     }
-    walk.truncated = reader.truncated;
+    walk.truncated = reader.main.truncated;
     if walk.duration_s() > PROGRESS_AFTER_S {
         report(&reader, watch);
     }

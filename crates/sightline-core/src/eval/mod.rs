@@ -365,6 +365,8 @@ pub struct EvalSetup<'a> {
     pub model: &'a FrameModel,
     /// Also collect what calibration needs from the same walk (for the figures).
     pub collect_calibration: bool,
+    /// A second log whose truth and events are merged in (`--truth LOG`).
+    pub truth: Option<&'a Path>,
 }
 
 /// Evaluate `setup`'s runs over one walk of the log at `path`.
@@ -373,7 +375,7 @@ pub fn evaluate(
     setup: &EvalSetup<'_>,
     watch: &mut dyn Watch,
 ) -> Result<Evaluation, LogError> {
-    let EvalSetup { runs, config, site, model, collect_calibration } = *setup;
+    let EvalSetup { runs, config, site, model, collect_calibration, truth } = *setup;
     let source = path.display().to_string();
     let mut evaluator = Evaluator {
         runs: runs
@@ -400,7 +402,7 @@ pub fn evaluate(
     };
     let frames =
         FrameOptions { rate_hz: Some(model.rate_hz), display_latency_s: model.display_latency_s };
-    let walk = drive::walk(path, frames, &mut evaluator, watch)?;
+    let walk = drive::walk_with_truth(path, truth, frames, &mut evaluator, watch)?;
     let collected = evaluator.calibration.take().map(|(_, mut c)| {
         c.bad_lines = walk.bad_lines;
         c.finish();

@@ -22,11 +22,13 @@ pub const CSV_HEADER: &str =
 
 /// What rows to write.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct ReplayOptions {
+pub struct ReplayOptions<'a> {
     /// Display frames per second; `None`: one row per gyro sample.
     pub frame_rate_hz: Option<f64>,
     /// From rendering a frame to its being seen, s.
     pub display_latency_s: f64,
+    /// A second log whose truth and events are merged in (`--truth LOG`).
+    pub truth: Option<&'a Path>,
 }
 
 /// Why a replay stopped.
@@ -157,7 +159,7 @@ pub fn replay(
     path: &Path,
     config: TrackerConfig,
     mode: Mode,
-    options: &ReplayOptions,
+    options: &ReplayOptions<'_>,
     mut out: Option<&mut dyn Write>,
     watch: &mut dyn Watch,
 ) -> Result<ReplaySummary, ReplayError> {
@@ -179,7 +181,7 @@ pub fn replay(
         score: BroadScore::default(),
         unscored: 0,
     };
-    let walk = drive::walk(path, frames, &mut visitor, watch)?;
+    let walk = drive::walk_with_truth(path, options.truth, frames, &mut visitor, watch)?;
     if let Some(o) = visitor.out {
         o.flush()?;
     }

@@ -57,6 +57,9 @@ pub enum PayloadError {
     /// An event without its word.
     #[error("an event needs a word")]
     EmptyEvent,
+    /// A MAVLink frame that is not one.
+    #[error("MAVLink: {0}")]
+    Mavlink(String),
     /// An event whose arguments are not what its word needs.
     #[error("{kind} reading {args:?} is not a number")]
     EventArgs {
@@ -121,6 +124,12 @@ pub fn decode(t_s: f64, stream: &str, payload: &str) -> Result<Sample, PayloadEr
         }
         "mag" => parse_vec3(payload).map(|b| Sample::Mag(MagSample { t_s, field_ut: b })),
         "truth" => parse_truth(payload, t_s).map(Sample::Truth),
+        // A MAVLink frame other than the IMU's: checked, and kept as it is.
+        "mavlink" => {
+            let frame = super::mavlink::from_hex(payload).map_err(PayloadError::Mavlink)?;
+            super::mavlink::decode(&frame).map_err(PayloadError::Mavlink)?;
+            Ok(Sample::Unknown { stream: stream.to_owned(), payload: payload.to_owned() })
+        }
         "event" => {
             let text = payload.trim();
             let (kind, args) = text.split_once(' ').unwrap_or((text, ""));

@@ -194,9 +194,18 @@ fn decode_into(
     out: &mut dyn Write,
 ) -> Result<DecodeCounts, DecodeError> {
     let io = |source| LogError::Io { path: path.display().to_string(), source };
+    // A MAVLink telemetry log, by its content.
+    let tlog = stream.is_none() && {
+        let mut head = [0u8; 9];
+        let n = std::fs::File::open(path)
+            .and_then(|mut f| std::io::Read::read(&mut f, &mut head))
+            .map_err(io)?;
+        super::mavlink::looks_like_tlog(&head[..n])
+    };
     let is_log = match stream {
         Some(StreamKind::Log) => true,
         Some(_) => false,
+        None if tlog => false,
         None => match LogReader::open(path) {
             Ok(_) => true,
             Err(LogError::NotALog { .. }) => false,
@@ -213,7 +222,26 @@ fn decode_into(
         serde_json::to_writer(&mut *out, &v).map_err(|e| DecodeError::Output(e.into()))?;
         out.write_all(b"\n").map_err(DecodeError::Output)
     };
-    if is_log {
+    if tlog {
+        let bytes = std::fs::read(path).map_err(io)?;
+        for (k, frame) in super::mavlink::tlog_frames(&bytes).enumerate() {
+            let line = k as u64 + 1;
+            let v = match frame {
+                Ok((us, frame)) => {
+                    let fields = super::mavlink::decode(frame).map(|(header, message)| {
+                        let mut m = object(serde_json::to_value(&message).unwrap_or(Value::Null));
+                        m.insert("t_s".into(), json!(us as f64 * 1e-6));
+                        m.insert("system".into(), json!(header.system_id));
+                        m.insert("component".into(), json!(header.component_id));
+                        m
+                    });
+                    result_json(line, "mavlink", fields)
+                }
+                Err(e) => result_json(line, "mavlink", Err(e)),
+            };
+            emit(v, out)?;
+        }
+    } else if is_log {
         let mut log = LogReader::open(path)?;
         while let Some(r) = log.next_record() {
             let v = match r {

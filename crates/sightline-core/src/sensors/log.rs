@@ -152,6 +152,25 @@ impl LogReader {
         let file =
             File::open(path).map_err(|source| LogError::Io { path: shown.clone(), source })?;
         let size = file.metadata().ok().map(|m| m.len());
+        // A MAVLink telemetry log, by its content: read as the session log it makes.
+        let mut head = [0u8; 9];
+        let n = std::io::Read::read(&mut &file, &mut head).unwrap_or(0);
+        if super::mavlink::looks_like_tlog(&head[..n]) {
+            let bytes = std::fs::read(path)
+                .map_err(|source| LogError::Io { path: shown.clone(), source })?;
+            let text = super::mavlink::tlog_as_log(&bytes, &shown);
+            let mut log =
+                Self::from_reader(Box::new(std::io::Cursor::new(text.into_bytes())), &shown)?;
+            log.file_size = size;
+            log.file_bytes = Arc::new(AtomicU64::new(size.unwrap_or(0)));
+            return Ok(log);
+        }
+        let file = {
+            use std::io::Seek as _;
+            let mut file = file;
+            file.rewind().map_err(|source| LogError::Io { path: shown.clone(), source })?;
+            file
+        };
         let bytes = Arc::new(AtomicU64::new(0));
         let file = Counted { inner: file, bytes: Arc::clone(&bytes) };
         let raw: Box<dyn Read + Send> = if path.extension().is_some_and(|e| e == "gz") {

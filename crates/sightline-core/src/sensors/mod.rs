@@ -11,6 +11,7 @@ pub mod clock;
 pub mod codec;
 pub mod decode;
 pub mod log;
+pub mod mavlink;
 pub mod nmea;
 pub mod record;
 pub mod serial;

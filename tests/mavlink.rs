@@ -1,0 +1,111 @@
+//! MAVLink telemetry logs (`.tlog`) against pymavlink, an independent implementation:
+//! `tests/fixtures/mavlink/imu.tlog` (made by `make_tlog.py`: HIGHRES_IMU of a rig
+//! turning 10 °/s, a SCALED_IMU2, a frame with its CRC broken) decodes and replays; a
+//! BROAD trial written as a `.tlog` by pymavlink (`broad_tlog.py`, HIGHRES_IMU at the
+//! trial's rate) scores in `eval --truth` as the trial's own `.imu.log.gz` does.
+
+mod support;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+fn sightline() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_sightline"))
+}
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/mavlink").join(name)
+}
+
+fn ok(cmd: &mut Command) -> std::process::Output {
+    let out = cmd.output().expect("runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    out
+}
+
+#[test]
+fn a_pymavlink_tlog_decodes_and_replays() {
+    let tlog = fixture("imu.tlog");
+    let out = ok(sightline().arg("decode").arg(&tlog));
+    let records: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("JSON"))
+        .collect();
+    assert_eq!(records.len(), 203, "a heartbeat, 200 HIGHRES_IMU, a SCALED_IMU2, a broken frame");
+    assert_eq!(records[0]["type"], "HEARTBEAT");
+    let imu = &records[1];
+    assert_eq!(imu["type"], "HIGHRES_IMU");
+    // make_tlog.py's values: 10 °/s about z, gravity on -z, 0.22 G north and 0.40 G down.
+    assert!((imu["zgyro"].as_f64().expect("zgyro") - 10f64.to_radians()).abs() < 1e-6, "{imu}");
+    assert!((imu["zacc"].as_f64().expect("zacc") + 9.806_65).abs() < 1e-5);
+    assert_eq!(imu["time_usec"], 123_000_000u64);
+    assert!((imu["t_s"].as_f64().expect("t") - 1_765_000_000.002).abs() < 1e-6);
+    assert_eq!(records[201]["type"], "SCALED_IMU2");
+    assert_eq!(records[202]["ok"], false);
+    assert!(records[202]["error"].as_str().is_some_and(|e| e.contains("CRC")), "{}", records[202]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("203 records, 1 not decoded"), "{stderr}");
+
+    // replay reads it as a session log: 200 gyro samples (the SCALED_IMU2, another IMU,
+    // kept as a frame), the broken frame a bad line; the heading turns 10°/s.
+    let csv = std::env::temp_dir().join(format!("sightline-tlog-{}.csv", std::process::id()));
+    let out = ok(sightline().arg("replay").arg(&tlog).arg("--out").arg(&csv));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("(1 bad)") && stderr.contains("200 gyro samples"), "{stderr}");
+    let text = std::fs::read_to_string(&csv).expect("csv");
+    let heading =
+        |row: &str| row.split(',').nth(5).and_then(|h| h.parse::<f64>().ok()).expect("heading");
+    let rows: Vec<&str> = text.lines().skip(1).collect();
+    let time = |row: &str| row.split(',').next().and_then(|t| t.parse::<f64>().ok()).expect("time");
+    let (first, last) = (rows[0], rows[rows.len() - 1]);
+    let turned = heading(last) - heading(first);
+    // 10 °/s over the rows' span, within 0.1° (the filter's start-up).
+    let expected = 10.0 * (time(last) - time(first));
+    assert!((turned - expected).abs() < 0.1, "turned {turned}° in place of {expected}°");
+    let _ = std::fs::remove_file(&csv);
+}
+
+#[test]
+fn a_broad_trial_as_a_pymavlink_tlog_scores_as_its_own_log() {
+    const TEST: &str = "a_broad_trial_as_a_pymavlink_tlog_scores_as_its_own_log";
+    let Some(trial) = support::shared_data(TEST, "broad/02_undisturbed_slow_rotation_B.imu.log.gz")
+    else {
+        return;
+    };
+    let has_pymavlink = Command::new("python3")
+        .args(["-c", "import pymavlink"])
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !has_pymavlink {
+        support::skip(TEST, "pymavlink (python3 -m pip install pymavlink)");
+        return;
+    }
+    let tlog = std::env::temp_dir().join(format!("sightline-broad-{}.tlog", std::process::id()));
+    ok(Command::new("python3").arg(fixture("broad_tlog.py")).arg(&trial).arg(&tlog));
+    let score = |args: &[&Path]| -> Vec<(String, f64)> {
+        let mut cmd = sightline();
+        cmd.arg("eval").args(args).arg("--json");
+        let j: serde_json::Value = serde_json::from_slice(&ok(&mut cmd).stdout).expect("json");
+        j["runs"]
+            .as_array()
+            .expect("runs")
+            .iter()
+            .map(|r| {
+                let name = format!("{} {}", r["mode"], r["filter"]);
+                (name, r["broad"]["total_deg"].as_f64().expect("BROAD's metric"))
+            })
+            .collect()
+    };
+    let own = score(&[&trial]);
+    let via_tlog = score(&[&tlog, Path::new("--truth"), &trial]);
+    assert_eq!(own.len(), via_tlog.len());
+    // The bound: within 2 % (measured: 1e-7, the f32 fields of HIGHRES_IMU).
+    for ((name, a), (_, b)) in own.iter().zip(&via_tlog) {
+        assert!(
+            (a - b).abs() <= 0.02 * a,
+            "{name}: {a}° from the trial's log, {b}° from the .tlog"
+        );
+    }
+    let _ = std::fs::remove_file(&tlog);
+}
