@@ -175,6 +175,8 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
 pub struct CalibrateArgs {
     #[arg(help = "The calibration log (`.gz` for gzip)")]
     log: PathBuf,
+    #[arg(long, help = "Truth and events (still, turntable, sighting) from this log too")]
+    truth: Option<PathBuf>,
     #[arg(long, help = "The landmarks the sightings name (default: the bundled HRL site)")]
     landmarks: Option<PathBuf>,
     #[arg(long, help = "The profile to write (TOML)")]
@@ -207,7 +209,7 @@ pub fn calibrate(args: &CalibrateArgs) -> Result<()> {
     }
     let curves = (args.curve_csv.as_deref(), args.curve_png.as_deref());
     let done = calibrate_log(
-        &args.log,
+        (&args.log, args.truth.as_deref()),
         &site,
         &options,
         &args.out,

@@ -174,5 +174,32 @@ fn a_heading_only_compass_calibrates() {
     assert_eq!(j["sightings_used"], j["sightings"], "{j}");
     let latency = j["latency_ms"].as_f64().expect("latency");
     assert!((latency - 92.0).abs() < 3.0, "latency {latency} ms");
+
+    // The events in a log of their own (as a `.tlog` has none): `--truth` merges them in,
+    // and the calibration is the same.
+    let text = std::fs::read_to_string(&hdm).expect("log");
+    let (mut sensors, mut events) = (Vec::new(), vec!["#sightline-log 1".to_owned()]);
+    for l in text.lines() {
+        if l.contains(" event ") || l.contains(" truth ") {
+            events.push(l.to_owned());
+        } else {
+            sensors.push(l.to_owned());
+        }
+    }
+    let (sensors_log, events_log) = (dir.join("sensors.log"), dir.join("events.log"));
+    std::fs::write(&sensors_log, sensors.join("\n") + "\n").expect("write");
+    std::fs::write(&events_log, events.join("\n") + "\n").expect("write");
+    let out = ok(sightline()
+        .arg("calibrate")
+        .arg(&sensors_log)
+        .arg("--truth")
+        .arg(&events_log)
+        .arg("--out")
+        .arg(dir.join("q.toml"))
+        .arg("--json"));
+    let k: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    for key in ["turntable_steps_used", "sightings_used", "latency_ms", "still_s"] {
+        assert_eq!(k[key], j[key], "{key}: {k} against {j}");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

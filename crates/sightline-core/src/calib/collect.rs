@@ -121,6 +121,17 @@ pub struct Collected {
 impl Collected {
     /// Read a log once; bad lines (and bad events) are counted and told to `watch`.
     pub fn from_log(path: &Path, watch: &mut dyn Watch) -> Result<Self, LogError> {
+        Self::from_log_with_truth(path, None, watch)
+    }
+
+    /// [`Collected::from_log`], with the truth and events (the still periods, turntable
+    /// steps, sightings) of a second log merged in (`calibrate --truth LOG`: a `.tlog`
+    /// beside the log its session's events were typed into).
+    pub fn from_log_with_truth(
+        path: &Path,
+        truth: Option<&Path>,
+        watch: &mut dyn Watch,
+    ) -> Result<Self, LogError> {
         /// The walk and the visitor both tell the one watcher, in the log's order.
         struct Shared<'a, 'w>(&'a std::cell::RefCell<&'w mut dyn Watch>);
         impl Watch for Shared<'_, '_> {
@@ -147,7 +158,9 @@ impl Collected {
         let shared = std::cell::RefCell::new(watch);
         let source = path.display().to_string();
         let mut visitor = Collecting { source, collected: Self::default(), watch: Shared(&shared) };
-        let walk = drive::walk(path, FrameOptions::default(), &mut visitor, &mut Shared(&shared))?;
+        let options = FrameOptions::default();
+        let walk =
+            drive::walk_with_truth(path, truth, options, &mut visitor, &mut Shared(&shared))?;
         let mut c = visitor.collected;
         c.bad_lines += walk.bad_lines;
         c.finish();

@@ -492,14 +492,14 @@ impl std::fmt::Display for Calibrated {
 /// the profile to `out` and the latency curve to `csv` and `png` (by default beside the
 /// profile).
 pub fn calibrate_log(
-    log: &Path,
+    (log, truth): (&Path, Option<&Path>),
     site: &LandmarkSet,
     options: &Options,
     out: &Path,
     (csv, png): (Option<&Path>, Option<&Path>),
     watch: &mut dyn Watch,
 ) -> Result<Calibrated, CalibrateError> {
-    let collected = Collected::from_log(log, watch)?;
+    let collected = Collected::from_log_with_truth(log, truth, watch)?;
     let (profile, report) = calibrate(&collected, Some(site), options);
     profile.save(out)?;
     let curves = write_curves(&report, out, csv, png)?;
