@@ -28,6 +28,10 @@ pub struct DeviceArgs {
     /// The gyro/IMU (lines `gyro gx gy gz`, `accel …`, `mag …`), PORT[@BAUD].
     #[arg(long, value_parser = |s: &str| DeviceConfig::parse(DeviceKind::Imu, s))]
     imu: Option<DeviceConfig>,
+    /// A flight controller as sensor head: serial:PATH[:BAUD], udpin:HOST:PORT,
+    /// udpout:HOST:PORT or tcpout:HOST:PORT.
+    #[arg(long, value_parser = |s: &str| DeviceConfig::parse(DeviceKind::Mavlink, s))]
+    mavlink: Option<DeviceConfig>,
     #[arg(long, hide = true, value_parser = clap::value_parser!(u32).range(1..=4_000_000))]
     gps_baud: Option<u32>,
     #[arg(long, hide = true, value_parser = clap::value_parser!(u32).range(1..=4_000_000))]
@@ -43,7 +47,10 @@ impl DeviceArgs {
             d.clone().map(|d| DeviceConfig { baud: baud.unwrap_or(d.baud), ..d })
         };
         let (gps, compass) = (at(&self.gps, self.gps_baud), at(&self.compass, self.compass_baud));
-        [gps, compass, at(&self.imu, self.imu_baud)].into_iter().flatten().collect()
+        [gps, compass, at(&self.imu, self.imu_baud), self.mavlink.clone()]
+            .into_iter()
+            .flatten()
+            .collect()
     }
 }
 
@@ -61,7 +68,7 @@ pub struct RecordArgs {
 pub fn record(args: &RecordArgs) -> Result<()> {
     let devices = args.devices.devices();
     if devices.is_empty() {
-        bail!("give at least one of --gps, --compass, --imu");
+        bail!("give at least one of --gps, --compass, --imu, --mavlink");
     }
     // Events typed on stdin; without a duration, recording ends when stdin closes.
     let input = record::stdin_lines()?;

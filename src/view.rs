@@ -19,7 +19,7 @@ pub struct ViewArgs {
     #[arg(long, help = "Landmark file (GeoJSON); default: the bundled HRL Bldg. 254 site")]
     landmarks: Option<PathBuf>,
     /// Replay a session log in real time (pause, seek and speed in the panel).
-    #[arg(long, conflicts_with_all = ["gps", "compass", "imu"])]
+    #[arg(long, conflicts_with_all = ["gps", "compass", "imu", "mavlink"])]
     log: Option<PathBuf>,
     /// Serial devices (any of them; without `--log` or devices: the simulated rig).
     #[command(flatten)]

@@ -109,3 +109,83 @@ fn a_broad_trial_as_a_pymavlink_tlog_scores_as_its_own_log() {
     }
     let _ = std::fs::remove_file(&tlog);
 }
+
+/// A live flight controller over UDP on loopback (`record --mavlink udpin:…`), the
+/// autopilot played by pymavlink (`autopilot.py`): it streams nothing until asked, so the
+/// IMU arriving at all shows our SET_MESSAGE_INTERVAL reached it; its HIGHRES_IMU become
+/// gyro lines with its device time; a frame with a broken CRC is counted, not fatal.
+#[test]
+fn a_pymavlink_autopilot_over_udp_is_asked_for_its_imu_and_recorded() {
+    const TEST: &str = "a_pymavlink_autopilot_over_udp_is_asked_for_its_imu_and_recorded";
+    let has_pymavlink = Command::new("python3")
+        .args(["-c", "import pymavlink"])
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !has_pymavlink {
+        support::skip(TEST, "pymavlink (python3 -m pip install pymavlink)");
+        return;
+    }
+    let port =
+        std::net::UdpSocket::bind("127.0.0.1:0").expect("bind").local_addr().expect("addr").port();
+    let dir = std::env::temp_dir().join(format!("sightline-mavlink-udp-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let (log, heard) = (dir.join("udp.log"), dir.join("heard.json"));
+    let recorder = sightline()
+        .args(["record", "--mavlink"])
+        .arg(format!("udpin:127.0.0.1:{port}"))
+        .args(["--duration-s", "5", "--out"])
+        .arg(&log)
+        .stdin(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("record starts");
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    ok(Command::new("python3")
+        .arg(fixture("autopilot.py"))
+        .arg(port.to_string())
+        .arg("3.5")
+        .arg(&heard));
+    let output = recorder.wait_with_output().expect("record ends");
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{stderr}");
+
+    let heard: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&heard).expect("heard")).expect("json");
+    assert!(
+        heard["heard"]["HEARTBEAT"].as_u64().is_some_and(|n| n >= 2),
+        "our heartbeats: {heard}"
+    );
+    let asked = &heard["intervals"][0];
+    assert_eq!(
+        (asked[0].as_f64(), asked[1].as_f64()),
+        (Some(105.0), Some(5000.0)),
+        "HIGHRES_IMU at 200 Hz: {heard}"
+    );
+    assert_eq!(
+        (asked[2].as_u64(), asked[3].as_u64()),
+        (Some(1), Some(1)),
+        "to the autopilot's ids"
+    );
+    let sent = heard["sent_imu"].as_u64().expect("sent");
+
+    let mut reader = sightline_core::sensors::log::LogReader::open(&log).expect("a log");
+    let (mut gyro, mut last_dev) = (0u64, 0.0);
+    while let Some(r) = reader.next_record() {
+        let r = r.expect("well formed");
+        if let sightline_core::sensors::Sample::Gyro(g) = r.sample().expect("decodes") {
+            let dev = g.device_t_s.expect("HIGHRES_IMU's time_usec");
+            assert!(dev > last_dev, "device times increase");
+            last_dev = dev;
+            assert!((g.rate_rps.z - 10f64.to_radians()).abs() < 1e-6);
+            gyro += 1;
+        }
+    }
+    // Every IMU message sent while the recorder listened (UDP on loopback loses none here;
+    // the last few may come after its end).
+    assert!(gyro + 5 >= sent && gyro > 200, "{gyro} of {sent} HIGHRES_IMU recorded; {stderr}");
+    let last =
+        stderr.lines().rev().find(|l| l.trim_start().starts_with("mavlink ")).expect("status");
+    assert!(last.contains(", 1 bad,"), "the broken frame counted: {last}");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -12,6 +12,7 @@ pub mod codec;
 pub mod decode;
 pub mod log;
 pub mod mavlink;
+mod mavlink_link;
 pub mod nmea;
 pub mod record;
 pub mod serial;

@@ -27,6 +27,9 @@ pub enum DeviceKind {
     /// A gyro/IMU microcontroller sending session-log payload lines
     /// (`gyro gx gy gz`, `accel ...`, `mag ...`), up to 921600 baud.
     Imu,
+    /// A flight controller speaking MAVLink (`serial:PATH[:BAUD]`, `udpin:HOST:PORT`,
+    /// `udpout:HOST:PORT`, `tcpout:HOST:PORT`).
+    Mavlink,
 }
 
 impl DeviceKind {
@@ -37,6 +40,7 @@ impl DeviceKind {
             Self::Gps => 4800,
             Self::Compass => 9600,
             Self::Imu => 115_200,
+            Self::Mavlink => 921_600,
         }
     }
 
@@ -47,6 +51,7 @@ impl DeviceKind {
             Self::Gps => "gps",
             Self::Compass => "compass",
             Self::Imu => "imu",
+            Self::Mavlink => "mavlink",
         }
     }
 }
@@ -81,6 +86,14 @@ pub enum DeviceSpecError {
         /// What was given.
         spec: String,
     },
+    /// A MAVLink address that is not one.
+    #[error(
+        "mavlink address {spec:?}: expected serial:PATH[:BAUD], udpin:HOST:PORT, udpout:HOST:PORT or tcpout:HOST:PORT"
+    )]
+    Mavlink {
+        /// What was given.
+        spec: String,
+    },
     /// A baud rate that is not one.
     #[error("{kind} device {spec:?}: {baud:?} is not a serial baud rate (1 to 4000000)")]
     Baud {
@@ -97,6 +110,9 @@ impl DeviceConfig {
     /// A device of `kind` at `PORT` or `PORT@BAUD` (without a rate: the device's usual),
     /// or for the GPS `gpsd://HOST[:PORT]` (gpsd's NMEA, 127.0.0.1:2947 by default).
     pub fn parse(kind: DeviceKind, spec: &str) -> Result<Self, DeviceSpecError> {
+        if kind == DeviceKind::Mavlink {
+            return Self::parse_mavlink(spec);
+        }
         if let Some(addr) = spec.strip_prefix("gpsd://") {
             if kind != DeviceKind::Gps {
                 return Err(DeviceSpecError::GpsdNotGps {
@@ -263,6 +279,8 @@ pub fn classify(kind: DeviceKind, line: &str) -> Result<(&'static str, String), 
         DeviceKind::Compass => {
             nmea::parse(line).map(|_| ("nmea", line.to_owned())).map_err(|e| bad("nmea", e.into()))
         }
+        // MAVLink is binary (`sensors::mavlink_link`); as a text line it is nothing.
+        DeviceKind::Mavlink => Err(LineError::UnknownImuLine(line.chars().take(16).collect())),
         DeviceKind::Imu => {
             let (word, rest) = line.split_once(' ').unwrap_or((line, ""));
             let stream = match word {
@@ -305,7 +323,13 @@ impl DeviceReader {
             .name(format!("sightline-{}", config.kind.name()))
             .spawn({
                 let (config, status, stop) = (config.clone(), status.clone(), stop.clone());
-                move || run(&config, clock, &tx, &status, &stop)
+                move || {
+                    if config.kind == DeviceKind::Mavlink {
+                        super::mavlink_link::run(&config, clock, &tx, &status, &stop);
+                    } else {
+                        run(&config, clock, &tx, &status, &stop);
+                    }
+                }
             })?;
         Ok(Self { config, status, stop, thread: Some(thread) })
     }
@@ -331,21 +355,21 @@ impl Drop for DeviceReader {
     }
 }
 
-fn update(status: &Mutex<DeviceStatus>, f: impl FnOnce(&mut DeviceStatus)) {
+pub(super) fn update(status: &Mutex<DeviceStatus>, f: impl FnOnce(&mut DeviceStatus)) {
     if let Ok(mut s) = status.lock() {
         f(&mut s);
     }
 }
 
 /// Good lines counted over about a second, for the status's rate.
-struct RateWindow {
-    start_s: f64,
-    lines: u64,
+pub(super) struct RateWindow {
+    pub(super) start_s: f64,
+    pub(super) lines: u64,
 }
 
 impl RateWindow {
     /// Publish the rate once a second has passed, and start a new window.
-    fn tick(&mut self, now_s: f64, status: &Mutex<DeviceStatus>) {
+    pub(super) fn tick(&mut self, now_s: f64, status: &Mutex<DeviceStatus>) {
         let span = now_s - self.start_s;
         if span >= 1.0 {
             update(status, |s| s.rate_hz = self.lines as f64 / span);
@@ -477,6 +501,29 @@ fn run(
 }
 
 impl DeviceConfig {
+    /// A MAVLink address as MAVLink tools write them; the port keeps the whole address.
+    fn parse_mavlink(spec: &str) -> Result<Self, DeviceSpecError> {
+        let bad = || DeviceSpecError::Mavlink { spec: spec.to_owned() };
+        let (scheme, rest) = spec.split_once(':').ok_or_else(bad)?;
+        let host_port = |r: &str| {
+            r.rsplit_once(':').is_some_and(|(h, p)| !h.is_empty() && p.parse::<u16>().is_ok())
+        };
+        let baud = match scheme {
+            "serial" => match rest.rsplit_once(':') {
+                Some((path, baud)) if !path.is_empty() => baud
+                    .parse::<u32>()
+                    .ok()
+                    .filter(|b| (1..=4_000_000).contains(b))
+                    .ok_or_else(bad)?,
+                _ if !rest.is_empty() => DeviceKind::Mavlink.default_baud(),
+                _ => return Err(bad()),
+            },
+            "udpin" | "udpout" | "tcpout" if host_port(rest) => DeviceKind::Mavlink.default_baud(),
+            _ => return Err(bad()),
+        };
+        Ok(Self { kind: DeviceKind::Mavlink, port: spec.to_owned(), baud })
+    }
+
     /// The gpsd server's `HOST:PORT`, where the device is read through gpsd.
     #[must_use]
     pub fn gpsd_address(&self) -> Option<&str> {
@@ -536,5 +583,18 @@ mod tests {
             DeviceConfig::parse(DeviceKind::Gps, "/dev/x@fast"),
             Err(DeviceSpecError::Baud { .. })
         ));
+        // MAVLink addresses as MAVLink tools write them.
+        let m = |s| DeviceConfig::parse(DeviceKind::Mavlink, s);
+        assert_eq!(m("serial:/dev/ttyACM0:921600").expect("serial").baud, 921_600);
+        assert_eq!(m("serial:/dev/ttyACM0").expect("serial").baud, 921_600);
+        assert_eq!(m("serial:/dev/ttyUSB0:57600").expect("serial").baud, 57_600);
+        for ok in ["udpin:0.0.0.0:14550", "udpout:10.0.0.2:14550", "tcpout:127.0.0.1:5760"] {
+            assert_eq!(m(ok).expect(ok).port, ok);
+        }
+        for bad in
+            ["udpin:14550", "tcpin:0.0.0.0:5760", "/dev/ttyACM0", "serial:", "udpout:host:port"]
+        {
+            assert!(matches!(m(bad), Err(DeviceSpecError::Mavlink { .. })), "{bad}");
+        }
     }
 }
