@@ -189,3 +189,65 @@ fn a_pymavlink_autopilot_over_udp_is_asked_for_its_imu_and_recorded() {
     assert!(last.contains(", 1 bad,"), "the broken frame counted: {last}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// MAVLink over a serial port (a pty): the pymavlink frames of `imu.tlog` written in
+/// bursts of 512 bytes, frames split across writes; all 200 HIGHRES_IMU recorded, the
+/// broken one counted; our heartbeats come out of the port.
+#[test]
+fn mavlink_over_a_serial_port_is_read_across_split_writes() {
+    use nix::fcntl::OFlag;
+    use nix::pty::{grantpt, posix_openpt, ptsname_r, unlockpt};
+    use std::io::{Read as _, Write as _};
+    let master = posix_openpt(OFlag::O_RDWR | OFlag::O_NOCTTY | OFlag::O_CLOEXEC).expect("pty");
+    grantpt(&master).expect("grantpt");
+    unlockpt(&master).expect("unlockpt");
+    let slave = ptsname_r(&master).expect("ptsname");
+    let mut master = std::fs::File::from(std::os::fd::OwnedFd::from(master));
+    let dir = std::env::temp_dir().join(format!("sightline-mavlink-pty-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let log = dir.join("pty.log");
+    let recorder = sightline()
+        .args(["record", "--mavlink"])
+        .arg(format!("serial:{slave}:921600"))
+        .args(["--duration-s", "3", "--out"])
+        .arg(&log)
+        .stdin(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("record starts");
+    std::thread::sleep(std::time::Duration::from_millis(400));
+    // The frames without their .tlog stamps, as a serial link carries them.
+    let tlog = std::fs::read(fixture("imu.tlog")).expect("fixture");
+    let stream: Vec<u8> = sightline_core::sensors::mavlink::tlog_frames(&tlog)
+        .filter_map(Result::ok)
+        .flat_map(|(_, f)| f.to_vec())
+        .collect();
+    for chunk in stream.chunks(512) {
+        master.write_all(chunk).expect("write");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    // What came out of the port: our heartbeats (a MAVLink 2 frame, message id 0).
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let mut out = vec![0u8; 4096];
+    let n = master.read(&mut out).unwrap_or(0);
+    let output = recorder.wait_with_output().expect("record ends");
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{stderr}");
+    let ours = &out[..n];
+    let heartbeat = sightline_core::sensors::mavlink::frame_len(ours)
+        .filter(|len| *len <= ours.len())
+        .and_then(|len| sightline_core::sensors::mavlink::decode(&ours[..len]).ok());
+    assert!(
+        heartbeat.is_some_and(|(h, m)| h.system_id == 255
+            && matches!(m, sightline_core::sensors::mavlink::MavMessage::HEARTBEAT(_))),
+        "our heartbeat on the port: {:02x?}",
+        &ours[..ours.len().min(32)]
+    );
+    let text = std::fs::read_to_string(&log).expect("log");
+    let gyro = text.lines().filter(|l| l.contains(" gyro ")).count();
+    assert_eq!(gyro, 200, "every HIGHRES_IMU, frames split across writes; {stderr}");
+    let last =
+        stderr.lines().rev().find(|l| l.trim_start().starts_with("mavlink ")).expect("status");
+    assert!(last.contains(", 1 bad,"), "the broken frame counted: {last}");
+    std::fs::remove_dir_all(&dir).ok();
+}
