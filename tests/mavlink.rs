@@ -170,10 +170,26 @@ fn a_pymavlink_autopilot_over_udp_is_asked_for_its_imu_and_recorded() {
     let sent = heard["sent_imu"].as_u64().expect("sent");
 
     let mut reader = sightline_core::sensors::log::LogReader::open(&log).expect("a log");
-    let (mut gyro, mut last_dev) = (0u64, 0.0);
+    let (mut gyro, mut last_dev, mut fixes) = (0u64, 0.0, 0u64);
     while let Some(r) = reader.next_record() {
         let r = r.expect("well formed");
-        if let sightline_core::sensors::Sample::Gyro(g) = r.sample().expect("decodes") {
+        let sample = r.sample().expect("decodes");
+        if let sightline_core::sensors::Sample::Nmea(_, Some(fix)) = &sample {
+            // autopilot.py's GPS_RAW_INT: 34.0452 N, 118.6938 W, 161.7 m (to the GGA's
+            // 1e-4 minutes).
+            let p = fix.position;
+            assert!(
+                (p.lat_deg() - 34.0452).abs() < 2e-6 && (p.lon_deg() + 118.6938).abs() < 2e-6,
+                "{p:?}"
+            );
+            assert!(
+                (p.height_m - 161.7).abs() < 0.05
+                    && fix.hdop == Some(1.2)
+                    && fix.satellites == Some(9)
+            );
+            fixes += 1;
+        }
+        if let sightline_core::sensors::Sample::Gyro(g) = sample {
             let dev = g.device_t_s.expect("HIGHRES_IMU's time_usec");
             assert!(dev > last_dev, "device times increase");
             last_dev = dev;
@@ -184,6 +200,7 @@ fn a_pymavlink_autopilot_over_udp_is_asked_for_its_imu_and_recorded() {
     // Every IMU message sent while the recorder listened (UDP on loopback loses none here;
     // the last few may come after its end).
     assert!(gyro + 5 >= sent && gyro > 200, "{gyro} of {sent} HIGHRES_IMU recorded; {stderr}");
+    assert!(fixes >= 5, "{fixes} GPS_RAW_INT fixes recorded");
     let last =
         stderr.lines().rev().find(|l| l.trim_start().starts_with("mavlink ")).expect("status");
     assert!(last.contains(", 1 bad,"), "the broken frame counted: {last}");

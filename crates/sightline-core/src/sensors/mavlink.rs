@@ -129,7 +129,13 @@ pub fn tlog_as_log(bytes: &[u8], name: &str) -> String {
             |(_, m)| {
                 let s = samples(t_s, &m);
                 let kind = std::mem::discriminant(&m);
-                if s.is_empty() || *imu.get_or_insert(kind) != kind { Vec::new() } else { s }
+                if let Some(p) = position(t_s, &m) {
+                    vec![p]
+                } else if s.is_empty() || *imu.get_or_insert(kind) != kind {
+                    Vec::new()
+                } else {
+                    s
+                }
             },
         );
         if samples.is_empty() {
@@ -229,6 +235,50 @@ pub fn samples(t_s: f64, message: &MavMessage) -> Vec<Sample> {
         ),
         _ => Vec::new(),
     }
+}
+
+/// A GPS_RAW_INT as the GGA sentence it amounts to (the receiver's own fix: lat/lon in
+/// 1e-7°, altitude above mean sea level in mm, HDOP ×100, satellites; `time_usec` as the
+/// UTC time of day where it is Unix time), with its fix; `None` for other messages.
+/// GLOBAL_POSITION_INT, the autopilot's fused estimate, is not a receiver's fix.
+#[must_use]
+pub fn position(t_s: f64, message: &MavMessage) -> Option<Sample> {
+    use super::FixQuality;
+    use super::nmea::{Data, Gga, Sentence};
+    use mavlink::dialects::common::GpsFixType as F;
+    let MavMessage::GPS_RAW_INT(g) = message else { return None };
+    let (quality, code) = match g.fix_type {
+        F::GPS_FIX_TYPE_NO_GPS | F::GPS_FIX_TYPE_NO_FIX => (FixQuality::None, 0),
+        F::GPS_FIX_TYPE_DGPS => (FixQuality::Dgps, 2),
+        F::GPS_FIX_TYPE_RTK_FIXED => (FixQuality::Rtk, 4),
+        F::GPS_FIX_TYPE_RTK_FLOAT => (FixQuality::FloatRtk, 5),
+        _ => (FixQuality::Gps, 1),
+    };
+    let fix = quality != FixQuality::None;
+    // time_usec is Unix time where the receiver has it, else time since boot.
+    let utc = (g.time_usec > 1_000_000_000_000_000)
+        .then(|| (g.time_usec / 1000) as f64 * 1e-3 % 86_400.0);
+    let gga = Gga {
+        time_s: utc,
+        lat_deg: fix.then(|| f64::from(g.lat) * 1e-7),
+        lon_deg: fix.then(|| f64::from(g.lon) * 1e-7),
+        quality_code: Some(code),
+        quality: Some(quality),
+        satellites: (g.satellites_visible != u8::MAX).then_some(g.satellites_visible),
+        hdop: (fix && g.eph != u16::MAX).then(|| f64::from(g.eph) / 100.0),
+        height_m: fix.then(|| f64::from(g.alt) * 1e-3),
+        geoid_sep_m: None,
+        dgps_age_s: None,
+        dgps_station: None,
+    };
+    let sentence = Sentence {
+        talker: "GP".into(),
+        checksum_present: true,
+        data: Data::Gga(gga),
+        warnings: Vec::new(),
+    };
+    let fix = sentence.fix(t_s);
+    Some(Sample::Nmea(sentence, fix))
 }
 
 /// `SCALED_IMU*`: mrad/s, mG, mgauss.

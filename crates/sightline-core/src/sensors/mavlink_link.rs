@@ -20,7 +20,7 @@ use mavlink::dialects::common as mav;
 use mavlink::{MavHeader, MavlinkVersion};
 
 use super::Sample;
-use super::mavlink::{MavMessage, decode, frame_len, samples, to_hex};
+use super::mavlink::{MavMessage, decode, frame_len, position, samples, to_hex};
 use super::serial::{
     DeviceConfig, DeviceError, DeviceStatus, RateWindow, RawLine, SessionClock, update,
 };
@@ -231,9 +231,11 @@ pub(super) fn run(
                         {
                             target = (system, header.component_id);
                         }
-                        let s = samples(t_s, &message);
+                        let mut s = samples(t_s, &message);
                         let kind = std::mem::discriminant(&message);
-                        if !s.is_empty() && *imu.get_or_insert(kind) == kind {
+                        let imu_here = !s.is_empty() && *imu.get_or_insert(kind) == kind;
+                        let gps = position(t_s, &message).map(|p| s = vec![p]).is_some();
+                        if gps || imu_here {
                             s.iter()
                                 .map(|sample| {
                                     let mut payload = String::new();
@@ -241,6 +243,7 @@ pub(super) fn run(
                                     let stream = match sample {
                                         Sample::Gyro(_) => "gyro",
                                         Sample::Accel(_) => "accel",
+                                        Sample::Nmea(..) => "nmea",
                                         _ => "mag",
                                     };
                                     (stream, payload)
