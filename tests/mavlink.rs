@@ -268,3 +268,34 @@ fn mavlink_over_a_serial_port_is_read_across_split_writes() {
     assert!(last.contains(", 1 bad,"), "the broken frame counted: {last}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `--filter device`: the autopilot's own ATTITUDE (pymavlink's `attitude.tlog`: yaw 30°
+/// + 10 °/s, pitch 5°, roll -3°, at 50 Hz) is the estimate, as it sent it.
+#[test]
+fn the_autopilots_attitude_is_a_filter_to_compare_against() {
+    let csv = std::env::temp_dir().join(format!("sightline-device-{}.csv", std::process::id()));
+    let out = ok(sightline()
+        .arg("replay")
+        .arg(fixture("attitude.tlog"))
+        .args(["--filter", "device", "--out"])
+        .arg(&csv));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("device filter"));
+    let text = std::fs::read_to_string(&csv).expect("csv");
+    let rows: Vec<Vec<f64>> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').take(8).map(|v| v.parse().expect("number")).collect())
+        .collect();
+    assert!(rows.len() > 100, "{} rows", rows.len());
+    for r in &rows {
+        let (t, heading, pitch, roll) = (r[0], r[5], r[6], r[7]);
+        // An ATTITUDE of one of the 20 ms steps (0.2° apart), no later than t and at most
+        // one step before it (the IMU sample of a step comes before its ATTITUDE).
+        let step = (heading - 30.0) / 0.2;
+        assert!((step - step.round()).abs() < 5e-3, "t {t}: heading {heading}");
+        let sent_t = step.round() * 0.02;
+        assert!(sent_t <= t + 1e-6 && sent_t >= t - 0.02 - 1e-6, "t {t}: heading {heading}");
+        assert!((pitch - 5.0).abs() < 1e-3 && (roll + 3.0).abs() < 1e-3, "t {t}: {pitch} {roll}");
+    }
+    let _ = std::fs::remove_file(&csv);
+}

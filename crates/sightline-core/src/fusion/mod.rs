@@ -15,6 +15,7 @@
 //! Knows attitude math, sensors and the profile; knows nothing of calibration's
 //! internals, windows or GPUs.
 
+pub mod device;
 pub mod history;
 pub mod notch;
 pub mod paper;
@@ -68,6 +69,9 @@ pub enum FilterKind {
     Robust,
     /// VQF (Laidig & Seel 2023) through the `vqf-rs` crate; for 9-axis IMUs.
     Vqf,
+    /// The autopilot's own estimate (MAVLink ATTITUDE / ATTITUDE_QUATERNION), to compare
+    /// against; not among [`FilterKind::ALL`] (a log without it has none).
+    Device,
 }
 
 impl FilterKind {
@@ -79,6 +83,7 @@ crate::choices!(FilterKind {
     Paper => "paper",
     Robust => "robust",
     Vqf => "vqf",
+    Device => "device",
 });
 
 /// The paper's two gains (section 4.3): trust in the compass and in the gyros, 0..=1.
@@ -288,6 +293,7 @@ enum Engine {
     Paper(paper::PaperFilter),
     Robust(robust::RobustFilter),
     Vqf(vqf::VqfFilter),
+    Device(device::DeviceAttitude),
 }
 
 impl Engine {
@@ -302,6 +308,7 @@ impl Engine {
                 Engine::Robust(robust::RobustFilter::new(config.robust, latency, rate))
             }
             FilterKind::Vqf => Engine::Vqf(vqf::VqfFilter::new()),
+            FilterKind::Device => Engine::Device(device::DeviceAttitude::default()),
         }
     }
 }
@@ -474,7 +481,7 @@ impl Tracker {
         match &mut self.engine {
             Engine::Paper(p) => p.set_latency(latency),
             Engine::Robust(r) => r.set_latency(latency),
-            Engine::Vqf(_) => {}
+            Engine::Vqf(_) | Engine::Device(_) => {}
         }
         self.gyro_bias_rps = profile.gyro_bias_rps();
         self.gyro_scale = DVec3::from_array(profile.gyro.scale);
@@ -506,6 +513,7 @@ impl Tracker {
                     Engine::Paper(p) => p.gyro(t_s, rate),
                     Engine::Robust(r) => r.gyro(t_s, rate),
                     Engine::Vqf(v) => v.gyro(t_s, rate),
+                    Engine::Device(_) => {}
                 }
                 self.health.gyro_samples += 1;
                 self.health.last_gyro_s = t_s;
@@ -541,7 +549,7 @@ impl Tracker {
                     Engine::Robust(r) => r.accel(t_s, f),
                     // VQF fed by compass words runs its accelerometer at their rate.
                     Engine::Vqf(v) if !self.has_tcm2 => v.accel(f),
-                    Engine::Vqf(_) | Engine::Paper(_) => {}
+                    Engine::Vqf(_) | Engine::Paper(_) | Engine::Device(_) => {}
                 }
                 self.imu_window(t_s, Some(f), None);
                 false
@@ -556,7 +564,7 @@ impl Tracker {
                 match &mut self.engine {
                     Engine::Robust(r) if !self.has_tcm2 => r.mag(t_s, m.field_ut, accel),
                     Engine::Vqf(v) if !self.has_tcm2 => v.mag(m.field_ut),
-                    Engine::Robust(_) | Engine::Vqf(_) | Engine::Paper(_) => {}
+                    Engine::Robust(_) | Engine::Vqf(_) | Engine::Paper(_) | Engine::Device(_) => {}
                 }
                 self.imu_window(t_s, None, Some(m.field_ut));
                 false
@@ -586,6 +594,15 @@ impl Tracker {
                             self.health.declination_rad = d;
                         }
                     }
+                }
+                false
+            }
+            Sample::Unknown { stream, payload } if stream == "mavlink" => {
+                if let Engine::Device(d) = &mut self.engine
+                    && d.frame(payload)
+                {
+                    self.health.last_gyro_s = t_s;
+                    return true;
                 }
                 false
             }
@@ -755,7 +772,7 @@ impl Tracker {
             // VQF's corrections are an accelerometer's and a magnetometer's: a heading
             // without a tilt is neither.
             Engine::Vqf(v) if from_tcm2 && obs.tilt => v.compass(obs),
-            Engine::Robust(_) | Engine::Vqf(_) => {}
+            Engine::Robust(_) | Engine::Vqf(_) | Engine::Device(_) => {}
         }
     }
 
@@ -765,6 +782,10 @@ impl Tracker {
             Engine::Paper(p) => (p.orientation()?, p.rate(), false),
             Engine::Robust(r) => (r.orientation()?, r.rate(), self.has_mag && !self.has_tcm2),
             Engine::Vqf(v) => (v.orientation()?, v.rate(), self.has_mag && !self.has_tcm2),
+            Engine::Device(d) => {
+                let (q, rate) = d.orientation()?;
+                (q, rate, false)
+            }
         };
         let q = if magnetic_frame { DQuat::from_rotation_z(self.declination_rad) * q } else { q };
         Some((q, rate))
@@ -778,6 +799,7 @@ impl Tracker {
             Engine::Paper(p) => (DVec3::ZERO, 1.0, p.history_short()),
             Engine::Robust(r) => (r.bias_rps(), r.compass_weight(), r.history_short()),
             Engine::Vqf(v) => (v.bias_rps(), 1.0, 0),
+            Engine::Device(_) => (DVec3::ZERO, 1.0, 0),
         };
         health.bias_rps = bias;
         health.compass_weight = weight;
