@@ -299,3 +299,21 @@ fn the_autopilots_attitude_is_a_filter_to_compare_against() {
     }
     let _ = std::fs::remove_file(&csv);
 }
+
+/// Signed MAVLink 2 frames (pymavlink's `signed.tlog`): read, marked `signed`, their
+/// signatures not verified (there is no key here), their messages used.
+#[test]
+fn signed_frames_are_read_and_marked() {
+    let out = ok(sightline().arg("decode").arg(fixture("signed.tlog")));
+    let records: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("JSON"))
+        .collect();
+    assert_eq!(records.len(), 2);
+    for r in &records {
+        assert_eq!((r["ok"].as_bool(), r["signed"].as_bool()), (Some(true), Some(true)), "{r}");
+    }
+    assert_eq!(records[1]["type"], "HIGHRES_IMU");
+    let out = ok(sightline().arg("replay").arg(fixture("signed.tlog")));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("1 gyro samples"));
+}

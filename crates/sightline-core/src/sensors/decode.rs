@@ -233,6 +233,15 @@ fn decode_into(
                         m.insert("t_s".into(), json!(us as f64 * 1e-6));
                         m.insert("system".into(), json!(header.system_id));
                         m.insert("component".into(), json!(header.component_id));
+                        // MAVLink 2 signing (incompat flag 1): read, its signature not
+                        // verified (there is no key here).
+                        m.insert(
+                            "signed".into(),
+                            json!(
+                                frame.first() == Some(&0xFD)
+                                    && frame.get(2).is_some_and(|f| f & 1 == 1)
+                            ),
+                        );
                         m
                     });
                     result_json(line, "mavlink", fields)
