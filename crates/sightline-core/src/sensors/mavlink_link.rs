@@ -2,8 +2,9 @@
 //! (`serial:PATH[:BAUD]`, `udpin:HOST:PORT` — listening, where autopilots send by
 //! default —, `udpout:HOST:PORT`, `tcpout:HOST:PORT`), reconnected when it fails; frames
 //! found in its bytes, checked and decoded (`sensors::mavlink`); the first IMU message
-//! type heard as `gyro` (with its device time), `accel` and `mag` lines, every other frame
-//! as a `mavlink` line (hex), each stamped at reception. Once a second it sends a
+//! type heard also as `gyro` (with its device time), `accel` and `mag` lines and
+//! GPS_RAW_INT as the GGA it amounts to, every frame as a `mavlink` line (hex, as
+//! received), each stamped at reception. Once a second it sends a
 //! HEARTBEAT (as a ground station) and, until the IMU is heard, asks for HIGHRES_IMU at
 //! 200 Hz (MAV_CMD_SET_MESSAGE_INTERVAL) and the raw sensors stream at 200 Hz
 //! (REQUEST_DATA_STREAM, for older firmware). Frames that do not check are counted as bad
@@ -235,9 +236,12 @@ pub(super) fn run(
                         let kind = std::mem::discriminant(&message);
                         let imu_here = !s.is_empty() && *imu.get_or_insert(kind) == kind;
                         let gps = position(t_s, &message).map(|p| s = vec![p]).is_some();
+                        // Every frame is logged as received (hex); the IMU's and the
+                        // GPS's also as the samples they are, which the tracker reads.
+                        let raw = ("mavlink", to_hex(frame));
                         if gps || imu_here {
-                            s.iter()
-                                .map(|sample| {
+                            std::iter::once(raw)
+                                .chain(s.iter().map(|sample| {
                                     let mut payload = String::new();
                                     super::codec::encode(sample, &mut payload);
                                     let stream = match sample {
@@ -247,10 +251,10 @@ pub(super) fn run(
                                         _ => "mag",
                                     };
                                     (stream, payload)
-                                })
+                                }))
                                 .collect()
                         } else {
-                            vec![("mavlink", to_hex(frame))]
+                            vec![raw]
                         }
                     }
                     Err(reason) => {
