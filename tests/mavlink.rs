@@ -116,24 +116,43 @@ fn a_broad_trial_as_a_pymavlink_tlog_scores_as_its_own_log() {
 /// gyro lines with its device time; a frame with a broken CRC is counted, not fatal.
 #[test]
 fn a_pymavlink_autopilot_over_udp_is_asked_for_its_imu_and_recorded() {
-    const TEST: &str = "a_pymavlink_autopilot_over_udp_is_asked_for_its_imu_and_recorded";
+    autopilot_link("udp");
+}
+
+/// The same over TCP: pymavlink listens (`tcpin`), we connect (`--mavlink tcpout:…`).
+#[test]
+fn a_pymavlink_autopilot_over_tcp_is_asked_for_its_imu_and_recorded() {
+    autopilot_link("tcp");
+}
+
+fn autopilot_link(transport: &str) {
+    let test = format!("a_pymavlink_autopilot_over_{transport}_is_asked_for_its_imu_and_recorded");
     let has_pymavlink = Command::new("python3")
         .args(["-c", "import pymavlink"])
         .stderr(Stdio::null())
         .status()
         .is_ok_and(|s| s.success());
     if !has_pymavlink {
-        support::skip(TEST, "pymavlink (python3 -m pip install pymavlink)");
+        support::skip(&test, "pymavlink (python3 -m pip install pymavlink)");
         return;
     }
-    let port =
-        std::net::UdpSocket::bind("127.0.0.1:0").expect("bind").local_addr().expect("addr").port();
-    let dir = std::env::temp_dir().join(format!("sightline-mavlink-udp-{}", std::process::id()));
+    let port = match transport {
+        "udp" => std::net::UdpSocket::bind("127.0.0.1:0").and_then(|s| s.local_addr()),
+        _ => std::net::TcpListener::bind("127.0.0.1:0").and_then(|s| s.local_addr()),
+    }
+    .expect("a free port")
+    .port();
+    let (address, peer) = match transport {
+        "udp" => (format!("udpin:127.0.0.1:{port}"), "udpout"),
+        _ => (format!("tcpout:127.0.0.1:{port}"), "tcpin"),
+    };
+    let dir =
+        std::env::temp_dir().join(format!("sightline-mavlink-{transport}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("dir");
     let (log, heard) = (dir.join("udp.log"), dir.join("heard.json"));
     let recorder = sightline()
         .args(["record", "--mavlink"])
-        .arg(format!("udpin:127.0.0.1:{port}"))
+        .arg(&address)
         .args(["--duration-s", "5", "--out"])
         .arg(&log)
         .stdin(Stdio::null())
@@ -145,7 +164,8 @@ fn a_pymavlink_autopilot_over_udp_is_asked_for_its_imu_and_recorded() {
         .arg(fixture("autopilot.py"))
         .arg(port.to_string())
         .arg("3.5")
-        .arg(&heard));
+        .arg(&heard)
+        .arg(peer));
     let output = recorder.wait_with_output().expect("record ends");
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success(), "{stderr}");
