@@ -326,3 +326,47 @@ fn devices_tells_what_each_port_speaks() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `view --record` with devices (through `Live`, as the viewer runs it): each line is
+/// recorded as the device sent it — an RMC whose date is malformed kept byte for byte,
+/// though the parser left the date out.
+#[test]
+fn the_viewer_records_device_lines_as_they_were_read() {
+    use sightline_core::fusion::{Mode, TrackerConfig};
+    use sightline_core::live::{Live, SourceSpec};
+    use sightline_core::sensors::serial::{DeviceConfig, DeviceKind};
+    let dir = temp_dir().join("view-record");
+    std::fs::create_dir_all(&dir).expect("dir");
+    let link = dir.join("gps");
+    let mut gps = plug(&link);
+    let out = dir.join("recorded.log");
+    let site = sightline_core::landmarks::bundled_site("hrl-254").expect("bundled").expect("loads");
+    let devices =
+        vec![DeviceConfig::parse(DeviceKind::Gps, &link.display().to_string()).expect("port")];
+    let mut live = Live::start_recording(
+        &SourceSpec::Devices(devices),
+        site,
+        TrackerConfig::default(),
+        Mode::Stabilized,
+        1.0 / 60.0,
+        Some(&out),
+    )
+    .expect("starts");
+    std::thread::sleep(Duration::from_millis(400));
+    let sent = nmea("GPRMC,181204,A,3238.9154,N,10822.4478,W,0.11,231.00,18A207,,,A");
+    for _ in 0..5 {
+        gps.write_all(sent.as_bytes()).expect("write");
+        std::thread::sleep(Duration::from_millis(50));
+        live.poll();
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    live.poll();
+    live.stop();
+    let text = std::fs::read_to_string(&out).expect("recorded");
+    let recorded: Vec<&str> = text.lines().filter(|l| l.contains(" nmea ")).collect();
+    assert_eq!(recorded.len(), 5, "{text}");
+    for l in recorded {
+        assert!(l.ends_with(sent.trim_end()), "as sent: {l}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

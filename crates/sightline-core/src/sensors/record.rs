@@ -221,10 +221,9 @@ pub const EVENT_QUEUE: usize = 256;
 
 /// A source whose every sample is also written to a session log as it is handed out
 /// (`view --record FILE`), with events sent on its channel (the panel's calibration
-/// captures) written in time order among them. The log is the samples as decoded
-/// (the log codec's round trip: DESIGN.md's payloads at the devices' resolution; an NMEA
-/// sentence as [`super::nmea::Sentence::to_nmea`] writes it back, a malformed field
-/// left out). A write error stops the recording, never the source; [`Source::describe`]
+/// captures) written in time order among them. Devices' samples are written as their
+/// lines were read ([`super::source::Source::last_raw`]); others (the simulated rig, a
+/// log) as decoded, through the log codec's round trip. A write error stops the recording, never the source; [`Source::describe`]
 /// names it.
 pub struct Recording {
     inner: Box<dyn super::source::Source>,
@@ -286,10 +285,17 @@ impl super::source::Source for Recording {
         self.write_events();
         match &next {
             super::source::Next::Sample(timed) => {
-                let timed = timed.clone();
                 self.last_t_s = self.last_t_s.max(timed.t_s);
-                let timed = super::Timed { t_s: self.last_t_s, ..timed };
-                self.write(|w| w.write_sample(&timed));
+                let t_s = self.last_t_s;
+                // A device's line as read, where the source has it; else the sample.
+                let raw = self.inner.last_raw().map(|(s, p)| (s.to_owned(), p.to_owned()));
+                match raw {
+                    Some((stream, payload)) => self.write(|w| w.write(t_s, &stream, &payload)),
+                    None => {
+                        let timed = super::Timed { t_s, ..timed.clone() };
+                        self.write(|w| w.write_sample(&timed));
+                    }
+                }
                 self.records += 1;
             }
             _ => self.write(LogWriter::flush_if_due),

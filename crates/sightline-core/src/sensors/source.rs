@@ -61,6 +61,12 @@ pub trait Source: Send {
     /// What it is, for the status panel.
     fn describe(&self) -> String;
 
+    /// The last sample handed out as it was received — its stream and payload — where
+    /// the source has it (devices: the line as read), for a recording to keep.
+    fn last_raw(&self) -> Option<(&str, &str)> {
+        None
+    }
+
     /// The next sample however long it takes, `None` once the source has ended: for
     /// consumers that run a recorded or simulated source as fast as it goes.
     fn next_blocking(&mut self) -> Option<Result<Timed, SourceError>> {
@@ -412,6 +418,8 @@ pub struct DeviceSource {
     clock: SessionClock,
     /// Lines received and not yet handed out, in the order they arrived.
     pending: Vec<RawLine>,
+    /// The line last handed out as a sample.
+    last: Option<RawLine>,
 }
 
 impl DeviceSource {
@@ -423,7 +431,7 @@ impl DeviceSource {
             .iter()
             .map(|d| DeviceReader::spawn(d.clone(), clock, tx.clone()))
             .collect::<Result<_, _>>()?;
-        Ok(Self { readers, rx, clock, pending: Vec::new() })
+        Ok(Self { readers, rx, clock, pending: Vec::new(), last: None })
     }
 
     /// Each device's status.
@@ -515,13 +523,21 @@ fn decode(line: &RawLine) -> Result<Timed, SourceError> {
 impl Source for DeviceSource {
     fn next_sample(&mut self, deadline: Instant) -> Next {
         match self.next_line(deadline) {
-            LineWait::Line(line) => match decode(&line) {
-                Ok(t) => Next::Sample(t),
-                Err(e) => Next::Error(e),
-            },
+            LineWait::Line(line) => {
+                let decoded = decode(&line);
+                self.last = Some(line);
+                match decoded {
+                    Ok(t) => Next::Sample(t),
+                    Err(e) => Next::Error(e),
+                }
+            }
             LineWait::Idle => Next::Idle,
             LineWait::Ended => Next::Ended,
         }
+    }
+
+    fn last_raw(&self) -> Option<(&str, &str)> {
+        self.last.as_ref().map(|l| (l.stream, l.payload.as_str()))
     }
 
     fn describe(&self) -> String {
