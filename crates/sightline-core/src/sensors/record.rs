@@ -289,12 +289,11 @@ impl super::source::Source for Recording {
                 let t_s = self.last_t_s;
                 // A device's line as read, where the source has it; else the sample.
                 let raw = self.inner.last_raw().map(|(s, p)| (s.to_owned(), p.to_owned()));
-                match raw {
-                    Some((stream, payload)) => self.write(|w| w.write(t_s, &stream, &payload)),
-                    None => {
-                        let timed = super::Timed { t_s, ..timed.clone() };
-                        self.write(|w| w.write_sample(&timed));
-                    }
+                if let Some((stream, payload)) = raw {
+                    self.write(|w| w.write(t_s, &stream, &payload));
+                } else {
+                    let timed = super::Timed { t_s, ..timed.clone() };
+                    self.write(|w| w.write_sample(&timed));
                 }
                 self.records += 1;
             }
