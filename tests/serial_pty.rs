@@ -214,6 +214,10 @@ fn record_writes_the_events_typed_at_its_terminal() {
             let dev = 100.0 + f64::from(k + i) * 0.001;
             let _ = writeln!(burst, "gyro {:.3} 0.5 -0.25 {dev:.6}", f64::from(k + i) * 0.001);
         }
+        if k == 320 {
+            // Once, a device time that goes back (a device reset): counted, kept.
+            burst.push_str("gyro 0.0 0.5 -0.25 50.000000\n");
+        }
         // Nothing reads the ports once `q` is typed: writing on would fill them and block.
         if next < typed.len() {
             let _ = imu.write_all(burst.as_bytes());
@@ -238,6 +242,7 @@ fn record_writes_the_events_typed_at_its_terminal() {
 
     let mut log = LogReader::open(&out).expect("a log");
     let (mut events, mut last_t, mut gyro, mut headings) = (Vec::new(), f64::NEG_INFINITY, 0, 0);
+    let mut went_back = 0;
     while let Some(r) = log.next_record() {
         let r = r.expect("well-formed records");
         assert!(r.t_s >= last_t, "times never decrease");
@@ -247,7 +252,8 @@ fn record_writes_the_events_typed_at_its_terminal() {
             Sample::Gyro(g) => {
                 // The device time kept as received, the receive time as stamped.
                 let dev = g.device_t_s.expect("the line's device time");
-                assert!(dev >= 100.0 && r.t_s < dev, "{:?}", r.payload);
+                went_back += usize::from(dev < 100.0);
+                assert!(dev < 100.0 || r.t_s < dev, "{:?}", r.payload);
                 gyro += 1;
             }
             Sample::Nmea(s, _) => headings += usize::from(s.compass().is_some()),
@@ -275,6 +281,10 @@ fn record_writes_the_events_typed_at_its_terminal() {
         assert!((0.2..0.45).contains(&gap), "events {w:?}");
     }
     assert!(gyro > 1000, "{gyro} gyro lines");
+    assert_eq!(went_back, 1, "the line whose device time went back is kept");
+    let imu_status =
+        stderr.lines().rev().find(|l| l.trim_start().starts_with("imu ")).expect("imu status");
+    assert!(imu_status.contains("1 device-time faults"), "{imu_status}");
     assert!(headings > 3, "{headings} compass headings");
     std::fs::remove_dir_all(&dir).ok();
 }

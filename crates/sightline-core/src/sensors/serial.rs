@@ -202,6 +202,9 @@ pub struct DeviceStatus {
     pub rate_hz: f64,
     /// The last error (opening, reading, or a bad line).
     pub last_error: Option<DeviceError>,
+    /// Gyro lines whose device time (`gyro gx gy gz dev_t_s`) stalled or went back
+    /// (kept: the tracker maps device times afresh from such a line).
+    pub device_time_faults: u64,
 }
 
 /// An error a device reader met.
@@ -228,8 +231,12 @@ impl DeviceStatus {
             .last_error
             .as_ref()
             .map_or_else(String::new, |e| format!(", last error at {:.1} s: {}", e.t_s, e.message));
+        let faults = match self.device_time_faults {
+            0 => String::new(),
+            n => format!(", {n} device-time faults"),
+        };
         format!(
-            "{:>7} {}: {}, {:.1} lines/s, {} lines, last {age}, {} bad, {} dropped, {} reconnects{error}",
+            "{:>7} {}: {}, {:.1} lines/s, {} lines, last {age}, {} bad, {} dropped, {} reconnects{faults}{error}",
             device.kind.name(),
             device.port,
             if self.connected { "connected" } else { "DISCONNECTED" },
@@ -389,6 +396,8 @@ fn run(
     let mut opened_before = false;
     let mut rate = RateWindow { start_s: clock.now_s(), lines: 0 };
     let gpsd = config.gpsd_address().is_some();
+    // The last gyro line's device time, where lines carry one.
+    let mut last_device_s = f64::NEG_INFINITY;
     while !stop.load(Ordering::Relaxed) {
         let mut port = match open(config) {
             Ok(p) => p,
@@ -470,6 +479,22 @@ fn run(
                 overlong = false;
                 match result {
                     Ok((stream, payload)) => {
+                        if stream == "gyro"
+                            && let Ok((_, Some(device_s))) = super::codec::parse_gyro(&payload)
+                        {
+                            if device_s <= last_device_s {
+                                update(status, |s| {
+                                    s.device_time_faults += 1;
+                                    s.last_error = Some(DeviceError {
+                                        t_s,
+                                        message: format!(
+                                            "device time {device_s} after {last_device_s}: stalled or went back"
+                                        ),
+                                    });
+                                });
+                            }
+                            last_device_s = device_s;
+                        }
                         let sent = tx.try_send(RawLine { t_s, kind: config.kind, stream, payload });
                         match sent {
                             Ok(()) => {
