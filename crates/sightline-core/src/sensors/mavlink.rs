@@ -101,12 +101,12 @@ pub fn from_hex(text: &str) -> Result<Vec<u8>, String> {
         .collect()
 }
 
-/// A `.tlog` as the text of a session log (what [`super::log::LogReader`] reads): each
-/// IMU message as `gyro` (with its device time), `accel` and `mag` records — of the first
-/// IMU message type in the log only (an autopilot streams one per IMU), every other
-/// frame — and any that does not decode, to be counted where it is read — as a `mavlink`
-/// record; times in seconds since the first frame's receipt. A cut last frame is named
-/// in a comment.
+/// A `.tlog` as the text of a session log (what [`super::log::LogReader`] reads): every
+/// frame as a `mavlink` record (hex; one that does not decode is counted where it is
+/// read), and each IMU message of the first IMU type in the log (an autopilot streams one
+/// per IMU) also as `gyro` (with its device time), `accel` and `mag` records, each
+/// GPS_RAW_INT as the GGA it amounts to; times in seconds since the first frame's
+/// receipt. A cut last frame is named in a comment.
 #[must_use]
 pub fn tlog_as_log(bytes: &[u8], name: &str) -> String {
     use std::fmt::Write as _;
@@ -138,9 +138,9 @@ pub fn tlog_as_log(bytes: &[u8], name: &str) -> String {
                 }
             },
         );
-        if samples.is_empty() {
-            let _ = writeln!(out, "{t_s:.6} mavlink {}", to_hex(frame));
-        }
+        // Every frame as received, as the live link logs it; the IMU's and the GPS's also
+        // as the samples they are.
+        let _ = writeln!(out, "{t_s:.6} mavlink {}", to_hex(frame));
         for s in &samples {
             text.clear();
             super::codec::encode(s, &mut text);
@@ -366,6 +366,10 @@ mod tests {
         }
         let text = tlog_as_log(&tlog, "imu.tlog");
         assert_eq!(text.lines().filter(|l| l.contains(" gyro ")).count(), 200, "one IMU kept");
-        assert!(text.lines().any(|l| l.contains(" mavlink fd")), "other frames kept as hex");
+        assert_eq!(
+            text.lines().filter(|l| l.contains(" mavlink ")).count(),
+            203,
+            "every frame kept as hex"
+        );
     }
 }
