@@ -116,17 +116,24 @@ fn a_broad_trial_as_a_pymavlink_tlog_scores_as_its_own_log() {
 /// gyro lines with its device time; a frame with a broken CRC is counted, not fatal.
 #[test]
 fn a_pymavlink_autopilot_over_udp_is_asked_for_its_imu_and_recorded() {
-    autopilot_link("udp");
+    autopilot_link("udp", None);
+}
+
+/// RAW_IMU counts, with the board's scale factors given as the address's keys
+/// (`?raw_imu=G,A,M`: rad/s, m/s², µT per count).
+#[test]
+fn raw_imu_counts_are_used_with_the_boards_scale_factors() {
+    autopilot_link("udp", Some([0.001, 0.009_806_65, 0.1]));
 }
 
 /// The same over TCP: pymavlink listens (`tcpin`), we connect (`--mavlink tcpout:…`).
 #[test]
 fn a_pymavlink_autopilot_over_tcp_is_asked_for_its_imu_and_recorded() {
-    autopilot_link("tcp");
+    autopilot_link("tcp", None);
 }
 
-fn autopilot_link(transport: &str) {
-    let test = format!("a_pymavlink_autopilot_over_{transport}_is_asked_for_its_imu_and_recorded");
+fn autopilot_link(transport: &str, raw_scale: Option<[f64; 3]>) {
+    let test = format!("a pymavlink autopilot over {transport} (RAW_IMU: {})", raw_scale.is_some());
     let has_pymavlink = Command::new("python3")
         .args(["-c", "import pymavlink"])
         .stderr(Stdio::null())
@@ -142,12 +149,19 @@ fn autopilot_link(transport: &str) {
     }
     .expect("a free port")
     .port();
-    let (address, peer) = match transport {
+    let (mut address, peer) = match transport {
         "udp" => (format!("udpin:127.0.0.1:{port}"), "udpout"),
         _ => (format!("tcpout:127.0.0.1:{port}"), "tcpin"),
     };
-    let dir =
-        std::env::temp_dir().join(format!("sightline-mavlink-{transport}-{}", std::process::id()));
+    if let Some([g, a, m]) = raw_scale {
+        address = format!("{address}?raw_imu={g},{a},{m}");
+    }
+    let raw_flag = if raw_scale.is_some() { "raw" } else { "" };
+    let dir = std::env::temp_dir().join(format!(
+        "sightline-mavlink-{transport}-{}-{}",
+        raw_flag,
+        std::process::id()
+    ));
     std::fs::create_dir_all(&dir).expect("dir");
     let (log, heard) = (dir.join("udp.log"), dir.join("heard.json"));
     let recorder = sightline()
@@ -165,7 +179,8 @@ fn autopilot_link(transport: &str) {
         .arg(port.to_string())
         .arg("3.5")
         .arg(&heard)
-        .arg(peer));
+        .arg(peer)
+        .arg(raw_flag));
     let output = recorder.wait_with_output().expect("record ends");
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success(), "{stderr}");
@@ -213,7 +228,9 @@ fn autopilot_link(transport: &str) {
             let dev = g.device_t_s.expect("HIGHRES_IMU's time_usec");
             assert!(dev > last_dev, "device times increase");
             last_dev = dev;
-            assert!((g.rate_rps.z - 10f64.to_radians()).abs() < 1e-6);
+            // HIGHRES_IMU: 10 °/s; RAW_IMU: 175 counts of 1 mrad/s.
+            let want = if raw_scale.is_some() { 0.175 } else { 10f64.to_radians() };
+            assert!((g.rate_rps.z - want).abs() < 1e-6, "{:?}", g.rate_rps);
             gyro += 1;
         }
     }

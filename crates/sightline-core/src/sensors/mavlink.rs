@@ -194,6 +194,24 @@ pub fn looks_like_tlog(bytes: &[u8]) -> bool {
         && matches!(bytes.get(8), Some(0xFD | 0xFE))
 }
 
+/// The samples of a RAW_IMU, whose counts mean nothing without the board's scale factors
+/// (`scale`: rad/s, m/s² and µT per count); `time_usec` the device time. None without them.
+#[must_use]
+pub fn raw_imu_samples(t_s: f64, message: &MavMessage, scale: Option<[f64; 3]>) -> Vec<Sample> {
+    let (MavMessage::RAW_IMU(m), Some([g, a, b])) = (message, scale) else { return Vec::new() };
+    let v =
+        |x: i16, y: i16, z: i16, k: f64| DVec3::new(f64::from(x), f64::from(y), f64::from(z)) * k;
+    vec![
+        Sample::Gyro(GyroSample {
+            t_s,
+            rate_rps: v(m.xgyro, m.ygyro, m.zgyro, g),
+            device_t_s: Some(m.time_usec as f64 * 1e-6),
+        }),
+        Sample::Accel(AccelSample { t_s, specific_force_mps2: v(m.xacc, m.yacc, m.zacc, a) }),
+        Sample::Mag(MagSample { t_s, field_ut: v(m.xmag, m.ymag, m.zmag, b) }),
+    ]
+}
+
 /// The samples of one message received at `t_s` (IMU messages; none for the rest).
 #[must_use]
 pub fn samples(t_s: f64, message: &MavMessage) -> Vec<Sample> {

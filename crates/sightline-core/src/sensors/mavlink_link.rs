@@ -21,7 +21,7 @@ use mavlink::dialects::common as mav;
 use mavlink::{MavHeader, MavlinkVersion};
 
 use super::Sample;
-use super::mavlink::{MavMessage, decode, frame_len, position, samples, to_hex};
+use super::mavlink::{MavMessage, decode, frame_len, position, raw_imu_samples, samples, to_hex};
 use super::serial::{
     DeviceConfig, DeviceError, DeviceStatus, RateWindow, RawLine, SessionClock, update,
 };
@@ -168,7 +168,8 @@ pub(super) fn run(
         update(status, |s| s.last_error = Some(DeviceError { t_s: clock.now_s(), message }));
     };
     while !stop.load(Ordering::Relaxed) {
-        let mut link = match Link::open(&config.port, config.baud) {
+        let (address, raw_scale) = config.mavlink_address();
+        let mut link = match Link::open(address, config.baud) {
             Ok(l) => l,
             Err(e) => {
                 error(format!("{}: cannot open: {e}", config.port));
@@ -233,6 +234,9 @@ pub(super) fn run(
                             target = (system, header.component_id);
                         }
                         let mut s = samples(t_s, &message);
+                        if s.is_empty() {
+                            s = raw_imu_samples(t_s, &message, raw_scale);
+                        }
                         let kind = std::mem::discriminant(&message);
                         let imu_here = !s.is_empty() && *imu.get_or_insert(kind) == kind;
                         let gps = position(t_s, &message).map(|p| s = vec![p]).is_some();

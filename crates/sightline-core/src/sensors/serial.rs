@@ -529,7 +529,11 @@ impl DeviceConfig {
     /// A MAVLink address as MAVLink tools write them; the port keeps the whole address.
     fn parse_mavlink(spec: &str) -> Result<Self, DeviceSpecError> {
         let bad = || DeviceSpecError::Mavlink { spec: spec.to_owned() };
-        let (scheme, rest) = spec.split_once(':').ok_or_else(bad)?;
+        let (address, keys) = spec.split_once('?').unwrap_or((spec, ""));
+        if !keys.is_empty() && raw_imu_scale(keys).is_none() {
+            return Err(bad());
+        }
+        let (scheme, rest) = address.split_once(':').ok_or_else(bad)?;
         let host_port = |r: &str| {
             r.rsplit_once(':').is_some_and(|(h, p)| !h.is_empty() && p.parse::<u16>().is_ok())
         };
@@ -549,11 +553,29 @@ impl DeviceConfig {
         Ok(Self { kind: DeviceKind::Mavlink, port: spec.to_owned(), baud })
     }
 
+    /// A MAVLink device's link address (without its `?` keys) and its RAW_IMU scale
+    /// factors, where given (`?raw_imu=G,A,M`: rad/s, m/s² and µT per count of the
+    /// board's gyro, accelerometer and magnetometer).
+    #[must_use]
+    pub fn mavlink_address(&self) -> (&str, Option<[f64; 3]>) {
+        let (address, keys) = self.port.split_once('?').unwrap_or((&self.port, ""));
+        (address, raw_imu_scale(keys))
+    }
+
     /// The gpsd server's `HOST:PORT`, where the device is read through gpsd.
     #[must_use]
     pub fn gpsd_address(&self) -> Option<&str> {
         self.port.strip_prefix("gpsd://")
     }
+}
+
+/// `raw_imu=G,A,M`: three positive scale factors.
+fn raw_imu_scale(keys: &str) -> Option<[f64; 3]> {
+    let values = keys.strip_prefix("raw_imu=")?;
+    let v: Vec<f64> =
+        values.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().ok()?;
+    let v: [f64; 3] = v.try_into().ok()?;
+    v.iter().all(|x| x.is_finite() && *x > 0.0).then_some(v)
 }
 
 /// The device's bytes: its serial port at its rate, or a gpsd server asked for the NMEA
@@ -616,9 +638,20 @@ mod tests {
         for ok in ["udpin:0.0.0.0:14550", "udpout:10.0.0.2:14550", "tcpout:127.0.0.1:5760"] {
             assert_eq!(m(ok).expect(ok).port, ok);
         }
-        for bad in
-            ["udpin:14550", "tcpin:0.0.0.0:5760", "/dev/ttyACM0", "serial:", "udpout:host:port"]
-        {
+        let raw = m("serial:/dev/ttyACM0:921600?raw_imu=0.001,0.00980665,0.1").expect("keys");
+        let want = ("serial:/dev/ttyACM0:921600", Some([0.001, 0.009_806_65, 0.1]));
+        assert_eq!(raw.mavlink_address(), want);
+        assert_eq!(m("udpin:0.0.0.0:14550").expect("plain").mavlink_address().1, None);
+        for bad in [
+            "udpin:14550",
+            "tcpin:0.0.0.0:5760",
+            "/dev/ttyACM0",
+            "serial:",
+            "udpout:host:port",
+            "udpin:0.0.0.0:14550?raw_imu=1,2",
+            "udpin:0.0.0.0:14550?raw_imu=1,-2,3",
+            "udpin:0.0.0.0:1?x=1",
+        ] {
             assert!(matches!(m(bad), Err(DeviceSpecError::Mavlink { .. })), "{bad}");
         }
     }
