@@ -203,3 +203,29 @@ fn a_heading_only_compass_calibrates() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A GNSS compass (HDT) alone: `calibrate` measures its latency (here the truth 92 ms
+/// back, as the rewrite makes it) and fits no map or declination to it.
+#[test]
+fn a_gnss_compass_is_calibrated_for_its_latency_alone() {
+    let dir = temp_dir("hdt-calibrate");
+    let log = dir.join("c.log");
+    ok(sightline()
+        .args(["simulate", "--scenario", "calibration", "--seed", "4", "--out"])
+        .arg(&log));
+    let hdt = dir.join("hdt.log");
+    rewrite(&log, &hdt, |_, truth| sentence(&format!("GPHDT,{truth:.1},T")));
+    let out = ok(sightline()
+        .arg("calibrate")
+        .arg(&hdt)
+        .arg("--out")
+        .arg(dir.join("p.toml"))
+        .arg("--json"));
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    let latency = j["latency_ms"].as_f64().expect("latency");
+    assert!((latency - 92.0).abs() < 3.0, "latency {latency} ms: {j}");
+    assert!(j["map"].is_null(), "no map for a true heading: {j}");
+    let notes = j["notes"].to_string();
+    assert!(notes.contains("true headings (HDT"), "{notes}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

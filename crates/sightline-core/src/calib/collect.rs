@@ -89,9 +89,9 @@ pub struct Collected {
     pub words: Vec<Word>,
     /// Compass words skipped (E002/E004, missing fields, `$PTNTHPR` alarms).
     pub words_skipped: u64,
-    /// True headings (HDT, a GNSS compass): no map or declination to calibrate, and not
-    /// used for the latency here.
-    pub true_headings: u64,
+    /// True headings (HDT, a GNSS compass): no map or declination to calibrate; the
+    /// latency where there is no magnetic compass.
+    pub true_words: Vec<Word>,
     /// `still` … `moving` periods.
     pub still: Vec<StillPeriod>,
     /// `turntable <deg>` events.
@@ -196,10 +196,19 @@ impl Collected {
             },
             Sample::Nmea(sentence, fix) => {
                 match sentence.compass() {
+                    Some(c) if !(c.usable && c.heading_rad.is_finite()) => self.words_skipped += 1,
                     Some(c) if c.north == crate::sensors::nmea::HeadingRef::True => {
-                        self.true_headings += 1;
+                        let heading_rad = c.heading_rad.rem_euclid(std::f64::consts::TAU);
+                        let (pitch_rad, roll_rad, tilt) = (0.0, 0.0, false);
+                        self.true_words.push(Word {
+                            t_s: t,
+                            heading_rad,
+                            pitch_rad,
+                            roll_rad,
+                            tilt,
+                        });
                     }
-                    Some(c) if c.usable && c.heading_rad.is_finite() => {
+                    Some(c) => {
                         let tilt = c
                             .pitch_rad
                             .zip(c.roll_rad)
@@ -209,7 +218,6 @@ impl Collected {
                         let tilt = tilt.is_some();
                         self.words.push(Word { t_s: t, heading_rad, pitch_rad, roll_rad, tilt });
                     }
-                    Some(_) => self.words_skipped += 1,
                     None => {}
                 }
                 if let Some(date) = sentence.rmc_date() {
@@ -274,6 +282,8 @@ impl Collected {
         self.gyro.drain(..g);
         let w = self.words.partition_point(|s| s.t_s < t_s);
         self.words.drain(..w);
+        let w = self.true_words.partition_point(|s| s.t_s < t_s);
+        self.true_words.drain(..w);
     }
 
     /// The mean GPS position, where the log has fixes.

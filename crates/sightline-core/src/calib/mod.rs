@@ -240,10 +240,17 @@ pub fn calibrate(
     profile.gyro = Gyro { scale: options.gyro_scale, ..Gyro::default() };
     profile.compass.convention = options.convention;
     let words = paper_words(&collected.words, options.convention);
-    if collected.true_headings > 0 {
+    // A GNSS compass (HDT) alone: its latency, and no map or declination to fit.
+    let true_only = collected.words.is_empty() && !collected.true_words.is_empty();
+    if !collected.true_words.is_empty() {
+        let how = if true_only {
+            "the latency measured from them"
+        } else {
+            "not used beside the magnetic compass"
+        };
         report.notes.push(format!(
-            "{} true headings (HDT, a GNSS compass) not used: they need no map or declination, and their latency is not measured here",
-            collected.true_headings
+            "{} true headings (HDT, a GNSS compass): they need no map or declination; {how}",
+            collected.true_words.len()
         ));
     }
     if collected.gyro_truncated {
@@ -338,15 +345,19 @@ pub fn calibrate(
     });
     let noise = gyro::rest_noise(&heading, &collected.still);
     report.rest_noise = noise;
-    let map = compass::estimate_map(
-        collected,
-        &heading,
-        noise,
-        decl_rad,
-        site,
-        standpoint,
-        &mut report.notes,
-    );
+    let map = if true_only {
+        None
+    } else {
+        compass::estimate_map(
+            collected,
+            &heading,
+            noise,
+            decl_rad,
+            site,
+            standpoint,
+            &mut report.notes,
+        )
+    };
     if let Some(m) = &map {
         profile.compass_map = m.map.clone();
     }
@@ -356,8 +367,14 @@ pub fn calibrate(
         Ok(c) => report.scale_check = Some(c),
         Err(why) => report.notes.push(format!("gyro scale not checked: {why}")),
     }
-    // Latency, against the calibrated compass.
-    match latency_against(&heading, &words, decl_rad, &profile) {
+    // Latency, against the calibrated compass (or the true headings as they are).
+    let latency = if true_only {
+        let heading = gyro::heading_trajectory(&collected.gyro, &collected.true_words, bias, scale);
+        latency::estimate(&heading, &as_latency_words(&collected.true_words, |w| w.heading_rad))
+    } else {
+        latency_against(&heading, &words, decl_rad, &profile)
+    };
+    match latency {
         Ok(l) => {
             profile.latency.compass_ms = l.latency_s * 1000.0;
             report.latency = Some(l);
@@ -379,19 +396,29 @@ fn latency_against(
     decl_rad: f64,
     profile: &Profile,
 ) -> Result<latency::LatencyEstimate, NotCalibrated> {
-    let calibrated: Vec<latency::LatencyWord> = words
+    let calibrated =
+        as_latency_words(words, |w| profile.heading(w.heading_rad, decl_rad).calibrated_rad);
+    latency::estimate(heading, &calibrated)
+}
+
+/// The words tilted less than [`latency::MAX_TILT_DEG`] as the latency fit takes them,
+/// each with its true heading by `true_heading`.
+fn as_latency_words(
+    words: &[Word],
+    true_heading: impl Fn(&Word) -> f64,
+) -> Vec<latency::LatencyWord> {
+    words
         .iter()
         .filter(|w| w.pitch_rad.abs().max(w.roll_rad.abs()) <= latency::MAX_TILT_DEG.to_radians())
         .map(|w| latency::LatencyWord {
             t_s: w.t_s,
-            heading_rad: profile.heading(w.heading_rad, decl_rad).calibrated_rad,
+            heading_rad: true_heading(w),
             magnetic_rad: w.heading_rad,
             roll_rad: w.roll_rad,
             pitch_rad: w.pitch_rad,
             tilt: w.tilt,
         })
-        .collect();
-    latency::estimate(heading, &calibrated)
+        .collect()
 }
 
 /// The compass latency from `gyro` samples and `words` alone (the viewer's "latency
