@@ -32,15 +32,16 @@ fn nmea(body: &str) -> String {
     format!("{}\r\n", sightline_core::sensors::framed(body))
 }
 
-fn temp_dir() -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("sightline-pty-{}", std::process::id()));
+/// A folder of `test`'s own (the tests run in parallel, each removing its folder).
+fn temp_dir(test: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("sightline-pty-{test}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     dir
 }
 
 #[test]
 fn record_from_ptys_survives_a_device_vanishing_and_returning() {
-    let dir = temp_dir();
+    let dir = temp_dir("unplug");
     let (gps_link, compass_link, imu_link) =
         (dir.join("gps"), dir.join("compass"), dir.join("imu"));
     let mut gps = plug(&gps_link);
@@ -174,7 +175,7 @@ fn record_from_ptys_survives_a_device_vanishing_and_returning() {
 /// in time order with the devices' lines; `q` stops.
 #[test]
 fn record_writes_the_events_typed_at_its_terminal() {
-    let dir = temp_dir().join("commands");
+    let dir = temp_dir("commands");
     std::fs::create_dir_all(&dir).expect("dir");
     let (imu_link, compass_link) = (dir.join("imu"), dir.join("compass"));
     let mut imu = plug(&imu_link);
@@ -294,7 +295,7 @@ fn record_writes_the_events_typed_at_its_terminal() {
 /// that is not there is named with the error.
 #[test]
 fn devices_tells_what_each_port_speaks() {
-    let dir = temp_dir().join("devices");
+    let dir = temp_dir("devices");
     std::fs::create_dir_all(&dir).expect("dir");
     let (gps_link, imu_link) = (dir.join("gps"), dir.join("imu"));
     let mut gps = plug(&gps_link);
@@ -345,7 +346,7 @@ fn the_viewer_records_device_lines_as_they_were_read() {
     use sightline_core::fusion::{Mode, TrackerConfig};
     use sightline_core::live::{Live, SourceSpec};
     use sightline_core::sensors::serial::{DeviceConfig, DeviceKind};
-    let dir = temp_dir().join("view-record");
+    let dir = temp_dir("view-record");
     std::fs::create_dir_all(&dir).expect("dir");
     let link = dir.join("gps");
     let mut gps = plug(&link);
