@@ -223,6 +223,17 @@ pub fn samples(t_s: f64, message: &MavMessage) -> Vec<Sample> {
             Sample::Mag(MagSample { t_s, field_ut: mag_ut }),
         ]
     };
+    macro_rules! scaled_imu {
+        ($m:expr) => {
+            scaled(
+                t_s,
+                $m.time_boot_ms,
+                [$m.xgyro, $m.ygyro, $m.zgyro],
+                [$m.xacc, $m.yacc, $m.zacc],
+                [$m.xmag, $m.ymag, $m.zmag],
+            )
+        };
+    }
     match message {
         MavMessage::HIGHRES_IMU(m) => imu(
             m.time_usec as f64 * 1e-6,
@@ -230,27 +241,10 @@ pub fn samples(t_s: f64, message: &MavMessage) -> Vec<Sample> {
             v(m.xacc, m.yacc, m.zacc),
             v(m.xmag, m.ymag, m.zmag) * 100.0,
         ),
-        MavMessage::SCALED_IMU(m) => scaled(
-            t_s,
-            m.time_boot_ms,
-            [m.xgyro, m.ygyro, m.zgyro],
-            [m.xacc, m.yacc, m.zacc],
-            [m.xmag, m.ymag, m.zmag],
-        ),
-        MavMessage::SCALED_IMU2(m) => scaled(
-            t_s,
-            m.time_boot_ms,
-            [m.xgyro, m.ygyro, m.zgyro],
-            [m.xacc, m.yacc, m.zacc],
-            [m.xmag, m.ymag, m.zmag],
-        ),
-        MavMessage::SCALED_IMU3(m) => scaled(
-            t_s,
-            m.time_boot_ms,
-            [m.xgyro, m.ygyro, m.zgyro],
-            [m.xacc, m.yacc, m.zacc],
-            [m.xmag, m.ymag, m.zmag],
-        ),
+        // Three messages of one layout, each its own type.
+        MavMessage::SCALED_IMU(m) => scaled_imu!(m),
+        MavMessage::SCALED_IMU2(m) => scaled_imu!(m),
+        MavMessage::SCALED_IMU3(m) => scaled_imu!(m),
         _ => Vec::new(),
     }
 }
