@@ -122,9 +122,14 @@ fn within(lo: f64, hi: f64) -> impl clap::builder::TypedValueParser<Value = f64>
     })
 }
 
-/// The landmarks of `--landmarks`, or the bundled HRL Bldg. 254 site.
+/// The landmarks of `--landmarks`, or the bundled HRL Bldg. 254 site; its warnings
+/// (classes no style knows) on stderr.
 fn site(path: Option<&Path>) -> Result<LandmarkSet> {
-    Ok(landmarks::load_or_default(path)?)
+    let set = landmarks::load_or_default(path)?;
+    for w in &set.warnings {
+        eprintln!("sightline: {w}");
+    }
+    Ok(set)
 }
 
 /// What the terminal shows of long work: the first 20 bad lines, and a progress bar on

@@ -62,7 +62,7 @@ fn error_of(text: &str) -> (LandmarkError, String) {
 #[test]
 fn a_bad_feature_is_named_by_file_line_index_and_field() {
     let good = feature(GOOD_POINT, r#"{"id": "a", "name": "A"}"#);
-    let cases: [(String, &str, &str); 9] = [
+    let cases: [(String, &str, &str); 8] = [
         (feature(GOOD_POINT, r#"{"id": "b"}"#), "properties.name", "missing"),
         (
             feature(r#"{"type": "Point", "coordinates": [-118.7, 34.03]}"#, r#"{"name": "B"}"#),
@@ -86,11 +86,6 @@ fn a_bad_feature_is_named_by_file_line_index_and_field() {
             ),
             "geometry.coordinates[2]",
             "height 34000",
-        ),
-        (
-            feature(GOOD_POINT, r#"{"name": "B", "class": "standpiont"}"#),
-            "properties.class",
-            "unknown class",
         ),
         (feature(GOOD_POINT, r#"{"name": "B", "priority": 11}"#), "properties.priority", "0..=10"),
         (
@@ -235,4 +230,46 @@ fn a_gazetteer_import_reports_ten_skipped_rows_and_counts_the_rest() {
     assert_eq!(shown.lines().filter(|l| l.starts_with("skipped ")).count(), 10, "{shown}");
     assert!(shown.ends_with("... and 3 more rows skipped\n"), "{shown}");
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A class nobody listed (issue 17: `"bridge"` refused the whole file): the feature loads
+/// in the generic landmark style, with one warning per unknown class naming it and where
+/// it first appears; known classes keep theirs; `render` draws the file.
+#[test]
+fn an_unknown_class_is_a_landmark_with_one_warning() {
+    let text = collection(&[
+        feature(GOOD_POINT, r#"{"name": "Golden Gate", "class": "bridge"}"#),
+        feature(GOOD_POINT, r#"{"name": "Bay Bridge", "class": "bridge"}"#),
+        feature(GOOD_POINT, r#"{"name": "Tower", "class": "tower"}"#),
+        feature(GOOD_POINT, r#"{"name": "Typo", "class": "standpiont"}"#),
+    ]);
+    let set = parse_geojson(&text, "t.geojson").expect("loads");
+    assert_eq!(set.landmarks.len(), 4);
+    let class = |name: &str| set.landmarks.iter().find(|l| l.name == name).expect(name).class;
+    assert_eq!(class("Golden Gate"), LandmarkClass::Landmark);
+    assert_eq!(class("Tower"), LandmarkClass::Tower);
+    assert_eq!(set.warnings.len(), 2, "{:?}", set.warnings);
+    assert!(
+        set.warnings[0].contains("\"bridge\" (2 features, the first at line 4)"),
+        "{:?}",
+        set.warnings
+    );
+    assert!(set.warnings[1].contains("\"standpiont\" (1 feature"), "{:?}", set.warnings);
+
+    let dir = std::env::temp_dir().join(format!("sightline-unknown-class-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let file = dir.join("bridges.geojson");
+    std::fs::write(&file, &text).expect("write");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_sightline"))
+        .arg("render")
+        .arg("--landmarks")
+        .arg(&file)
+        .args(["--lat", "34.0", "--lon", "-118.8", "--height", "10", "--renderer", "cpu", "--out"])
+        .arg(dir.join("f.png"))
+        .output()
+        .expect("runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("class \"bridge\""), "{stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
 }

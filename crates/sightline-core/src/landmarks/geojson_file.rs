@@ -106,6 +106,9 @@ pub fn parse_geojson(text: &str, source: &str) -> Result<LandmarkSet, LandmarkEr
         lines.clear();
     }
     let mut seen: HashMap<String, usize> = HashMap::new();
+    // Classes no style knows: features, and the first one's line and index.
+    let mut unknown: std::collections::BTreeMap<String, (usize, usize, usize)> =
+        std::collections::BTreeMap::new();
     for (index, value) in features.into_iter().enumerate() {
         let line = lines.get(index).copied().unwrap_or(0);
         let fail = |id: Option<String>, field: &str, reason: String| LandmarkError::Feature {
@@ -123,7 +126,12 @@ pub fn parse_geojson(text: &str, source: &str) -> Result<LandmarkSet, LandmarkEr
             .map(str::to_owned);
         let feature: Feature =
             serde_json::from_value(value).map_err(|e| fail(hint.clone(), "", e.to_string()))?;
-        let mut landmark = landmark_from_feature(&feature).map_err(|(f, r)| fail(hint, f, r))?;
+        let (mut landmark, unknown_class) =
+            landmark_from_feature(&feature).map_err(|(f, r)| fail(hint, f, r))?;
+        if let Some(c) = unknown_class {
+            let entry = unknown.entry(c).or_insert((0, line, index));
+            entry.0 += 1;
+        }
         if let Some(&first) = seen.get(&landmark.id) {
             if landmark_has_explicit_id(&feature) {
                 return Err(fail(
@@ -148,6 +156,14 @@ pub fn parse_geojson(text: &str, source: &str) -> Result<LandmarkSet, LandmarkEr
             set.landmarks.push(landmark);
         }
     }
+    for (class, (count, line, index)) in unknown {
+        let at = if line > 0 { format!("line {line}") } else { format!("feature {index}") };
+        set.warnings.push(format!(
+            "{source}: class {class:?} ({count} feature{}, the first at {at}) is not one of {}: drawn in the generic landmark style",
+            if count == 1 { "" } else { "s" },
+            LandmarkClass::ALL.map(LandmarkClass::name).join(", ")
+        ));
+    }
     Ok(set)
 }
 
@@ -155,8 +171,11 @@ fn landmark_has_explicit_id(feature: &Feature) -> bool {
     feature.id.is_some() || feature.properties.as_ref().is_some_and(|p| p.contains_key("id"))
 }
 
-/// A landmark from a parsed feature, or the field at fault and why.
-fn landmark_from_feature(feature: &Feature) -> Result<Landmark, (&'static str, String)> {
+/// A landmark from a parsed feature (and its class where no style knows it), or the field
+/// at fault and why.
+fn landmark_from_feature(
+    feature: &Feature,
+) -> Result<(Landmark, Option<String>), (&'static str, String)> {
     let geometry = feature
         .geometry
         .as_ref()
@@ -203,15 +222,13 @@ fn landmark_from_feature(feature: &Feature) -> Result<Landmark, (&'static str, S
     let name = string("name")?
         .filter(|n| !n.trim().is_empty())
         .ok_or(("properties.name", "missing or empty".to_owned()))?;
-    let class = match string("class")? {
-        None => LandmarkClass::Landmark,
-        Some(c) => LandmarkClass::from_name(&c).ok_or((
-            "properties.class",
-            format!(
-                "unknown class {c:?}; one of: {}",
-                LandmarkClass::ALL.map(LandmarkClass::name).join(", ")
-            ),
-        ))?,
+    // A class nobody listed ("bridge") is a landmark, in the generic style.
+    let (class, unknown_class) = match string("class")? {
+        None => (LandmarkClass::Landmark, None),
+        Some(c) => match LandmarkClass::from_name(&c) {
+            Some(known) => (known, None),
+            None => (LandmarkClass::Landmark, Some(c)),
+        },
     };
     let priority = match props.get("priority") {
         None | Some(Value::Null) => DEFAULT_PRIORITY,
@@ -247,7 +264,7 @@ fn landmark_from_feature(feature: &Feature) -> Result<Landmark, (&'static str, S
             None => slug(&name),
         },
     };
-    Ok(Landmark {
+    let landmark = Landmark {
         id,
         name,
         class,
@@ -257,7 +274,8 @@ fn landmark_from_feature(feature: &Feature) -> Result<Landmark, (&'static str, S
         position: Geodetic::from_degrees(lat_deg, lon_deg, height_m),
         approximate,
         uncertainty_m,
-    })
+    };
+    Ok((landmark, unknown_class))
 }
 
 fn key_path(key: &'static str) -> &'static str {

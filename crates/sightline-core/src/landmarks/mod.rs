@@ -133,6 +133,8 @@ pub struct LandmarkSet {
     pub landmarks: Vec<Landmark>,
     /// Observation points (class `standpoint`), in file order.
     pub standpoints: Vec<Landmark>,
+    /// What was loaded with a caveat, one line each (a class no style knows).
+    pub warnings: Vec<String>,
 }
 
 impl LandmarkSet {
