@@ -164,12 +164,14 @@ fn autopilot_link(transport: &str, raw_scale: Option<[f64; 3]>) {
     ));
     std::fs::create_dir_all(&dir).expect("dir");
     let (log, heard) = (dir.join("udp.log"), dir.join("heard.json"));
-    let recorder = sightline()
+    // Recording until its input ends, after the autopilot has finished (however long
+    // Python takes to start).
+    let mut recorder = sightline()
         .args(["record", "--mavlink"])
         .arg(&address)
-        .args(["--duration-s", "5", "--out"])
+        .arg("--out")
         .arg(&log)
-        .stdin(Stdio::null())
+        .stdin(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .expect("record starts");
@@ -181,6 +183,8 @@ fn autopilot_link(transport: &str, raw_scale: Option<[f64; 3]>) {
         .arg(&heard)
         .arg(peer)
         .arg(raw_flag));
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    drop(recorder.stdin.take());
     let output = recorder.wait_with_output().expect("record ends");
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success(), "{stderr}");
@@ -260,12 +264,12 @@ fn mavlink_over_a_serial_port_is_read_across_split_writes() {
     let dir = std::env::temp_dir().join(format!("sightline-mavlink-pty-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("dir");
     let log = dir.join("pty.log");
-    let recorder = sightline()
+    let mut recorder = sightline()
         .args(["record", "--mavlink"])
         .arg(format!("serial:{slave}:921600"))
-        .args(["--duration-s", "3", "--out"])
+        .arg("--out")
         .arg(&log)
-        .stdin(Stdio::null())
+        .stdin(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .expect("record starts");
@@ -284,6 +288,8 @@ fn mavlink_over_a_serial_port_is_read_across_split_writes() {
     std::thread::sleep(std::time::Duration::from_millis(1500));
     let mut out = vec![0u8; 4096];
     let n = master.read(&mut out).unwrap_or(0);
+    // The end of its input ends the recording.
+    drop(recorder.stdin.take());
     let output = recorder.wait_with_output().expect("record ends");
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success(), "{stderr}");

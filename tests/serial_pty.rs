@@ -370,8 +370,12 @@ fn the_viewer_records_device_lines_as_they_were_read() {
         std::thread::sleep(Duration::from_millis(50));
         live.poll();
     }
-    std::thread::sleep(Duration::from_millis(300));
-    live.poll();
+    // Until the worker has taken all five (each is recorded as it is taken).
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while live.worker_counts().samples < 5 && Instant::now() < deadline {
+        live.poll();
+        std::thread::sleep(Duration::from_millis(20));
+    }
     live.stop();
     let text = std::fs::read_to_string(&out).expect("recorded");
     let recorded: Vec<&str> = text.lines().filter(|l| l.contains(" nmea ")).collect();
