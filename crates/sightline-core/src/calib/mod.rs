@@ -277,35 +277,21 @@ pub fn calibrate(
     let position = collected.position();
     let decl = if let Some(d) = options.declination_deg {
         Some(DeclinationFound { rad: d.to_radians(), source: "given".to_owned() })
-    } else if let Some(p) = position {
+    } else if let Some((p, at)) =
+        position.map(|p| (p, format!("the mean of {} GPS fixes", collected.fixes))).or_else(|| {
+            // Without GPS, WMM at the landmark file's standpoint: the map is fitted after
+            // the declination either way, so a profile is the same however it was made.
+            site.and_then(|s| s.default_standpoint())
+                .map(|s| (s.position, format!("the landmark file's standpoint {:?}", s.name)))
+        })
+    {
         let date = collected.date.unwrap_or(options.date);
+        let no_fix = if position.is_some() { "" } else { ": the log has no GPS fix" };
         match crate::geo::declination_rad(&p, date) {
             Ok(rad) => Some(DeclinationFound {
                 rad,
                 source: format!(
-                    "WMM at the mean of {} GPS fixes ({:.5}°, {:.5}°), {}-{:03}",
-                    collected.fixes,
-                    p.lat_deg(),
-                    p.lon_deg(),
-                    date.year,
-                    date.ordinal_day
-                ),
-            }),
-            Err(e) => {
-                report.notes.push(format!("declination not calibrated: {e}"));
-                None
-            }
-        }
-    } else if let Some(s) = site.and_then(|s| s.default_standpoint()) {
-        // Without GPS, WMM at the landmark file's standpoint: the map is fitted after the
-        // declination either way, so a profile is the same however it was made.
-        let (p, date) = (s.position, collected.date.unwrap_or(options.date));
-        match crate::geo::declination_rad(&p, date) {
-            Ok(rad) => Some(DeclinationFound {
-                rad,
-                source: format!(
-                    "WMM at the landmark file's standpoint {:?} ({:.5}°, {:.5}°), {}-{:03}: the log has no GPS fix",
-                    s.name,
+                    "WMM at {at} ({:.5}°, {:.5}°), {}-{:03}{no_fix}",
                     p.lat_deg(),
                     p.lon_deg(),
                     date.year,
