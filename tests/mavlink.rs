@@ -17,6 +17,20 @@ fn fixture(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/mavlink").join(name)
 }
 
+/// Whether pymavlink is installed; where not, `test` says what it skips (or fails under
+/// CI, which installs it).
+fn pymavlink(test: &str) -> bool {
+    let present = Command::new("python3")
+        .args(["-c", "import pymavlink"])
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !present {
+        support::skip(test, "pymavlink (python3 -m pip install pymavlink)");
+    }
+    present
+}
+
 fn ok(cmd: &mut Command) -> std::process::Output {
     let out = cmd.output().expect("runs");
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
@@ -72,13 +86,7 @@ fn a_broad_trial_as_a_pymavlink_tlog_scores_as_its_own_log() {
     else {
         return;
     };
-    let has_pymavlink = Command::new("python3")
-        .args(["-c", "import pymavlink"])
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success());
-    if !has_pymavlink {
-        support::skip(TEST, "pymavlink (python3 -m pip install pymavlink)");
+    if !pymavlink(TEST) {
         return;
     }
     let tlog = std::env::temp_dir().join(format!("sightline-broad-{}.tlog", std::process::id()));
@@ -134,13 +142,7 @@ fn a_pymavlink_autopilot_over_tcp_is_asked_for_its_imu_and_recorded() {
 
 fn autopilot_link(transport: &str, raw_scale: Option<[f64; 3]>) {
     let test = format!("a pymavlink autopilot over {transport} (RAW_IMU: {})", raw_scale.is_some());
-    let has_pymavlink = Command::new("python3")
-        .args(["-c", "import pymavlink"])
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success());
-    if !has_pymavlink {
-        support::skip(&test, "pymavlink (python3 -m pip install pymavlink)");
+    if !pymavlink(&test) {
         return;
     }
     let port = match transport {
