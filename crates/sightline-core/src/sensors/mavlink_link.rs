@@ -23,7 +23,8 @@ use mavlink::{MavHeader, MavlinkVersion};
 use super::Sample;
 use super::mavlink::{MavMessage, decode, frame_len, position, raw_imu_samples, samples, to_hex};
 use super::serial::{
-    DeviceConfig, DeviceError, DeviceStatus, RateWindow, RawLine, SessionClock, update,
+    DeviceConfig, DeviceError, DeviceStatus, RateWindow, RawLine, ReadOutcome, SessionClock,
+    read_outcome, update,
 };
 
 /// HIGHRES_IMU's message id, and the interval asked for it (200 Hz), µs.
@@ -193,20 +194,14 @@ pub(super) fn run(
                 }
                 next_request += Duration::from_secs(1);
             }
-            let n = match link.read(&mut buf) {
-                Ok(n) => n,
-                Err(e)
-                    if matches!(
-                        e.kind(),
-                        std::io::ErrorKind::TimedOut | std::io::ErrorKind::WouldBlock
-                    ) =>
-                {
+            let n = match read_outcome(link.read(&mut buf), &config.port, false) {
+                ReadOutcome::Bytes(n) => n,
+                ReadOutcome::Nothing => {
                     rate.tick(clock.now_s(), status);
                     continue;
                 }
-                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
-                Err(e) => {
-                    error(format!("{}: {e}", config.port));
+                ReadOutcome::Gone(message) => {
+                    error(message);
                     break 'read;
                 }
             };

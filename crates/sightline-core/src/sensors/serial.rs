@@ -422,34 +422,16 @@ fn run(
         let mut buf = [0u8; 4096];
         let mut overlong = false;
         'read: while !stop.load(Ordering::Relaxed) {
-            let n = match port.read(&mut buf) {
-                Ok(0) => {
-                    update(status, |s| {
-                        s.last_error = Some(DeviceError {
-                            t_s: clock.now_s(),
-                            message: format!("{}: end of input", config.port),
-                        });
-                    });
-                    break 'read;
-                }
-                Ok(n) => n,
-                Err(e)
-                    if matches!(
-                        e.kind(),
-                        std::io::ErrorKind::TimedOut | std::io::ErrorKind::WouldBlock
-                    ) =>
-                {
+            let n = match read_outcome(port.read(&mut buf), &config.port, true) {
+                ReadOutcome::Bytes(n) => n,
+                ReadOutcome::Nothing => {
                     rate.tick(clock.now_s(), status);
                     continue;
                 }
-                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
-                Err(e) => {
-                    // Unplugged (EIO), or worse: close and try to reopen.
+                ReadOutcome::Gone(message) => {
+                    // Unplugged (EIO), the end of input, or worse: close and reopen.
                     update(status, |s| {
-                        s.last_error = Some(DeviceError {
-                            t_s: clock.now_s(),
-                            message: format!("{}: {e}", config.port),
-                        });
+                        s.last_error = Some(DeviceError { t_s: clock.now_s(), message });
                     });
                     break 'read;
                 }
@@ -602,6 +584,32 @@ fn open(config: &DeviceConfig) -> std::io::Result<Box<dyn Read + Send>> {
         }
     }
     Err(last)
+}
+
+/// What one read of a device gave.
+pub(super) enum ReadOutcome {
+    /// This many bytes.
+    Bytes(usize),
+    /// Nothing yet: the read timed out or was interrupted.
+    Nothing,
+    /// The link is gone (unplugged, closed, the end of its input), and why.
+    Gone(String),
+}
+
+/// A read's result as the reader loops take it; `zero_is_end`: no bytes is the end of
+/// input (a serial port or a stream, not a datagram socket).
+pub(super) fn read_outcome(
+    read: std::io::Result<usize>,
+    port: &str,
+    zero_is_end: bool,
+) -> ReadOutcome {
+    use std::io::ErrorKind::{Interrupted, TimedOut, WouldBlock};
+    match read {
+        Ok(0) if zero_is_end => ReadOutcome::Gone(format!("{port}: end of input")),
+        Ok(n) => ReadOutcome::Bytes(n),
+        Err(e) if matches!(e.kind(), TimedOut | WouldBlock | Interrupted) => ReadOutcome::Nothing,
+        Err(e) => ReadOutcome::Gone(format!("{port}: {e}")),
+    }
 }
 
 /// A bounded channel for device lines: `capacity` lines of backlog at most.
