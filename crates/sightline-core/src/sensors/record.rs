@@ -287,13 +287,17 @@ impl super::source::Source for Recording {
             super::source::Next::Sample(timed) => {
                 self.last_t_s = self.last_t_s.max(timed.t_s);
                 let t_s = self.last_t_s;
-                // A device's line as read, where the source has it; else the sample.
-                let raw = self.inner.last_raw().map(|(s, p)| (s.to_owned(), p.to_owned()));
-                if let Some((stream, payload)) = raw {
-                    self.write(|w| w.write(t_s, &stream, &payload));
-                } else {
-                    let timed = super::Timed { t_s, ..timed.clone() };
-                    self.write(|w| w.write_sample(&timed));
+                // A device's line as read, where the source has it; else the sample (a copy
+                // only where its time had to be held back to the last one written).
+                let written = match (self.inner.last_raw(), self.writer.as_mut()) {
+                    (_, None) => Ok(()),
+                    (Some((stream, payload)), Some(w)) => w.write(t_s, stream, payload),
+                    (None, Some(w)) if timed.t_s >= t_s => w.write_sample(timed),
+                    (None, Some(w)) => w.write_sample(&super::Timed { t_s, ..timed.clone() }),
+                };
+                if let Err(e) = written {
+                    self.failed = Some(e.to_string());
+                    self.writer = None;
                 }
                 self.records += 1;
             }
