@@ -185,7 +185,7 @@ fn bad_lines_are_named_and_reading_goes_on() {
             format!("{p}:4: time \"abc\" is not a number of seconds"),
             format!("{p}:5: time 0.05 s goes back from 0.1 s (times must not decrease)"),
             format!("{p}:6: expected `<t> <stream> <payload>`, found \"0.2\""),
-            format!("{p}:7: not UTF-8 text: stream did not contain valid UTF-8"),
+            format!("{p}:7: not UTF-8 text: invalid utf-8 sequence of 1 bytes from index 0"),
             "8: expected 3 numbers, found 2".to_owned(),
             "9: value 3 \"nan\" is not a finite number".to_owned(),
         ]

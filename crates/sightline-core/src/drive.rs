@@ -22,7 +22,7 @@ use glam::DQuat;
 use crate::geo::Geodetic;
 use crate::progress::Watch;
 use crate::sensors::Sample;
-use crate::sensors::log::{LogError, LogReader};
+use crate::sensors::log::{DecodeAhead, LogError, LogReader};
 
 /// Display frames: frame k is rendered at t₀ + k/rate, t₀ the time of the first sample.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -247,7 +247,7 @@ pub const PROGRESS_AFTER_S: f64 = 60.0;
 
 /// A log and, where given, the truth and events of a second one, merged by time.
 struct Merged {
-    main: LogReader,
+    main: DecodeAhead,
     side: Option<LogReader>,
     main_next: Option<Result<(u64, f64, Sample), LogError>>,
     side_next: Option<(u64, f64, Sample)>,
@@ -306,7 +306,7 @@ pub fn walk_with_truth<V: Visitor>(
     watch: &mut dyn Watch,
 ) -> Result<Walk, V::Error> {
     let mut reader = Merged {
-        main: LogReader::open(path)?,
+        main: LogReader::open(path)?.decode_ahead()?,
         side: truth.map(LogReader::open).transpose()?,
         main_next: None,
         side_next: None,
@@ -368,7 +368,7 @@ pub fn walk_with_truth<V: Visitor>(
         }
         visitor.record(&Record { line, t_s, sample: &sample }, &context)?;
     }
-    walk.truncated = reader.main.truncated;
+    walk.truncated = reader.main.truncated();
     if walk.duration_s() > PROGRESS_AFTER_S {
         report(&reader, watch);
     }

@@ -265,7 +265,7 @@ fn sample() -> impl Strategy<Value = Sample> {
     prop_oneof![
         sentence().prop_map(|s| {
             let fix = s.fix(0.0);
-            Sample::Nmea(s, fix)
+            Sample::Nmea(Box::new(s), fix)
         }),
         compass().prop_map(Sample::Tcm2),
         (vec3(50_000_000, 1e-5), maybe(grid(0, 1_000_000_000, 1e-6))).prop_map(|(dps, dev)| {

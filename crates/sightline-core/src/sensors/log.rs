@@ -15,7 +15,7 @@
 
 use std::fmt::Write as _;
 use std::fs::File;
-use std::io::{BufRead, BufReader, BufWriter, Read, Write};
+use std::io::{BufWriter, Read, Write};
 use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -108,7 +108,7 @@ impl Record<'_> {
 }
 
 /// A gzip decoder over `inner` (multi-member, as `gzip` concatenations produce): what
-/// [`LogReader::open`] uses for `.gz` files.
+/// [`LogReader::open`] uses for `.gz` files (zlib-rs, flate2's fastest Rust inflater).
 pub fn gzip_decoder<R: Read + Send>(inner: R) -> impl Read + Send {
     flate2::read::MultiGzDecoder::new(inner)
 }
@@ -127,14 +127,156 @@ impl<R: Read> Read for Counted<R> {
     }
 }
 
+/// How much a [`Prefetch`] thread reads ahead: blocks of this size, this many queued.
+const PREFETCH_BLOCK: usize = 1 << 18;
+const PREFETCH_QUEUE: usize = 4;
+
+/// A reader whose source is read on its own thread, a few blocks ahead: a gzip log
+/// inflates on one core while the tracker runs on another. The thread ends when the
+/// source does, at its first error (handed on as it was), or when this is dropped.
+struct Prefetch {
+    blocks: std::sync::mpsc::Receiver<std::io::Result<Vec<u8>>>,
+    spent: std::sync::mpsc::SyncSender<Vec<u8>>,
+    block: Vec<u8>,
+    pos: usize,
+}
+
+impl Prefetch {
+    fn start(mut src: Box<dyn Read + Send>, name: &str) -> std::io::Result<Self> {
+        let (send, blocks) = std::sync::mpsc::sync_channel(PREFETCH_QUEUE);
+        let (spent, spent_rx) = std::sync::mpsc::sync_channel::<Vec<u8>>(PREFETCH_QUEUE + 2);
+        std::thread::Builder::new().name(format!("inflate {name}")).spawn(move || {
+            loop {
+                let mut block = spent_rx.try_recv().unwrap_or_else(|_| vec![0; PREFETCH_BLOCK]);
+                block.resize(PREFETCH_BLOCK, 0);
+                let mut n = 0;
+                let outcome = loop {
+                    match src.read(&mut block[n..]) {
+                        Ok(0) => break Ok(true),
+                        Ok(k) => {
+                            n += k;
+                            if n == block.len() {
+                                break Ok(false);
+                            }
+                        }
+                        Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                        Err(e) => break Err(e),
+                    }
+                };
+                block.truncate(n);
+                if n > 0 && send.send(Ok(block)).is_err() {
+                    return;
+                }
+                match outcome {
+                    Ok(false) => {}
+                    Ok(true) => return,
+                    Err(e) => {
+                        let _ = send.send(Err(e));
+                        return;
+                    }
+                }
+            }
+        })?;
+        Ok(Self { blocks, spent, block: Vec::new(), pos: 0 })
+    }
+}
+
+impl Read for Prefetch {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        if self.pos == self.block.len() {
+            match self.blocks.recv() {
+                Ok(Ok(block)) => {
+                    let old = std::mem::replace(&mut self.block, block);
+                    let _ = self.spent.try_send(old);
+                    self.pos = 0;
+                }
+                Ok(Err(e)) => return Err(e),
+                Err(_) => return Ok(0),
+            }
+        }
+        let n = buf.len().min(self.block.len() - self.pos);
+        buf[..n].copy_from_slice(&self.block[self.pos..self.pos + n]);
+        self.pos += n;
+        Ok(n)
+    }
+}
+
+/// One line from [`Lines`].
+enum Line {
+    /// A whole line (without its `\n`): where it lies in the buffer.
+    Whole(Span),
+    /// The end of the input.
+    End,
+    /// The input ended inside a line (a recorder that died mid-write, or a gzip stream
+    /// without its end): what came before it was read.
+    Cut,
+}
+
+/// The lines of a byte stream, read in large blocks and handed out in place: no copy or
+/// allocation per line.
+struct Lines {
+    src: Box<dyn Read + Send>,
+    buf: Vec<u8>,
+    /// The unread bytes are `buf[start..end]`.
+    start: usize,
+    end: usize,
+    eof: bool,
+    /// The source ended before its own end (a gzip stream without its trailer).
+    cut: bool,
+}
+
+impl Lines {
+    fn new(src: Box<dyn Read + Send>) -> Self {
+        Self { src, buf: vec![0; 1 << 16], start: 0, end: 0, eof: false, cut: false }
+    }
+
+    /// The next line; an error from the source ends the input.
+    fn next(&mut self) -> Result<Line, std::io::Error> {
+        loop {
+            if let Some(k) = memchr::memchr(b'\n', &self.buf[self.start..self.end]) {
+                let span = (self.start, self.start + k);
+                self.start += k + 1;
+                return Ok(Line::Whole(span));
+            }
+            if self.eof {
+                let cut = self.cut || self.start < self.end;
+                self.start = self.end;
+                return Ok(if cut { Line::Cut } else { Line::End });
+            }
+            // Keep the partial line, make room, read more.
+            self.buf.copy_within(self.start..self.end, 0);
+            self.end -= self.start;
+            self.start = 0;
+            if self.end == self.buf.len() {
+                self.buf.resize(self.buf.len() * 2, 0);
+            }
+            match self.src.read(&mut self.buf[self.end..]) {
+                Ok(0) => self.eof = true,
+                Ok(n) => self.end += n,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => {
+                    self.eof = true;
+                    self.cut = true;
+                }
+                Err(e) => {
+                    self.eof = true;
+                    self.start = self.end;
+                    return Err(e);
+                }
+            }
+        }
+    }
+}
+
 /// Streams a log's records.
 pub struct LogReader {
     path: String,
-    reader: Box<dyn BufRead + Send>,
+    lines: Lines,
+    /// The current line in `lines`' buffer.
+    current: Span,
     /// Bytes of the file read so far (compressed, for a `.gz`), and its size.
     file_bytes: Arc<AtomicU64>,
     file_size: Option<u64>,
-    buf: String,
     line: u64,
     last_t_s: f64,
     /// Header metadata (`# key: value` lines), in order.
@@ -142,7 +284,8 @@ pub struct LogReader {
     /// The log ended in a cut-off line or a gzip stream without its end.
     pub truncated: bool,
     done: bool,
-    pending: Option<String>,
+    /// The current line is the first record, read with the header and not yet handed out.
+    pending: bool,
 }
 
 impl LogReader {
@@ -159,8 +302,7 @@ impl LogReader {
             let bytes = std::fs::read(path)
                 .map_err(|source| LogError::Io { path: shown.clone(), source })?;
             let text = super::mavlink::tlog_as_log(&bytes, &shown);
-            let mut log =
-                Self::from_reader(Box::new(std::io::Cursor::new(text.into_bytes())), &shown)?;
+            let mut log = Self::from_reader(std::io::Cursor::new(text.into_bytes()), &shown)?;
             log.file_size = size;
             log.file_bytes = Arc::new(AtomicU64::new(size.unwrap_or(0)));
             return Ok(log);
@@ -173,12 +315,13 @@ impl LogReader {
         };
         let bytes = Arc::new(AtomicU64::new(0));
         let file = Counted { inner: file, bytes: Arc::clone(&bytes) };
-        let raw: Box<dyn Read + Send> = if path.extension().is_some_and(|e| e == "gz") {
-            Box::new(gzip_decoder(file))
+        let mut log = if path.extension().is_some_and(|e| e == "gz") {
+            let inflated = Prefetch::start(Box::new(gzip_decoder(file)), &shown)
+                .map_err(|source| LogError::Io { path: shown.clone(), source })?;
+            Self::from_reader(inflated, &shown)?
         } else {
-            Box::new(file)
+            Self::from_reader(file, &shown)?
         };
-        let mut log = Self::from_reader(Box::new(BufReader::with_capacity(1 << 16, raw)), &shown)?;
         log.file_bytes = bytes;
         log.file_size = size;
         Ok(log)
@@ -191,36 +334,36 @@ impl LogReader {
         (self.file_bytes.load(Ordering::Relaxed), self.file_size)
     }
 
-    /// Read a log from any buffered reader; `name` names it in errors.
-    pub fn from_reader(reader: Box<dyn BufRead + Send>, name: &str) -> Result<Self, LogError> {
+    /// Read a log from any reader (it is read in large blocks); `name` names it in errors.
+    pub fn from_reader(reader: impl Read + Send + 'static, name: &str) -> Result<Self, LogError> {
         let mut log = Self {
             path: name.to_owned(),
-            reader,
+            lines: Lines::new(Box::new(reader)),
+            current: (0, 0),
             file_bytes: Arc::new(AtomicU64::new(0)),
             file_size: None,
-            buf: String::with_capacity(256),
             line: 0,
             last_t_s: f64::NEG_INFINITY,
             header: Vec::new(),
             truncated: false,
             done: false,
-            pending: None,
+            pending: false,
         };
-        match log.read_line()? {
-            Some(()) if log.buf.trim_end() == MAGIC => {}
-            _ => return Err(LogError::NotALog { path: log.path }),
+        let magic = matches!(log.read_line(), Ok(Some(text)) if text.trim_end() == MAGIC);
+        if !magic {
+            return Err(LogError::NotALog { path: log.path });
         }
         // Header: `# key: value` lines up to the first record.
-        while log.read_line()?.is_some() {
-            let text = log.buf.trim_end();
-            if let Some(comment) = text.strip_prefix('#') {
-                if let Some((k, v)) = comment.split_once(':') {
-                    log.header.push((k.trim().to_owned(), v.trim().to_owned()));
-                }
-                continue;
+        while let Ok(Some(span)) = log.next_line() {
+            let bytes = &log.lines.buf[span.0..span.1];
+            if bytes.first() != Some(&b'#') {
+                log.pending = true;
+                break;
             }
-            log.pending = Some(std::mem::take(&mut log.buf));
-            break;
+            let text = String::from_utf8_lossy(&bytes[1..]);
+            if let Some((k, v)) = text.split_once(':') {
+                log.header.push((k.trim().to_owned(), v.trim().to_owned()));
+            }
         }
         Ok(log)
     }
@@ -231,39 +374,39 @@ impl LogReader {
         self.header.iter().find(|(k, _)| k == key).map(|(_, v)| v.as_str())
     }
 
-    /// Read the next whole line into `buf`; `None` at the end (or at a cut-off last line).
-    fn read_line(&mut self) -> Result<Option<()>, LogError> {
+    /// The next whole line, without its line ending (`\n` or `\r\n`), as text.
+    fn read_line(&mut self) -> Result<Option<&str>, LogError> {
+        let Some((a, b)) = self.next_line()? else { return Ok(None) };
+        std::str::from_utf8(&self.lines.buf[a..b]).map(Some).map_err(|e| LogError::Line {
+            path: self.path.clone(),
+            line: self.line,
+            reason: LineError::NotUtf8(e.to_string()),
+        })
+    }
+
+    /// Where the next whole line lies in the buffer, without its line ending; `None` at
+    /// the end (or at a cut-off last line).
+    fn next_line(&mut self) -> Result<Option<Span>, LogError> {
         if self.done {
             return Ok(None);
         }
-        self.buf.clear();
-        match self.reader.read_line(&mut self.buf) {
-            Ok(0) => {
-                self.done = true;
-                Ok(None)
-            }
-            Ok(_) if !self.buf.ends_with('\n') => {
-                // Cut off mid-line: the recorder died while writing it.
-                self.done = true;
-                self.truncated = true;
-                Ok(None)
-            }
-            Ok(_) => {
+        match self.lines.next() {
+            Ok(Line::Whole((a, mut b))) => {
                 self.line += 1;
-                Ok(Some(()))
+                if b > a && self.lines.buf[b - 1] == b'\r' {
+                    b -= 1;
+                }
+                self.current = (a, b);
+                Ok(Some((a, b)))
             }
-            Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => {
-                // A gzip stream without its trailer: everything before it was read.
+            Ok(Line::End) => {
+                self.done = true;
+                Ok(None)
+            }
+            Ok(Line::Cut) => {
                 self.done = true;
                 self.truncated = true;
                 Ok(None)
-            }
-            Err(e) if e.kind() == std::io::ErrorKind::InvalidData && self.buf.is_empty() => {
-                Err(LogError::Line {
-                    path: self.path.clone(),
-                    line: self.line + 1,
-                    reason: LineError::NotUtf8(e.to_string()),
-                })
             }
             Err(source) => {
                 self.done = true;
@@ -292,72 +435,170 @@ impl LogReader {
     pub fn next_record(&mut self) -> Option<Result<Record<'_>, LogError>> {
         // Find the next record line and where its parts lie in the buffer; the record
         // itself borrows the buffer only once the loop is done.
-        let (line, t_s, stream, payload) = loop {
-            if let Some(pending) = self.pending.take() {
-                self.buf = pending;
+        let (t_s, stream, payload) = loop {
+            let span = if std::mem::take(&mut self.pending) {
+                self.current
             } else {
-                match self.read_line() {
-                    Ok(Some(())) => {}
+                match self.next_line() {
+                    Ok(Some(span)) => span,
                     Ok(None) => return None,
-                    Err(LogError::Line { path, line, reason }) => {
-                        // `read_line` consumed the undecodable line: count it.
-                        self.line += 1;
-                        return Some(Err(LogError::Line { path, line, reason }));
-                    }
                     Err(e) => return Some(Err(e)),
                 }
-            }
-            let text = self.buf.trim_end_matches(['\n', '\r']);
-            if text.is_empty() || text.starts_with('#') {
+            };
+            let bytes = &self.lines.buf[span.0..span.1];
+            if bytes.is_empty() || bytes[0] == b'#' {
                 continue;
             }
-            let line = self.line;
-            let reason = match split_record(text) {
+            let reason = match split_record(bytes) {
                 Ok((t_s, _, _)) if t_s < self.last_t_s => {
                     LineError::Backwards { t_s, last_s: self.last_t_s }
                 }
                 Ok((t_s, stream, payload)) => {
                     self.last_t_s = t_s;
-                    break (line, t_s, stream, payload);
+                    let at = |(a, b): Span| (span.0 + a, span.0 + b);
+                    break (t_s, at(stream), at(payload));
                 }
-                Err(reason) => reason,
+                // A line that is not text says so rather than what it lacks.
+                Err(reason) => match std::str::from_utf8(bytes) {
+                    Err(e) => LineError::NotUtf8(e.to_string()),
+                    Ok(_) => reason,
+                },
             };
-            return Some(Err(LogError::Line { path: self.path.clone(), line, reason }));
+            return Some(Err(LogError::Line { path: self.path.clone(), line: self.line, reason }));
         };
-        Some(Ok(Record {
-            line,
-            t_s,
-            stream: &self.buf[stream.0..stream.1],
-            payload: &self.buf[payload.0..payload.1],
-        }))
+        // The time is ASCII, so the line is UTF-8 when its stream and payload are.
+        let buf = &self.lines.buf;
+        match (
+            std::str::from_utf8(&buf[stream.0..stream.1]),
+            std::str::from_utf8(&buf[payload.0..payload.1]),
+        ) {
+            (Ok(stream), Ok(payload)) => Some(Ok(Record { line: self.line, t_s, stream, payload })),
+            (Err(e), _) | (_, Err(e)) => Some(Err(LogError::Line {
+                path: self.path.clone(),
+                line: self.line,
+                reason: LineError::NotUtf8(e.to_string()),
+            })),
+        }
+    }
+}
+
+/// One decoded record: (line, time, sample), or the error naming its line.
+pub type Decoded = Result<(u64, f64, Sample), LogError>;
+
+/// How many decoded records a [`DecodeAhead`] thread sends at once, and how many such
+/// batches may wait.
+const DECODE_BATCH: usize = 1024;
+const DECODE_QUEUE: usize = 4;
+
+/// A log read and decoded on its own thread, a few thousand records ahead of its reader:
+/// the tracker runs on one core while the next records are parsed (and, for a `.gz`,
+/// inflated) on another. The same records, in the same order, as
+/// [`LogReader::next_sample`] gives; the thread ends with the log or when this is dropped.
+pub struct DecodeAhead {
+    batches: std::sync::mpsc::Receiver<Vec<Decoded>>,
+    spent: std::sync::mpsc::SyncSender<Vec<Decoded>>,
+    /// The current batch, reversed (taken from the back).
+    batch: Vec<Decoded>,
+    file_bytes: Arc<AtomicU64>,
+    file_size: Option<u64>,
+    truncated: Arc<std::sync::atomic::AtomicBool>,
+}
+
+impl DecodeAhead {
+    /// The next record decoded, as [`LogReader::next_sample`].
+    pub fn next_sample(&mut self) -> Option<Decoded> {
+        if self.batch.is_empty() {
+            let next = self.batches.recv().ok()?;
+            let spent = std::mem::replace(&mut self.batch, next);
+            let _ = self.spent.try_send(spent);
+        }
+        self.batch.pop()
+    }
+
+    /// As [`LogReader::position`] (the reading thread's, so a little ahead).
+    #[must_use]
+    pub fn position(&self) -> (u64, Option<u64>) {
+        (self.file_bytes.load(Ordering::Relaxed), self.file_size)
+    }
+
+    /// As [`LogReader::truncated`], once the last record has been taken.
+    #[must_use]
+    pub fn truncated(&self) -> bool {
+        self.truncated.load(Ordering::Acquire)
+    }
+}
+
+impl LogReader {
+    /// Read and decode the rest of the log on a thread of its own ([`DecodeAhead`]).
+    pub fn decode_ahead(mut self) -> Result<DecodeAhead, LogError> {
+        let (send, batches) = std::sync::mpsc::sync_channel(DECODE_QUEUE);
+        let (spent, spent_rx) = std::sync::mpsc::sync_channel::<Vec<Decoded>>(DECODE_QUEUE + 2);
+        let truncated = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let ahead = DecodeAhead {
+            batches,
+            spent,
+            batch: Vec::new(),
+            file_bytes: Arc::clone(&self.file_bytes),
+            file_size: self.file_size,
+            truncated: Arc::clone(&truncated),
+        };
+        let path = self.path.clone();
+        std::thread::Builder::new()
+            .name(format!("decode {path}"))
+            .spawn(move || {
+                loop {
+                    let mut batch = spent_rx.try_recv().unwrap_or_default();
+                    batch.clear();
+                    batch.reserve(DECODE_BATCH);
+                    while batch.len() < DECODE_BATCH {
+                        match self.next_sample() {
+                            Some(item) => batch.push(item),
+                            None => break,
+                        }
+                    }
+                    let last = batch.len() < DECODE_BATCH;
+                    if last {
+                        truncated.store(self.truncated, Ordering::Release);
+                    }
+                    batch.reverse();
+                    if send.send(batch).is_err() || last {
+                        return;
+                    }
+                }
+            })
+            .map_err(|source| LogError::Io { path, source })?;
+        Ok(ahead)
     }
 }
 
 /// A byte range in the reader's line buffer.
 type Span = (usize, usize);
 
-/// `<t> <stream> <payload>`: the time and the byte ranges of stream and payload.
-fn split_record(text: &str) -> Result<(f64, Span, Span), LineError> {
-    let Some((t_text, rest)) = text.split_once(' ') else {
-        return Err(LineError::Shape(text.to_owned()));
+/// `<t> <stream> <payload>`: the time and the byte ranges of stream and payload in `line`.
+fn split_record(line: &[u8]) -> Result<(f64, Span, Span), LineError> {
+    let lossy = |bytes: &[u8]| String::from_utf8_lossy(bytes).into_owned();
+    let Some(k) = memchr::memchr(b' ', line) else {
+        return Err(LineError::Shape(lossy(line)));
     };
-    let Some(t_s) = t_text.parse::<f64>().ok().filter(|t| t.is_finite()) else {
-        return Err(LineError::Time(t_text.to_owned()));
+    let t_text = &line[..k];
+    let Some(t_s) = codec::parse_number_bytes(t_text) else {
+        return Err(LineError::Time(lossy(t_text)));
     };
-    let stream_start = t_text.len() + 1;
-    let (stream_len, payload_start) = match rest.find(' ') {
+    let stream_start = k + 1;
+    let rest = &line[stream_start..];
+    let (stream_len, payload_start) = match memchr::memchr(b' ', rest) {
         Some(k) => (k, stream_start + k + 1),
-        None => (rest.len(), text.len()),
+        None => (rest.len(), line.len()),
     };
     if stream_len == 0 {
         return Err(LineError::NoStream);
     }
-    Ok((t_s, (stream_start, stream_start + stream_len), (payload_start, text.len())))
+    Ok((t_s, (stream_start, stream_start + stream_len), (payload_start, line.len())))
 }
 
 enum Output {
     Plain(BufWriter<File>),
-    Gzip(flate2::write::GzEncoder<BufWriter<File>>),
+    Gzip(Box<flate2::write::GzEncoder<BufWriter<File>>>),
 }
 
 impl Output {
@@ -387,7 +628,10 @@ impl LogWriter {
             File::create(path).map_err(|source| LogError::Io { path: shown.clone(), source })?;
         let buffered = BufWriter::with_capacity(1 << 16, file);
         let out = if path.extension().is_some_and(|e| e == "gz") {
-            Output::Gzip(flate2::write::GzEncoder::new(buffered, flate2::Compression::fast()))
+            Output::Gzip(Box::new(flate2::write::GzEncoder::new(
+                buffered,
+                flate2::Compression::fast(),
+            )))
         } else {
             Output::Plain(buffered)
         };

@@ -290,7 +290,7 @@ pub fn position(t_s: f64, message: &MavMessage) -> Option<Sample> {
         warnings: Vec::new(),
     };
     let fix = sentence.fix(t_s);
-    Some(Sample::Nmea(sentence, fix))
+    Some(Sample::Nmea(Box::new(sentence), fix))
 }
 
 /// `SCALED_IMU*`: mrad/s, mG, mgauss.

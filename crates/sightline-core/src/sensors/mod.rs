@@ -156,8 +156,9 @@ pub struct Event {
 /// A sample as a source hands it out: decoded by its stream.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Sample {
-    /// An NMEA sentence (and the position fix it carries, if any).
-    Nmea(nmea::Sentence, Option<GpsFix>),
+    /// An NMEA sentence (and the position fix it carries, if any). Boxed: a sentence is
+    /// several times the size of the 1 kHz samples, and every sample moves by value.
+    Nmea(Box<nmea::Sentence>, Option<GpsFix>),
     /// A TCM2 compass/tilt word.
     Tcm2(CompassReading),
     /// A gyro sample.

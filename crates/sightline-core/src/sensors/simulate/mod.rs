@@ -702,7 +702,7 @@ impl Rig {
             self.summary.gps += 2;
             for sentence in self.gps.sentences(&self.params, &mut self.rng, &self.frame, t) {
                 let fix = sentence.fix(t);
-                out.push(Timed { t_s: t, sample: Sample::Nmea(sentence, fix) });
+                out.push(Timed { t_s: t, sample: Sample::Nmea(Box::new(sentence), fix) });
             }
             self.next_gps_s += 1.0 / self.params.gps_rate_hz;
         }
