@@ -8,6 +8,11 @@ struct Globals {
     ned_from_camera_0: vec4<f32>,
     ned_from_camera_1: vec4<f32>,
     ned_from_camera_2: vec4<f32>,
+    image_size: vec4<f32>,
+    // Columns of the late latch's late_from_built (identity without one).
+    late_from_built_0: vec4<f32>,
+    late_from_built_1: vec4<f32>,
+    late_from_built_2: vec4<f32>,
 };
 
 @group(0) @binding(0) var<uniform> globals: Globals;
@@ -22,6 +27,8 @@ struct Instance {
     @location(5) color: vec4<f32>,
     @location(6) border_color: vec4<f32>,
     @location(7) kind: u32,
+    @location(8) anchor: vec2<f32>,
+    @location(9) follows_view: u32,
 };
 
 struct Varyings {
@@ -41,8 +48,30 @@ const KIND_BOX: u32 = 0u;
 const KIND_GLYPH: u32 = 1u;
 const KIND_LINE: u32 = 2u;
 
+// The late latch (crates/sightline-render/src/scene.rs, LateLatch::shift: the same sum): a label moves as
+// one piece, by whole pixels, to where the latched rotation puts its anchor.
+fn latch_shift(anchor: vec2<f32>) -> vec2<f32> {
+    let size = globals.viewport_focal_dip.xy;
+    let f = globals.viewport_focal_dip.z;
+    let c = 0.5 * size;
+    let ray = vec3<f32>(1.0, (anchor.x - c.x) / f, (anchor.y - c.y) / f);
+    let m = mat3x3<f32>(globals.late_from_built_0.xyz, globals.late_from_built_1.xyz, globals.late_from_built_2.xyz);
+    let r = m * ray;
+    if r.x <= 1e-6 {
+        return vec2<f32>(0.0);
+    }
+    let moved = c + f * vec2<f32>(r.y, r.z) / r.x;
+    return round(moved - anchor);
+}
+
 @vertex
-fn vs_main(@builtin(vertex_index) index: u32, q: Instance) -> Varyings {
+fn vs_main(@builtin(vertex_index) index: u32, instance: Instance) -> Varyings {
+    var q = instance;
+    if q.follows_view == 1u {
+        let d = latch_shift(q.anchor);
+        q.a = q.a + d;
+        q.b = q.b + d;
+    }
     let corner = vec2<f32>(f32(index & 1u), f32(index >> 1u));
     var p: vec2<f32>;
     var local: vec2<f32>;

@@ -165,3 +165,61 @@ fn a_clipped_scene_draws_only_inside_and_is_its_colour_outside_on_both_paths() {
     }
     assert!(sky * 2 > n, "{sky} of {n} sky pixels inside the clip");
 }
+
+#[test]
+fn a_late_latch_draws_the_frame_it_defines_on_both_paths_and_leaves_the_hud() {
+    use glam::{Mat3, Vec2};
+    use sightline_core::landmarks::LandmarkDb;
+    use sightline_render::overlay::OverlayBuilder;
+    use sightline_render::scene::{LateLatch, Scene};
+    let (set, view) = site_view("hrl-254", 135.0, -4.0, 0.0, SIZE);
+    let db = LandmarkDb::new(set.landmarks.clone());
+    let mut builder = OverlayBuilder::new(OverlayStyle::default());
+    let mut scene = Scene::empty();
+    builder.build(&view, &db, &hud(), 0.0, &mut scene, None);
+    // The head turned 0.6° right and 0.3° up between the build and the latch: in the
+    // built camera's frame (FRD) the latched camera is yawed +0.6° and pitched +0.3°.
+    let (yaw, pitch) = (0.6f32.to_radians(), 0.3f32.to_radians());
+    let built_from_late = Mat3::from_rotation_z(yaw) * Mat3::from_rotation_y(pitch);
+    let latch = LateLatch {
+        late_from_built: built_from_late.transpose(),
+        ned_from_camera: scene.background.ned_from_camera * built_from_late,
+    };
+    let latched = scene.latched(&latch);
+    // Each label moves with its anchor to where the core's camera model puts the
+    // anchor's ray seen from the latched pose (left and down: the world turns against
+    // the head), by whole pixels; the HUD stays.
+    let late_from_built = latch.late_from_built.as_dmat3();
+    let (mut moved, mut fixed) = (0, 0);
+    for (before, after) in scene.quads.iter().zip(&latched.quads) {
+        let d = Vec2::from_array(after.a) - Vec2::from_array(before.a);
+        if before.follows_view == 1 {
+            let anchor = Vec2::from_array(before.anchor).as_dvec2();
+            let seen = view.camera.project(late_from_built * view.camera.ray(anchor));
+            let want = (seen.expect("in front") - anchor).as_vec2();
+            assert!((d - want).abs().max_element() <= 0.5 + 1e-3, "{d} vs {want}");
+            assert!(want.x < -3.0 && want.y > 1.0, "{want}");
+            assert_eq!(d, d.round(), "whole pixels");
+            moved += 1;
+        } else {
+            assert_eq!(d, Vec2::ZERO, "the HUD does not move");
+            fixed += 1;
+        }
+    }
+    assert!(moved > 10 && fixed > 10, "{moved} label quads, {fixed} HUD quads");
+    // The GPU latched in its shaders draws what `Scene::latched` defines, and the CPU
+    // reference of that agrees.
+    let mut gpu = sightline_render::Offscreen::new().expect("adapter");
+    let by_latch = gpu
+        .render_rgba_latched(&scene, &builder.text, &mut |_, _, _, _| {}, &mut || Some(latch))
+        .expect("renders");
+    let by_scene = gpu.render_rgba(&latched, &builder.text).expect("renders");
+    let unlatched = gpu.render_rgba(&scene, &builder.text).expect("renders");
+    let (same, _) = compare(&by_latch, &by_scene, 2);
+    assert!(same <= 1e-4, "{:.3} % of pixels differ", 100.0 * same);
+    let (changed, _) = compare(&by_latch, &unlatched, GPU_VS_CPU.per_pixel);
+    assert!(changed > 0.005, "the latch changed the picture ({changed})");
+    let cpu = sightline_render::cpu::render_rgba(&latched, &builder.text);
+    let (fraction, _) = compare(&by_latch, &cpu, GPU_VS_CPU.per_pixel);
+    assert!(fraction <= GPU_VS_CPU.max_fraction, "{fraction}");
+}

@@ -173,6 +173,34 @@ fn the_hmd_display_is_black_behind_high_contrast_labels() {
 }
 
 #[test]
+fn frames_take_their_pose_at_the_late_latch_from_a_1_khz_source() {
+    // The simulated rig delivers a gyro sample every 1 ms of wall time (its 1 kHz rate)
+    // and the worker publishes after each one. Built, a frame's pose is as old as the
+    // frame's CPU work (the full view's tens of ms on llvmpipe); latched just before the
+    // submission, about one sample period (issue 19: at most about 1 ms; 3 ms allows
+    // for a two-core machine running the test suite in parallel).
+    let mut viewer = sim_viewer(DisplayKind::Monitor, 4);
+    let mut gpu = HeadlessViewer::new(&mut viewer).expect("adapter");
+    let mut built_age = Vec::new();
+    let start = Instant::now();
+    for k in 0..90 {
+        let due = start + Duration::from_secs_f64(f64::from(k) / 60.0);
+        std::thread::sleep(due.saturating_duration_since(Instant::now()));
+        let input = raw_input(W, H, start.elapsed().as_secs_f64(), Vec::new());
+        let (frame, _) = gpu.frame(&mut viewer, input, W, H, 1.0 / 60.0).expect("renders");
+        assert!(frame.built_pose.is_some(), "over the world, every frame is latched");
+        built_age.push(frame.sample_age_s);
+    }
+    let stats = viewer.stats.clone();
+    assert_eq!(stats.frames, 90);
+    assert!(stats.mean_submit_age_s < 0.003, "{stats:?}");
+    let work = stats.mean_work_s;
+    let built = built_age.iter().sum::<f64>() / built_age.len() as f64 + work;
+    assert!(stats.mean_submit_age_s < built, "latched {stats:?}, built {built}");
+    viewer.live.stop();
+}
+
+#[test]
 fn panel_actions_reach_the_session() {
     let mut viewer = sim_viewer(DisplayKind::Monitor, 3);
     // Let the session start.

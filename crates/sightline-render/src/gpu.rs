@@ -8,8 +8,9 @@
 //! reversed depth buffer) and instanced quads (boxes, glyphs, lines). Shaders live in
 //! `shaders/` and are validated by naga in `tests/shaders.rs`.
 
-use crate::scene::{BackgroundKind, Mesh, MeshVertex, ModelInstance, Quad, Scene};
+use crate::scene::{BackgroundKind, LateLatch, Mesh, MeshVertex, ModelInstance, Quad, Scene};
 use crate::text::{ATLAS_SIZE, Text};
+use glam::Mat3;
 
 /// The depth buffer's format (the world's models; everything else ignores it).
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
@@ -44,6 +45,8 @@ struct Globals {
     ned_from_camera: [[f32; 4]; 3],
     /// The camera image's width and height, pixels (zw unused).
     image_size: [f32; 4],
+    /// Columns of the late latch's `late_from_built` (identity without one).
+    late_from_built: [[f32; 4]; 3],
 }
 
 /// A plain 2D texture: one mip level, one sample.
@@ -281,7 +284,7 @@ impl Renderer {
         );
         let quad_attributes = wgpu::vertex_attr_array![
             0 => Float32x2, 1 => Float32x2, 2 => Float32x2, 3 => Float32, 4 => Float32,
-            5 => Float32x4, 6 => Float32x4, 7 => Uint32
+            5 => Float32x4, 6 => Float32x4, 7 => Uint32, 8 => Float32x2, 9 => Uint32
         ];
         let quad_buffers = [Some(wgpu::VertexBufferLayout {
             array_stride: std::mem::size_of::<Quad>() as u64,
@@ -466,6 +469,36 @@ impl Renderer {
         self.depth.as_ref().expect("made above").2.clone()
     }
 
+    fn write_globals(&self, queue: &wgpu::Queue, scene: &Scene, latch: Option<&LateLatch>) {
+        let bg = &scene.background;
+        let columns = |m: Mat3| {
+            [
+                m.x_axis.extend(0.0).to_array(),
+                m.y_axis.extend(0.0).to_array(),
+                m.z_axis.extend(0.0).to_array(),
+            ]
+        };
+        let globals = Globals {
+            viewport_focal_dip: [
+                scene.width_px as f32,
+                scene.height_px as f32,
+                bg.focal_px,
+                bg.horizon_dip_rad.sin(),
+            ],
+            ned_from_camera: columns(latch.map_or(bg.ned_from_camera, |l| l.ned_from_camera)),
+            image_size: [self.camera.0 as f32, self.camera.1 as f32, 0.0, 0.0],
+            late_from_built: columns(latch.map_or(Mat3::IDENTITY, |l| l.late_from_built)),
+        };
+        queue.write_buffer(&self.globals, 0, bytemuck::bytes_of(&globals));
+    }
+
+    /// Late-latch a frame recorded by [`Renderer::render`] and not yet submitted: only
+    /// the uniforms change (queue writes land in order, before the next submission), so
+    /// the frame shows `latch`'s rotation as [`Scene::latched`] defines it.
+    pub fn latch(&self, queue: &wgpu::Queue, scene: &Scene, latch: &LateLatch) {
+        self.write_globals(queue, scene, Some(latch));
+    }
+
     /// Record the drawing of `scene` into `target` (cleared first). Uploads the atlas
     /// only when its glyphs changed, and the quads every frame.
     pub fn render(
@@ -478,22 +511,7 @@ impl Renderer {
         text: &Text,
     ) {
         let bg = &scene.background;
-        let m = bg.ned_from_camera;
-        let globals = Globals {
-            viewport_focal_dip: [
-                scene.width_px as f32,
-                scene.height_px as f32,
-                bg.focal_px,
-                bg.horizon_dip_rad.sin(),
-            ],
-            ned_from_camera: [
-                m.x_axis.extend(0.0).to_array(),
-                m.y_axis.extend(0.0).to_array(),
-                m.z_axis.extend(0.0).to_array(),
-            ],
-            image_size: [self.camera.0 as f32, self.camera.1 as f32, 0.0, 0.0],
-        };
-        queue.write_buffer(&self.globals, 0, bytemuck::bytes_of(&globals));
+        self.write_globals(queue, scene, None);
         if self.atlas_generation != text.generation() {
             write_texture(queue, &self.atlas, text.atlas_pixels(), ATLAS_SIZE, ATLAS_SIZE, 1);
             self.atlas_generation = text.generation();
@@ -679,7 +697,7 @@ impl Offscreen {
     /// Draw `scene` and wait for the GPU to finish, without reading back (what a
     /// benchmark of the drawing alone measures).
     pub fn draw(&mut self, scene: &Scene, text: &Text) -> Result<(), RenderError> {
-        self.submit(scene, text, false, &mut |_, _, _, _| {})
+        self.submit(scene, text, false, &mut |_, _, _, _| {}, &mut || None)
     }
 
     /// The handheld camera's newest picture (see [`Renderer::set_camera_image`]).
@@ -704,6 +722,7 @@ impl Offscreen {
         text: &Text,
         copy: bool,
         overlay: &mut Overlay<'_>,
+        latch: &mut dyn FnMut() -> Option<LateLatch>,
     ) -> Result<(), RenderError> {
         let (w, h) = (scene.width_px, scene.height_px);
         self.target(w, h);
@@ -733,7 +752,11 @@ impl Offscreen {
                 wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
             );
         }
-        self.queue.submit([encoder.finish()]);
+        let command = encoder.finish();
+        if let Some(latch) = latch() {
+            self.renderer.latch(&self.queue, scene, &latch);
+        }
+        self.queue.submit([command]);
         self.device
             .poll(wgpu::PollType::wait_indefinitely())
             .map_err(|e| RenderError::Readback(e.to_string()))?;
@@ -753,7 +776,19 @@ impl Offscreen {
         text: &Text,
         overlay: &mut Overlay<'_>,
     ) -> Result<Vec<u8>, RenderError> {
-        self.submit(scene, text, true, overlay)?;
+        self.render_rgba_latched(scene, text, overlay, &mut || None)
+    }
+
+    /// [`Offscreen::render_rgba_with`], late-latched: `latch` is asked for the newest
+    /// pose after everything is recorded, just before the submission.
+    pub fn render_rgba_latched(
+        &mut self,
+        scene: &Scene,
+        text: &Text,
+        overlay: &mut Overlay<'_>,
+        latch: &mut dyn FnMut() -> Option<LateLatch>,
+    ) -> Result<Vec<u8>, RenderError> {
+        self.submit(scene, text, true, overlay, latch)?;
         let (w, h) = (scene.width_px, scene.height_px);
         let (_, _, _, buffer) = self.target.as_ref().expect("made by submit");
         let slice = buffer.slice(..);

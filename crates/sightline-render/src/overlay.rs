@@ -306,25 +306,23 @@ impl OverlayBuilder {
             if p.leader {
                 let color = class_color(landmarks[p.key as usize].class);
                 let end = p.box_px.nearest_point(p.anchor_px);
-                scene.quads.push(Quad::line(p.anchor_px, end, 3.0, INK_SHADOW));
-                scene.quads.push(Quad::line(p.anchor_px, end, 1.5, color));
+                let a = p.anchor_px;
+                scene.quads.push(Quad::line(a, end, 3.0, INK_SHADOW).following(a));
+                scene.quads.push(Quad::line(a, end, 1.5, color).following(a));
             }
         }
         for p in &self.placed {
             let color = class_color(landmarks[p.key as usize].class);
             let r = Vec2::splat(4.0);
-            scene.quads.push(Quad::rounded_box(
-                p.anchor_px - r,
-                p.anchor_px + r,
-                4.0,
-                color,
-                1.5,
-                INK_SHADOW,
-            ));
+            scene.quads.push(
+                Quad::rounded_box(p.anchor_px - r, p.anchor_px + r, 4.0, color, 1.5, INK_SHADOW)
+                    .following(p.anchor_px),
+            );
         }
         for p in &self.placed {
             let color = class_color(landmarks[p.key as usize].class);
-            scene.quads.push(Quad::rounded_box(p.box_px.min, p.box_px.max, 4.0, PANEL, 1.5, color));
+            let label = Quad::rounded_box(p.box_px.min, p.box_px.max, 4.0, PANEL, 1.5, color);
+            scene.quads.push(label.following(p.anchor_px));
         }
         let (ascent, _) = self.text.line_metrics(Face::Bold, style.name_px);
         for p in &self.placed {
@@ -341,7 +339,7 @@ impl OverlayBuilder {
             self.text.layout(Face::Regular, style.detail_px, &self.scratch, pen2, &mut self.glyphs);
             for (k, g) in self.glyphs.iter().enumerate() {
                 let ink = if k < name_glyphs { WHITE } else { color };
-                scene.quads.push(Quad::glyph(g, ink));
+                scene.quads.push(Quad::glyph(g, ink).following(p.anchor_px));
             }
         }
         if style.hud {

@@ -1,7 +1,7 @@
 //! The draw list one frame is made of: a background and quads in painter's order. Plain
 //! data, built by [`crate::overlay`] and [`crate::world`] and drawn by the GPU renderer or the CPU reference.
 
-use glam::{Mat3, Vec2};
+use glam::{Mat3, Vec2, Vec3};
 
 /// Colours are sRGB-encoded, straight (not premultiplied) alpha, 0..1.
 pub type Rgba = [f32; 4];
@@ -71,8 +71,12 @@ pub struct Quad {
     pub border_color: Rgba,
     /// A [`QuadKind`].
     pub kind: u32,
-    /// Padding to a 16-byte multiple (always zero).
-    pub pad: [u32; 3],
+    /// The anchor of the label this quad belongs to, pixels: the point the late latch
+    /// ([`LateLatch`]) moves it with. Unused unless `follows_view` is 1.
+    pub anchor: [f32; 2],
+    /// 1: part of a label, moved with its anchor by the late latch; 0: fixed to the
+    /// screen (the HUD).
+    pub follows_view: u32,
 }
 
 impl Quad {
@@ -95,7 +99,8 @@ impl Quad {
             color: fill,
             border_color: border,
             kind: QuadKind::Box as u32,
-            pad: [0; 3],
+            anchor: [0.0; 2],
+            follows_view: 0,
         }
     }
 
@@ -111,7 +116,8 @@ impl Quad {
             color,
             border_color: [0.0; 4],
             kind: QuadKind::Line as u32,
-            pad: [0; 3],
+            anchor: [0.0; 2],
+            follows_view: 0,
         }
     }
 
@@ -128,8 +134,64 @@ impl Quad {
             color,
             border_color: [0.0; 4],
             kind: QuadKind::Glyph as u32,
-            pad: [0; 3],
+            anchor: [0.0; 2],
+            follows_view: 0,
         }
+    }
+    /// This quad as part of the label anchored at `anchor` (moved with it by the late
+    /// latch).
+    #[must_use]
+    pub fn following(self, anchor: Vec2) -> Self {
+        Self { anchor: anchor.to_array(), follows_view: 1, ..self }
+    }
+}
+
+/// A frame's late latch (issue 19): the pose taken again after the frame's CPU work,
+/// just before it is submitted, changing only what the view's rotation sets (uniforms;
+/// the draw list stays). The sky, ground and models are drawn with the latched rotation
+/// itself; each label moves as one piece to where the latched rotation puts its anchor,
+/// by whole pixels, so glyphs stay on the atlas's texel grid (at most half a pixel from
+/// exact: 0.01 degrees at the HMD's 30 degrees over 1280 px). The HUD stays put.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LateLatch {
+    /// Rotates camera-frame rays of the pose the frame was built with into the latched
+    /// pose's camera frame.
+    pub late_from_built: Mat3,
+    /// The background's `ned_from_camera` at the latch.
+    pub ned_from_camera: Mat3,
+}
+
+impl LateLatch {
+    /// How far the latch moves a label anchored at `anchor` in a `width` x `height` view
+    /// of focal length `focal_px`: whole pixels (`shaders/quads.wgsl` does the same sum).
+    #[must_use]
+    pub fn shift(&self, anchor: Vec2, width: f32, height: f32, focal_px: f32) -> Vec2 {
+        let c = 0.5 * Vec2::new(width, height);
+        let ray = Vec3::new(1.0, (anchor.x - c.x) / focal_px, (anchor.y - c.y) / focal_px);
+        let r = self.late_from_built * ray;
+        if r.x <= 1e-6 {
+            return Vec2::ZERO;
+        }
+        let moved = c + focal_px * Vec2::new(r.y, r.z) / r.x;
+        (moved - anchor).round()
+    }
+}
+
+impl Scene {
+    /// This frame as `latch` leaves it: the definition the GPU's late latch follows in
+    /// its shaders, and what the CPU reference draws for a latched frame.
+    #[must_use]
+    pub fn latched(&self, latch: &LateLatch) -> Self {
+        let mut scene = self.clone();
+        scene.background.ned_from_camera = latch.ned_from_camera;
+        let (w, h, f) = (self.width_px as f32, self.height_px as f32, self.background.focal_px);
+        for q in scene.quads.iter_mut().filter(|q| q.follows_view == 1) {
+            let d = latch.shift(Vec2::from_array(q.anchor), w, h, f);
+            for p in [&mut q.a, &mut q.b, &mut q.anchor] {
+                *p = (Vec2::from_array(*p) + d).to_array();
+            }
+        }
+        scene
     }
 }
 

@@ -142,6 +142,16 @@ pub struct FrameStats {
     pub max_latency_s: f64,
     /// Mean time to build and submit a frame (CPU side), s.
     pub mean_work_s: f64,
+    /// Mean age of the newest sample when the frame was submitted (its late latch), s.
+    pub mean_submit_age_s: f64,
+    /// Largest of that, s.
+    pub max_submit_age_s: f64,
+    #[serde(skip)]
+    submit_age_sum_s: f64,
+    #[serde(skip)]
+    submitted: u64,
+    #[serde(skip)]
+    last_submit_age_s: f64,
     #[serde(skip)]
     intervals: VecDeque<f64>,
     #[serde(skip)]
@@ -169,11 +179,31 @@ impl FrameStats {
             mean_latency_s: 0.0,
             max_latency_s: 0.0,
             mean_work_s: 0.0,
+            mean_submit_age_s: 0.0,
+            max_submit_age_s: 0.0,
+            submit_age_sum_s: 0.0,
+            submitted: 0,
+            last_submit_age_s: 0.0,
             intervals: VecDeque::with_capacity(STATS_WINDOW),
             latency_sum_s: 0.0,
             work_sum_s: 0.0,
             last: None,
         }
+    }
+
+    /// A frame was submitted with its newest sample `age_s` old.
+    pub fn submitted(&mut self, age_s: f64) {
+        self.submitted += 1;
+        self.submit_age_sum_s += age_s;
+        self.mean_submit_age_s = self.submit_age_sum_s / self.submitted as f64;
+        self.max_submit_age_s = self.max_submit_age_s.max(age_s);
+        self.last_submit_age_s = age_s;
+    }
+
+    /// The newest sample's age at the last submission, s.
+    #[must_use]
+    pub fn last_submit_age_s(&self) -> f64 {
+        self.last_submit_age_s
     }
 
     /// A frame was presented at `now`, `latency_s` after its newest sample, having

@@ -382,16 +382,20 @@ impl App {
             self.viewer.text(),
         );
         gpu.egui.paint(&gpu.device, &gpu.queue, &mut encoder, &view, [w, h], &frame);
-        gpu.queue.submit([encoder.finish()]);
+        let command = encoder.finish();
+        // The late latch: the newest pose, after all of the frame's CPU work.
+        let latched_at = Instant::now();
+        if let Some(latch) = self.viewer.latch(&frame, (latched_at - started).as_secs_f64()) {
+            gpu.renderer.latch(&gpu.queue, &frame.scene, &latch);
+        }
+        gpu.queue.submit([command]);
         let work_s = started.elapsed().as_secs_f64();
         gpu.window.pre_present_notify();
         gpu.queue.present(texture);
+        // Presented: when present() returns (under Xvfb too).
         let now = Instant::now();
-        self.viewer.stats.presented(
-            now,
-            frame.sample_age_s + (now - started).as_secs_f64(),
-            work_s,
-        );
+        let age_s = self.viewer.stats.last_submit_age_s();
+        self.viewer.stats.presented(now, age_s + (now - latched_at).as_secs_f64(), work_s);
         if self.screenshot {
             self.screenshot = false;
             let path = self

@@ -236,6 +236,19 @@ pub struct DisplayPose {
     pub sample_age_s: f64,
 }
 
+/// A frame's pose at its late latch ([`Live::latch_pose`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LatchedPose {
+    /// When the frame will be seen, source time, s.
+    pub t_display_s: f64,
+    /// The newest estimate predicted to then.
+    pub displayed: DQuat,
+    /// The true orientation then, where known.
+    pub truth: Option<DQuat>,
+    /// Wall time since the newest sample in the estimate was taken, s.
+    pub sample_age_s: f64,
+}
+
 /// A running session.
 pub struct Live {
     worker: Worker,
@@ -531,21 +544,7 @@ impl Live {
 
     /// The pose for a frame to be shown `display_latency_s` from now (wall time).
     pub fn display_pose(&mut self, camera: &Camera) -> DisplayPose {
-        let published = self.worker.latest_published();
-        let e = published.estimate;
-        let wall_now = self.worker.wall_now_s();
-        let sample_age_s = (wall_now - published.wall_s).max(0.0);
-        let (paused, speed) =
-            self.playback.as_ref().map_or((false, 1.0), |p| (p.paused(), p.speed()));
-        let ended = self.worker_counts().ended;
-        let t_display_s = if !e.t_s.is_finite() {
-            self.now_s
-        } else if paused || ended {
-            e.t_s
-        } else {
-            // The source runs at `speed` times the wall clock.
-            e.t_s + (sample_age_s + self.display_latency_s) * speed
-        };
+        let (e, sample_age_s, t_display_s) = self.newest();
         let displayed = e.predict(t_display_s);
         let truth = self.truth.at(t_display_s);
         let fallback = self
@@ -606,6 +605,39 @@ impl Live {
             }
         }
         DisplayPose { t_display_s, displayed, position, truth, estimate: e, sample_age_s }
+    }
+
+    /// The newest published estimate, its sample's wall age, s, and the source time a
+    /// frame submitted now is seen at (`display_latency_s` of wall time on).
+    fn newest(&mut self) -> (Estimate, f64, f64) {
+        let published = self.worker.latest_published();
+        let e = published.estimate;
+        let sample_age_s = (self.worker.wall_now_s() - published.wall_s).max(0.0);
+        let (paused, speed) =
+            self.playback.as_ref().map_or((false, 1.0), |p| (p.paused(), p.speed()));
+        let t_display_s = if !e.t_s.is_finite() {
+            self.now_s
+        } else if paused || self.worker_counts().ended {
+            e.t_s
+        } else {
+            // The source runs at `speed` times the wall clock.
+            e.t_s + (sample_age_s + self.display_latency_s) * speed
+        };
+        (e, sample_age_s, t_display_s)
+    }
+
+    /// The pose for a frame's late latch (issue 19), taken after the frame's CPU work
+    /// just before it is submitted: the newest estimate predicted over the display's own
+    /// latency, and the truth then. No plots or readouts (the frame's
+    /// [`Live::display_pose`] made those).
+    pub fn latch_pose(&mut self) -> LatchedPose {
+        let (e, sample_age_s, t_display_s) = self.newest();
+        LatchedPose {
+            t_display_s,
+            displayed: e.predict(t_display_s),
+            truth: self.truth.at(t_display_s).map(|(q, _)| q),
+            sample_age_s,
+        }
     }
 
     /// Stop the worker.

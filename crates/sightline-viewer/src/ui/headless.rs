@@ -38,18 +38,29 @@ impl HeadlessViewer {
         let (device, queue) = self.gpu.device_queue();
         self.egui.upload(device, queue, &frame.textures);
         let egui = &mut self.egui;
-        let rgba = self.gpu.render_rgba_with(
-            &frame.scene,
-            viewer.text(),
-            &mut |device, queue, encoder, target| {
-                egui.paint(device, queue, encoder, target, [width, height], &frame);
-            },
-        );
+        let mut latched = None;
+        let rgba = {
+            let (text, mut latch) = viewer.text_and_latch();
+            self.gpu.render_rgba_latched(
+                &frame.scene,
+                text,
+                &mut |device, queue, encoder, target| {
+                    egui.paint(device, queue, encoder, target, [width, height], &frame);
+                },
+                &mut || {
+                    latched = Some(std::time::Instant::now());
+                    latch(&frame, started.elapsed().as_secs_f64())
+                },
+            )
+        };
         self.egui.free(&frame.textures);
         frame.textures.clear();
         let rgba = rgba?;
-        let work = started.elapsed().as_secs_f64();
-        viewer.stats.presented(std::time::Instant::now(), frame.sample_age_s + work, work);
+        let now = std::time::Instant::now();
+        let work = latched.map_or(now, |t| t).duration_since(started).as_secs_f64();
+        let since_latch = now.duration_since(latched.unwrap_or(started)).as_secs_f64();
+        let age = viewer.stats.last_submit_age_s();
+        viewer.stats.presented(now, age + since_latch, work);
         Ok((frame, rgba))
     }
 }

@@ -11,7 +11,7 @@ use sightline_core::fusion::Mode;
 use sightline_core::landmarks::LandmarkDb;
 use sightline_core::live::{ActionError, BIAS_CAPTURE_S, Capture, Live, REST_CAPTURE_S};
 use sightline_render::overlay::{HudText, LabelRecord};
-use sightline_render::scene::Scene;
+use sightline_render::scene::{BackgroundKind, LateLatch, Scene};
 
 /// What one frame of the viewer produced.
 pub struct ViewerFrame {
@@ -31,6 +31,9 @@ pub struct ViewerFrame {
     pub platform: egui::PlatformOutput,
     /// A new picture from the handheld camera, to upload before drawing.
     pub camera_image: Option<crate::display::CameraImage>,
+    /// The tracked pose the labels were laid out with, for the late latch; `None` where
+    /// the frame takes none (video see-through: its labels keep the picture's pose).
+    pub built_pose: Option<glam::DQuat>,
 }
 
 /// The viewer without its window: the session, the composer and the panel.
@@ -392,7 +395,31 @@ impl Viewer {
             requests,
             platform: output.platform_output,
             camera_image: self.camera.as_ref().and_then(crate::display::ImageSequence::latest),
+            built_pose: (self.composer.builder.style.background != BackgroundKind::Camera)
+                .then_some(pose.displayed),
         }
+    }
+
+    /// The frame's late latch (issue 19), to take after its CPU work, just before it is
+    /// submitted: the newest pose, as a change of the view's rotation from the one
+    /// `frame` was built with. Counts the newest sample's age at submission in the
+    /// statistics (for a frame without a latch, its age when built plus `built_s`, the
+    /// wall time since).
+    pub fn latch(&mut self, frame: &ViewerFrame, built_s: f64) -> Option<LateLatch> {
+        latch(&mut self.live, &mut self.stats, self.display.world, frame, built_s)
+    }
+
+    /// The HUD's text (for the renderer) and [`Viewer::latch`], usable while the text is
+    /// borrowed: what an off-screen frame needs during its submission.
+    pub fn text_and_latch(
+        &mut self,
+    ) -> (&sightline_render::text::Text, impl FnMut(&ViewerFrame, f64) -> Option<LateLatch> + '_)
+    {
+        let world = self.display.world;
+        let (live, stats) = (&mut self.live, &mut self.stats);
+        (&self.composer.builder.text, move |frame: &ViewerFrame, built_s: f64| {
+            latch(live, stats, world, frame, built_s)
+        })
     }
 
     /// The text of the HUD's mode, as shown.
@@ -400,4 +427,30 @@ impl Viewer {
     pub fn text(&self) -> &sightline_render::text::Text {
         &self.composer.builder.text
     }
+}
+
+/// [`Viewer::latch`] over the parts of the viewer it needs.
+fn latch(
+    live: &mut Live,
+    stats: &mut FrameStats,
+    world: bool,
+    frame: &ViewerFrame,
+    built_s: f64,
+) -> Option<LateLatch> {
+    let Some(built) = frame.built_pose else {
+        stats.submitted(frame.sample_age_s + built_s);
+        return None;
+    };
+    let late = live.latch_pose();
+    stats.submitted(late.sample_age_s);
+    let late_m = glam::DMat3::from_quat(late.displayed);
+    let late_from_built = (late_m.transpose() * glam::DMat3::from_quat(built)).as_mat3();
+    // The sky and models follow the truth where they were drawn with it, else the
+    // tracked pose.
+    let ned_from_camera = match (world && live.has_truth(), late.truth) {
+        (true, Some(q)) => glam::DMat3::from_quat(q).as_mat3(),
+        (true, None) => frame.scene.background.ned_from_camera,
+        (false, _) => late_m.as_mat3(),
+    };
+    Some(LateLatch { late_from_built, ned_from_camera })
 }
