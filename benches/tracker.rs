@@ -125,6 +125,33 @@ fn replays(c: &mut Criterion) {
                 })
             });
         }
+        // Issue 19's command: `replay LOG --frame-rate 60 --display-latency-ms 16.7
+        // --out est.csv`, beside inflating the log alone (our gunzip).
+        let frames =
+            ReplayOptions { frame_rate_hz: Some(60.0), display_latency_s: 0.0167, truth: None };
+        g.bench_function(format!("{name}: robust filter, 60 Hz frames, CSV per frame"), |b| {
+            b.iter(|| {
+                let mut sink = std::io::sink();
+                replay(
+                    path,
+                    config(FilterKind::Robust),
+                    Mode::Stabilized,
+                    &frames,
+                    Some(&mut sink),
+                    &mut sightline_core::progress::Quiet,
+                )
+                .expect("replays")
+            })
+        });
+        if path.extension().is_some_and(|e| e == "gz") {
+            g.bench_function(format!("{name}: inflate only (zlib-rs)"), |b| {
+                b.iter(|| {
+                    let file = std::fs::File::open(path).expect("opens");
+                    let mut gz = sightline_core::sensors::log::gzip_decoder(file);
+                    std::io::copy(&mut gz, &mut std::io::sink()).expect("inflates")
+                })
+            });
+        }
         g.bench_function(format!("{name}: paper filter, CSV per gyro sample"), |b| {
             b.iter(|| {
                 let mut sink = std::io::sink();

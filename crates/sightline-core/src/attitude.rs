@@ -39,6 +39,10 @@ pub const MAX_TILT_RAD: f64 = 89.999 * std::f64::consts::PI / 180.0;
 /// An angle wrapped into (−π, π].
 #[must_use]
 pub fn wrap_pi(a: f64) -> f64 {
+    // Already there, as nearly every angle is: no remainder (a libm call) to take.
+    if a > -std::f64::consts::PI && a <= std::f64::consts::PI {
+        return a;
+    }
     let w = a.rem_euclid(std::f64::consts::TAU);
     if w > std::f64::consts::PI { w - std::f64::consts::TAU } else { w }
 }
@@ -164,17 +168,22 @@ pub fn a12(roll_rad: f64, pitch_rad: f64) -> DMat3 {
     let p = pitch_rad.clamp(-MAX_TILT_RAD, MAX_TILT_RAD);
     let (sr, cr) = r.sin_cos();
     let (sp, cp) = p.sin_cos();
-    let (tr, tp) = (sr / cr, sp / cp);
-    let a = 1.0 / (1.0 + tp * tp + tr * tr).sqrt();
+    // Three divisions, not nine (this runs for every gyro sample): 1/cos θ, 1/cos φ and
+    // 1/a² = 1 + tan²θ + tan²φ.
+    let (icp, icr) = (1.0 / cp, 1.0 / cr);
+    let (tr, tp) = (sr * icr, sp * icp);
+    let inv_a2 = 1.0 + tp * tp + tr * tr;
+    let a = 1.0 / inv_a2.sqrt();
+    let icp2 = icp * icp;
     // Rows as printed; glam is column-major, so build the transpose's columns.
     let rows = [
         DVec3::new(
-            cp * cr * cr / (a * a),
-            a * sr * cr * sp * (tr * tr + 2.0 / (cp * cp)),
-            a * tp * cr * cr / (cp * cp),
+            cp * cr * cr * inv_a2,
+            a * sr * cr * sp * (tr * tr + 2.0 * icp2),
+            a * tp * cr * cr * icp2,
         ),
-        DVec3::new(0.0, a / cp, -a * tr),
-        DVec3::new(0.0, a * tr / cp, a / (cp * cp)),
+        DVec3::new(0.0, a * icp, -a * tr),
+        DVec3::new(0.0, a * tr * icp, a * icp2),
     ];
     DMat3::from_cols(rows[0], rows[1], rows[2]).transpose()
 }

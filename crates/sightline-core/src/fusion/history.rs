@@ -58,8 +58,15 @@ impl<T: Copy> History<T> {
         self.len == 0
     }
 
+    /// Index `i` (below twice the capacity) into the ring: a subtraction, not a
+    /// division (this runs for every gyro sample).
+    fn wrap(&self, i: usize) -> usize {
+        let cap = self.buf.capacity();
+        if i >= cap { i - cap } else { i }
+    }
+
     fn get(&self, k: usize) -> (f64, T) {
-        self.buf[(self.start + k) % self.buf.capacity().max(1)]
+        self.buf[self.wrap(self.start + k)]
     }
 
     /// Append the value at time `t_s` (times must not decrease).
@@ -69,10 +76,10 @@ impl<T: Copy> History<T> {
             self.buf.push((t_s, value));
             self.len += 1;
         } else {
-            let end = (self.start + self.len) % cap;
+            let end = self.wrap(self.start + self.len);
             self.buf[end] = (t_s, value);
             if self.len == cap {
-                self.start = (self.start + 1) % cap;
+                self.start = self.wrap(self.start + 1);
             } else {
                 self.len += 1;
             }

@@ -189,6 +189,10 @@ fn normalized(a: DVec3) -> DVec3 {
     DVec3::new(
         wrap_pi(a.x),
         a.y.clamp(-MAX_TILT_RAD, MAX_TILT_RAD),
-        a.z.rem_euclid(std::f64::consts::TAU),
+        if (0.0..std::f64::consts::TAU).contains(&a.z) {
+            a.z
+        } else {
+            a.z.rem_euclid(std::f64::consts::TAU)
+        },
     )
 }
