@@ -24,6 +24,7 @@ macro_rules! from_flags {
 
 mod capture;
 mod logs;
+mod sites;
 mod view;
 
 #[derive(Parser)]
@@ -53,6 +54,10 @@ enum Command {
     Eval(logs::EvalArgs),
     /// The tracker over a log as fast as it can: the estimate as CSV, its error to truth.
     Replay(Box<logs::ReplayArgs>),
+    /// Landmarks from OpenStreetMap (Overpass JSON), GPX or KML into a landmark file.
+    Import(sites::ImportArgs),
+    /// A landmark file as GPX or KML, for other apps.
+    Export(sites::ExportArgs),
 }
 
 /// The tracker's options, as `view` and `replay` take them.
@@ -187,6 +192,8 @@ fn main() -> std::process::ExitCode {
         Some(Command::Replay(args)) => logs::replay(&args),
         Some(Command::Calibrate(args)) => logs::calibrate(&args),
         Some(Command::Eval(args)) => logs::eval(&args),
+        Some(Command::Import(args)) => sites::import(&args),
+        Some(Command::Export(args)) => sites::export(&args),
         None => unreachable!("`view` parses as the view command"),
     };
     if let Err(e) = result {

@@ -43,6 +43,24 @@ pub enum LandmarkError {
         /// What is wrong.
         reason: String,
     },
+    /// XML (GPX, KML) that does not parse.
+    #[error("{path}:{line}: not well-formed XML: {message}")]
+    Xml {
+        /// The file.
+        path: String,
+        /// 1-based line.
+        line: usize,
+        /// What the parser said.
+        message: String,
+    },
+    /// Not a format landmarks are read from.
+    #[error("{path}: {reason}")]
+    Unrecognized {
+        /// The file.
+        path: String,
+        /// What it is not.
+        reason: String,
+    },
     /// One feature is wrong.
     #[error("{path}{}: feature {index}{}: `{field}`: {reason}", if *line > 0 { format!(":{line}") } else { String::new() }, id.as_ref().map(|i| format!(" ({i})")).unwrap_or_default())]
     Feature {
@@ -287,6 +305,59 @@ fn key_path(key: &'static str) -> &'static str {
         "description" => "properties.description",
         _ => "properties",
     }
+}
+
+/// `set` (standpoints first) as a landmark file of ours (DESIGN.md): what `sightline
+/// import` writes. Loads back as the same set.
+#[must_use]
+pub fn to_geojson(set: &LandmarkSet) -> String {
+    let features: Vec<Value> = set
+        .standpoints
+        .iter()
+        .chain(&set.landmarks)
+        .map(|l| {
+            let p = l.position;
+            let mut props = serde_json::Map::new();
+            props.insert("id".into(), l.id.clone().into());
+            props.insert("name".into(), l.name.clone().into());
+            props.insert("class".into(), l.class.name().into());
+            props.insert("priority".into(), l.priority.into());
+            if let Some(m) = &l.model {
+                props.insert("model".into(), m.clone().into());
+            }
+            if let Some(d) = &l.description {
+                props.insert("description".into(), d.clone().into());
+            }
+            if l.approximate {
+                props.insert("approximate".into(), true.into());
+            }
+            if let Some(u) = l.uncertainty_m {
+                props.insert("uncertainty_m".into(), u.into());
+            }
+            let round = |v: f64, k: f64| (v * k).round() / k;
+            serde_json::json!({
+                "type": "Feature",
+                "geometry": {"type": "Point", "coordinates": [
+                    round(p.lon_deg(), 1e8), round(p.lat_deg(), 1e8), round(p.height_m, 1e3)
+                ]},
+                "properties": props,
+            })
+        })
+        .collect();
+    let mut meta = serde_json::Map::new();
+    if let Some(t) = &set.title {
+        meta.insert("title".into(), t.clone().into());
+    }
+    if let Some(c) = &set.coordinates_note {
+        meta.insert("coordinates".into(), c.clone().into());
+    }
+    meta.insert("imported_from".into(), set.source.clone().into());
+    let root = serde_json::json!({
+        "type": "FeatureCollection",
+        "sightline": meta,
+        "features": features,
+    });
+    serde_json::to_string_pretty(&root).unwrap_or_default() + "\n"
 }
 
 /// A lowercase kebab-case id made from a name.

@@ -7,10 +7,14 @@
 mod gazetteer;
 mod geojson_file;
 mod index;
+mod osm;
+mod xml_files;
 
 pub use gazetteer::{GazetteerError, SkippedRow, load_gazetteer_csv};
-pub use geojson_file::{LandmarkError, load_geojson, parse_geojson};
+pub use geojson_file::{LandmarkError, load_geojson, parse_geojson, slug, to_geojson};
 pub use index::{LandmarkIndex, ViewQuery};
+pub use osm::{LEVEL_HEIGHT_M, osm_class, osm_metres, parse_overpass};
+pub use xml_files::{parse_gpx, parse_kml, to_gpx, to_kml};
 
 use crate::geo::Geodetic;
 
@@ -214,10 +218,11 @@ pub fn bundled_site(name: &str) -> Option<Result<LandmarkSet, LandmarkError>> {
 /// paper's Figures 1 and 12).
 pub const DEFAULT_SITE: &str = "hrl-254";
 
-/// The landmarks of `path`, or without one the bundled [`DEFAULT_SITE`].
+/// The landmarks of `path` (any format [`load_landmarks`] reads), or without one the
+/// bundled [`DEFAULT_SITE`].
 pub fn load_or_default(path: Option<&std::path::Path>) -> Result<LandmarkSet, LandmarkError> {
     match path {
-        Some(p) => load_geojson(p),
+        Some(p) => load_landmarks(p, &ImportOptions::default()),
         None => bundled_site(DEFAULT_SITE).unwrap_or_else(|| {
             Err(LandmarkError::NotFeatureCollection {
                 path: DEFAULT_SITE.to_owned(),
@@ -248,4 +253,188 @@ impl std::fmt::Display for Skipped {
             n => writeln!(f, "... and {} more rows skipped", n - 10),
         }
     }
+}
+
+/// What an import takes besides the file (issue 17): the language of names, an area, a
+/// standpoint to add.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ImportOptions {
+    /// `name:xx` before `name` (OpenStreetMap).
+    pub lang: Option<String>,
+    /// Keep only what lies in south, west, north, east (degrees).
+    pub bbox: Option<[f64; 4]>,
+    /// Add an observation point: latitude, longitude (degrees), height above sea level (m).
+    pub standpoint: Option<[f64; 3]>,
+}
+
+/// The formats a landmark file may come in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LandmarkFormat {
+    /// Ours (DESIGN.md): a FeatureCollection of Points.
+    GeoJson,
+    /// An Overpass API (overpass turbo) JSON export of OpenStreetMap.
+    Overpass,
+    /// GPX waypoints.
+    Gpx,
+    /// KML Placemarks.
+    Kml,
+}
+
+/// Which format `text` is in, by its content.
+#[must_use]
+pub fn sniff_format(text: &str) -> Option<LandmarkFormat> {
+    let t = text.trim_start_matches('\u{feff}').trim_start();
+    if t.starts_with('{') {
+        let root: Option<serde_json::Value> = serde_json::from_str(t).ok();
+        let overpass = root
+            .as_ref()
+            .is_some_and(|r| r.get("elements").is_some_and(serde_json::Value::is_array));
+        return Some(if overpass { LandmarkFormat::Overpass } else { LandmarkFormat::GeoJson });
+    }
+    if t.starts_with('<') {
+        let head = &t[..t.len().min(4096)];
+        if head.contains("<gpx") {
+            return Some(LandmarkFormat::Gpx);
+        }
+        if head.contains("<kml") {
+            return Some(LandmarkFormat::Kml);
+        }
+    }
+    None
+}
+
+/// A landmark file in any format Sightline reads — ours, Overpass JSON, GPX, KML — told
+/// by its content, with `options` applied. What could not be used is in the set's
+/// warnings; a file that cannot be read at all is an error naming it (and the line).
+pub fn load_landmarks(
+    path: &std::path::Path,
+    options: &ImportOptions,
+) -> Result<LandmarkSet, LandmarkError> {
+    let shown = path.display().to_string();
+    let bytes =
+        std::fs::read(path).map_err(|source| LandmarkError::Io { path: shown.clone(), source })?;
+    let pbf = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("pbf"));
+    if pbf || bytes.starts_with(b"\x00\x00\x00") {
+        return Err(LandmarkError::Unrecognized {
+            path: shown,
+            reason: "`.osm.pbf` extracts are not read yet: export the area as Overpass JSON (overpass turbo) instead".to_owned(),
+        });
+    }
+    let text = String::from_utf8(bytes).map_err(|e| LandmarkError::Unrecognized {
+        path: shown.clone(),
+        reason: format!("not UTF-8 text ({e})"),
+    })?;
+    let mut set = match sniff_format(&text) {
+        Some(LandmarkFormat::GeoJson) => parse_geojson(&text, &shown)?,
+        Some(LandmarkFormat::Overpass) => parse_overpass(&text, &shown, options)?,
+        Some(LandmarkFormat::Gpx) => parse_gpx(&text, &shown)?,
+        Some(LandmarkFormat::Kml) => parse_kml(&text, &shown)?,
+        None => {
+            return Err(LandmarkError::Unrecognized {
+                path: shown,
+                reason: "not GeoJSON, Overpass JSON, GPX or KML".to_owned(),
+            });
+        }
+    };
+    options.apply(&mut set);
+    Ok(set)
+}
+
+impl ImportOptions {
+    /// The area and the standpoint, applied to a loaded set.
+    pub fn apply(&self, set: &mut LandmarkSet) {
+        if let Some([s, w, n, e]) = self.bbox {
+            let inside = |l: &Landmark| {
+                let (lat, lon) = (l.position.lat_deg(), l.position.lon_deg());
+                (s..=n).contains(&lat) && (w..=e).contains(&lon)
+            };
+            let before = set.landmarks.len();
+            set.landmarks.retain(inside);
+            let out = before - set.landmarks.len();
+            if out > 0 {
+                set.warnings.push(format!(
+                    "{}: {out} landmark{} outside the bounding box {s},{w},{n},{e} left out",
+                    set.source,
+                    if out == 1 { "" } else { "s" }
+                ));
+            }
+        }
+        if let Some([lat, lon, h]) = self.standpoint {
+            set.standpoints.insert(
+                0,
+                Landmark {
+                    id: "standpoint".to_owned(),
+                    name: "Standpoint".to_owned(),
+                    class: LandmarkClass::Standpoint,
+                    priority: DEFAULT_PRIORITY,
+                    model: None,
+                    description: Some("given with --standpoint".to_owned()),
+                    position: Geodetic::from_degrees(lat, lon, h),
+                    approximate: false,
+                    uncertainty_m: None,
+                },
+            );
+        }
+    }
+}
+
+/// What an import left out, by reason: a count and the first one.
+#[derive(Debug, Default)]
+pub(crate) struct Skips {
+    reasons: Vec<(String, usize, String)>,
+    classes: std::collections::BTreeMap<String, usize>,
+}
+
+impl Skips {
+    pub(crate) fn add(&mut self, reason: &str, what: &str) {
+        match self.reasons.iter_mut().find(|r| r.0 == reason) {
+            Some(r) => r.1 += 1,
+            None => self.reasons.push((reason.to_owned(), 1, what.to_owned())),
+        }
+    }
+
+    pub(crate) fn note_class(&mut self, class: &str) {
+        *self.classes.entry(class.to_owned()).or_default() += 1;
+    }
+}
+
+/// An import's landmarks into `set`: ids made unique, standpoints apart, and one warning
+/// per reason something was left out (with the first such) and per unknown class.
+pub(crate) fn finish_import(
+    mut set: LandmarkSet,
+    landmarks: Vec<Landmark>,
+    skips: Skips,
+) -> LandmarkSet {
+    let mut seen = std::collections::HashSet::new();
+    for mut l in landmarks {
+        if !seen.insert(l.id.clone()) {
+            let base = l.id.clone();
+            let mut n = 2;
+            while !seen.insert(format!("{base}-{n}")) {
+                n += 1;
+            }
+            l.id = format!("{base}-{n}");
+        }
+        if l.class == LandmarkClass::Standpoint {
+            set.standpoints.push(l);
+        } else {
+            set.landmarks.push(l);
+        }
+    }
+    for (reason, count, first) in skips.reasons {
+        set.warnings.push(format!(
+            "{}: {count} feature{} left out: {reason} (the first: {first})",
+            set.source,
+            if count == 1 { "" } else { "s" }
+        ));
+    }
+    for (class, count) in skips.classes {
+        set.warnings.push(format!(
+            "{}: class {class:?} ({count} feature{}) is not one of {}: drawn in the generic landmark style",
+            set.source,
+            if count == 1 { "" } else { "s" },
+            LandmarkClass::ALL.map(LandmarkClass::name).join(", ")
+        ));
+    }
+    set
 }
