@@ -5,44 +5,6 @@ use std::path::PathBuf;
 use anyhow::{Context as _, Result};
 use sightline_core::landmarks::{self, ImportOptions};
 
-/// `S,W,N,E` or `LAT,LON,H`: `N` finite numbers, each in its range.
-fn numbers<const N: usize>(
-    s: &str,
-    ranges: [(f64, f64); N],
-    what: &str,
-) -> Result<[f64; N], String> {
-    let bad = || format!("{s:?}: expected {what}");
-    let parts: Vec<f64> = s
-        .split(',')
-        .map(|v| v.trim().parse::<f64>())
-        .collect::<Result<_, _>>()
-        .map_err(|_| bad())?;
-    let values: [f64; N] = parts.try_into().map_err(|_| bad())?;
-    let ok = values.iter().zip(ranges).all(|(v, (lo, hi))| v.is_finite() && (lo..=hi).contains(v));
-    if ok { Ok(values) } else { Err(bad()) }
-}
-
-fn parse_bbox(s: &str) -> Result<[f64; 4], String> {
-    let b = numbers(
-        s,
-        [(-90.0, 90.0), (-180.0, 180.0), (-90.0, 90.0), (-180.0, 180.0)],
-        "S,W,N,E in degrees",
-    )?;
-    if b[0] <= b[2] && b[1] <= b[3] {
-        Ok(b)
-    } else {
-        Err(format!("{s:?}: south must not exceed north, nor west east"))
-    }
-}
-
-fn parse_standpoint(s: &str) -> Result<[f64; 3], String> {
-    numbers(
-        s,
-        [(-90.0, 90.0), (-180.0, 180.0), (-1000.0, 10_000.0)],
-        "LAT,LON,HEIGHT (degrees, metres above sea level)",
-    )
-}
-
 #[derive(clap::Args)]
 pub struct ImportArgs {
     /// The file: an Overpass JSON export of OpenStreetMap, GPX, KML, or a landmark file
@@ -51,10 +13,10 @@ pub struct ImportArgs {
     #[arg(long)]
     out: PathBuf,
     /// Keep only what lies in this box: S,W,N,E in degrees
-    #[arg(long, value_parser = parse_bbox)]
+    #[arg(long, value_parser = landmarks::parse_bbox)]
     bbox: Option<[f64; 4]>,
     /// Add an observation point: LAT,LON,HEIGHT (height above sea level, m); without one, commands need --lat --lon
-    #[arg(long, value_parser = parse_standpoint)]
+    #[arg(long, value_parser = landmarks::parse_standpoint)]
     standpoint: Option<[f64; 3]>,
     /// Names in this language where OpenStreetMap has them (`name:xx`), else `name`
     #[arg(long)]

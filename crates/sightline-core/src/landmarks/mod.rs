@@ -267,6 +267,41 @@ pub struct ImportOptions {
     pub standpoint: Option<[f64; 3]>,
 }
 
+/// `N` comma-separated finite numbers, each in its range (`what` says what was expected).
+fn numbers<const N: usize>(
+    s: &str,
+    ranges: [(f64, f64); N],
+    what: &str,
+) -> Result<[f64; N], String> {
+    let bad = || format!("{s:?}: expected {what}");
+    let parts: Vec<f64> = s
+        .split(',')
+        .map(|v| v.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| bad())?;
+    let values: [f64; N] = parts.try_into().map_err(|_| bad())?;
+    let ok = values.iter().zip(ranges).all(|(v, (lo, hi))| v.is_finite() && (lo..=hi).contains(v));
+    if ok { Ok(values) } else { Err(bad()) }
+}
+
+/// `--bbox S,W,N,E` (degrees; south not above north, west not east of east).
+pub fn parse_bbox(s: &str) -> Result<[f64; 4], String> {
+    let lat = (-90.0, 90.0);
+    let lon = (-180.0, 180.0);
+    let b = numbers(s, [lat, lon, lat, lon], "S,W,N,E in degrees")?;
+    if b[0] <= b[2] && b[1] <= b[3] {
+        Ok(b)
+    } else {
+        Err(format!("{s:?}: south must not exceed north, nor west east"))
+    }
+}
+
+/// `--standpoint LAT,LON,HEIGHT` (degrees, metres above sea level).
+pub fn parse_standpoint(s: &str) -> Result<[f64; 3], String> {
+    let ranges = [(-90.0, 90.0), (-180.0, 180.0), (-1000.0, 10_000.0)];
+    numbers(s, ranges, "LAT,LON,HEIGHT (degrees, metres above sea level)")
+}
+
 /// The formats a landmark file may come in.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum LandmarkFormat {

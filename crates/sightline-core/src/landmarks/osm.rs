@@ -146,6 +146,11 @@ pub fn parse_overpass(
                 continue;
             }
         };
+        // Dead Sea shore to above Everest, as in our own files: anything else is a typo.
+        if !(-1000.0..=10_000.0).contains(&height_m) {
+            skips.add("a height outside [-1000, 10000] m above sea level", &what);
+            continue;
+        }
         landmarks.push(Landmark {
             id: format!("osm:{kind}/{id}"),
             name,
