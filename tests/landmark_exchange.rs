@@ -103,6 +103,42 @@ fn an_overpass_export_maps_onto_classes_heights_and_names() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+#[test]
+fn an_osm_pbf_extract_reads_as_its_overpass_export_does() {
+    // tests/fixtures/osm/malibu.osm.pbf, written by pyosmium (libosmium): make_pbf.py.
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/osm/malibu.osm.pbf");
+    let options = ImportOptions { lang: Some("de".into()), ..ImportOptions::default() };
+    let set = load_landmarks(&path, &options).expect("loads");
+    let peak = get(&set, "osm:node/1");
+    assert_eq!((peak.name.as_str(), peak.class), ("Sattelgipfel", LandmarkClass::Peak));
+    assert!((peak.position.lat_deg() - 34.0857).abs() < 1e-7, "PBF keeps 1e-7 degrees");
+    assert!((get(&set, "osm:node/2").position.height_m - 165.0).abs() < 1e-9);
+    // The closed way at the mean of its four corners (the repeated first node once).
+    let office = get(&set, "osm:way/20");
+    assert_eq!(office.class, LandmarkClass::Building);
+    assert!((office.position.lat_deg() - 34.0305).abs() < 1e-7);
+    assert!((office.position.lon_deg() + 118.6795).abs() < 1e-7);
+    assert!((office.position.height_m - 22.0).abs() < 1e-9);
+    assert_eq!(set.landmarks.len(), 3, "{:?}", set.landmarks);
+    let warnings = set.warnings.join("\n");
+    for reason in ["no name (the first: node 3)", "not a kind of landmark", "a relation"] {
+        assert!(warnings.contains(reason), "{reason:?} in\n{warnings}");
+    }
+    // Cut short: an error naming the file, not a half-read set.
+    let dir = temp("pbf");
+    let bytes = std::fs::read(&path).expect("fixture");
+    let cut = write_bytes(&dir, "cut.osm.pbf", &bytes[..bytes.len() / 2]);
+    let e = load_landmarks(&cut, &ImportOptions::default()).expect_err("truncated");
+    assert!(e.to_string().starts_with(&cut.display().to_string()), "{e}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+fn write_bytes(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
+    let path = dir.join(name);
+    std::fs::write(&path, bytes).expect("write");
+    path
+}
+
 /// The bundled HRL site, written as `format` and read back: the same landmarks.
 fn round_trip(format: &str, to: fn(&LandmarkSet) -> String) -> (LandmarkSet, String) {
     let dir = temp(format);

@@ -13,7 +13,7 @@ mod xml_files;
 pub use gazetteer::{GazetteerError, SkippedRow, load_gazetteer_csv};
 pub use geojson_file::{LandmarkError, load_geojson, parse_geojson, slug, to_geojson};
 pub use index::{LandmarkIndex, ViewQuery};
-pub use osm::{LEVEL_HEIGHT_M, osm_class, osm_metres, parse_overpass};
+pub use osm::{LEVEL_HEIGHT_M, osm_class, osm_metres, parse_overpass, read_pbf};
 pub use xml_files::{parse_gpx, parse_kml, to_gpx, to_kml};
 
 use crate::geo::Geodetic;
@@ -346,15 +346,19 @@ pub fn load_landmarks(
     options: &ImportOptions,
 ) -> Result<LandmarkSet, LandmarkError> {
     let shown = path.display().to_string();
-    let bytes =
-        std::fs::read(path).map_err(|source| LandmarkError::Io { path: shown.clone(), source })?;
+    let io = |source| LandmarkError::Io { path: shown.clone(), source };
+    // An .osm.pbf extract (streamed, never read whole): a 4-byte big-endian header
+    // length, then "OSMHeader".
+    let mut head = [0u8; 32];
+    let n =
+        std::io::Read::read(&mut std::fs::File::open(path).map_err(io)?, &mut head).map_err(io)?;
     let pbf = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("pbf"));
-    if pbf || bytes.starts_with(b"\x00\x00\x00") {
-        return Err(LandmarkError::Unrecognized {
-            path: shown,
-            reason: "`.osm.pbf` extracts are not read yet: export the area as Overpass JSON (overpass turbo) instead".to_owned(),
-        });
+    if pbf || head[..n].windows(9).any(|w| w == b"OSMHeader") {
+        let mut set = read_pbf(path, options)?;
+        options.apply(&mut set);
+        return Ok(set);
     }
+    let bytes = std::fs::read(path).map_err(io)?;
     let text = String::from_utf8(bytes).map_err(|e| LandmarkError::Unrecognized {
         path: shown.clone(),
         reason: format!("not UTF-8 text ({e})"),
