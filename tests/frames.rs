@@ -126,16 +126,25 @@ fn every_shown_label_has_white_ink_inside_its_box_and_none_outside_them() {
     }
 }
 
+/// The HRL site's view at heading 135°, pitch −4°, built into a draw list: the view, the
+/// builder (its glyph atlas) and the scene.
+fn hrl_scene() -> (
+    sightline_core::camera::View,
+    sightline_render::overlay::OverlayBuilder,
+    sightline_render::scene::Scene,
+) {
+    let (set, view) = site_view("hrl-254", 135.0, -4.0, 0.0, SIZE);
+    let db = sightline_core::landmarks::LandmarkDb::new(set.landmarks.clone());
+    let mut builder = sightline_render::overlay::OverlayBuilder::new(OverlayStyle::default());
+    let mut scene = sightline_render::scene::Scene::empty();
+    builder.build(&view, &db, &hud(), 0.0, &mut scene, None);
+    (view, builder, scene)
+}
+
 #[test]
 fn a_clipped_scene_draws_only_inside_and_is_its_colour_outside_on_both_paths() {
-    use sightline_core::landmarks::LandmarkDb;
-    use sightline_render::overlay::OverlayBuilder;
-    use sightline_render::scene::{Clip, Scene};
-    let (set, view) = site_view("hrl-254", 135.0, -4.0, 0.0, SIZE);
-    let db = LandmarkDb::new(set.landmarks.clone());
-    let mut builder = OverlayBuilder::new(OverlayStyle::default());
-    let mut scene = Scene::empty();
-    builder.build(&view, &db, &hud(), 0.0, &mut scene, None);
+    use sightline_render::scene::Clip;
+    let (_, builder, mut scene) = hrl_scene();
     // The viewer's panels: 100 px on the left, 80 on the right.
     let outside = [0.07, 0.075, 0.085, 1.0];
     scene.clip = Some(Clip { min: [100, 0], max: [SIZE.0 - 80, SIZE.1], outside });
@@ -169,14 +178,8 @@ fn a_clipped_scene_draws_only_inside_and_is_its_colour_outside_on_both_paths() {
 #[test]
 fn a_late_latch_draws_the_frame_it_defines_on_both_paths_and_leaves_the_hud() {
     use glam::{Mat3, Vec2};
-    use sightline_core::landmarks::LandmarkDb;
-    use sightline_render::overlay::OverlayBuilder;
-    use sightline_render::scene::{LateLatch, Scene};
-    let (set, view) = site_view("hrl-254", 135.0, -4.0, 0.0, SIZE);
-    let db = LandmarkDb::new(set.landmarks.clone());
-    let mut builder = OverlayBuilder::new(OverlayStyle::default());
-    let mut scene = Scene::empty();
-    builder.build(&view, &db, &hud(), 0.0, &mut scene, None);
+    use sightline_render::scene::LateLatch;
+    let (view, builder, scene) = hrl_scene();
     // The head turned 0.6° right and 0.3° up between the build and the latch: in the
     // built camera's frame (FRD) the latched camera is yawed +0.6° and pitched +0.3°.
     let (yaw, pitch) = (0.6f32.to_radians(), 0.3f32.to_radians());

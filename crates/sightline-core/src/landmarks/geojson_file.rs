@@ -79,6 +79,18 @@ pub enum LandmarkError {
     },
 }
 
+impl LandmarkError {
+    /// JSON that does not parse, at the parser's line and column.
+    pub(crate) fn json(source: &str, e: &serde_json::Error) -> Self {
+        Self::Json {
+            path: source.to_owned(),
+            line: e.line(),
+            column: e.column(),
+            message: e.to_string(),
+        }
+    }
+}
+
 /// Load a landmark file.
 pub fn load_geojson(path: &Path) -> Result<LandmarkSet, LandmarkError> {
     let text = std::fs::read_to_string(path)
@@ -88,12 +100,7 @@ pub fn load_geojson(path: &Path) -> Result<LandmarkSet, LandmarkError> {
 
 /// Parse a landmark file's text; `source` names it in errors.
 pub fn parse_geojson(text: &str, source: &str) -> Result<LandmarkSet, LandmarkError> {
-    let root: Value = serde_json::from_str(text).map_err(|e| LandmarkError::Json {
-        path: source.to_owned(),
-        line: e.line(),
-        column: e.column(),
-        message: e.to_string(),
-    })?;
+    let root: Value = serde_json::from_str(text).map_err(|e| LandmarkError::json(source, &e))?;
     let not_fc = |reason: &str| LandmarkError::NotFeatureCollection {
         path: source.to_owned(),
         reason: reason.to_owned(),

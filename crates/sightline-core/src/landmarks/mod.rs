@@ -120,6 +120,25 @@ pub struct Landmark {
     pub uncertainty_m: Option<f64>,
 }
 
+impl Landmark {
+    /// A landmark read from another format: the default priority, no model,
+    /// description or stated uncertainty.
+    #[must_use]
+    pub fn imported(id: String, name: String, class: LandmarkClass, position: Geodetic) -> Self {
+        Self {
+            id,
+            name,
+            class,
+            priority: DEFAULT_PRIORITY,
+            model: None,
+            description: None,
+            position,
+            approximate: false,
+            uncertainty_m: None,
+        }
+    }
+}
+
 /// The position uncertainty taken for a landmark whose file does not give one, m (1σ):
 /// a building or peak placed from a map or an aerial photograph.
 pub const DEFAULT_UNCERTAINTY_M: f64 = 30.0;
@@ -320,10 +339,13 @@ pub enum LandmarkFormat {
 pub fn sniff_format(text: &str) -> Option<LandmarkFormat> {
     let t = text.trim_start_matches('\u{feff}').trim_start();
     if t.starts_with('{') {
-        let root: Option<serde_json::Value> = serde_json::from_str(t).ok();
-        let overpass = root
-            .as_ref()
-            .is_some_and(|r| r.get("elements").is_some_and(serde_json::Value::is_array));
+        // Only whether the top level has an `elements` array: scanned, no tree built
+        // (the parser that follows builds its own).
+        #[derive(serde::Deserialize)]
+        struct Probe {
+            elements: Option<Vec<serde::de::IgnoredAny>>,
+        }
+        let overpass = serde_json::from_str::<Probe>(t).is_ok_and(|p| p.elements.is_some());
         return Some(if overpass { LandmarkFormat::Overpass } else { LandmarkFormat::GeoJson });
     }
     if t.starts_with('<') {
@@ -399,20 +421,15 @@ impl ImportOptions {
             }
         }
         if let Some([lat, lon, h]) = self.standpoint {
-            set.standpoints.insert(
-                0,
-                Landmark {
-                    id: "standpoint".to_owned(),
-                    name: "Standpoint".to_owned(),
-                    class: LandmarkClass::Standpoint,
-                    priority: DEFAULT_PRIORITY,
-                    model: None,
-                    description: Some("given with --standpoint".to_owned()),
-                    position: Geodetic::from_degrees(lat, lon, h),
-                    approximate: false,
-                    uncertainty_m: None,
-                },
+            let position = Geodetic::from_degrees(lat, lon, h);
+            let mut standpoint = Landmark::imported(
+                "standpoint".to_owned(),
+                "Standpoint".to_owned(),
+                LandmarkClass::Standpoint,
+                position,
             );
+            standpoint.description = Some("given with --standpoint".to_owned());
+            set.standpoints.insert(0, standpoint);
         }
     }
 }

@@ -6,8 +6,7 @@
 use serde_json::Value;
 
 use super::{
-    DEFAULT_PRIORITY, ImportOptions, Landmark, LandmarkClass, LandmarkError, LandmarkSet, Skips,
-    finish_import,
+    ImportOptions, Landmark, LandmarkClass, LandmarkError, LandmarkSet, Skips, finish_import,
 };
 use crate::geo::Geodetic;
 
@@ -71,12 +70,7 @@ pub fn parse_overpass(
     source: &str,
     options: &ImportOptions,
 ) -> Result<LandmarkSet, LandmarkError> {
-    let root: Value = serde_json::from_str(text).map_err(|e| LandmarkError::Json {
-        path: source.to_owned(),
-        line: e.line(),
-        column: e.column(),
-        message: e.to_string(),
-    })?;
+    let root: Value = serde_json::from_str(text).map_err(|e| LandmarkError::json(source, &e))?;
     let Some(elements) = root.get("elements").and_then(Value::as_array) else {
         return Err(LandmarkError::Unrecognized {
             path: source.to_owned(),
@@ -184,17 +178,10 @@ fn landmark(
         skips.add("a height outside [-1000, 10000] m above sea level", &what);
         return None;
     }
-    Some(Landmark {
-        id: format!("osm:{kind}/{id}"),
-        name,
-        class,
-        priority: DEFAULT_PRIORITY,
-        model: None,
-        description: Some(format!("OpenStreetMap {kind} {id}")),
-        position: Geodetic::from_degrees(lat, lon, height_m),
-        approximate: false,
-        uncertainty_m: None,
-    })
+    let position = Geodetic::from_degrees(lat, lon, height_m);
+    let mut l = Landmark::imported(format!("osm:{kind}/{id}"), name, class, position);
+    l.description = Some(format!("OpenStreetMap {kind} {id}"));
+    Some(l)
 }
 
 /// An element's tags, owned.

@@ -127,6 +127,18 @@ fn parse_xml(text: &str, source: &str) -> Result<Element, LandmarkError> {
         .ok_or_else(|| fail(1, "not one root element".to_owned()))
 }
 
+/// [`parse_xml`], refused unless the root element is `<name>`.
+fn parse_root(text: &str, source: &str, name: &str) -> Result<Element, LandmarkError> {
+    let root = parse_xml(text, source)?;
+    if root.name == name {
+        return Ok(root);
+    }
+    Err(LandmarkError::Unrecognized {
+        path: source.to_owned(),
+        reason: format!("the root element is <{}>, not <{name}>", root.name),
+    })
+}
+
 fn number(text: Option<&str>) -> Option<f64> {
     text.and_then(|t| t.trim().parse::<f64>().ok()).filter(|v| v.is_finite())
 }
@@ -150,13 +162,7 @@ fn class_of(text: Option<&str>) -> (LandmarkClass, Option<String>) {
 
 /// The landmarks of a GPX file's waypoints.
 pub fn parse_gpx(text: &str, source: &str) -> Result<LandmarkSet, LandmarkError> {
-    let root = parse_xml(text, source)?;
-    if root.name != "gpx" {
-        return Err(LandmarkError::Unrecognized {
-            path: source.to_owned(),
-            reason: format!("the root element is <{}>, not <gpx>", root.name),
-        });
-    }
+    let root = parse_root(text, source, "gpx")?;
     let mut skips = Skips::default();
     let mut landmarks = Vec::new();
     for w in root.children.iter().filter(|c| c.name == "wpt") {
@@ -182,17 +188,10 @@ pub fn parse_gpx(text: &str, source: &str) -> Result<LandmarkSet, LandmarkError>
         if let Some(u) = unknown {
             skips.note_class(&u);
         }
-        landmarks.push(Landmark {
-            id: super::slug(name),
-            name: name.to_owned(),
-            class,
-            priority: DEFAULT_PRIORITY,
-            model: None,
-            description: w.child_text("desc").map(str::to_owned),
-            position: Geodetic::from_degrees(lat, lon, ele),
-            approximate: false,
-            uncertainty_m: None,
-        });
+        let position = Geodetic::from_degrees(lat, lon, ele);
+        let mut l = Landmark::imported(super::slug(name), name.to_owned(), class, position);
+        l.description = w.child_text("desc").map(str::to_owned);
+        landmarks.push(l);
     }
     let title = root.child("metadata").and_then(|m| m.child_text("name")).map(str::to_owned);
     let set = LandmarkSet { source: source.to_owned(), title, ..LandmarkSet::default() };
@@ -201,13 +200,7 @@ pub fn parse_gpx(text: &str, source: &str) -> Result<LandmarkSet, LandmarkError>
 
 /// The landmarks of a KML file's point Placemarks.
 pub fn parse_kml(text: &str, source: &str) -> Result<LandmarkSet, LandmarkError> {
-    let root = parse_xml(text, source)?;
-    if root.name != "kml" {
-        return Err(LandmarkError::Unrecognized {
-            path: source.to_owned(),
-            reason: format!("the root element is <{}>, not <kml>", root.name),
-        });
-    }
+    let root = parse_root(text, source, "kml")?;
     let mut placemarks = Vec::new();
     root.descendants("Placemark", &mut placemarks);
     let mut skips = Skips::default();
@@ -260,17 +253,12 @@ pub fn parse_kml(text: &str, source: &str) -> Result<LandmarkSet, LandmarkError>
             .and_then(|v| v.parse::<u8>().ok())
             .filter(|v| *v <= super::MAX_PRIORITY)
             .unwrap_or(DEFAULT_PRIORITY);
-        landmarks.push(Landmark {
-            id: p.attribute("id").map_or_else(|| super::slug(name), str::to_owned),
-            name: name.to_owned(),
-            class,
-            priority,
-            model: None,
-            description: p.child_text("description").map(str::to_owned),
-            position: Geodetic::from_degrees(lat, lon, h),
-            approximate: false,
-            uncertainty_m: None,
-        });
+        let id = p.attribute("id").map_or_else(|| super::slug(name), str::to_owned);
+        let position = Geodetic::from_degrees(lat, lon, h);
+        let mut l = Landmark::imported(id, name.to_owned(), class, position);
+        l.priority = priority;
+        l.description = p.child_text("description").map(str::to_owned);
+        landmarks.push(l);
     }
     let title = root.child("Document").and_then(|d| d.child_text("name")).map(str::to_owned);
     let set = LandmarkSet { source: source.to_owned(), title, ..LandmarkSet::default() };

@@ -57,7 +57,7 @@ impl HeadlessViewer {
         frame.textures.clear();
         let rgba = rgba?;
         let now = std::time::Instant::now();
-        let work = latched.map_or(now, |t| t).duration_since(started).as_secs_f64();
+        let work = latched.unwrap_or(now).duration_since(started).as_secs_f64();
         let since_latch = now.duration_since(latched.unwrap_or(started)).as_secs_f64();
         let age = viewer.stats.last_submit_age_s();
         viewer.stats.presented(now, age + since_latch, work);
