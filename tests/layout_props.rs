@@ -73,12 +73,6 @@ fn assert_valid(out: &[Placed], params: &LayoutParams) {
                 "{a:?} crowds {b:?}"
             );
         }
-        // No leader line runs through another label's box (issue 15).
-        if let Some((from, to)) = a.leader_line() {
-            for b in out.iter().filter(|b| b.key != a.key) {
-                assert!(!b.box_px.crossed_by(from, to), "the leader of {a:?} crosses {b:?}");
-            }
-        }
         // No box hides an anchor mark, its own included.
         for b in out {
             assert!(

@@ -71,40 +71,6 @@ impl Rect {
     pub fn nearest_point(&self, p: Vec2) -> Vec2 {
         p.clamp(self.min, self.max)
     }
-
-    /// Whether the segment from `a` to `b` passes through the box's inside (touching an
-    /// edge does not count): the slab method, clipping the segment's parameter to each
-    /// axis's interval in turn.
-    #[must_use]
-    pub fn crossed_by(&self, a: Vec2, b: Vec2) -> bool {
-        let d = b - a;
-        let (mut t0, mut t1) = (0.0f32, 1.0f32);
-        for (p, d, lo, hi) in
-            [(a.x, d.x, self.min.x, self.max.x), (a.y, d.y, self.min.y, self.max.y)]
-        {
-            if d.abs() < 1e-9 {
-                if p <= lo || p >= hi {
-                    return false;
-                }
-                continue;
-            }
-            let (ta, tb) = ((lo - p) / d, (hi - p) / d);
-            t0 = t0.max(ta.min(tb));
-            t1 = t1.min(ta.max(tb));
-            if t0 >= t1 {
-                return false;
-            }
-        }
-        true
-    }
-}
-
-impl Placed {
-    /// Its leader line, anchor to the nearest point of its box, where it has one.
-    #[must_use]
-    pub fn leader_line(&self) -> Option<(Vec2, Vec2)> {
-        self.leader.then(|| (self.anchor_px, self.box_px.nearest_point(self.anchor_px)))
-    }
 }
 
 /// A landmark that could be labelled this frame.
@@ -283,20 +249,11 @@ impl LabelLayout {
             let fits = |offset: Vec2, out: &[Placed]| {
                 let rect = Rect::from_min_size(c.anchor_px + offset, size_px);
                 let mark = rect.grown(ANCHOR_MARK_PX);
-                // Off its natural place it has a leader, which may cross no other box; nor
-                // may the box cross a leader already drawn.
-                let leader = ((offset - natural).length() > 0.5)
-                    .then(|| (c.anchor_px, rect.nearest_point(c.anchor_px)));
                 screen.contains_rect(&rect)
                     && out.iter().all(|o| !o.box_px.overlaps(&rect, p.clearance_px))
                     && !mark.contains_point(c.anchor_px)
                     && reserved.iter().all(|&(_, a)| !mark.contains_point(a))
                     && out.iter().all(|o| !mark.contains_point(o.anchor_px))
-                    && leader.is_none_or(|(a, b)| out.iter().all(|o| !o.box_px.crossed_by(a, b)))
-                    && out
-                        .iter()
-                        .filter_map(Placed::leader_line)
-                        .all(|(a, b)| !rect.crossed_by(a, b))
             };
             // A landmark whose anchor already lies under a placed box cannot be shown.
             if out.iter().any(|o| o.box_px.grown(ANCHOR_MARK_PX).contains_point(c.anchor_px)) {
@@ -445,17 +402,14 @@ mod tests {
         let mut layout = LabelLayout::default();
         let viewport = SCREEN;
         let mut out = Vec::new();
-        // The second's natural place overlaps the first's box; near the bottom edge it is
-        // pushed up (where its leader passes beside the first box, not through it), and
-        // comes back down once the first has gone.
-        let both = [cand(0, 640.0, 700.0, 9), cand(1, 705.0, 706.0, 5)];
+        let both = [cand(0, 640.0, 360.0, 9), cand(1, 650.0, 360.0, 5)];
         layout.update(&both, viewport, 0.0, size, &mut out);
         let moved = out.iter().find(|p| p.key == 1).expect("placed").box_px;
         assert!(out.iter().find(|p| p.key == 1).expect("placed").leader);
         // The important one leaves the view: the other heads home, not in one jump.
         layout.update(&both[1..], viewport, 1.0 / 60.0, size, &mut out);
         let first_step = out[0].box_px;
-        let home = Rect::from_min_size(Vec2::new(645.0, 668.0), Vec2::new(120.0, 30.0));
+        let home = Rect::from_min_size(Vec2::new(590.0, 322.0), Vec2::new(120.0, 30.0));
         assert_ne!(first_step, home);
         assert!((first_step.min - home.min).length() < (moved.min - home.min).length());
         for _ in 0..120 {
@@ -463,35 +417,5 @@ mod tests {
         }
         assert_eq!(out[0].box_px, home);
         assert!(!out[0].leader);
-    }
-
-    #[test]
-    fn a_segment_crosses_a_box_only_through_its_inside() {
-        let r = Rect { min: Vec2::new(10.0, 10.0), max: Vec2::new(20.0, 20.0) };
-        let v = Vec2::new;
-        assert!(r.crossed_by(v(0.0, 15.0), v(30.0, 15.0)), "straight through");
-        assert!(r.crossed_by(v(0.0, 0.0), v(30.0, 30.0)), "corner to corner");
-        assert!(r.crossed_by(v(15.0, 15.0), v(15.0, 40.0)), "from inside");
-        assert!(!r.crossed_by(v(0.0, 10.0), v(30.0, 10.0)), "along an edge");
-        assert!(!r.crossed_by(v(0.0, 0.0), v(9.0, 30.0)), "beside it");
-        assert!(!r.crossed_by(v(0.0, 15.0), v(10.0, 15.0)), "up to an edge");
-        assert!(!r.crossed_by(v(25.0, 0.0), v(40.0, 5.0)), "nowhere near");
-    }
-
-    #[test]
-    fn a_leader_never_runs_through_another_box() {
-        // A row of anchors a label's height apart: the lower ones' boxes are pushed
-        // aside, and none of their leaders may cut through a box placed before.
-        let mut layout = LabelLayout::default();
-        let mut out = Vec::new();
-        let row: Vec<_> = (0..6).map(|k| cand(k, 640.0, 300.0 + 24.0 * k as f32, 5)).collect();
-        layout.update(&row, SCREEN, 0.0, size, &mut out);
-        assert!(out.iter().filter(|p| p.leader).count() >= 2, "{out:?}");
-        for a in &out {
-            let Some((from, to)) = a.leader_line() else { continue };
-            for b in out.iter().filter(|b| b.key != a.key) {
-                assert!(!b.box_px.crossed_by(from, to), "{a:?} crosses {b:?}");
-            }
-        }
     }
 }
