@@ -24,12 +24,12 @@ BIN = ROOT / "target" / "release" / "sightline"
 # describe disturbances the rotation trials do not have).
 PARAMS = {
     "compass_heading_tau_rest_s": 0.6,
-    "compass_heading_tau_moving_s": 20.0,
+    "compass_heading_tau_moving_s": 6.0,
     "compass_tilt_tau_rest_s": 0.6,
-    "compass_tilt_tau_moving_s": 15.0,
-    "motion_scale_dps": 8.0,
+    "compass_tilt_tau_moving_s": 3.0,
+    "motion_scale_dps": 20.0,
     "huber_deg": 4.0,
-    "bias_integral_tau_s": 300.0,
+    "bias_integral_tau_s": 10.0,
 }
 
 

@@ -14,8 +14,11 @@
 //! [compass_map]
 //! step_deg = 5.0
 //! correction_deg = [ ... ]       # true minus measured (after declination), at measured 0, 5, ..., 355
+//! tilt_terms = [0.0, 0.0, 0.0, 0.0]  # optional: its change with tilt (degrees per degree)
 //! [compass]
 //! convention = "paper"           # or "axis": how the compass reports its tilt (DESIGN.md)
+//! tilt_coupling = 1.6            # its tilt error leaks into its heading × this (tan dip)
+//! tilt_lag_ms = 150.0            # its tilt sensor's first-order lag
 //! ```
 //!
 //! A missing section takes its default: no declination (`deg = 0`), no bias, unit scale,
@@ -38,7 +41,19 @@ const PROFILE_HEADER: &str = "\
 #                           measured headings 0, step, 2 step, ...; linear between, periodic
 # compass.convention        how the compass reports tilt: \"paper\" (pitch = elevation, tan roll =
 #                           tan phi / cos theta) or \"axis\" (per-axis liquid angles)
+# compass_map.tilt_terms    (optional) the correction's change with tilt, degrees per degree:
+#                           pitch sin h, pitch cos h, roll sin h, roll cos h (h: measured heading)
+# compass.tilt_coupling     the compass's tilt error leaks into its heading times this
+#                           (tan dip for a tilt-compensated magnetometer; 0: no leak)
+# compass.tilt_lag_ms       the tilt sensor settles as a first-order lag of this time constant
 ";
+
+/// The largest tilt coupling a profile may carry (tan 84°: a field that steep leaves a
+/// compass no heading worth the name).
+pub const MAX_TILT_COUPLING: f64 = 10.0;
+
+/// The longest tilt-sensor lag a profile may carry, ms.
+pub const MAX_TILT_LAG_MS: f64 = 2000.0;
 
 /// The paper's measured compass latency, ms (section 4.2, Figure 7).
 pub const PAPER_COMPASS_LATENCY_MS: f64 = 92.0;
@@ -108,6 +123,16 @@ pub enum ValueError {
     /// A latency out of range.
     #[error("latency.compass_ms = {0}: must lie in [0, 1000)")]
     Latency(f64),
+    /// A tilt coupling that no compass has.
+    #[error("compass.tilt_coupling = {0}: must lie in ±10 (tan of the dip: 5.7 at 80°)")]
+    TiltCoupling(f64),
+    /// A tilt lag out of range.
+    #[error("compass.tilt_lag_ms = {0}: must lie in [0, 2000]")]
+    TiltLag(f64),
+    /// A tilt term no compass has (a degree of heading per degree of tilt is iron as
+    /// strong as the earth's field).
+    #[error("compass_map.tilt_terms has {0}: each must lie in ±1 (degrees per degree)")]
+    TiltTerm(f64),
     /// A map step that does not divide a turn.
     #[error("compass_map.step_deg = {0}: must divide 360")]
     MapStep(f64),
@@ -184,11 +209,18 @@ pub struct CompassMap {
     pub step_deg: f64,
     /// Corrections, degrees, at measured headings 0, step, …, 360 − step. Empty: none.
     pub correction_deg: Vec<f64>,
+    /// How the distortion changes with tilt, to first order: the correction grows by
+    /// t₀ θ sin ψ + t₁ θ cos ψ + t₂ φ sin ψ + t₃ φ cos ψ (degrees per degree), θ and φ the
+    /// compass's pitch and roll, ψ the measured heading after declination. Iron on the
+    /// rig is seen tilted with it: a vertical hard-iron part b_z turns the heading by
+    /// about (b_z / B_h)(φ cos ψ − θ sin ψ). `None`: level distortion only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tilt_terms: Option<[f64; 4]>,
 }
 
 impl Default for CompassMap {
     fn default() -> Self {
-        Self { step_deg: 5.0, correction_deg: Vec::new() }
+        Self { step_deg: 5.0, correction_deg: Vec::new(), tilt_terms: None }
     }
 }
 
@@ -207,6 +239,18 @@ impl CompassMap {
         let a = self.correction_deg[i];
         let b = self.correction_deg[(i + 1) % n];
         (a + f * (b - a)).to_radians()
+    }
+
+    /// What tilt adds to the correction ([`Self::tilt_terms`]) at measured heading
+    /// `heading_rad` (after declination) and the compass's `pitch_rad`, `roll_rad`,
+    /// radians.
+    #[must_use]
+    pub fn tilt_correction_rad(&self, heading_rad: f64, pitch_rad: f64, roll_rad: f64) -> f64 {
+        let Some([t0, t1, t2, t3]) = self.tilt_terms else {
+            return 0.0;
+        };
+        let (s, c) = heading_rad.sin_cos();
+        pitch_rad * (t0 * s + t1 * c) + roll_rad * (t2 * s + t3 * c)
     }
 }
 
@@ -227,6 +271,16 @@ pub struct Compass {
     /// The paper's angles (the default) or per-axis liquid angles (DESIGN.md, "TCM2
     /// angles").
     pub convention: crate::attitude::TiltConvention,
+    /// How far the compass's tilt error leaks into its heading: a tilt-compensated
+    /// magnetometer levels its field with the tilt it measures, so a tilt error δ turns
+    /// its heading by k (δφ cos ψ − δθ sin ψ), ψ the magnetic heading, k = tan(dip)
+    /// (`calib::latency` fits it; 0, the default: no leak). The tracker takes it back
+    /// out against its own tilt ([`crate::fusion::CompassObs::heading_unleaked`]).
+    pub tilt_coupling: f64,
+    /// The tilt sensor's lag, ms: a fluid inclinometer settles to the apparent vertical
+    /// as a first-order lag of this time constant (0, the default: none). The robust
+    /// filter compares a word's tilt with its own passed through the same lag.
+    pub tilt_lag_ms: f64,
 }
 
 /// A calibration profile; its default is [`Profile::uncalibrated`]. Keys it does not
@@ -335,6 +389,19 @@ impl Profile {
         if !(l.is_finite() && (0.0..1000.0).contains(&l)) {
             return Err(ValueError::Latency(l));
         }
+        let k = self.compass.tilt_coupling;
+        if !(k.is_finite() && k.abs() <= MAX_TILT_COUPLING) {
+            return Err(ValueError::TiltCoupling(k));
+        }
+        let lag = self.compass.tilt_lag_ms;
+        if !(lag.is_finite() && (0.0..=MAX_TILT_LAG_MS).contains(&lag)) {
+            return Err(ValueError::TiltLag(lag));
+        }
+        if let Some(t) = self.compass_map.tilt_terms
+            && let Some(&value) = t.iter().find(|v| !(v.is_finite() && v.abs() <= 1.0))
+        {
+            return Err(ValueError::TiltTerm(value));
+        }
         let m = &self.compass_map;
         if !m.correction_deg.is_empty() {
             let step = m.step_deg;
@@ -398,6 +465,37 @@ mod tests {
     }
 
     #[test]
+    fn the_compass_tilt_keys_round_trip_and_are_checked() {
+        let mut p = Profile::uncalibrated();
+        p.compass.tilt_coupling = 1.3;
+        p.compass.tilt_lag_ms = 180.0;
+        p.compass_map.correction_deg = vec![0.0; 72];
+        p.compass_map.tilt_terms = Some([0.08, -0.02, 0.01, -0.12]);
+        let text = p.to_toml();
+        assert!(text.contains("tilt_terms") && text.contains("tilt_lag_ms"), "{text}");
+        assert_eq!(Profile::from_toml(&text, "t").expect("parses"), p);
+        // At measured heading 90° (sin 1, cos 0), 10° of pitch and 5° of roll: 0.08 × 10
+        // + 0.01 × 5 = 0.85°.
+        let c = p.compass_map.tilt_correction_rad(
+            90f64.to_radians(),
+            10f64.to_radians(),
+            5f64.to_radians(),
+        );
+        assert!((c.to_degrees() - 0.85).abs() < 1e-9, "{}", c.to_degrees());
+        for (key, bad) in [
+            ("tilt_coupling = 11.0", "compass.tilt_coupling"),
+            ("tilt_lag_ms = -1.0", "compass.tilt_lag_ms"),
+        ] {
+            let text = format!("version = 1\n[compass]\n{key}\n");
+            let e = Profile::from_toml(&text, "p.toml").expect_err(key).to_string();
+            assert!(e.contains(bad) && e.contains("p.toml"), "{e}");
+        }
+        let text = "version = 1\n[compass_map]\ntilt_terms = [0.0, 2.0, 0.0, 0.0]\n";
+        let e = Profile::from_toml(text, "p.toml").expect_err("a term of 2").to_string();
+        assert!(e.contains("tilt_terms"), "{e}");
+    }
+
+    #[test]
     fn missing_sections_take_defaults() {
         let p = Profile::from_toml("version = 1\n", "t").expect("parses");
         assert_eq!(p, Profile::uncalibrated());
@@ -440,7 +538,11 @@ mod tests {
 
     #[test]
     fn map_interpolates_periodically() {
-        let mut m = CompassMap { step_deg: 90.0, correction_deg: vec![0.0, 4.0, 0.0, -4.0] };
+        let mut m = CompassMap {
+            step_deg: 90.0,
+            correction_deg: vec![0.0, 4.0, 0.0, -4.0],
+            tilt_terms: None,
+        };
         assert!((m.correction_rad(45f64.to_radians()).to_degrees() - 2.0).abs() < 1e-12);
         // Between 270° and 360° (= 0°) it interpolates back to the first sample.
         assert!((m.correction_rad(315f64.to_radians()).to_degrees() + 2.0).abs() < 1e-12);

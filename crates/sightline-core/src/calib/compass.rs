@@ -369,7 +369,8 @@ pub fn estimate_map(
         }
     }
     let map_at = |grid: &[f64], h: f64| {
-        CompassMap { step_deg: STEP_DEG, correction_deg: grid.to_vec() }.correction_rad(h)
+        CompassMap { step_deg: STEP_DEG, correction_deg: grid.to_vec(), tilt_terms: None }
+            .correction_rad(h)
     };
     let before: Vec<f64> = sightings
         .iter()
@@ -441,7 +442,7 @@ pub fn estimate_map(
         .map(|(s, e)| s.outlier_note(*e))
         .collect();
     notes.extend(left_out);
-    let map = CompassMap { step_deg: STEP_DEG, correction_deg: grid };
+    let map = CompassMap { step_deg: STEP_DEG, correction_deg: grid, tilt_terms: None };
     let results = sightings
         .into_iter()
         .zip(before)

@@ -377,3 +377,154 @@ pub fn scale_check(
         z_scale_factor: whole_table / whole_gyro,
     })
 }
+
+/// The gyros' z scale from a turntable's steps: each step's move (between two events,
+/// from the first window of [`REST_WINDOW_S`] whose mean rate passes `threshold_rps` to
+/// the last, a window of rest added on either side) integrated, less the bias of the
+/// rests on either side, and set against the table's reading. Only the moves are
+/// integrated — a fraction of a second each — where a whole sweep's integral would hold
+/// minutes of the bias's wander (and a one-way sweep cannot tell the bias from the
+/// scale).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepScale {
+    /// What the z scale in force must be multiplied by (table ÷ integral, least squares
+    /// over the steps).
+    pub z_factor: f64,
+    /// Its standard error.
+    pub sigma: f64,
+    /// Steps used.
+    pub steps: usize,
+    /// RMS of the steps' integrals less the table (after the factor), degrees.
+    pub residual_deg: f64,
+}
+
+/// The z scale from `turntable` steps against the gyro `heading` (bias and the scale in
+/// force applied).
+pub fn step_scale(
+    heading: &Trajectory,
+    turntable: &[TurntableStep],
+    threshold_rps: f64,
+) -> Result<StepScale, NotCalibrated> {
+    if turntable.len() < 2 {
+        return Err(NotCalibrated::TooFewTurntableSteps(turntable.len()));
+    }
+    let sign = turntable_sign(heading, turntable);
+    let mut pairs: Vec<(f64, f64)> = Vec::new();
+    for pair in turntable.windows(2) {
+        let (a, b) = (pair[0], pair[1]);
+        let table = sign * (b.reading_deg - a.reading_deg).to_radians();
+        if table.abs() < 1e-6 {
+            continue;
+        }
+        // The move's windows: where the mean rate passes the threshold.
+        let (mut first, mut last) = (None, None);
+        let mut w = a.t_s;
+        while w + REST_WINDOW_S <= b.t_s + 1e-9 {
+            if heading.mean_rate(w, w + REST_WINDOW_S).is_some_and(|r| r.abs() > threshold_rps) {
+                first.get_or_insert(w);
+                last = Some(w + REST_WINDOW_S);
+            }
+            w += REST_WINDOW_S;
+        }
+        let (Some(t0), Some(t1)) = (first, last) else { continue };
+        let (t0, t1) = ((t0 - REST_WINDOW_S).max(a.t_s), (t1 + REST_WINDOW_S).min(b.t_s));
+        // The bias of the moment, from the rests on either side of the move (the still
+        // period's has wandered since, and a tenth of a degree per second is 1 % of a
+        // 5° step in half a second).
+        let rest_s = (t0 - a.t_s) + (b.t_s - t1);
+        let (Some(ha), Some(h0), Some(h1), Some(hb)) = (
+            heading.heading_at(a.t_s),
+            heading.heading_at(t0),
+            heading.heading_at(t1),
+            heading.heading_at(b.t_s),
+        ) else {
+            continue;
+        };
+        if rest_s < 4.0 * REST_WINDOW_S {
+            continue;
+        }
+        let local_bias = ((h0 - ha) + (hb - h1)) / rest_s;
+        pairs.push((h1 - h0 - local_bias * (t1 - t0), table));
+    }
+    if pairs.len() < 2 {
+        return Err(NotCalibrated::TooFewTurntableSteps(pairs.len()));
+    }
+    let sxx: f64 = pairs.iter().map(|p| p.0 * p.0).sum();
+    let sxy: f64 = pairs.iter().map(|p| p.0 * p.1).sum();
+    if sxx <= 0.0 {
+        return Err(NotCalibrated::TooFewTurntableSteps(0));
+    }
+    let z_factor = sxy / sxx;
+    let n = pairs.len() as f64;
+    let ss: f64 = pairs.iter().map(|p| (p.1 - z_factor * p.0).powi(2)).sum();
+    let s2 = ss / (n - 1.0);
+    Ok(StepScale {
+        z_factor,
+        sigma: (s2 / sxx).sqrt(),
+        steps: pairs.len(),
+        residual_deg: (ss / n).sqrt().to_degrees(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_z_scale_comes_from_the_turntable_moves_despite_a_wandering_bias() {
+        // 40 steps of 5°, each a 0.3 s move and 2 s of rest, through a gyro reading 1 %
+        // fast, its bias wandering from 0 to 0.1 °/s over the sweep (the still period's
+        // long gone): the integral of the whole sweep is off by 4.6°; the moves give
+        // the scale to a tenth of a per cent.
+        let (rate, rest_s, move_s) = (1000.0, 2.0, 0.3);
+        let mut traj = Trajectory {
+            t: Vec::new(),
+            heading: Vec::new(),
+            rate: Vec::new(),
+            roll: Vec::new(),
+            pitch: Vec::new(),
+        };
+        let mut steps = Vec::new();
+        let (mut t, mut h) = (0.0f64, 0.0f64);
+        let span = 40.0 * (rest_s + move_s);
+        for k in 0..=40 {
+            let start = t;
+            for phase in [rest_s, move_s] {
+                let moving = phase == move_s && k < 40;
+                let n = (phase * rate) as usize;
+                for _ in 0..n {
+                    let bias = 0.1f64.to_radians() * t / span;
+                    let truth = if moving {
+                        // A raised-cosine move of 5° over move_s.
+                        let s = (t - start - rest_s) / move_s;
+                        5f64.to_radians() / move_s * (1.0 - (std::f64::consts::TAU * s).cos())
+                    } else {
+                        0.0
+                    };
+                    let measured = 1.01 * truth + bias;
+                    h += measured / rate;
+                    traj.t.push(t);
+                    traj.heading.push(h);
+                    traj.rate.push(measured);
+                    traj.roll.push(0.0);
+                    traj.pitch.push(0.0);
+                    t += 1.0 / rate;
+                }
+                if phase == rest_s {
+                    // The event halfway through the rest.
+                    steps.push(TurntableStep {
+                        t_s: start + 0.5 * rest_s,
+                        reading_deg: 5.0 * f64::from(k),
+                        line: 0,
+                    });
+                }
+            }
+        }
+        let z = step_scale(&traj, &steps, 1f64.to_radians()).expect("scale");
+        assert_eq!(z.steps, 40);
+        assert!((z.z_factor - 1.0 / 1.01).abs() < 0.001, "{z:?}");
+        // The whole sweep's integral (the open-loop check's factor) is off by the bias.
+        let whole = (traj.heading[traj.heading.len() - 1] - traj.heading[0]).to_degrees();
+        assert!((whole - 1.01 * 200.0).abs() > 4.0, "{whole}");
+    }
+}

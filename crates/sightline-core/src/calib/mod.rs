@@ -16,6 +16,7 @@ pub mod gyro;
 pub mod latency;
 pub mod sightings;
 pub mod spectrum;
+pub mod tilt;
 
 use collect::paper_words;
 pub use collect::{Collected, Sighting, StillPeriod, TurntableStep, Word};
@@ -31,6 +32,10 @@ use crate::profile::{Declination, Gyro, Profile};
 use crate::progress::Watch;
 use crate::sensors::GyroSample;
 use crate::sensors::log::LogError;
+
+/// The most a calibrated gyro scale may differ from the one given (a datasheet's
+/// tolerance is a few per cent): beyond it the log is not believed.
+pub const MAX_SCALE_CHANGE: f64 = 0.1;
 
 /// Most gyro samples kept for one calibration (an hour at 1 kHz); a longer log is
 /// calibrated from its first hour.
@@ -71,6 +76,16 @@ pub enum NotCalibrated {
         window_s: f64,
         /// The turn it needs, degrees.
         turn_deg: f64,
+    },
+    /// No window moves in tilt.
+    #[error(
+        "too little tilt motion: no {window_s} s window of compass words tilts {tilt_deg}° or more (nod and roll the head)"
+    )]
+    TooLittleTilt {
+        /// The window, s.
+        window_s: f64,
+        /// The tilt it needs, degrees.
+        tilt_deg: f64,
     },
     /// The best shift lies at the edge of the search.
     #[error(
@@ -156,6 +171,10 @@ pub struct Report {
     pub latency: Option<latency::LatencyEstimate>,
     /// The compass map and the sightings.
     pub map: Option<compass::MapEstimate>,
+    /// The tilt sensor's lag, the tilt leak and the map's tilt terms.
+    pub tilt: Option<tilt::TiltFit>,
+    /// The z scale from the turntable's moves.
+    pub step_scale: Option<gyro::StepScale>,
     /// Things not calibrated (or calibrated with a caveat), each with its reason.
     pub notes: Vec<String>,
     /// Bad lines in the log.
@@ -183,6 +202,13 @@ pub struct Summary {
     pub latency_ms: Option<f64>,
     /// Its standard error, ms.
     pub latency_sigma_ms: Option<f64>,
+    /// How far the compass's tilt error leaks into its heading (the profile's
+    /// `[compass] tilt_coupling`).
+    pub tilt_coupling: Option<f64>,
+    /// The tilt sensor's lag, ms (`[compass] tilt_lag_ms`).
+    pub tilt_lag_ms: Option<f64>,
+    /// The map's tilt terms (`[compass_map] tilt_terms`).
+    pub tilt_terms: Option<[f64; 4]>,
     /// `turntable` events in the log.
     pub turntable_steps: usize,
     /// Those the map was made from.
@@ -217,6 +243,13 @@ impl Summary {
             declination_deg: report.declination.as_ref().map(|d| d.rad.to_degrees()),
             latency_ms: report.latency.as_ref().map(|l| l.latency_s * 1000.0),
             latency_sigma_ms: report.latency.as_ref().map(|l| l.sigma_s * 1000.0),
+            tilt_coupling: report
+                .tilt
+                .as_ref()
+                .map(|t| t.coupling)
+                .or_else(|| report.latency.as_ref().map(tilt_coupling)),
+            tilt_lag_ms: report.tilt.as_ref().map(|t| t.lag_s * 1000.0),
+            tilt_terms: report.tilt.as_ref().and_then(|t| t.terms),
             turntable_steps,
             turntable_steps_used: map.map_or(0, |m| m.turntable_steps),
             sightings,
@@ -317,7 +350,28 @@ pub fn calibrate(
     report.declination = decl;
     // The gyro heading trajectory (bias and scale applied), for the map's rests, the
     // scale check and the latency.
-    let heading = gyro::heading_trajectory(&collected.gyro, &words, bias, scale);
+    let mut heading = gyro::heading_trajectory(&collected.gyro, &words, bias, scale);
+    let noise = gyro::rest_noise(&heading, &collected.still);
+    report.rest_noise = noise;
+    // The z scale from the turntable's moves, then the trajectory again with it.
+    if !collected.turntable.is_empty() {
+        let threshold =
+            noise.map_or(gyro::DEFAULT_REST_THRESHOLD_DPS.to_radians(), |n| n.threshold_rps());
+        match gyro::step_scale(&heading, &collected.turntable, threshold) {
+            Ok(z) if (z.z_factor - 1.0).abs() <= MAX_SCALE_CHANGE => {
+                profile.gyro.scale[2] *= z.z_factor;
+                let scale = DVec3::from_array(profile.gyro.scale);
+                heading = gyro::heading_trajectory(&collected.gyro, &words, bias, scale);
+                report.step_scale = Some(z);
+            }
+            Ok(z) => report.notes.push(format!(
+                "gyro z scale not calibrated: the turntable's steps ask for × {:.4}, beyond ±{:.0} % (a table reading that is not the table's angle?)",
+                z.z_factor,
+                MAX_SCALE_CHANGE * 100.0
+            )),
+            Err(why) => report.notes.push(format!("gyro z scale not calibrated: {why}")),
+        }
+    }
     // Compass map: turntable, then sightings.
     let standpoint = position.or_else(|| {
         let s = site.and_then(|s| s.default_standpoint()).map(|s| s.position);
@@ -329,8 +383,6 @@ pub fn calibrate(
         }
         s
     });
-    let noise = gyro::rest_noise(&heading, &collected.still);
-    report.rest_noise = noise;
     let map = if true_only {
         None
     } else {
@@ -363,6 +415,7 @@ pub fn calibrate(
     match latency {
         Ok(l) => {
             profile.latency.compass_ms = l.latency_s * 1000.0;
+            profile.compass.tilt_coupling = tilt_coupling(&l);
             report.latency = Some(l);
         }
         Err(why) => report.notes.push(format!(
@@ -370,7 +423,42 @@ pub fn calibrate(
             profile.latency.compass_ms
         )),
     }
+    // The tilt sensor's lag, the leak and the map's tilt terms, at that latency.
+    if !true_only {
+        let calibrated =
+            as_latency_words(&words, |w| profile.heading(w.heading_rad, decl_rad).calibrated_rad);
+        match tilt::estimate(&heading, &calibrated, profile.compass_latency_s(), decl_rad) {
+            Ok(t) => {
+                profile.compass.tilt_lag_ms = t.lag_s * 1000.0;
+                profile.compass.tilt_coupling = t
+                    .coupling
+                    .clamp(-crate::profile::MAX_TILT_COUPLING, crate::profile::MAX_TILT_COUPLING);
+                profile.compass_map.tilt_terms = t.terms.map(|v| v.map(|x| x.clamp(-1.0, 1.0)));
+                if t.terms.is_none() {
+                    report.notes.push(format!(
+                        "the map's tilt terms not calibrated: the log tilts less than {}° (RMS) at too few headings (nod and roll the head at four headings 90° apart)",
+                        tilt::MIN_TERM_SPREAD_DEG
+                    ));
+                }
+                report.tilt = Some(t);
+            }
+            Err(why) => report.notes.push(format!(
+                "the tilt sensor's lag and the map's tilt terms not calibrated: {why}"
+            )),
+        }
+    }
     (profile, report)
+}
+
+/// The tilt coupling a profile takes from a latency fit: the fitted k, within the
+/// profile's range (a fit gives k ≈ 0 for a compass whose heading does not see its tilt).
+fn tilt_coupling(l: &latency::LatencyEstimate) -> f64 {
+    let k = l.tilt_coupling;
+    if k.is_finite() {
+        k.clamp(-crate::profile::MAX_TILT_COUPLING, crate::profile::MAX_TILT_COUPLING)
+    } else {
+        0.0
+    }
 }
 
 /// The compass latency by the paper's method from `words` (tilted less than
@@ -591,6 +679,38 @@ impl std::fmt::Display for Report {
             )?,
             None => writeln!(f, "  compass latency: not calibrated")?,
         }
+        if let Some(z) = &self.step_scale {
+            writeln!(
+                f,
+                "  gyro z scale: × {:.4} ± {:.4} from {} turntable moves (residual {:.3}° RMS)",
+                z.z_factor, z.sigma, z.steps, z.residual_deg
+            )?;
+        }
+        if let Some(t) = &self.tilt {
+            writeln!(
+                f,
+                "  tilt sensor: lag {:.0} ms (tilt residual {:.2}° RMS; {:.2}° without the lag), from {} words in {} windows of tilt motion; the gyros' x and y scales by it × {:.4}, × {:.4} (a check, not applied: the head's accelerations move the fluid too)",
+                t.lag_s * 1000.0,
+                t.tilt_residual_deg,
+                t.tilt_residual_unlagged_deg,
+                t.lag_words,
+                t.lag_windows,
+                t.gyro_x_factor,
+                t.gyro_y_factor
+            )?;
+            let terms = t.terms.map_or_else(
+                || "not fitted".to_owned(),
+                |v| format!("[{:+.3}, {:+.3}, {:+.3}, {:+.3}]", v[0], v[1], v[2], v[3]),
+            );
+            writeln!(
+                f,
+                "  heading with tilt: leak × {:.2}, map tilt terms {terms} (°/°: pitch sin, pitch cos, roll sin, roll cos); residual {:.2}° RMS ({:.2}° with the leak alone), {} words",
+                t.coupling,
+                t.heading_residual_deg,
+                t.heading_residual_leak_only_deg,
+                t.heading_words
+            )?;
+        }
         if let Some(m) = &self.map {
             writeln!(f, "  compass map: {}", m.source)?;
             let c = &m.map.correction_deg;
@@ -637,5 +757,51 @@ impl std::fmt::Display for Report {
             writeln!(f, "  note: {n}")?;
         }
         Ok(())
+    }
+}
+
+/// The solution x of the linear system `a` x = `b` (normal equations, small and
+/// symmetric), by Gaussian elimination with partial pivoting; `None` where `a` is
+/// singular (a regressor that never varied).
+#[must_use]
+pub fn solve<const N: usize>(mut a: [[f64; N]; N], mut b: [f64; N]) -> Option<[f64; N]> {
+    let scale = a.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+    for col in 0..N {
+        let pivot = (col..N).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))?;
+        if a[pivot][col].abs() <= 1e-12 * scale || a[pivot][col].is_nan() {
+            return None;
+        }
+        a.swap(col, pivot);
+        b.swap(col, pivot);
+        let top = a[col];
+        for row in col + 1..N {
+            let f = a[row][col] / top[col];
+            for (v, t) in a[row].iter_mut().zip(&top).skip(col) {
+                *v -= f * t;
+            }
+            b[row] -= f * b[col];
+        }
+    }
+    let mut x = [0.0; N];
+    for row in (0..N).rev() {
+        let rest: f64 = (row + 1..N).map(|k| a[row][k] * x[k]).sum();
+        x[row] = (b[row] - rest) / a[row][row];
+    }
+    x.iter().all(|v| v.is_finite()).then_some(x)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn solve_gives_the_solution_and_refuses_a_singular_system() {
+        let a = [[4.0, 1.0, 0.0], [1.0, 3.0, 1.0], [0.0, 1.0, 2.0]];
+        let x = [1.0, -2.0, 0.5];
+        let b: [f64; 3] = std::array::from_fn(|i| (0..3).map(|j| a[i][j] * x[j]).sum());
+        let got = super::solve(a, b).expect("regular");
+        for (g, w) in got.iter().zip(&x) {
+            assert!((g - w).abs() < 1e-12, "{got:?}");
+        }
+        assert_eq!(super::solve([[1.0, 2.0], [2.0, 4.0]], [1.0, 2.0]), None);
+        assert_eq!(super::solve([[f64::NAN, 0.0], [0.0, 1.0]], [1.0, 2.0]), None);
     }
 }

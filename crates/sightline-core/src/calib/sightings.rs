@@ -138,6 +138,7 @@ pub fn robust_fit(
         let map = crate::profile::CompassMap {
             step_deg: super::compass::STEP_DEG,
             correction_deg: grid.clone(),
+            tilt_terms: None,
         };
         let z: Vec<f64> = points
             .iter()

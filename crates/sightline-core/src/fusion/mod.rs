@@ -19,6 +19,7 @@ pub mod device;
 pub mod history;
 pub mod notch;
 pub mod paper;
+pub mod position;
 pub mod replay;
 pub mod robust;
 pub mod score;
@@ -168,6 +169,32 @@ pub struct CompassObs {
     /// Whether the pitch and roll are measured (a TCM2 word, `$PTNTHPR`); a heading-only
     /// compass (HDM, HDG, HDT) carries the estimate's own tilt, which corrects nothing.
     pub tilt: bool,
+    /// The profile's `[compass] tilt_coupling` where the word's heading was levelled by
+    /// its own measured tilt (a TCM2 word or `$PTNTHPR`), else 0.
+    pub tilt_coupling: f64,
+    /// The word's magnetic heading, radians: the phase of its tilt leak.
+    pub magnetic_rad: f64,
+}
+
+impl CompassObs {
+    /// The word's heading with its tilt sensor's error taken out, against `est`, the
+    /// tracker's orientation at the word's moment. A tilt-compensated compass levels its
+    /// field with the tilt it measures, and a fluid tilt sensor sloshes and lags while
+    /// the head moves: a tilt error δ (the word's pitch and roll less the tracker's,
+    /// whose tilt the gyros keep to a fraction of a degree through the motion) turns its
+    /// heading by k (δφ cos ψ − δθ sin ψ), ψ the magnetic heading — the model
+    /// `calib::latency` fits k with. Without a coupling, the heading as it came.
+    #[must_use]
+    pub fn heading_unleaked(&self, est: Tcm2Angles) -> f64 {
+        let k = self.tilt_coupling;
+        if k == 0.0 || !self.tilt {
+            return self.angles.heading_rad;
+        }
+        let d_roll = crate::attitude::wrap_pi(self.angles.roll_rad - est.roll_rad);
+        let d_pitch = self.angles.pitch_rad - est.pitch_rad;
+        let (s, c) = self.magnetic_rad.sin_cos();
+        self.angles.heading_rad - k * (d_roll * c - d_pitch * s)
+    }
 }
 
 /// Which north a compass heading is referred to, and how it becomes true.
@@ -302,10 +329,14 @@ impl Engine {
         let rate = config.nominal_gyro_rate_hz;
         match config.filter {
             FilterKind::Paper => {
-                Engine::Paper(paper::PaperFilter::new(config.gains, latency, rate))
+                let mut p = paper::PaperFilter::new(config.gains, latency, rate);
+                p.set_tilt_lag(config.profile.compass.tilt_lag_ms / 1000.0);
+                Engine::Paper(p)
             }
             FilterKind::Robust => {
-                Engine::Robust(robust::RobustFilter::new(config.robust, latency, rate))
+                let mut r = robust::RobustFilter::new(config.robust, latency, rate);
+                r.set_tilt_lag(config.profile.compass.tilt_lag_ms / 1000.0);
+                Engine::Robust(r)
             }
             FilterKind::Vqf => Engine::Vqf(vqf::VqfFilter::new()),
             FilterKind::Device => Engine::Device(device::DeviceAttitude::default()),
@@ -375,7 +406,8 @@ pub struct Tracker {
     declination_rad: f64,
     declination_fixed: bool,
     rmc_date: Option<CalendarDate>,
-    position: Option<Geodetic>,
+    /// The GPS fixes, filtered.
+    position: position::PositionFilter,
     imu_compass: ImuCompass,
     /// Whether this input has a magnetometer stream (the 9-axis engines then work in
     /// the magnetic frame and the tracker turns their output by the declination).
@@ -434,7 +466,7 @@ impl Tracker {
             declination_rad,
             declination_fixed,
             rmc_date: None,
-            position: None,
+            position: position::PositionFilter::default(),
             imu_compass: ImuCompass::default(),
             has_mag: false,
             has_tcm2: false,
@@ -479,8 +511,14 @@ impl Tracker {
         }
         let latency = profile.compass_latency_s();
         match &mut self.engine {
-            Engine::Paper(p) => p.set_latency(latency),
-            Engine::Robust(r) => r.set_latency(latency),
+            Engine::Paper(p) => {
+                p.set_latency(latency);
+                p.set_tilt_lag(profile.compass.tilt_lag_ms / 1000.0);
+            }
+            Engine::Robust(r) => {
+                r.set_latency(latency);
+                r.set_tilt_lag(profile.compass.tilt_lag_ms / 1000.0);
+            }
             Engine::Vqf(_) | Engine::Device(_) => {}
         }
         self.gyro_bias_rps = profile.gyro_bias_rps();
@@ -576,23 +614,23 @@ impl Tracker {
                 if let Some(date) = sentence.rmc_date() {
                     self.rmc_date = Some(date);
                 }
+                if let Some((speed, track)) = sentence.ground_velocity() {
+                    self.position.velocity(t_s, speed, track);
+                }
                 if let Some(fix) = fix
-                    && fix.position.is_valid()
+                    && self.position.fix(fix, sentence.kind())
+                    && !self.declination_fixed
+                    && let DeclinationSource::Wmm(date) = self.config.declination
                 {
-                    self.position = Some(fix.position);
-                    if !self.declination_fixed
-                        && let DeclinationSource::Wmm(date) = self.config.declination
-                    {
-                        let date = self.rmc_date.unwrap_or(date);
-                        let mut at = fix.position;
-                        if !at.height_m.is_finite() {
-                            at.height_m = 0.0;
-                        }
-                        if let Ok(d) = crate::geo::declination_rad(&at, date) {
-                            self.declination_rad = d;
-                            self.declination_fixed = true;
-                            self.health.declination_rad = d;
-                        }
+                    let date = self.rmc_date.unwrap_or(date);
+                    let mut at = fix.position;
+                    if !at.height_m.is_finite() {
+                        at.height_m = 0.0;
+                    }
+                    if let Ok(d) = crate::geo::declination_rad(&at, date) {
+                        self.declination_rad = d;
+                        self.declination_fixed = true;
+                        self.health.declination_rad = d;
                     }
                 }
                 false
@@ -669,8 +707,19 @@ impl Tracker {
     ) {
         let (raw_rad, calibrated_rad) = match north {
             North::Magnetic(declination_rad) => {
-                let h = self.config.profile.heading(measured.heading_rad, declination_rad);
-                (h.raw_rad, h.calibrated_rad)
+                let profile = &self.config.profile;
+                let h = profile.heading(measured.heading_rad, declination_rad);
+                // The map's change with tilt, at the compass's own tilt.
+                let tilted = if tilt {
+                    profile.compass_map.tilt_correction_rad(
+                        h.raw_rad,
+                        measured.pitch_rad,
+                        measured.roll_rad,
+                    )
+                } else {
+                    0.0
+                };
+                (h.raw_rad, h.calibrated_rad + tilted)
             }
             North::True => (measured.heading_rad, measured.heading_rad),
         };
@@ -683,7 +732,22 @@ impl Tracker {
         self.calibrated = Some((t_rx, cal.to_quat()));
         self.health.compass_used += 1;
         self.health.last_compass_s = t_rx;
-        let obs = CompassObs { t_rx_s: t_rx, t_seen_s: t_seen, angles: cal, field_ut: field, tilt };
+        // The tilt leak is a compass's that levels its field with its own tilt sensor:
+        // a TCM2 word's or `$PTNTHPR`'s (not an IMU window's, levelled by the
+        // accelerometer, nor a GNSS compass's).
+        let tilt_coupling = match north {
+            North::Magnetic(_) if from_tcm2 && tilt => self.config.profile.compass.tilt_coupling,
+            _ => 0.0,
+        };
+        let obs = CompassObs {
+            t_rx_s: t_rx,
+            t_seen_s: t_seen,
+            angles: cal,
+            field_ut: field,
+            tilt,
+            tilt_coupling,
+            magnetic_rad: measured.heading_rad,
+        };
         // A word received while the gyro's samples of the same moments are still on
         // their way (a burst stamped later than the word) waits for them, so the engine
         // takes it after the same gyro samples whether they came in bursts or not.
@@ -810,7 +874,7 @@ impl Tracker {
         let base = Estimate {
             mode,
             filter: self.config.filter,
-            position: self.position,
+            position: self.position.position(),
             health,
             ..Estimate::default()
         };

@@ -43,8 +43,13 @@ pub struct PaperFilter {
     rates: DVec3,
     last_t_s: Option<f64>,
     pending: Option<CompassObs>,
-    history: History<DVec3>,
+    /// Past angles, each with the tilt sensor's lag offset then.
+    history: History<(DVec3, DVec3)>,
     history_short: u64,
+    /// The compass's tilt sensor's lag (the profile's `[compass] tilt_lag_ms`), s.
+    tilt_lag_s: f64,
+    /// What a tilt sensor of that lag shows less the angles' own (roll, pitch, 0).
+    lag_offset: DVec3,
 }
 
 impl PaperFilter {
@@ -62,6 +67,19 @@ impl PaperFilter {
             pending: None,
             history: History::for_span(latency_s.max(0.3) + 0.2, gyro_rate_hz),
             history_short: 0,
+            tilt_lag_s: 0.0,
+            lag_offset: DVec3::ZERO,
+        }
+    }
+
+    /// The compass's tilt sensor's lag, s (0: none). The paper compares a word with the
+    /// angles of its moment, x_{i−L}; a fluid tilt sensor also settles late, so a word's
+    /// tilt is compared with those angles' tilt as a sensor of this first-order lag
+    /// would show it (with 0, the filter is the paper's exactly).
+    pub fn set_tilt_lag(&mut self, lag_s: f64) {
+        self.tilt_lag_s = if lag_s.is_finite() { lag_s.max(0.0) } else { 0.0 };
+        if self.tilt_lag_s == 0.0 {
+            self.lag_offset = DVec3::ZERO;
         }
     }
 
@@ -116,29 +134,34 @@ impl PaperFilter {
         }
     }
 
-    /// The estimate's angles at `t_s`, from the ring.
-    fn angles_at(&mut self, t_s: f64) -> Option<DVec3> {
+    /// The estimate's angles at `t_s`, and the tilt sensor's lag offset then, from the
+    /// ring.
+    fn angles_at(&mut self, t_s: f64) -> Option<(DVec3, DVec3)> {
         match self.history.at(t_s) {
-            Lookup::Between(a, b, f) => Some(lerp_rph(a, b, f)),
+            Lookup::Between(a, b, f) => Some((lerp_rph(a.0, b.0, f), a.1.lerp(b.1, f))),
             Lookup::Newest(a) => Some(a),
             Lookup::TooOld(a) => {
                 self.history_short += 1;
                 Some(a)
             }
-            Lookup::Empty => self.angles,
+            Lookup::Empty => self.angles.map(|a| (a, self.lag_offset)),
         }
     }
 
     /// Fold a compass word in: angles += g_c (z_c − (x_{i−L} + step)).
     fn correct(&mut self, obs: &CompassObs, step: DVec3) {
-        let Some(then) = self.angles_at(obs.t_seen_s) else {
+        let Some((then, lag_offset)) = self.angles_at(obs.t_seen_s) else {
             return;
         };
         let Some(angles) = self.angles.as_mut() else {
             return;
         };
-        let z = obs.angles.to_rph();
-        let predicted = then + step;
+        let z = Tcm2Angles {
+            heading_rad: obs.heading_unleaked(Tcm2Angles::from_rph(then)),
+            ..obs.angles
+        }
+        .to_rph();
+        let predicted = then + step + lag_offset;
         let mut innovation =
             DVec3::new(wrap_pi(z.x - predicted.x), z.y - predicted.y, wrap_pi(z.z - predicted.z));
         if !obs.tilt {
@@ -170,7 +193,14 @@ impl PaperFilter {
                     wrap_pi(next.z - angles.z),
                 )
             };
-            self.angles = Some(normalized(angles + step));
+            let next = normalized(angles + step);
+            if self.tilt_lag_s > 0.0 {
+                // The lagged tilt's offset from the angles decays and takes up their move.
+                let keep = (-dt / self.tilt_lag_s).exp();
+                let moved = DVec3::new(wrap_pi(next.x - angles.x), next.y - angles.y, 0.0);
+                self.lag_offset = keep * (self.lag_offset - moved);
+            }
+            self.angles = Some(next);
             if let Some(obs) = self.pending.take() {
                 // The paper's comparison term subtracts A_i [x_{i−L}; x_i]: the old
                 // angles moved by the same step.
@@ -179,7 +209,7 @@ impl PaperFilter {
         }
         self.rates += self.gains.gyro * (z_gyro - self.rates);
         if let Some(a) = self.angles {
-            self.history.push(t_s, a);
+            self.history.push(t_s, (a, self.lag_offset));
         }
     }
 }

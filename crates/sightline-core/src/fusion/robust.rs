@@ -89,20 +89,34 @@ pub struct RobustParams {
     /// The tilt's integral time constant as a multiple of its proportional one (so fast
     /// at rest, slow in motion), up to `bias_tilt_integral_tau_s`.
     pub bias_tilt_integral_ratio: f64,
-    /// Gains start this many times larger and settle to nominal over `startup_s`.
+    /// At most this many times the nominal gains at the start: until a time constant has
+    /// passed, the estimate is the running average of what it has been told since the
+    /// start (gain dt / elapsed), so it meets its references fast without taking any one
+    /// word's error whole.
     pub startup_boost: f64,
-    /// How long the start-up boost lasts.
-    pub startup_s: f64,
+    /// A compass word's heading is taken as this noisy (1σ, degrees) where its tilt
+    /// agrees with the estimate's; where it does not, its heading's variance grows by the
+    /// leak that tilt error can cause, and its weight falls as a Kalman gain would.
+    pub compass_noise_ref_deg: f64,
+    /// A compass word's tilt is taken as this noisy (1σ, degrees, after its lag): one off
+    /// the estimate's by more is weighted down as a Kalman gain of that variance would.
+    pub tilt_noise_ref_deg: f64,
+    /// The leak assumed for that where the profile has no tilt coupling (tan 63°: mid
+    /// latitudes).
+    pub assumed_tilt_coupling: f64,
+    /// What is left of a calibrated coupling's leak after it is taken out, as a fraction
+    /// of the coupling (the leak is first order in the tilt error).
+    pub tilt_coupling_uncertainty: f64,
 }
 
 impl Default for RobustParams {
     fn default() -> Self {
         Self {
             compass_heading_tau_rest_s: 0.6,
-            compass_heading_tau_moving_s: 20.0,
+            compass_heading_tau_moving_s: 6.0,
             compass_tilt_tau_rest_s: 0.6,
-            compass_tilt_tau_moving_s: 15.0,
-            motion_scale_dps: 8.0,
+            compass_tilt_tau_moving_s: 3.0,
+            motion_scale_dps: 20.0,
             huber_deg: 4.0,
             accel_tau_s: 6.0,
             mag_tau_s: 9.0,
@@ -114,11 +128,14 @@ impl Default for RobustParams {
             rest_unsteady_dps: 1.0,
             rest_time_s: 1.5,
             bias_rest_tau_s: 3.0,
-            bias_integral_tau_s: 300.0,
+            bias_integral_tau_s: 10.0,
             bias_tilt_integral_tau_s: 300.0,
             bias_tilt_integral_ratio: 10.0,
             startup_boost: 10.0,
-            startup_s: 3.0,
+            compass_noise_ref_deg: 1.0,
+            tilt_noise_ref_deg: 3.0,
+            assumed_tilt_coupling: 2.0,
+            tilt_coupling_uncertainty: 0.25,
         }
     }
 }
@@ -180,6 +197,8 @@ fn huber(e: f64, k: f64) -> f64 {
 pub struct RobustFilter {
     p: RobustParams,
     latency_s: f64,
+    /// The compass's tilt sensor's lag (the profile's `[compass] tilt_lag_ms`), s.
+    tilt_lag_s: f64,
     nominal_dt_s: f64,
     q: Option<DQuat>,
     bias_rps: DVec3,
@@ -196,7 +215,11 @@ pub struct RobustFilter {
     first_t_s: Option<f64>,
     last_accel_s: Option<f64>,
     last_mag_s: Option<f64>,
-    history: History<DQuat>,
+    /// Past orientations, each with the tilt sensor's lag then: what the lagged
+    /// sensor-frame down direction is, less the estimate's own.
+    history: History<(DQuat, DVec3)>,
+    /// The tilt sensor's lagged down direction less the estimate's, sensor frame.
+    tilt_lag_offset: DVec3,
     history_short: u64,
     field: FieldReference,
     weight: f64,
@@ -210,6 +233,7 @@ impl RobustFilter {
         Self {
             p,
             latency_s,
+            tilt_lag_s: 0.0,
             nominal_dt_s: 1.0 / gyro_rate_hz.max(1.0),
             q: None,
             bias_rps: DVec3::ZERO,
@@ -224,6 +248,7 @@ impl RobustFilter {
             last_mag_s: None,
             history: History::for_span(latency_s.max(0.3) + 0.2, gyro_rate_hz),
             history_short: 0,
+            tilt_lag_offset: DVec3::ZERO,
             field: FieldReference::default(),
             weight: 1.0,
         }
@@ -232,6 +257,16 @@ impl RobustFilter {
     /// A new compass latency.
     pub fn set_latency(&mut self, latency_s: f64) {
         self.latency_s = latency_s;
+    }
+
+    /// The compass's tilt sensor's lag, s (a first-order settling time: a fluid
+    /// inclinometer's); 0: none. A word's tilt is compared against the estimate's tilt
+    /// passed through the same lag, so the fluid's settling is not taken for error.
+    pub fn set_tilt_lag(&mut self, lag_s: f64) {
+        self.tilt_lag_s = if lag_s.is_finite() { lag_s.max(0.0) } else { 0.0 };
+        if self.tilt_lag_s == 0.0 {
+            self.tilt_lag_offset = DVec3::ZERO;
+        }
     }
 
     /// `ned_from_sensor`, once initialized.
@@ -272,10 +307,17 @@ impl RobustFilter {
         x * x / (1.0 + x * x)
     }
 
-    /// The start-up boost of the gains at `t_s`.
-    fn boost(&self, t_s: f64) -> f64 {
+    /// How many times its nominal gain a correction of time constant `tau_s` takes at
+    /// `t_s`: the running average's τ / elapsed until τ has passed, at most
+    /// `startup_boost`.
+    fn boost(&self, t_s: f64, tau_s: f64) -> f64 {
         let since = t_s - self.first_t_s.unwrap_or(t_s);
-        if since < self.p.startup_s { self.p.startup_boost } else { 1.0 }
+        (tau_s / since.max(1e-3)).clamp(1.0, self.p.startup_boost.max(1.0))
+    }
+
+    /// The gain of a correction of time constant `tau_s` over `dt_s` at `t_s`.
+    fn gain(&self, t_s: f64, dt_s: f64, tau_s: f64) -> f64 {
+        (self.boost(t_s, tau_s) * dt_s / tau_s).min(1.0)
     }
 
     /// One gyro sample (calibrated by the profile), rad/s.
@@ -313,10 +355,18 @@ impl RobustFilter {
             self.rest_since_s = None;
         }
         self.rate_rps = rate_rps - self.bias_rps;
-        if let Some(q) = self.q {
-            let q = super::rotate_by_rate(q, self.rate_rps, dt);
+        if let Some(q0) = self.q {
+            let q = super::rotate_by_rate(q0, self.rate_rps, dt);
             self.q = Some(q);
-            self.history.push(t_s, q);
+            // The lagged down follows the estimate's by a first-order lag: its offset
+            // from it decays and takes up the estimate's own motion.
+            let lag = self.tilt_lag_s;
+            if lag > 0.0 {
+                let keep = (-dt / lag).exp();
+                let (down0, down1) = (q0.inverse() * DVec3::Z, q.inverse() * DVec3::Z);
+                self.tilt_lag_offset = keep * (self.tilt_lag_offset + down0 - down1);
+            }
+            self.history.push(t_s, (q, self.tilt_lag_offset));
         }
     }
 
@@ -329,8 +379,14 @@ impl RobustFilter {
     }
 
     /// [`Self::apply`] and feed the correction to the bias integral: the tilt's over
-    /// `tilt_integral_tau_s`, the heading's over `bias_integral_tau_s`.
-    fn apply_with(&mut self, delta_ned: DVec3, dt_s: f64, tilt_integral_tau_s: f64) {
+    /// `tilt_integral_tau_s`, the heading's over `heading_integral_tau_s`.
+    fn apply_with(
+        &mut self,
+        delta_ned: DVec3,
+        dt_s: f64,
+        tilt_integral_tau_s: f64,
+        heading_integral_tau_s: f64,
+    ) {
         self.apply(delta_ned);
         let Some(q) = self.q else { return };
         if dt_s > 0.0 {
@@ -339,21 +395,21 @@ impl RobustFilter {
             // compass: what is left of its distortion).
             let inv = |tau: f64| if tau > 0.0 { 1.0 / tau } else { 0.0 };
             let tilt = DVec3::new(delta_ned.x, delta_ned.y, 0.0) * inv(tilt_integral_tau_s);
-            let heading = DVec3::new(0.0, 0.0, delta_ned.z) * inv(self.p.bias_integral_tau_s);
+            let heading = DVec3::new(0.0, 0.0, delta_ned.z) * inv(heading_integral_tau_s);
             self.bias_rps -= q.inverse() * (tilt + heading);
         }
     }
 
-    /// The orientation at `t_s`, from the ring.
-    fn orientation_at(&mut self, t_s: f64) -> Option<DQuat> {
+    /// The orientation at `t_s`, and the tilt sensor's lag offset then, from the ring.
+    fn orientation_at(&mut self, t_s: f64) -> Option<(DQuat, DVec3)> {
         match self.history.at(t_s) {
-            Lookup::Between(a, b, f) => Some(a.slerp(b, f)),
+            Lookup::Between(a, b, f) => Some((a.0.slerp(b.0, f), a.1.lerp(b.1, f))),
             Lookup::Newest(a) => Some(a),
             Lookup::TooOld(a) => {
                 self.history_short += 1;
                 Some(a)
             }
-            Lookup::Empty => self.q,
+            Lookup::Empty => self.q.map(|q| (q, self.tilt_lag_offset)),
         }
     }
 
@@ -373,11 +429,10 @@ impl RobustFilter {
         }
         let dt = self.last_mag_s.map_or(1.0 / 16.0, |t0| (t - t0).clamp(0.0, 1.0));
         self.last_mag_s = Some(t);
-        let Some(then) = self.orientation_at(obs.t_seen_s) else {
+        let Some((then, lag_offset)) = self.orientation_at(obs.t_seen_s) else {
             return;
         };
         let motion = self.motion();
-        let boost = self.boost(t);
         let p = self.p;
         let tau = |rest: f64, moving: f64| rest + (moving - rest) * motion;
         // A field in the word: check strength and dip.
@@ -392,20 +447,35 @@ impl RobustFilter {
         // Heading: about the vertical.
         let measured = obs.angles;
         let est = Tcm2Angles::from_quat(then);
-        let e_heading = crate::attitude::wrap_pi(measured.heading_rad - est.heading_rad);
+        let e_heading = crate::attitude::wrap_pi(obs.heading_unleaked(est) - est.heading_rad);
         let w_heading = if field_ok { huber(e_heading, p.huber_deg.to_radians()) } else { 0.0 };
         self.weight = w_heading;
-        let k_heading = (boost * dt
-            / tau(p.compass_heading_tau_rest_s, p.compass_heading_tau_moving_s))
-        .min(1.0);
+        let heading_tau = tau(p.compass_heading_tau_rest_s, p.compass_heading_tau_moving_s);
+        let k_heading = self.gain(t, dt, heading_tau);
         // Tilt: about a horizontal axis, from the gravity directions then.
         let g_meas = measured.to_quat().inverse() * DVec3::Z;
-        let g_est = then.inverse() * DVec3::Z;
+        // What a lagging tilt sensor shows of the estimate's tilt then.
+        let g_est = (then.inverse() * DVec3::Z + lag_offset).normalize_or(DVec3::Z);
         let cross = g_meas.cross(g_est);
         let e_tilt = cross.length().atan2(g_meas.dot(g_est));
-        let w_tilt = huber(e_tilt, p.huber_deg.to_radians());
-        let k_tilt =
-            (boost * dt / tau(p.compass_tilt_tau_rest_s, p.compass_tilt_tau_moving_s)).min(1.0);
+        // A tilt off ours by much more than a tilt sensor's noise is an acceleration (a
+        // walk, a swing): a Cauchy weight of that scale, so it hardly counts.
+        let tilt_spread = e_tilt / p.tilt_noise_ref_deg.to_radians();
+        let w_tilt = huber(e_tilt, p.huber_deg.to_radians()) / (1.0 + tilt_spread * tilt_spread);
+        let tilt_tau = tau(p.compass_tilt_tau_rest_s, p.compass_tilt_tau_moving_s);
+        // A word whose tilt is off ours has a heading off by up to the leak times that
+        // (what is left of it after `heading_unleaked`, or all of it without a coupling):
+        // its heading counts for less, as a measurement of that much more variance.
+        let g_now = then.inverse() * DVec3::Z;
+        let off = g_meas.cross(g_now).length().atan2(g_meas.dot(g_now));
+        let leak_left = if obs.tilt_coupling == 0.0 {
+            p.assumed_tilt_coupling
+        } else {
+            p.tilt_coupling_uncertainty * obs.tilt_coupling.abs()
+        };
+        let spread = leak_left * off / p.compass_noise_ref_deg.to_radians();
+        let w_heading = if obs.tilt { w_heading / (1.0 + spread * spread) } else { w_heading };
+        let k_tilt = self.gain(t, dt, tilt_tau);
         // A heading-only compass (HDM, HDG, HDT) tells nothing of the tilt.
         let k_tilt = if obs.tilt { k_tilt } else { 0.0 };
         let tilt_ned = then * (cross.normalize_or_zero() * e_tilt * k_tilt * w_tilt);
@@ -414,10 +484,20 @@ impl RobustFilter {
         // The tilt's integral follows its proportional gain: fast while the compass's
         // tilt is trusted (at rest), slow while it moves (when a fluid tilt sensor, or
         // an accelerometer, reads accelerations).
-        let tilt_tau = tau(p.compass_tilt_tau_rest_s, p.compass_tilt_tau_moving_s);
         let tilt_integral_tau_s =
             (p.bias_tilt_integral_ratio * tilt_tau).min(p.bias_tilt_integral_tau_s);
-        self.apply_with(delta, dt, tilt_integral_tau_s);
+        // The start-up's large corrections (the estimate meeting the compass) say
+        // nothing of the bias: the integral waits until the gains are nominal.
+        let starting = self.boost(t, heading_tau.max(tilt_tau)) > 1.0;
+        let dt_integral = if starting { 0.0 } else { dt };
+        // The heading's integral only while the rig moves: at rest the gyros read the bias
+        // themselves (the rest bias above), and a compass that jumps is not a bias.
+        let heading_integral_tau_s = if p.bias_integral_tau_s > 0.0 {
+            p.bias_integral_tau_s / motion.max(1e-9)
+        } else {
+            0.0
+        };
+        self.apply_with(delta, dt_integral, tilt_integral_tau_s, heading_integral_tau_s);
     }
 
     /// An accelerometer sample (9-axis), specific force in m/s².
@@ -429,7 +509,7 @@ impl RobustFilter {
         // linear accelerations average out) and the true down.
         let down_meas = q * (-f / G);
         let cross = down_meas.cross(DVec3::Z);
-        let k = (self.boost(t_s) * dt / self.p.accel_tau_s).min(1.0);
+        let k = self.gain(t_s, dt, self.p.accel_tau_s);
         self.apply(DVec3::new(cross.x, cross.y, 0.0) * k);
     }
 
@@ -459,7 +539,7 @@ impl RobustFilter {
         let e = -m_ned.y.atan2(m_ned.x);
         let w = huber(e, 3.0 * self.p.huber_deg.to_radians());
         self.weight = w;
-        let k = (self.boost(t_s) * dt / self.p.mag_tau_s).min(1.0);
+        let k = self.gain(t_s, dt, self.p.mag_tau_s);
         self.apply(DVec3::Z * (e * k * w));
     }
 }

@@ -448,6 +448,7 @@ impl Live {
         let l = self.calibration.latency(seconds, self.now_s, &self.profile)?;
         let mut p = self.profile.clone();
         p.latency.compass_ms = l.latency_s * 1000.0;
+        p.compass.tilt_coupling = l.tilt_coupling;
         self.set_profile(p)?;
         let text = format!(
             "compass latency {:.1} ms ± {:.1} ms from {} words in {} windows",

@@ -567,6 +567,26 @@ impl Sentence {
         }
     }
 
+    /// Speed over ground (m/s) and track made good (radians from true north; `NaN` where
+    /// the receiver leaves it empty) of a valid RMC or a VTG.
+    #[must_use]
+    pub fn ground_velocity(&self) -> Option<(f64, f64)> {
+        const MPS_PER_KNOT: f64 = 1852.0 / 3600.0;
+        let (knots, track) = match &self.data {
+            Data::Rmc(r) if matches!(r.status, Some(Status::Valid | Status::Differential)) => {
+                (r.speed_knots?, r.track_deg)
+            }
+            Data::Vtg(v) if v.mode != Some(Mode::NoFix) => {
+                let knots = v.speed_knots.or(v.speed_kmh.map(|k| k / 1.852))?;
+                (knots, v.track_deg)
+            }
+            _ => return None,
+        };
+        let speed = knots * MPS_PER_KNOT;
+        (speed.is_finite() && speed >= 0.0)
+            .then(|| (speed, track.map_or(f64::NAN, f64::to_radians)))
+    }
+
     /// The sentence type: `GGA`, `RMC`, ..., `PTNTHPR`, or an [`Data::Other`]'s type.
     #[must_use]
     pub fn kind(&self) -> &str {

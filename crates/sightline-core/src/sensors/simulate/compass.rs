@@ -113,6 +113,38 @@ impl Magnetics {
     }
 }
 
+impl Magnetics {
+    /// The first-order change of the distortion with tilt a perfect calibration finds
+    /// ([`crate::profile::CompassMap::tilt_terms`]): the heading the magnetometer gives
+    /// when levelled with its true tilt, at 24 headings each pitched and rolled by ±10°,
+    /// less the level map's correction, fitted by least squares to θ sin ψ, θ cos ψ,
+    /// φ sin ψ, φ cos ψ (ψ the measured heading after declination).
+    #[must_use]
+    pub fn tilt_terms(&self, declination_rad: f64, level: &crate::profile::CompassMap) -> [f64; 4] {
+        let mut ata = [[0.0f64; 4]; 4];
+        let mut atb = [0.0f64; 4];
+        let tilt = 10f64.to_radians();
+        for k in 0..24 {
+            let yaw = f64::from(k) * 15f64.to_radians();
+            for (pitch, roll) in [(tilt, 0.0), (-tilt, 0.0), (0.0, tilt), (0.0, -tilt)] {
+                let e = EulerZyx { yaw_rad: yaw, pitch_rad: pitch, roll_rad: roll };
+                let measured =
+                    Self::heading(self.measured(e.to_quat()), pitch, roll) + declination_rad;
+                let y = wrap_pi(yaw - measured - level.correction_rad(measured));
+                let (s, c) = measured.sin_cos();
+                let x = [pitch * s, pitch * c, roll * s, roll * c];
+                for i in 0..4 {
+                    atb[i] += x[i] * y;
+                    for j in 0..4 {
+                        ata[i][j] += x[i] * x[j];
+                    }
+                }
+            }
+        }
+        crate::calib::solve(ata, atb).unwrap_or([0.0; 4])
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -168,8 +200,11 @@ mod tests {
         let p = RigParams { hard_iron_ut: [4.0, -2.0, 1.0], ..RigParams::default() };
         let m = Magnetics::new(&p);
         let decl = p.declination_deg.to_radians();
-        let map =
-            crate::profile::CompassMap { step_deg: 5.0, correction_deg: m.level_map_deg(decl) };
+        let map = crate::profile::CompassMap {
+            step_deg: 5.0,
+            correction_deg: m.level_map_deg(decl),
+            tilt_terms: None,
+        };
         // As the profile applies it: measured magnetic + declination, then the map.
         let (lo, hi) =
             map.correction_deg.iter().fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
@@ -180,5 +215,75 @@ mod tests {
             let corrected = h + decl + map.correction_rad(h + decl);
             assert!(wrap_pi(corrected - (h_true + decl)).to_degrees().abs() < 0.05, "{yaw_deg}");
         }
+    }
+
+    #[test]
+    fn the_tracker_takes_the_leak_back_out_against_its_own_tilt() {
+        // A magnetometer compass levelled by a fluid 3° off in pitch and 2° in roll: its
+        // heading is off by about tan(dip) times that; `heading_unleaked` with the true
+        // tilt gives back what the true tilt would have given, to first order. (Iron on
+        // the rig changes the field's slope from tan(dip): calibration fits k itself.)
+        let identity = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+        let p = RigParams { hard_iron_ut: [0.0; 3], soft_iron: identity, ..RigParams::default() };
+        let m = Magnetics::new(&p);
+        let k = p.dip_deg.to_radians().tan();
+        for psi_deg in [10.0f64, 100.0, 200.0, 300.0] {
+            let e = EulerZyx::from_degrees(psi_deg, 4.0, -2.0);
+            let field = m.measured(e.to_quat());
+            let (dp, dr) = (3f64.to_radians(), 2f64.to_radians());
+            let leaky = Magnetics::heading(field, e.pitch_rad + dp, e.roll_rad + dr);
+            let clean = Magnetics::heading(field, e.pitch_rad, e.roll_rad);
+            let tcm2 = |pitch_rad, roll_rad| crate::attitude::Tcm2Angles {
+                heading_rad: leaky,
+                pitch_rad,
+                roll_rad,
+            };
+            let obs = crate::fusion::CompassObs {
+                t_rx_s: 0.0,
+                t_seen_s: 0.0,
+                angles: tcm2(e.pitch_rad + dp, e.roll_rad + dr),
+                field_ut: None,
+                tilt: true,
+                tilt_coupling: k,
+                magnetic_rad: leaky,
+            };
+            let before = wrap_pi(leaky - clean).to_degrees();
+            let after = wrap_pi(obs.heading_unleaked(tcm2(e.pitch_rad, e.roll_rad)) - clean);
+            assert!(before.abs() > 1.0, "{psi_deg}: the leak is there ({before}°)");
+            // What is left is second order in the tilts and their errors.
+            assert!(
+                after.to_degrees().abs() < 0.1 * before.abs(),
+                "{psi_deg}: {before}° → {}°",
+                after.to_degrees()
+            );
+        }
+    }
+
+    #[test]
+    fn the_tilt_terms_undo_iron_seen_tilted() {
+        // Vertical hard iron: the level map is right only level. With the fitted tilt
+        // terms, the corrected heading at 8° of pitch or roll is right to a few tenths
+        // where the level map alone leaves over a degree.
+        let p = RigParams { hard_iron_ut: [3.0, -2.0, 8.0], ..RigParams::default() };
+        let m = Magnetics::new(&p);
+        let decl = p.declination_deg.to_radians();
+        let mut map = crate::profile::CompassMap {
+            step_deg: 5.0,
+            correction_deg: m.level_map_deg(decl),
+            tilt_terms: None,
+        };
+        map.tilt_terms = Some(m.tilt_terms(decl, &map));
+        let (mut worst_level, mut worst_tilted) = (0.0f64, 0.0f64);
+        for yaw_deg in (0..360).step_by(30) {
+            for (pitch, roll) in [(8.0f64, 0.0f64), (-8.0, 0.0), (0.0, 8.0), (0.0, -8.0)] {
+                let e = EulerZyx::from_degrees(f64::from(yaw_deg), pitch, roll);
+                let h = Magnetics::heading(m.measured(e.to_quat()), e.pitch_rad, e.roll_rad) + decl;
+                let level = h + map.correction_rad(h);
+                let tilted = level + map.tilt_correction_rad(h, e.pitch_rad, e.roll_rad);
+                worst_level = worst_level.max(wrap_pi(level - e.yaw_rad).to_degrees().abs());
+                worst_tilted = worst_tilted.max(wrap_pi(tilted - e.yaw_rad).to_degrees().abs());
+            }
+        }
+        assert!(worst_level > 1.0 && worst_tilted < 0.3, "{worst_level}° → {worst_tilted}°");
     }
 }

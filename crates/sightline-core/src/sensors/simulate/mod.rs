@@ -347,8 +347,8 @@ pub struct RigSpec {
 struct Past {
     t_s: f64,
     ned_from_sensor: DQuat,
-    /// The sensor's acceleration in its own frame, m/s².
-    accel_mps2: DVec3,
+    /// The fluid tilt sensor's (pitch, roll) then, radians.
+    fluid: (f64, f64),
 }
 
 /// The simulated rig, stepped one gyro sample at a time: what `simulate` writes to a log
@@ -365,6 +365,8 @@ pub struct Rig {
     scale: DVec3,
     /// The recent past, for the late compass.
     history: std::collections::VecDeque<Past>,
+    /// The fluid tilt sensor's (pitch, roll), radians: a first-order lag of the apparent
+    /// vertical, stepped with the physics.
     tilt: Option<(f64, f64)>,
     next_compass_s: f64,
     next_gps_s: f64,
@@ -508,6 +510,11 @@ impl Rig {
                 .collect(),
             CompassModel::Magnetometer => self.magnetics.level_map_deg(decl),
         };
+        let mut compass_map =
+            crate::profile::CompassMap { step_deg: 5.0, correction_deg, tilt_terms: None };
+        if p.compass_model == CompassModel::Magnetometer {
+            compass_map.tilt_terms = Some(self.magnetics.tilt_terms(decl, &compass_map));
+        }
         // The bias: its true mean over the first still period, once there has been one.
         let bias_dps = self.still_means_dps.first().copied().unwrap_or(p.gyro_bias_dps);
         crate::profile::Profile {
@@ -520,8 +527,18 @@ impl Rig {
                 notch_width_hz: None,
             },
             latency: crate::profile::Latency { compass_ms: p.compass_latency_s * 1000.0 },
-            compass_map: crate::profile::CompassMap { step_deg: 5.0, correction_deg },
-            compass: crate::profile::Compass { convention: p.compass_convention },
+            compass_map,
+            compass: crate::profile::Compass {
+                convention: p.compass_convention,
+                // A magnetometer levelled by its own tilt leaks tilt error × tan(dip);
+                // the harmonic model's heading does not see its tilt.
+                tilt_coupling: match p.compass_model {
+                    CompassModel::Harmonic => 0.0,
+                    CompassModel::Magnetometer => p.dip_deg.to_radians().tan(),
+                },
+                // The fluid settles as a first-order lag of this time constant.
+                tilt_lag_ms: p.tilt_settle_s * 1000.0,
+            },
         }
     }
 
@@ -643,11 +660,19 @@ impl Rig {
         let alpha = if self.step == 1 { DVec3::ZERO } else { (omega - self.prev_omega) / dt };
         let accel_body = alpha.cross(r) + omega.cross(omega.cross(r));
         self.prev_omega = omega;
-        self.history.push_back(Past {
-            t_s: t,
-            ned_from_sensor: self.prev_q,
-            accel_mps2: accel_body,
-        });
+        // Fluid tilt sensor: it levels to the apparent vertical (gravity minus the
+        // sensor's acceleration), with a first-order lag, continuously (as a fluid does,
+        // not at the compass's word rate).
+        let down = (self.prev_q.inverse() * DVec3::new(0.0, 0.0, 9.806_65)) - accel_body;
+        let roll_apparent = down.y.atan2(down.z);
+        let pitch_apparent = (-down.x).atan2(down.y.hypot(down.z));
+        let a = 1.0 - (-dt / p.tilt_settle_s.max(1e-6)).exp();
+        let fluid = match self.tilt {
+            None => (pitch_apparent, roll_apparent),
+            Some((p0, r0)) => (p0 + a * (pitch_apparent - p0), r0 + a * wrap(roll_apparent - r0)),
+        };
+        self.tilt = Some(fluid);
+        self.history.push_back(Past { t_s: t, ned_from_sensor: self.prev_q, fluid });
         let compass_period = 1.0 / p.compass_rate_hz;
         while self.history.len() > 2
             && self.history[1].t_s < t - p.compass_latency_s - 2.0 * compass_period
@@ -745,23 +770,10 @@ impl Rig {
     /// The TCM2's word received at `t`, at its output resolution (0.1°).
     fn compass_word(&mut self, t: f64) -> CompassReading {
         let p = &self.params;
-        let g = 9.806_65;
-        let period = 1.0 / p.compass_rate_hz;
         let seen = t - p.compass_latency_s;
         let k = self.history.partition_point(|h| h.t_s < seen).min(self.history.len() - 1);
-        let Past { ned_from_sensor: q_seen, accel_mps2: accel, .. } = self.history[k];
+        let Past { ned_from_sensor: q_seen, fluid: (pitch, roll), .. } = self.history[k];
         let e = EulerZyx::from_quat(q_seen);
-        // Fluid tilt sensor: it levels to the apparent vertical (gravity minus the
-        // sensor's acceleration), with a first-order lag.
-        let down = (q_seen.inverse() * DVec3::new(0.0, 0.0, g)) - accel;
-        let roll_apparent = down.y.atan2(down.z);
-        let pitch_apparent = (-down.x).atan2(down.y.hypot(down.z));
-        let a = 1.0 - (-period / p.tilt_settle_s).exp();
-        let (pitch, roll) = match self.tilt {
-            None => (pitch_apparent, roll_apparent),
-            Some((p0, r0)) => (p0 + a * (pitch_apparent - p0), r0 + a * wrap(roll_apparent - r0)),
-        };
-        self.tilt = Some((pitch, roll));
         let tilt_noise = p.tilt_noise_deg.to_radians();
         let rng = &mut self.rng;
         let (heading, tcm2_pitch, tcm2_roll) = match p.compass_model {

@@ -225,6 +225,19 @@ pub fn plan(
                 p.go([first + side * 40f64.to_radians(), 0.0, 0.0], 0.3);
             }
             p.hold(2.0);
+            // Slow nods and rolls at four headings 90° apart, each tilt held a second,
+            // for the tilt sensor's lag and the distortion's change with tilt.
+            p.max_rate = 30f64.to_radians();
+            for quarter in 0..4 {
+                let h = first + f64::from(quarter) * 90f64.to_radians();
+                p.go([h, 0.0, 0.0], 1.0);
+                for (pitch, roll) in [(10.0f64, 0.0f64), (-10.0, 0.0), (0.0, 8.0), (0.0, -8.0)] {
+                    p.go([h, pitch.to_radians(), roll.to_radians()], 1.0);
+                }
+                p.go([h, 0.0, 0.0], 1.0);
+            }
+            p.max_rate = params.max_pan_dps.to_radians();
+            p.hold(2.0);
         }
         Scenario::Session | Scenario::Long => {
             let length =
