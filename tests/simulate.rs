@@ -130,12 +130,15 @@ fn the_calibration_scenario_has_its_events_and_physics() {
         assert!(c.roll_rad.expect("roll").to_degrees().abs() < 0.6, "{c:?}");
     }
     // Nowhere does the head tilt the fluid sensor wildly: the largest tilt errors come
-    // from turning (0.1 m lever arm), a few degrees; a step in the modelled motion would
-    // show as tens of degrees here.
+    // from turning (0.1 m lever arm) and the fluid's lag behind the closing nods and
+    // rolls (to ±10°), a few degrees; a step in the modelled motion would show as tens
+    // of degrees here.
     for (t, s) in &all {
         if let Sample::Tcm2(c) = s {
             assert!(c.usable, "{t}: {c:?}");
-            assert!(c.roll_rad.expect("roll").to_degrees().abs() < 10.0, "{t}: {c:?}");
+            let truth = truth_at(t - params.compass_latency_s);
+            let off = c.roll_rad.expect("roll").to_degrees() - truth.roll_rad.to_degrees();
+            assert!(off.abs() < 10.0, "{t}: {c:?} against a roll of {truth:?}");
         }
     }
     let pp = errors.iter().copied().fold(f64::MIN, f64::max)

@@ -89,7 +89,7 @@ fn hard_rigs_are_calibrated_and_tracked() {
         let (z, z_truth) = (found_p.gyro.scale[2], ideal_p.gyro.scale[2]);
         assert!((z - z_truth).abs() < 0.004, "seed {seed}: z scale {z} vs {z_truth}");
         // Registration with the calibrated profile: issue 13 asks typical ≤ 0.3° and peak
-        // ≤ 1° of the best filter; the twenty seeds' worst are 0.24° and 1.22° (README).
+        // ≤ 1° of the best filter; the twenty seeds' worst are 0.22° and 0.96° (README).
         let ev: Value = serde_json::from_str(&sightline(&[
             "eval",
             ses_s,
@@ -118,7 +118,7 @@ fn hard_rigs_are_calibrated_and_tracked() {
             raw > 3.0
                 && calibrated < 1.5
                 && typical <= 0.3
-                && peak <= 1.1
+                && peak <= 1.0
                 && paper <= 2.0 * typical,
             "seed {seed}: raw {raw:.2}°, calibrated {calibrated:.2}°, stabilized robust {typical:.2}° \
              (peak {peak:.2}°), paper {paper:.2}°"

@@ -489,8 +489,8 @@ mod tests {
         let span = 40.0 * (rest_s + move_s);
         for k in 0..=40 {
             let start = t;
-            for phase in [rest_s, move_s] {
-                let moving = phase == move_s && k < 40;
+            for (phase, is_move) in [(rest_s, false), (move_s, true)] {
+                let moving = is_move && k < 40;
                 let n = (phase * rate) as usize;
                 for _ in 0..n {
                     let bias = 0.1f64.to_radians() * t / span;
@@ -510,7 +510,7 @@ mod tests {
                     traj.pitch.push(0.0);
                     t += 1.0 / rate;
                 }
-                if phase == rest_s {
+                if !is_move {
                     // The event halfway through the rest.
                     steps.push(TurntableStep {
                         t_s: start + 0.5 * rest_s,

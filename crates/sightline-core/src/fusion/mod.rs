@@ -20,6 +20,7 @@ pub mod history;
 pub mod notch;
 pub mod paper;
 pub mod position;
+pub mod predict;
 pub mod replay;
 pub mod robust;
 pub mod score;
@@ -268,6 +269,9 @@ pub struct Estimate {
     /// Body rate, rad/s, FRD (zero in the raw and calibrated modes, which do not
     /// predict).
     pub rate_rps: DVec3,
+    /// Body angular acceleration, rad/s² (the slope of the last gyro rates:
+    /// [`predict`]; zero in the raw and calibrated modes).
+    pub accel_rps2: DVec3,
     /// The mode it comes from.
     pub mode: Mode,
     /// The stabilized engine.
@@ -284,6 +288,7 @@ impl Default for Estimate {
             t_s: f64::NAN,
             ned_from_sensor: DQuat::IDENTITY,
             rate_rps: DVec3::ZERO,
+            accel_rps2: DVec3::ZERO,
             mode: Mode::default(),
             filter: FilterKind::default(),
             position: None,
@@ -302,12 +307,16 @@ pub fn rotate_by_rate(q: DQuat, rate_rps: DVec3, dt_s: f64) -> DQuat {
 impl Estimate {
     /// The orientation at display time `t_display_s`: the estimate turned on by its
     /// rate for the time between (the paper's one-frame-ahead predictor, for any
-    /// horizon). Raw and calibrated estimates have no rate and are returned as they are.
+    /// horizon), and by half its angular acceleration times the time squared, up to
+    /// [`predict::MAX_HORIZON_S`]. Raw and calibrated estimates have no rate and are
+    /// returned as they are.
     #[must_use]
     pub fn predict(&self, t_display_s: f64) -> DQuat {
         let dt = t_display_s - self.t_s;
         if dt.is_finite() && self.rate_rps != DVec3::ZERO {
-            rotate_by_rate(self.ned_from_sensor, self.rate_rps, dt)
+            let a = dt.clamp(-predict::MAX_HORIZON_S, predict::MAX_HORIZON_S);
+            let turn = self.rate_rps * dt + self.accel_rps2 * (0.5 * a * a.abs());
+            (self.ned_from_sensor * DQuat::from_scaled_axis(turn)).normalize()
         } else {
             self.ned_from_sensor
         }
@@ -408,6 +417,8 @@ pub struct Tracker {
     rmc_date: Option<CalendarDate>,
     /// The GPS fixes, filtered.
     position: position::PositionFilter,
+    /// The last gyro rates, for the predictor's acceleration.
+    rate_slope: predict::RateSlope,
     imu_compass: ImuCompass,
     /// Whether this input has a magnetometer stream (the 9-axis engines then work in
     /// the magnetic frame and the tracker turns their output by the declination).
@@ -467,6 +478,7 @@ impl Tracker {
             declination_fixed,
             rmc_date: None,
             position: position::PositionFilter::default(),
+            rate_slope: predict::RateSlope::default(),
             imu_compass: ImuCompass::default(),
             has_mag: false,
             has_tcm2: false,
@@ -553,6 +565,11 @@ impl Tracker {
                     Engine::Vqf(v) => v.gyro(t_s, rate),
                     Engine::Device(_) => {}
                 }
+                if t_s - self.health.last_gyro_s > 0.1 {
+                    // A gap: the rates before it say nothing of the acceleration now.
+                    self.rate_slope.clear();
+                }
+                self.rate_slope.push(t_s, rate);
                 self.health.gyro_samples += 1;
                 self.health.last_gyro_s = t_s;
                 self.last_gyro_rx_s = received;
@@ -890,6 +907,11 @@ impl Tracker {
                     t_s: self.health.last_gyro_s,
                     ned_from_sensor: q,
                     rate_rps: rate,
+                    accel_rps2: if matches!(self.engine, Engine::Device(_)) {
+                        DVec3::ZERO
+                    } else {
+                        self.rate_slope.slope()
+                    },
                     ..base
                 },
                 None => base,

@@ -231,7 +231,7 @@ pub fn plan(
             for quarter in 0..4 {
                 let h = first + f64::from(quarter) * 90f64.to_radians();
                 p.go([h, 0.0, 0.0], 1.0);
-                for (pitch, roll) in [(10.0f64, 0.0f64), (-10.0, 0.0), (0.0, 8.0), (0.0, -8.0)] {
+                for (pitch, roll) in [(15.0f64, 0.0f64), (-15.0, 0.0), (0.0, 10.0), (0.0, -10.0)] {
                     p.go([h, pitch.to_radians(), roll.to_radians()], 1.0);
                 }
                 p.go([h, 0.0, 0.0], 1.0);
