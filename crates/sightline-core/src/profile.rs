@@ -403,6 +403,9 @@ impl Profile {
             return Err(ValueError::TiltTerm(value));
         }
         let m = &self.compass_map;
+        if !m.step_deg.is_finite() {
+            return Err(ValueError::MapStep(m.step_deg));
+        }
         if !m.correction_deg.is_empty() {
             let step = m.step_deg;
             let n = 360.0 / step;
@@ -490,6 +493,9 @@ mod tests {
             let e = Profile::from_toml(&text, "p.toml").expect_err(key).to_string();
             assert!(e.contains(bad) && e.contains("p.toml"), "{e}");
         }
+        let text = "version = 1\n[compass_map]\nstep_deg = nan\n";
+        let e = Profile::from_toml(text, "p.toml").expect_err("a NaN step").to_string();
+        assert!(e.contains("step_deg"), "{e}");
         let text = "version = 1\n[compass_map]\ntilt_terms = [0.0, 2.0, 0.0, 0.0]\n";
         let e = Profile::from_toml(text, "p.toml").expect_err("a term of 2").to_string();
         assert!(e.contains("tilt_terms"), "{e}");
