@@ -215,7 +215,8 @@ pub fn rest_noise(heading: &Trajectory, still: &[StillPeriod]) -> Option<RestNoi
     })
 }
 
-fn interpolate(t: &[f64], v: &[f64], at: f64) -> Option<f64> {
+/// Linear interpolation of `v` (sampled at times `t`) at `at`; `None` outside them.
+pub(super) fn interpolate(t: &[f64], v: &[f64], at: f64) -> Option<f64> {
     let (first, last) = (*t.first()?, *t.last()?);
     if at < first || at > last {
         return None;

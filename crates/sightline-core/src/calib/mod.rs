@@ -247,7 +247,8 @@ impl Summary {
                 .tilt
                 .as_ref()
                 .map(|t| t.coupling)
-                .or_else(|| report.latency.as_ref().map(tilt_coupling)),
+                .or_else(|| report.latency.as_ref().map(|l| l.tilt_coupling))
+                .map(coupling_in_range),
             tilt_lag_ms: report.tilt.as_ref().map(|t| t.lag_s * 1000.0),
             tilt_terms: report.tilt.as_ref().and_then(|t| t.terms),
             turntable_steps,
@@ -405,17 +406,20 @@ pub fn calibrate(
         Ok(c) => report.scale_check = Some(c),
         Err(why) => report.notes.push(format!("gyro scale not checked: {why}")),
     }
-    // Latency, against the calibrated compass (or the true headings as they are).
+    // Latency, against the calibrated compass (or the true headings as they are); the
+    // tilt fit below takes the same calibrated words.
+    let calibrated =
+        if true_only { Vec::new() } else { calibrated_words(&words, decl_rad, &profile) };
     let latency = if true_only {
         let heading = gyro::heading_trajectory(&collected.gyro, &collected.true_words, bias, scale);
         latency::estimate(&heading, &as_latency_words(&collected.true_words, |w| w.heading_rad))
     } else {
-        latency_against(&heading, &words, decl_rad, &profile)
+        latency::estimate(&heading, &calibrated)
     };
     match latency {
         Ok(l) => {
             profile.latency.compass_ms = l.latency_s * 1000.0;
-            profile.compass.tilt_coupling = tilt_coupling(&l);
+            profile.compass.tilt_coupling = coupling_in_range(l.tilt_coupling);
             report.latency = Some(l);
         }
         Err(why) => report.notes.push(format!(
@@ -425,14 +429,10 @@ pub fn calibrate(
     }
     // The tilt sensor's lag, the leak and the map's tilt terms, at that latency.
     if !true_only {
-        let calibrated =
-            as_latency_words(&words, |w| profile.heading(w.heading_rad, decl_rad).calibrated_rad);
         match tilt::estimate(&heading, &calibrated, profile.compass_latency_s(), decl_rad) {
             Ok(t) => {
                 profile.compass.tilt_lag_ms = t.lag_s * 1000.0;
-                profile.compass.tilt_coupling = t
-                    .coupling
-                    .clamp(-crate::profile::MAX_TILT_COUPLING, crate::profile::MAX_TILT_COUPLING);
+                profile.compass.tilt_coupling = coupling_in_range(t.coupling);
                 profile.compass_map.tilt_terms = t.terms.map(|v| v.map(|x| x.clamp(-1.0, 1.0)));
                 if t.terms.is_none() {
                     report.notes.push(format!(
@@ -450,29 +450,18 @@ pub fn calibrate(
     (profile, report)
 }
 
-/// The tilt coupling a profile takes from a latency fit: the fitted k, within the
-/// profile's range (a fit gives k ≈ 0 for a compass whose heading does not see its tilt).
-fn tilt_coupling(l: &latency::LatencyEstimate) -> f64 {
-    let k = l.tilt_coupling;
-    if k.is_finite() {
-        k.clamp(-crate::profile::MAX_TILT_COUPLING, crate::profile::MAX_TILT_COUPLING)
-    } else {
-        0.0
-    }
+/// The tilt coupling a profile takes from a fit: the fitted k within the profile's range
+/// (a fit gives k ≈ 0 for a compass whose heading does not see its tilt), 0 if not finite.
+fn coupling_in_range(k: f64) -> f64 {
+    let max = crate::profile::MAX_TILT_COUPLING;
+    if k.is_finite() { k.clamp(-max, max) } else { 0.0 }
 }
 
-/// The compass latency by the paper's method from `words` (tilted less than
-/// [`latency::MAX_TILT_DEG`]) against the gyro `heading`, the words' headings calibrated
-/// by `profile` ([`Profile::heading`]; `decl_rad` where it has no declination).
-fn latency_against(
-    heading: &gyro::Trajectory,
-    words: &[Word],
-    decl_rad: f64,
-    profile: &Profile,
-) -> Result<latency::LatencyEstimate, NotCalibrated> {
-    let calibrated =
-        as_latency_words(words, |w| profile.heading(w.heading_rad, decl_rad).calibrated_rad);
-    latency::estimate(heading, &calibrated)
+/// `words` (tilted less than [`latency::MAX_TILT_DEG`]) as the latency and tilt fits take
+/// them, their headings calibrated by `profile` ([`Profile::heading`]; `decl_rad` where
+/// it has no declination).
+fn calibrated_words(words: &[Word], decl_rad: f64, profile: &Profile) -> Vec<latency::LatencyWord> {
+    as_latency_words(words, |w| profile.heading(w.heading_rad, decl_rad).calibrated_rad)
 }
 
 /// The words tilted less than [`latency::MAX_TILT_DEG`] as the latency fit takes them,
@@ -507,7 +496,7 @@ pub fn latency_from(
     let words = paper_words(words, profile.compass.convention);
     let heading = gyro::heading_trajectory(gyro, &words, bias, scale);
     // Without a declination in the profile, none.
-    latency_against(&heading, &words, 0.0, profile)
+    latency::estimate(&heading, &calibrated_words(&words, 0.0, profile))
 }
 
 /// Why the latency curve's files could not be written.

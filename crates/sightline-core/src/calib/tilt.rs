@@ -20,7 +20,7 @@
 //! (the simulated calibration run ends with them).
 
 use super::NotCalibrated;
-use super::gyro::Trajectory;
+use super::gyro::{Trajectory, interpolate};
 use super::latency::{LatencyWord, MAX_TILT_DEG, MAX_WORD_GAP_S, WINDOW_S};
 use crate::attitude::wrap_pi;
 
@@ -96,10 +96,11 @@ fn windows(words: &[LatencyWord]) -> Vec<&[LatencyWord]> {
     out
 }
 
-/// The gyros' (roll, pitch) through a first-order lag of `lag_s`, at every trajectory
+/// The gyros' roll and pitch through a first-order lag of `lag_s`, at every trajectory
 /// sample.
-fn lagged(traj: &Trajectory, lag_s: f64) -> Vec<(f64, f64)> {
-    let mut out = Vec::with_capacity(traj.t.len());
+fn lagged(traj: &Trajectory, lag_s: f64) -> (Vec<f64>, Vec<f64>) {
+    let (mut roll, mut pitch) =
+        (Vec::with_capacity(traj.t.len()), Vec::with_capacity(traj.t.len()));
     let mut state: Option<(f64, f64)> = None;
     let mut prev_t = f64::NAN;
     for (k, &t) in traj.t.iter().enumerate() {
@@ -113,21 +114,10 @@ fn lagged(traj: &Trajectory, lag_s: f64) -> Vec<(f64, f64)> {
         };
         state = Some(s);
         prev_t = t;
-        out.push(s);
+        roll.push(s.0);
+        pitch.push(s.1);
     }
-    out
-}
-
-/// Linear interpolation of `v` (sampled at `t`) at `at`.
-fn at_time(t: &[f64], v: &[(f64, f64)], at: f64) -> Option<(f64, f64)> {
-    if t.is_empty() || at < t[0] || at > t[t.len() - 1] {
-        return None;
-    }
-    let i = t.partition_point(|x| *x <= at).clamp(1, t.len() - 1);
-    let (t0, t1) = (t[i - 1], t[i]);
-    let f = if t1 > t0 { (at - t0) / (t1 - t0) } else { 0.0 };
-    let (a, b) = (v[i - 1], v[i]);
-    Some((a.0 + f * (b.0 - a.0), a.1 + f * (b.1 - a.1)))
+    (roll, pitch)
 }
 
 /// How the words in `windows` compare with the gyros' tilt through a lag of `lag_s`.
@@ -149,7 +139,8 @@ struct LagFit {
 /// straight line in time — a gyro that reads 1 % fast moves the gyros' tilt 1 % too far
 /// — so the lag's search and the x and y scales are fitted together.
 fn lag_fit(traj: &Trajectory, windows: &[&[LatencyWord]], latency_s: f64, lag_s: f64) -> LagFit {
-    let lagged = lagged(traj, lag_s);
+    let (roll, pitch) = lagged(traj, lag_s);
+    let at = |t: f64| Some((interpolate(&traj.t, &roll, t)?, interpolate(&traj.t, &pitch, t)?));
     // Per axis (roll, pitch): Σ r², Σ r x, Σ x².
     let mut sums = [[0.0f64; 3]; 2];
     let (mut n, mut dof) = (0usize, 0usize);
@@ -158,7 +149,7 @@ fn lag_fit(traj: &Trajectory, windows: &[&[LatencyWord]], latency_s: f64, lag_s:
         rows.clear();
         rows.extend(w.iter().filter_map(|c| {
             let seen = c.t_s - latency_s;
-            let (r, p) = at_time(&traj.t, &lagged, seen)?;
+            let (r, p) = at(seen)?;
             Some((seen, [(wrap_pi(c.roll_rad - r), r), (c.pitch_rad - p, p)]))
         }));
         if rows.len() < 4 {

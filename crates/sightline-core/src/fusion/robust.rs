@@ -449,13 +449,13 @@ impl RobustFilter {
         let est = Tcm2Angles::from_quat(then);
         let e_heading = crate::attitude::wrap_pi(obs.heading_unleaked(est) - est.heading_rad);
         let w_heading = if field_ok { huber(e_heading, p.huber_deg.to_radians()) } else { 0.0 };
-        self.weight = w_heading;
         let heading_tau = tau(p.compass_heading_tau_rest_s, p.compass_heading_tau_moving_s);
         let k_heading = self.gain(t, dt, heading_tau);
         // Tilt: about a horizontal axis, from the gravity directions then.
         let g_meas = measured.to_quat().inverse() * DVec3::Z;
         // What a lagging tilt sensor shows of the estimate's tilt then.
-        let g_est = (then.inverse() * DVec3::Z + lag_offset).normalize_or(DVec3::Z);
+        let g_then = then.inverse() * DVec3::Z;
+        let g_est = (g_then + lag_offset).normalize_or(DVec3::Z);
         let cross = g_meas.cross(g_est);
         let e_tilt = cross.length().atan2(g_meas.dot(g_est));
         // A tilt off ours by much more than a tilt sensor's noise is an acceleration (a
@@ -466,8 +466,7 @@ impl RobustFilter {
         // A word whose tilt is off ours has a heading off by up to the leak times that
         // (what is left of it after `heading_unleaked`, or all of it without a coupling):
         // its heading counts for less, as a measurement of that much more variance.
-        let g_now = then.inverse() * DVec3::Z;
-        let off = g_meas.cross(g_now).length().atan2(g_meas.dot(g_now));
+        let off = g_meas.cross(g_then).length().atan2(g_meas.dot(g_then));
         let leak_left = if obs.tilt_coupling == 0.0 {
             p.assumed_tilt_coupling
         } else {
@@ -475,6 +474,7 @@ impl RobustFilter {
         };
         let spread = leak_left * off / p.compass_noise_ref_deg.to_radians();
         let w_heading = if obs.tilt { w_heading / (1.0 + spread * spread) } else { w_heading };
+        self.weight = w_heading;
         let k_tilt = self.gain(t, dt, tilt_tau);
         // A heading-only compass (HDM, HDG, HDT) tells nothing of the tilt.
         let k_tilt = if obs.tilt { k_tilt } else { 0.0 };
