@@ -220,6 +220,11 @@ pub struct RobustFilter {
     history: History<(DQuat, DVec3)>,
     /// The tilt sensor's lagged down direction less the estimate's, sensor frame.
     tilt_lag_offset: DVec3,
+    /// The estimate's down direction in the sensor frame after the last gyro step, while
+    /// no correction has turned it since.
+    down: Option<DVec3>,
+    /// The last step's length and the lag's decay over it.
+    lag_keep: (f64, f64),
     history_short: u64,
     field: FieldReference,
     weight: f64,
@@ -249,6 +254,8 @@ impl RobustFilter {
             history: History::for_span(latency_s.max(0.3) + 0.2, gyro_rate_hz),
             history_short: 0,
             tilt_lag_offset: DVec3::ZERO,
+            down: None,
+            lag_keep: (f64::NAN, 1.0),
             field: FieldReference::default(),
             weight: 1.0,
         }
@@ -264,6 +271,7 @@ impl RobustFilter {
     /// passed through the same lag, so the fluid's settling is not taken for error.
     pub fn set_tilt_lag(&mut self, lag_s: f64) {
         self.tilt_lag_s = if lag_s.is_finite() { lag_s.max(0.0) } else { 0.0 };
+        self.lag_keep = (f64::NAN, 1.0);
         if self.tilt_lag_s == 0.0 {
             self.tilt_lag_offset = DVec3::ZERO;
         }
@@ -362,9 +370,16 @@ impl RobustFilter {
             // from it decays and takes up the estimate's own motion.
             let lag = self.tilt_lag_s;
             if lag > 0.0 {
-                let keep = (-dt / lag).exp();
-                let (down0, down1) = (q0.inverse() * DVec3::Z, q.inverse() * DVec3::Z);
-                self.tilt_lag_offset = keep * (self.tilt_lag_offset + down0 - down1);
+                // Per sample: the decay for this step (the step is the stream's period
+                // nearly always, so its exponential is kept), and the down direction the
+                // last step left (unless a correction has turned the estimate since).
+                if self.lag_keep.0.to_bits() != dt.to_bits() {
+                    self.lag_keep = (dt, (-dt / lag).exp());
+                }
+                let down0 = self.down.unwrap_or_else(|| q0.inverse() * DVec3::Z);
+                let down1 = q.inverse() * DVec3::Z;
+                self.tilt_lag_offset = self.lag_keep.1 * (self.tilt_lag_offset + down0 - down1);
+                self.down = Some(down1);
             }
             self.history.push(t_s, (q, self.tilt_lag_offset));
         }
@@ -375,6 +390,7 @@ impl RobustFilter {
     fn apply(&mut self, delta_ned: DVec3) {
         if let Some(q) = self.q {
             self.q = Some((DQuat::from_scaled_axis(delta_ned) * q).normalize());
+            self.down = None;
         }
     }
 
