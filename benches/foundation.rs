@@ -18,6 +18,7 @@ use sightline_core::geo::{Geodetic, LocalNed, STANDARD_REFRACTION_K};
 use sightline_core::landmarks::{self, Landmark, LandmarkClass, LandmarkDb, ViewQuery};
 use sightline_core::layout::{Candidate, LabelLayout, Rect};
 use sightline_core::sensors::simulate::Rng;
+use sightline_core::terrain::{Dem, Grid, Horizon, HorizonParams};
 use sightline_render::Offscreen;
 use sightline_render::overlay::{HudText, OverlayBuilder, OverlayStyle};
 use sightline_render::scene::Scene;
@@ -196,6 +197,76 @@ fn queries(c: &mut Criterion) {
     g.finish();
 }
 
+/// A 3″ DEM of rolling hills (heights 0–1400 m, wavelengths 9–40 km) over 2.4° × 2.4°
+/// around the patio: 2881² samples.
+fn rolling_hills() -> Dem {
+    let (lat0, lon0) = (hrl().lat_deg(), hrl().lon_deg());
+    let n = 2881;
+    let step = 1.0 / 1200.0;
+    let (north, west) = (lat0 + 1.2, lon0 - 1.2);
+    let mut heights = Vec::with_capacity(n * n);
+    for r in 0..n {
+        for c in 0..n {
+            let (y, x) = ((north - r as f64 * step) * 111.2, (west + c as f64 * step) * 92.1);
+            let h = 500.0
+                + 400.0 * (x / 6.4).sin() * (y / 4.1).cos()
+                + 300.0 * (x / 1.5 + y / 2.3).sin();
+            heights.push(h.max(0.0) as f32);
+        }
+    }
+    let grid = Grid {
+        north_deg: north,
+        west_deg: west,
+        dlat_deg: step,
+        dlon_deg: step,
+        rows: n,
+        cols: n,
+        heights,
+    };
+    Dem::from_grid("rolling hills", grid)
+}
+
+fn terrain(c: &mut Criterion) {
+    let dem = rolling_hills();
+    let mut g = c.benchmark_group("terrain");
+    g.sample_size(10);
+    let eye = Geodetic {
+        height_m: dem.height_m(hrl().lat_deg(), hrl().lon_deg()).unwrap_or(0.0) + 1.7,
+        ..hrl()
+    };
+    let params = HorizonParams::default();
+    let h = Horizon::compute(&dem, eye, &params);
+    let with_terrain = (0..h.bins()).filter(|&b| h.skyline(b).is_some()).count();
+    eprintln!(
+        "horizon: {} azimuths ({with_terrain} with terrain), {} samples",
+        h.bins(),
+        h.samples
+    );
+    g.bench_function("horizon: 3″ DEM, 100 km, 0.1° azimuths", |b| {
+        b.iter(|| black_box(Horizon::compute(&dem, black_box(eye), &params).samples))
+    });
+    g.finish();
+    // The frame's share: one lookup per landmark in view and the skyline's segments.
+    let million = synthetic(1_000_000, 500_000.0, 11);
+    let db = LandmarkDb::new(million);
+    let v = view(eye, 135.0);
+    let hud = HudText::default();
+    let mut scene = Scene::empty();
+    let mut g = c.benchmark_group("view query");
+    let mut builder = OverlayBuilder::new(OverlayStyle::default());
+    builder.horizon = Some(std::sync::Arc::new(h));
+    g.bench_function(
+        "1M landmarks, 100 km: query + project + occlusion + skyline + layout + draw list",
+        |b| {
+            b.iter(|| {
+                builder.build(black_box(&v), &db, &hud, 1.0 / 60.0, &mut scene, None);
+                black_box(scene.quads.len())
+            })
+        },
+    );
+    g.finish();
+}
+
 fn frame(c: &mut Criterion) {
     let fifty = synthetic(50, 15_000.0, 3);
     let v = view(hrl(), 135.0);
@@ -320,6 +391,6 @@ criterion_group! {
         sightline_core::plot::register_fonts();
         Criterion::default()
     };
-    targets = geodesy, layout, queries, frame, viewer_frame
+    targets = geodesy, layout, queries, terrain, frame, viewer_frame
 }
 criterion_main!(benches);

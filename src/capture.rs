@@ -10,6 +10,7 @@ use sightline_core::sensors::decode::{self, StreamKind};
 use sightline_core::sensors::record;
 use sightline_core::sensors::serial::{DeviceConfig, DeviceKind, DeviceStatus};
 use sightline_core::sensors::simulate::{self, RigParams, Scenario};
+use sightline_core::terrain::{Horizon, HorizonParams};
 use sightline_render::headless::{RendererKind, Still};
 use sightline_render::overlay::OverlayStyle;
 use sightline_render::scene::BackgroundKind;
@@ -224,10 +225,13 @@ pub struct RenderArgs {
     renderer: RendererKind,
     #[arg(long, help = "Leave out the heading tape and status line")]
     no_hud: bool,
+    #[command(flatten)]
+    terrain: crate::TerrainArgs,
 }
 
 pub fn render(args: &RenderArgs) -> Result<()> {
-    let mut set = crate::site(args.landmarks.as_deref())?;
+    let dem = args.terrain.dem()?;
+    let mut set = crate::site_with(args.landmarks.as_deref(), dem.as_ref())?;
     if let Some(gazetteer) = &args.gazetteer {
         set.add_gazetteer(gazetteer)?.to_string().lines().for_each(|l| eprintln!("sightline: {l}"));
     }
@@ -238,9 +242,20 @@ pub fn render(args: &RenderArgs) -> Result<()> {
     let pose = EulerZyx::from_degrees(args.heading, args.pitch, args.roll).to_quat();
     let view = View::new(eye, pose, Camera { width_px, height_px, hfov_rad });
     let mut style = from_flags!(args => OverlayStyle { background, max_range_m, refraction_k;
-        hud: !args.no_hud, ..Default::default() });
+        hud: !args.no_hud, occluded: args.terrain.occluded, skyline: !args.terrain.no_skyline,
+        ..Default::default() });
     style.layout.max_labels = usize::from(args.max_labels);
+    let horizon = dem.map(|dem| {
+        let params = HorizonParams {
+            max_range_m: args.max_range_m,
+            refraction_k: args.refraction_k,
+            ..Default::default()
+        };
+        let h = Horizon::compute(&dem, eye, &params);
+        crate::say_horizon(&h);
+        std::sync::Arc::new(h)
+    });
     let (png, labels, renderer) = (&args.out, args.labels_out.as_deref(), args.renderer);
-    eprintln!("{}", Still { set: &set, view, style, renderer, png, labels }.write()?);
+    eprintln!("{}", Still { set: &set, view, style, renderer, png, labels, horizon }.write()?);
     Ok(())
 }

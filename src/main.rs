@@ -3,6 +3,7 @@
 
 use std::io::IsTerminal as _;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -13,6 +14,8 @@ use sightline_core::landmarks::{self, LandmarkSet};
 use sightline_core::params::Choice;
 use sightline_core::profile::Profile;
 use sightline_core::sensors::log::LogError;
+use sightline_core::terrain::{Dem, Horizon};
+use sightline_render::overlay::Occluded;
 
 /// A library struct from the flags that name its fields alike — `Type { field:
 /// args.field.clone(), … }` — and the rest given after the `;`.
@@ -130,11 +133,60 @@ fn within(lo: f64, hi: f64) -> impl clap::builder::TypedValueParser<Value = f64>
 /// The landmarks of `--landmarks`, or the bundled HRL Bldg. 254 site; its warnings
 /// (classes no style knows) on stderr.
 fn site(path: Option<&Path>) -> Result<LandmarkSet> {
-    let set = landmarks::load_or_default(path)?;
+    site_with(path, None)
+}
+
+/// [`site`] with a DEM for the heights of what stands on the ground.
+fn site_with(path: Option<&Path>, dem: Option<&Arc<Dem>>) -> Result<LandmarkSet> {
+    let options = landmarks::ImportOptions { dem: dem.cloned(), ..Default::default() };
+    let set = landmarks::load_or_default_with(path, &options)?;
     for w in &set.warnings {
         eprintln!("sightline: {w}");
     }
     Ok(set)
+}
+
+/// The terrain options, as `render` and `view` take them (issue 17).
+#[derive(clap::Args, Clone, Debug)]
+struct TerrainArgs {
+    /// A terrain model: an SRTM `.hgt` tile (1″ or 3″), a folder of them, or a GeoTIFF
+    /// DEM in latitude and longitude (Copernicus GLO-30): what it hides is not labelled,
+    /// its skyline is drawn, and landmarks without a height stand on its ground.
+    #[arg(long)]
+    dem: Option<PathBuf>,
+    /// Landmarks the terrain hides: hide (not labelled) or dim (labelled, dimmed, marked).
+    #[arg(long, value_parser = choice::<Occluded>(), default_value_t = Occluded::Hide)]
+    occluded: Occluded,
+    #[arg(long, help = "Do not draw the terrain's skyline")]
+    no_skyline: bool,
+}
+
+impl TerrainArgs {
+    /// The DEM given, opened (its warnings on stderr).
+    fn dem(&self) -> Result<Option<Arc<Dem>>> {
+        let Some(path) = &self.dem else { return Ok(None) };
+        let dem = Dem::open(path)?;
+        for w in &dem.warnings {
+            eprintln!("sightline: {w}");
+        }
+        Ok(Some(Arc::new(dem)))
+    }
+}
+
+/// What the horizon found, on stderr.
+fn say_horizon(h: &Horizon) {
+    if h.ground_m.is_none() {
+        eprintln!(
+            "sightline: the standpoint is outside the DEM: only the terrain it covers hides anything"
+        );
+    }
+    if h.raised_m > 0.0 {
+        eprintln!(
+            "sightline: the eye was {:.1} m below the DEM's ground ({:.1} m): raised onto it for the terrain",
+            h.raised_m,
+            h.ground_m.unwrap_or(f64::NAN)
+        );
+    }
 }
 
 /// What the terminal shows of long work: the first 20 bad lines, and a progress bar on

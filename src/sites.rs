@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context as _, Result};
 use sightline_core::landmarks::{self, ImportOptions};
+use sightline_core::terrain::Dem;
 
 #[derive(clap::Args)]
 pub struct ImportArgs {
@@ -21,11 +22,24 @@ pub struct ImportArgs {
     /// Names in this language where OpenStreetMap has them (`name:xx`), else `name`
     #[arg(long)]
     lang: Option<String>,
+    /// A terrain model (SRTM `.hgt`, a folder of them, a GeoTIFF) for the ground under what
+    /// has no height above sea level (`height`/`building:levels` without `ele`, KML
+    /// `clampToGround`, GPX without `<ele>`)
+    #[arg(long)]
+    dem: Option<PathBuf>,
 }
 
 pub fn import(args: &ImportArgs) -> Result<()> {
-    let options =
-        ImportOptions { lang: args.lang.clone(), bbox: args.bbox, standpoint: args.standpoint };
+    let dem = args.dem.as_deref().map(Dem::open).transpose()?;
+    for w in dem.iter().flat_map(|d| &d.warnings) {
+        eprintln!("sightline: {w}");
+    }
+    let options = ImportOptions {
+        lang: args.lang.clone(),
+        bbox: args.bbox,
+        standpoint: args.standpoint,
+        dem: dem.map(std::sync::Arc::new),
+    };
     let set = landmarks::load_landmarks(&args.file, &options)?;
     for w in &set.warnings {
         eprintln!("sightline: {w}");

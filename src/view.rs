@@ -76,6 +76,8 @@ pub struct ViewArgs {
     /// Record every sample and the panel's calibration captures to this session log.
     #[arg(long)]
     record: Option<PathBuf>,
+    #[command(flatten)]
+    terrain: crate::TerrainArgs,
 }
 
 /// Run the viewer.
@@ -96,13 +98,16 @@ pub fn view(args: &ViewArgs) -> Result<()> {
     let window = from_flags!(args => WindowOptions {
         size, fullscreen, monitor, pace, max_frames, stats_out, screenshot_dir; rate_hz: args.frame_rate
     });
-    let (site, mode) = (crate::site(args.landmarks.as_deref())?, args.track.mode);
+    let dem = args.terrain.dem()?;
+    let (site, mode) =
+        (crate::site_with(args.landmarks.as_deref(), dem.as_ref())?, args.track.mode);
     let tracker = args.track.tracker(sightline_core::profile::Profile::default());
     let camera = args.camera_dir.clone().map(|dir| (dir, args.camera_fps));
     run(
         from_flags!(args => ViewRequest { display, hfov_deg, display_latency_ms, models, model_scale, headless, record;
             site, source, tracker, profile, calibrate_rig: !args.uncalibrated, mode, camera, window,
-            compass_convention: args.track.compass_convention
+            compass_convention: args.track.compass_convention, dem,
+            occluded: args.terrain.occluded, skyline: !args.terrain.no_skyline
         }),
     )?;
     Ok(())

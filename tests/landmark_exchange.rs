@@ -82,8 +82,8 @@ fn an_overpass_export_maps_onto_classes_heights_and_names() {
     let warnings = set.warnings.join("\n");
     for reason in [
         "1 feature left out: no name (the first: node 6)",
-        "1 feature left out: no `ele`",
-        "(the first: node 7)",
+        "1 feature left out: its height is above the ground, not the sea: give a DEM (--dem)",
+        "(the first: node 7 (no `ele`))",
         "1 feature left out: not a kind of landmark",
         "1 feature left out: no position",
     ] {
@@ -94,6 +94,7 @@ fn an_overpass_export_maps_onto_classes_heights_and_names() {
         lang: Some("de".into()),
         bbox: Some([33.9, -118.8, 34.2, -118.6]),
         standpoint: Some([34.0452, -118.6938, 161.7]),
+        dem: None,
     };
     let set = load_landmarks(&path, &options).expect("loads");
     assert_eq!(get(&set, "osm:node/1").name, "Sattelgipfel");

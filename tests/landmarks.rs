@@ -65,7 +65,11 @@ fn a_bad_feature_is_named_by_file_line_index_and_field() {
     let cases: [(String, &str, &str); 8] = [
         (feature(GOOD_POINT, r#"{"id": "b"}"#), "properties.name", "missing"),
         (
-            feature(r#"{"type": "Point", "coordinates": [-118.7, 34.03]}"#, r#"{"name": "B"}"#),
+            // ([lon, lat] stands on a DEM's ground: tests/terrain.rs.)
+            feature(
+                r#"{"type": "Point", "coordinates": [-118.7, 34.03, 20.0, 1.0]}"#,
+                r#"{"name": "B"}"#,
+            ),
             "geometry.coordinates",
             "[lon, lat, height_m]",
         ),

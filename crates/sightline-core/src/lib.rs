@@ -25,3 +25,4 @@ pub mod plot;
 pub mod profile;
 pub mod progress;
 pub mod sensors;
+pub mod terrain;

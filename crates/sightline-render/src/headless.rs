@@ -7,6 +7,8 @@ use crate::scene::Scene;
 use crate::{Offscreen, RenderError, cpu};
 use sightline_core::camera::View;
 use sightline_core::landmarks::{LandmarkDb, LandmarkSet};
+use sightline_core::terrain::Horizon;
+use std::sync::Arc;
 
 /// Which renderer draws a headless frame.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -46,8 +48,21 @@ pub fn render_view(
     hud: &HudText,
     renderer: RendererKind,
 ) -> Result<HeadlessFrame, RenderError> {
+    render_view_with(set, view, style, hud, renderer, None)
+}
+
+/// [`render_view`] with the terrain's horizon: occluded landmarks and the skyline.
+pub fn render_view_with(
+    set: &LandmarkSet,
+    view: &View,
+    style: OverlayStyle,
+    hud: &HudText,
+    renderer: RendererKind,
+    horizon: Option<Arc<Horizon>>,
+) -> Result<HeadlessFrame, RenderError> {
     let db = LandmarkDb::new(set.landmarks.clone());
     let mut builder = OverlayBuilder::new(style);
+    builder.horizon = horizon;
     let mut scene = Scene::empty();
     let mut labels = Vec::new();
     builder.build(view, &db, hud, 0.0, &mut scene, Some(&mut labels));
@@ -139,6 +154,8 @@ pub struct Still<'a> {
     pub png: &'a std::path::Path,
     /// The labels JSON to write.
     pub labels: Option<&'a std::path::Path>,
+    /// What the terrain hides, if a DEM was given.
+    pub horizon: Option<Arc<Horizon>>,
 }
 
 impl Still<'_> {
@@ -146,7 +163,15 @@ impl Still<'_> {
     pub fn write(&self) -> Result<String, StillError> {
         let status = self.set.title.clone().unwrap_or_else(|| self.set.source.clone());
         let hud = HudText { mode: "STATIC POSE".into(), status };
-        let frame = render_view(self.set, &self.view, self.style.clone(), &hud, self.renderer)?;
+        let horizon = self.horizon.clone();
+        let frame = render_view_with(
+            self.set,
+            &self.view,
+            self.style.clone(),
+            &hud,
+            self.renderer,
+            horizon,
+        )?;
         crate::write_png(self.png, frame.width_px, frame.height_px, &frame.rgba)?;
         if let Some(path) = self.labels {
             let doc = LabelsDoc::new(&self.view, self.style.refraction_k, &frame.labels);
@@ -158,6 +183,10 @@ impl Still<'_> {
         }
         let shown = frame.labels.iter().filter(|l| l.shown).count();
         let (png, all, by) = (self.png.display(), frame.labels.len(), &frame.renderer);
-        Ok(format!("{png}: {shown} of {all} landmarks in view labelled ({by})"))
+        let hidden = match frame.labels.iter().filter(|l| l.occluded).count() {
+            0 if self.horizon.is_none() => String::new(),
+            n => format!(", {n} hidden by the terrain"),
+        };
+        Ok(format!("{png}: {shown} of {all} landmarks in view labelled{hidden} ({by})"))
     }
 }

@@ -1,6 +1,10 @@
 //! One frame, from a view and a landmark database to a draw list: cull (spatial index),
 //! project (camera model, refraction included), lay out (at most N labels), then the
 //! label boxes, leader lines and HUD as quads. The window and headless frames share it.
+//! With a terrain horizon ([`OverlayBuilder::horizon`]), landmarks the terrain hides are
+//! left unlabelled or dimmed ([`Occluded`]) and the skyline is drawn as a thin line.
+
+use std::sync::Arc;
 
 use glam::{DMat3, DVec3, Mat3, Vec2};
 
@@ -11,6 +15,28 @@ use sightline_core::camera::View;
 use sightline_core::geo::{self, STANDARD_REFRACTION_K};
 use sightline_core::landmarks::{Landmark, LandmarkClass, LandmarkDb, ViewQuery};
 use sightline_core::layout::{Candidate, LabelLayout, LayoutParams, Placed, Rect};
+use sightline_core::terrain::Horizon;
+
+/// What becomes of a landmark the terrain hides (issue 17).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Occluded {
+    /// Not labelled (`"shown": false` in the labels JSON).
+    #[default]
+    Hide,
+    /// Labelled, dimmed and marked "hidden", after every visible landmark in the
+    /// competition for places (its priority less [`OCCLUDED_PRIORITY_PENALTY`]).
+    Dim,
+}
+
+sightline_core::choices!(Occluded {
+    Hide => "hide",
+    Dim => "dim"
+});
+
+/// How much priority a dimmed, occluded landmark gives up in the layout (of 0..=10).
+pub const OCCLUDED_PRIORITY_PENALTY: u8 = 5;
+/// A dimmed label's opacity, of its normal.
+const DIM_ALPHA: f32 = 0.55;
 
 /// Look and limits of a frame; every field has its unit and default.
 #[derive(Clone, Debug, PartialEq)]
@@ -36,6 +62,10 @@ pub struct OverlayStyle {
     /// Margins that labels keep clear of (a panel over the view), pixels: left, top,
     /// right, bottom (all 0).
     pub label_inset_px: [f32; 4],
+    /// Landmarks the terrain hides: not labelled, or dimmed (hide).
+    pub occluded: Occluded,
+    /// Draw the terrain's skyline where there is a horizon (true).
+    pub skyline: bool,
 }
 
 impl Default for OverlayStyle {
@@ -51,6 +81,8 @@ impl Default for OverlayStyle {
             hud: true,
             layout: LayoutParams::default(),
             label_inset_px: [0.0; 4],
+            occluded: Occluded::Hide,
+            skyline: true,
         }
     }
 }
@@ -74,6 +106,8 @@ pub struct LabelRecord {
     pub range_m: f64,
     /// Whether a label was drawn.
     pub shown: bool,
+    /// Whether the terrain hides it (false without a DEM).
+    pub occluded: bool,
 }
 
 /// What the HUD says besides the heading.
@@ -93,11 +127,17 @@ pub struct OverlayBuilder {
     pub style: OverlayStyle,
     /// Fonts and glyph atlas (the renderers read it).
     pub text: Text,
+    /// What the terrain hides from (about) here, if a DEM was given: built off the frame
+    /// loop ([`sightline_core::terrain::HorizonWorker`]) and set by the caller.
+    pub horizon: Option<Arc<Horizon>>,
     layout: LabelLayout,
     selected: Vec<u32>,
     candidates: Vec<Candidate>,
-    anchors: Vec<(u32, glam::DVec2, f64)>,
+    /// Landmarks in view: index, anchor, range, hidden by the terrain.
+    anchors: Vec<(u32, glam::DVec2, f64, bool)>,
     placed: Vec<Placed>,
+    /// The skyline's segments this frame.
+    segments: Vec<(Vec2, Vec2)>,
     glyphs: Vec<GlyphQuad>,
     scratch: String,
 }
@@ -153,10 +193,12 @@ impl OverlayBuilder {
             layout: LabelLayout::new(style.layout),
             style,
             text: Text::new(),
+            horizon: None,
             selected: Vec::new(),
             candidates: Vec::new(),
             anchors: Vec::new(),
             placed: Vec::new(),
+            segments: Vec::new(),
             glyphs: Vec::new(),
             scratch: String::new(),
         }
@@ -237,13 +279,22 @@ impl OverlayBuilder {
                 continue;
             }
             let l = &landmarks[i as usize];
+            let occluded = self
+                .horizon
+                .as_ref()
+                .is_some_and(|h| h.hides(index.position_ecef(i), index.up_ecef(i)).is_some());
+            self.anchors.push((i, anchor, range_m, occluded));
+            let priority = match (occluded, style.occluded) {
+                (false, _) => l.priority,
+                (true, Occluded::Dim) => l.priority.saturating_sub(OCCLUDED_PRIORITY_PENALTY),
+                (true, Occluded::Hide) => continue,
+            };
             self.candidates.push(Candidate {
                 key: i,
                 anchor_px: anchor.as_vec2(),
-                priority: l.priority,
+                priority,
                 range_m: range_m as f32,
             });
-            self.anchors.push((i, anchor, range_m));
         }
         // Lay out.
         let text = &self.text;
@@ -269,7 +320,7 @@ impl OverlayBuilder {
         );
         if let Some(labels) = labels {
             labels.clear();
-            for (i, anchor, _) in &self.anchors {
+            for (i, anchor, _, occluded) in &self.anchors {
                 let l = &landmarks[*i as usize];
                 let obs = view.frame.observe(&l.position, style.refraction_k);
                 let placed = self.placed.iter().find(|p| p.key == *i);
@@ -283,6 +334,7 @@ impl OverlayBuilder {
                     elevation_deg: obs.elevation_rad.to_degrees(),
                     range_m: obs.range_m,
                     shown: placed.is_some(),
+                    occluded: *occluded,
                 });
             }
         }
@@ -298,36 +350,49 @@ impl OverlayBuilder {
                 as f32,
         };
         scene.quads.clear();
+        if let (true, Some(h)) = (style.skyline, &self.horizon) {
+            skyline(view, h, &mut self.segments, &mut scene.quads);
+        }
         // Leaders and anchor marks first, so boxes cover their ends.
         // In layers, so the renderer draws each kind in one run: leaders, then anchor
         // marks and label boxes, then all text. Label boxes never overlap, so drawing
         // every box before any text paints the same picture as box-then-text per label.
+        let hidden = |anchors: &[(u32, glam::DVec2, f64, bool)], key: u32| {
+            anchors.iter().find(|a| a.0 == key).is_some_and(|a| a.3)
+        };
+        let tint = |c: Rgba, dim: bool| if dim { [c[0], c[1], c[2], c[3] * DIM_ALPHA] } else { c };
         for p in &self.placed {
             if p.leader {
-                let color = class_color(landmarks[p.key as usize].class);
+                let dim = hidden(&self.anchors, p.key);
+                let color = tint(class_color(landmarks[p.key as usize].class), dim);
                 let end = p.box_px.nearest_point(p.anchor_px);
                 let a = p.anchor_px;
-                scene.quads.push(Quad::line(a, end, 3.0, INK_SHADOW).following(a));
+                scene.quads.push(Quad::line(a, end, 3.0, tint(INK_SHADOW, dim)).following(a));
                 scene.quads.push(Quad::line(a, end, 1.5, color).following(a));
             }
         }
         for p in &self.placed {
-            let color = class_color(landmarks[p.key as usize].class);
+            let dim = hidden(&self.anchors, p.key);
+            let color = tint(class_color(landmarks[p.key as usize].class), dim);
             let r = Vec2::splat(4.0);
+            let shadow = tint(INK_SHADOW, dim);
             scene.quads.push(
-                Quad::rounded_box(p.anchor_px - r, p.anchor_px + r, 4.0, color, 1.5, INK_SHADOW)
+                Quad::rounded_box(p.anchor_px - r, p.anchor_px + r, 4.0, color, 1.5, shadow)
                     .following(p.anchor_px),
             );
         }
         for p in &self.placed {
-            let color = class_color(landmarks[p.key as usize].class);
-            let label = Quad::rounded_box(p.box_px.min, p.box_px.max, 4.0, PANEL, 1.5, color);
+            let dim = hidden(&self.anchors, p.key);
+            let color = tint(class_color(landmarks[p.key as usize].class), dim);
+            let label =
+                Quad::rounded_box(p.box_px.min, p.box_px.max, 4.0, tint(PANEL, dim), 1.5, color);
             scene.quads.push(label.following(p.anchor_px));
         }
         let (ascent, _) = self.text.line_metrics(Face::Bold, style.name_px);
         for p in &self.placed {
             let l = &landmarks[p.key as usize];
-            let color = class_color(l.class);
+            let dim = hidden(&self.anchors, p.key);
+            let color = tint(class_color(l.class), dim);
             let pen = p.box_px.min + Vec2::new(style.padding_px, style.padding_px + ascent);
             self.glyphs.clear();
             self.text.layout(Face::Bold, style.name_px, &l.name, pen, &mut self.glyphs);
@@ -335,10 +400,13 @@ impl OverlayBuilder {
             let range = self.anchors.iter().find(|a| a.0 == p.key).map_or(0.0, |a| a.2);
             self.scratch.clear();
             push_range(&mut self.scratch, range);
+            if dim {
+                self.scratch.push_str(" · hidden");
+            }
             let pen2 = pen + Vec2::new(0.0, style.detail_px + 4.0);
             self.text.layout(Face::Regular, style.detail_px, &self.scratch, pen2, &mut self.glyphs);
             for (k, g) in self.glyphs.iter().enumerate() {
-                let ink = if k < name_glyphs { WHITE } else { color };
+                let ink = if k < name_glyphs { tint(WHITE, dim) } else { color };
                 scene.quads.push(Quad::glyph(g, ink).following(p.anchor_px));
             }
         }
@@ -457,6 +525,67 @@ impl OverlayBuilder {
         for g in &self.glyphs {
             scene.quads.push(Quad::glyph(g, WHITE));
         }
+    }
+}
+
+/// The skyline's ink, and its shadow.
+pub const SKYLINE: Rgba = [1.0, 0.95, 0.80, 0.85];
+const SKYLINE_SHADOW: Rgba = [0.0, 0.0, 0.0, 0.45];
+
+/// The terrain's skyline across the view as thin line segments between the horizon's
+/// azimuth bins (each held to its own start by the late latch, like a label).
+fn skyline(
+    view: &View,
+    horizon: &Horizon,
+    segments: &mut Vec<(Vec2, Vec2)>,
+    quads: &mut Vec<Quad>,
+) {
+    let camera = view.camera;
+    let euler = EulerZyx::from_quat(view.ned_from_sensor);
+    // The bins the view can see: its heading ± half the diagonal field, widened as the
+    // view pitches (looking up or down, azimuths crowd together); all when steep.
+    let half_diag = (0.5 * f64::from(camera.width_px).hypot(f64::from(camera.height_px))
+        / camera.focal_px())
+    .atan();
+    let steep = euler.pitch_rad.abs() + half_diag > 80f64.to_radians();
+    let span = if steep {
+        std::f64::consts::PI
+    } else {
+        ((half_diag + 2f64.to_radians()) / euler.pitch_rad.cos()).min(std::f64::consts::PI)
+    };
+    let bins = horizon.bins() as i64;
+    let centre = horizon.bin(euler.yaw_rad) as i64;
+    let reach = (span / (std::f64::consts::TAU / bins as f64)).ceil() as i64;
+    let (w, h) = (f64::from(camera.width_px), f64::from(camera.height_px));
+    let point = |k: i64| -> Option<Vec2> {
+        let b = k.rem_euclid(bins) as usize;
+        let (elevation, _) = horizon.skyline(b)?;
+        let (sin_a, cos_a) = horizon.azimuth_rad(b).sin_cos();
+        let (sin_e, cos_e) = elevation.sin_cos();
+        let px = view.project_ned(DVec3::new(cos_e * cos_a, cos_e * sin_a, -sin_e))?;
+        // Far outside the image a pinhole's coordinates blow up; such ends are cut.
+        (px.x.abs() < 4.0 * w + 1.0 && px.y.abs() < 4.0 * h + 1.0).then(|| px.as_vec2())
+    };
+    let first = (centre - reach).max(centre - bins / 2);
+    let last = (centre + reach).min(first + bins);
+    segments.clear();
+    let mut prev = point(first);
+    for k in first + 1..=last {
+        let next = point(k);
+        if let (Some(a), Some(b)) = (prev, next) {
+            let inside = |p: Vec2| p.x >= 0.0 && p.y >= 0.0 && p.x <= w as f32 && p.y <= h as f32;
+            if inside(a) || inside(b) {
+                segments.push((a, b));
+            }
+        }
+        prev = next;
+    }
+    // Every shadow under every line, so joints stay bright.
+    for &(a, b) in segments.iter() {
+        quads.push(Quad::line(a, b, 3.0, SKYLINE_SHADOW).following(a));
+    }
+    for &(a, b) in segments.iter() {
+        quads.push(Quad::line(a, b, 1.25, SKYLINE).following(a));
     }
 }
 

@@ -8,6 +8,7 @@ use glam::{DQuat, Mat3};
 use sightline_core::camera::{Camera, View};
 use sightline_core::geo::{self, Geodetic, LocalNed};
 use sightline_core::landmarks::LandmarkDb;
+use sightline_core::terrain::HorizonWorker;
 use sightline_render::overlay::{HudText, LabelRecord, OverlayBuilder, OverlayStyle};
 use sightline_render::scene::{BackgroundKind, Scene};
 use sightline_render::world::{ModelLibrary, WorldView};
@@ -123,6 +124,10 @@ pub struct Composer {
     pub world: bool,
     /// Model scale (1: true size).
     pub model_scale: f64,
+    /// The terrain's horizon, built on its own thread as the position moves (`--dem`).
+    pub terrain: Option<HorizonWorker>,
+    /// Wait for the first horizon rather than draw without it (headless frames).
+    pub terrain_wait: bool,
     placed: WorldView,
 }
 
@@ -135,6 +140,8 @@ impl Composer {
             models,
             world,
             model_scale: 1.0,
+            terrain: None,
+            terrain_wait: false,
             placed: WorldView::default(),
         }
     }
@@ -154,6 +161,11 @@ impl Composer {
         labels: Option<&mut Vec<LabelRecord>>,
     ) {
         let view = View::new(pose.position, pose.displayed, camera);
+        if let Some(t) = &mut self.terrain {
+            let latest = t.update(&pose.position).cloned();
+            self.builder.horizon =
+                if latest.is_none() && self.terrain_wait { t.wait().cloned() } else { latest };
+        }
         self.builder.build(&view, db, hud, dt_s, scene, labels);
         scene.models.clear();
         if let (true, Some((true_q, true_pos))) = (self.world, pose.truth) {

@@ -80,6 +80,12 @@ pub struct ViewRequest {
     pub headless: Option<PathBuf>,
     /// Record every sample and the panel's calibration captures to this session log.
     pub record: Option<PathBuf>,
+    /// A terrain model: what it hides, its skyline (issue 17).
+    pub dem: Option<std::sync::Arc<sightline_core::terrain::Dem>>,
+    /// What becomes of landmarks the terrain hides, at start (the panel toggles it).
+    pub occluded: sightline_render::overlay::Occluded,
+    /// Draw the terrain's skyline, at start (the panel toggles it).
+    pub skyline: bool,
 }
 
 fn range(name: &'static str, value: f64, lo: f64, hi: f64) -> Result<f64, ViewError> {
@@ -123,6 +129,12 @@ pub fn view(mut req: ViewRequest) -> Result<FrameStats, ViewError> {
     }
     if let Some(p) = path {
         viewer.panel.profile_path = p.display().to_string();
+    }
+    if let Some(dem) = req.dem {
+        viewer.set_terrain(dem, req.headless.is_some());
+    }
+    if let Some(t) = &mut viewer.panel.terrain {
+        (t.occluded, t.skyline) = (req.occluded, req.skyline);
     }
     req.window.fullscreen |= display.fullscreen;
     Ok(window::show(viewer, req.window, req.headless.as_deref())?)

@@ -175,7 +175,11 @@ pub fn parse_geojson(text: &str, source: &str) -> Result<LandmarkSet, LandmarkEr
             }
         }
         seen.insert(landmark.id.clone(), index);
-        if landmark.class == LandmarkClass::Standpoint {
+        if feature_is_on_the_ground(&feature) {
+            let at = if line > 0 { format!("line {line}") } else { format!("feature {index}") };
+            let what = format!("{:?} at {at}", landmark.id);
+            set.needs_ground.push((landmark, what));
+        } else if landmark.class == LandmarkClass::Standpoint {
             set.standpoints.push(landmark);
         } else {
             set.landmarks.push(landmark);
@@ -190,6 +194,11 @@ pub fn parse_geojson(text: &str, source: &str) -> Result<LandmarkSet, LandmarkEr
         ));
     }
     Ok(set)
+}
+
+/// A Point of two coordinates: on the ground, wherever the DEM puts it.
+fn feature_is_on_the_ground(feature: &Feature) -> bool {
+    matches!(&feature.geometry, Some(g) if matches!(&g.value, GeometryValue::Point { coordinates } if coordinates.len() == 2))
 }
 
 fn landmark_has_explicit_id(feature: &Feature) -> bool {
@@ -212,13 +221,17 @@ fn landmark_from_feature(
         ));
     };
     let c = coordinates.as_slice();
-    if c.len() != 3 {
+    if c.len() != 3 && c.len() != 2 {
         return Err((
             "geometry.coordinates",
-            format!("has {} numbers; [lon, lat, height_m] are required", c.len()),
+            format!(
+                "has {} numbers; [lon, lat, height_m] (or [lon, lat] with a DEM for the ground's height) are required",
+                c.len()
+            ),
         ));
     }
-    let (lon_deg, lat_deg, height_m) = (c[0], c[1], c[2]);
+    // [lon, lat]: on the ground, its height from the DEM (`LandmarkSet::needs_ground`).
+    let (lon_deg, lat_deg, height_m) = (c[0], c[1], c.get(2).copied().unwrap_or(0.0));
     if !(lon_deg.is_finite() && (-180.0..=180.0).contains(&lon_deg)) {
         return Err((
             "geometry.coordinates[0]",

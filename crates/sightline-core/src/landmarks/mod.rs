@@ -139,6 +139,9 @@ impl Landmark {
     }
 }
 
+/// How high an eye is above the ground a standpoint stands on, m (a standing adult's).
+pub const EYE_LEVEL_M: f64 = 1.7;
+
 /// The position uncertainty taken for a landmark whose file does not give one, m (1σ):
 /// a building or peak placed from a map or an aerial photograph.
 pub const DEFAULT_UNCERTAINTY_M: f64 = 30.0;
@@ -158,9 +161,48 @@ pub struct LandmarkSet {
     pub standpoints: Vec<Landmark>,
     /// What was loaded with a caveat, one line each (a class no style knows).
     pub warnings: Vec<String>,
+    /// Landmarks whose height is above the ground, not the sea (an OpenStreetMap
+    /// building without `ele`, KML `clampToGround`, a `[lon, lat]` Point), each with
+    /// where it came from: their `height_m` is the height above the ground until
+    /// [`Self::resolve_ground`] adds the DEM's ground to it.
+    pub needs_ground: Vec<(Landmark, String)>,
 }
 
 impl LandmarkSet {
+    /// The landmarks waiting for the ground's height, on the ground `dem` gives (into
+    /// the landmarks, or the standpoints at [`EYE_LEVEL_M`] above it); without a DEM, or outside it, they are left out
+    /// with one warning per reason (a count and the first).
+    pub fn resolve_ground(&mut self, dem: Option<&crate::terrain::Dem>) {
+        let mut left = Skips::default();
+        for (mut l, what) in std::mem::take(&mut self.needs_ground) {
+            let ground = dem.map(|d| d.height_m(l.position.lat_deg(), l.position.lon_deg()));
+            match ground {
+                Some(Some(g)) => {
+                    l.position.height_m += g;
+                    if l.class == LandmarkClass::Standpoint {
+                        // A standpoint on the ground: the eye of someone standing there.
+                        l.position.height_m += EYE_LEVEL_M;
+                        self.standpoints.push(l);
+                    } else {
+                        self.landmarks.push(l);
+                    }
+                }
+                Some(None) => left.add("its height is above the ground, and the DEM has no ground there", &what),
+                None => left.add(
+                    "its height is above the ground, not the sea: give a DEM (--dem) for the ground's",
+                    &what,
+                ),
+            }
+        }
+        for (reason, count, first) in left.reasons {
+            self.warnings.push(format!(
+                "{}: {count} feature{} left out: {reason} (the first: {first})",
+                self.source,
+                if count == 1 { "" } else { "s" }
+            ));
+        }
+    }
+
     /// The default observation point: the file's first standpoint.
     #[must_use]
     pub fn default_standpoint(&self) -> Option<&Landmark> {
@@ -240,8 +282,16 @@ pub const DEFAULT_SITE: &str = "hrl-254";
 /// The landmarks of `path` (any format [`load_landmarks`] reads), or without one the
 /// bundled [`DEFAULT_SITE`].
 pub fn load_or_default(path: Option<&std::path::Path>) -> Result<LandmarkSet, LandmarkError> {
+    load_or_default_with(path, &ImportOptions::default())
+}
+
+/// [`load_or_default`] with `options` (a DEM for heights above the ground).
+pub fn load_or_default_with(
+    path: Option<&std::path::Path>,
+    options: &ImportOptions,
+) -> Result<LandmarkSet, LandmarkError> {
     match path {
-        Some(p) => load_landmarks(p, &ImportOptions::default()),
+        Some(p) => load_landmarks(p, options),
         None => bundled_site(DEFAULT_SITE).unwrap_or_else(|| {
             Err(LandmarkError::NotFeatureCollection {
                 path: DEFAULT_SITE.to_owned(),
@@ -275,8 +325,8 @@ impl std::fmt::Display for Skipped {
 }
 
 /// What an import takes besides the file (issue 17): the language of names, an area, a
-/// standpoint to add.
-#[derive(Clone, Debug, Default, PartialEq)]
+/// standpoint to add, a DEM for heights above the ground.
+#[derive(Clone, Debug, Default)]
 pub struct ImportOptions {
     /// `name:xx` before `name` (OpenStreetMap).
     pub lang: Option<String>,
@@ -284,6 +334,8 @@ pub struct ImportOptions {
     pub bbox: Option<[f64; 4]>,
     /// Add an observation point: latitude, longitude (degrees), height above sea level (m).
     pub standpoint: Option<[f64; 3]>,
+    /// The ground's height for what stands on it ([`LandmarkSet::needs_ground`]).
+    pub dem: Option<std::sync::Arc<crate::terrain::Dem>>,
 }
 
 /// `N` comma-separated finite numbers, each in its range (`what` says what was expected).
@@ -377,6 +429,7 @@ pub fn load_landmarks(
     let pbf = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("pbf"));
     if pbf || head[..n].windows(9).any(|w| w == b"OSMHeader") {
         let mut set = read_pbf(path, options)?;
+        set.resolve_ground(options.dem.as_deref());
         options.apply(&mut set);
         return Ok(set);
     }
@@ -397,6 +450,7 @@ pub fn load_landmarks(
             });
         }
     };
+    set.resolve_ground(options.dem.as_deref());
     options.apply(&mut set);
     Ok(set)
 }
@@ -439,6 +493,7 @@ impl ImportOptions {
 pub(crate) struct Skips {
     reasons: Vec<(String, usize, String)>,
     classes: std::collections::BTreeMap<String, usize>,
+    ground: Vec<(Landmark, String)>,
 }
 
 impl Skips {
@@ -452,6 +507,11 @@ impl Skips {
     pub(crate) fn note_class(&mut self, class: &str) {
         *self.classes.entry(class.to_owned()).or_default() += 1;
     }
+
+    /// A landmark whose `height_m` is above the ground: kept for the DEM's ground.
+    pub(crate) fn on_ground(&mut self, landmark: Landmark, what: &str) {
+        self.ground.push((landmark, what.to_owned()));
+    }
 }
 
 /// An import's landmarks into `set`: ids made unique, standpoints apart, and one warning
@@ -462,7 +522,7 @@ pub(crate) fn finish_import(
     skips: Skips,
 ) -> LandmarkSet {
     let mut seen = std::collections::HashSet::new();
-    for mut l in landmarks {
+    let mut unique = |l: &mut Landmark| {
         if !seen.insert(l.id.clone()) {
             let base = l.id.clone();
             let mut n = 2;
@@ -471,11 +531,18 @@ pub(crate) fn finish_import(
             }
             l.id = format!("{base}-{n}");
         }
+    };
+    for mut l in landmarks {
+        unique(&mut l);
         if l.class == LandmarkClass::Standpoint {
             set.standpoints.push(l);
         } else {
             set.landmarks.push(l);
         }
+    }
+    for (mut l, what) in skips.ground {
+        unique(&mut l);
+        set.needs_ground.push((l, what));
     }
     for (reason, count, first) in skips.reasons {
         set.warnings.push(format!(

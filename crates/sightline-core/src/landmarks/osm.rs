@@ -123,7 +123,8 @@ fn centroid(nodes: &[(f64, f64)]) -> Option<(f64, f64)> {
     })
 }
 
-/// One OSM element as a landmark, or `None` with the reason counted in `skips`.
+/// One OSM element as a landmark, or `None`: counted in `skips` with the reason, or kept
+/// there for the ground's height (no `ele`).
 fn landmark(
     kind: &str,
     id: i64,
@@ -168,8 +169,17 @@ fn landmark(
     let height_m = match (ele, above_ground, class) {
         (Some(e), Some(h), class) if class != LandmarkClass::Peak => e + h,
         (Some(e), _, _) => e,
-        (None, _, _) => {
-            skips.add("no `ele`: its height above sea level needs the ground's (a DEM)", &what);
+        // Without `ele`: the ground's height from the DEM, plus what stands on it.
+        (None, h, class) => {
+            let h = if class == LandmarkClass::Peak { 0.0 } else { h.unwrap_or(0.0) };
+            let mut l = Landmark::imported(
+                format!("osm:{kind}/{id}"),
+                name,
+                class,
+                Geodetic::from_degrees(lat, lon, h),
+            );
+            l.description = Some(format!("OpenStreetMap {kind} {id}"));
+            skips.on_ground(l, &format!("{what} (no `ele`)"));
             return None;
         }
     };

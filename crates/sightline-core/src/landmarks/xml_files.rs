@@ -4,8 +4,9 @@
 //! GPX: `<wpt lat lon>` with `<ele>` (above sea level), `<name>`, `<desc>`, `<type>` (our
 //! class, where it is one). KML: `<Placemark>` with a `<Point>`; `<altitudeMode>`
 //! `absolute` heights are above sea level; `clampToGround` (KML's default) and
-//! `relativeToGround` need the ground's height (a DEM), so those Placemarks are left out
-//! with a warning, as are Placemarks that are not points (lines, polygons, 3D models).
+//! `relativeToGround` (and a GPX waypoint without `<ele>`) take the ground's height from
+//! a DEM (`LandmarkSet::needs_ground`: left out with a warning without one), and
+//! Placemarks that are not points (lines, polygons, 3D models) are left out with a warning.
 
 use std::fmt::Write as _;
 
@@ -176,11 +177,9 @@ pub fn parse_gpx(text: &str, source: &str) -> Result<LandmarkSet, LandmarkError>
             skips.add("no name", &what);
             continue;
         };
-        let Some(ele) = number(w.child_text("ele")) else {
-            skips.add("no <ele>: its height needs the ground's (a DEM)", &what);
-            continue;
-        };
-        if !in_range(lat, lon, ele) {
+        // Without <ele>: on the ground, at the DEM's height.
+        let ele = number(w.child_text("ele"));
+        if !in_range(lat, lon, ele.unwrap_or(0.0)) {
             skips.add("coordinates out of range", &what);
             continue;
         }
@@ -188,10 +187,14 @@ pub fn parse_gpx(text: &str, source: &str) -> Result<LandmarkSet, LandmarkError>
         if let Some(u) = unknown {
             skips.note_class(&u);
         }
-        let position = Geodetic::from_degrees(lat, lon, ele);
+        let position = Geodetic::from_degrees(lat, lon, ele.unwrap_or(0.0));
         let mut l = Landmark::imported(super::slug(name), name.to_owned(), class, position);
         l.description = w.child_text("desc").map(str::to_owned);
-        landmarks.push(l);
+        if ele.is_some() {
+            landmarks.push(l);
+        } else {
+            skips.on_ground(l, &format!("{what} (no <ele>)"));
+        }
     }
     let title = root.child("metadata").and_then(|m| m.child_text("name")).map(str::to_owned);
     let set = LandmarkSet { source: source.to_owned(), title, ..LandmarkSet::default() };
@@ -216,22 +219,32 @@ pub fn parse_kml(text: &str, source: &str) -> Result<LandmarkSet, LandmarkError>
             continue;
         };
         let mode = point.child_text("altitudeMode").unwrap_or("clampToGround");
-        if mode != "absolute" {
-            skips.add(
-                "altitudeMode clampToGround or relativeToGround: its height needs the ground's (a DEM)",
-                &what,
-            );
-            continue;
-        }
         let coords: Vec<f64> = point
             .child_text("coordinates")
             .unwrap_or_default()
             .split(',')
             .filter_map(|v| v.trim().parse::<f64>().ok())
             .collect();
-        let [lon, lat, h] = coords[..] else {
-            skips.add("<coordinates> is not lon,lat,height", &what);
-            continue;
+        // Clamped to the ground, a Placemark's height may be left out (and is ignored).
+        let (lon, lat, h) = match (&coords[..], mode) {
+            (&[lon, lat, h], _) => (lon, lat, h),
+            (&[lon, lat], "clampToGround") => (lon, lat, 0.0),
+            _ => {
+                skips.add("<coordinates> is not lon,lat,height", &what);
+                continue;
+            }
+        };
+        let on_ground = match mode {
+            "absolute" => None,
+            "clampToGround" => Some(0.0),
+            "relativeToGround" => Some(h),
+            _ => {
+                skips.add(
+                    "an altitudeMode other than absolute, clampToGround, relativeToGround",
+                    &what,
+                );
+                continue;
+            }
         };
         if !in_range(lat, lon, h) {
             skips.add("coordinates out of range", &what);
@@ -254,11 +267,15 @@ pub fn parse_kml(text: &str, source: &str) -> Result<LandmarkSet, LandmarkError>
             .filter(|v| *v <= super::MAX_PRIORITY)
             .unwrap_or(DEFAULT_PRIORITY);
         let id = p.attribute("id").map_or_else(|| super::slug(name), str::to_owned);
-        let position = Geodetic::from_degrees(lat, lon, h);
+        let position = Geodetic::from_degrees(lat, lon, on_ground.unwrap_or(h));
         let mut l = Landmark::imported(id, name.to_owned(), class, position);
         l.priority = priority;
         l.description = p.child_text("description").map(str::to_owned);
-        landmarks.push(l);
+        if on_ground.is_some() {
+            skips.on_ground(l, &format!("{what} ({mode})"));
+        } else {
+            landmarks.push(l);
+        }
     }
     let title = root.child("Document").and_then(|d| d.child_text("name")).map(str::to_owned);
     let set = LandmarkSet { source: source.to_owned(), title, ..LandmarkSet::default() };

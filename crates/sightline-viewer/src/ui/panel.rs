@@ -10,6 +10,7 @@ use egui::{Color32, RichText};
 use crate::pacing::FrameStats;
 use sightline_core::fusion::{FilterKind, Mode, PaperGains};
 use sightline_core::live::{BIAS_CAPTURE_S, Capture, Live, REST_CAPTURE_S};
+use sightline_render::overlay::Occluded;
 
 /// The panels' backdrop: dark, opaque (sRGB).
 pub const PANEL_BACKDROP: sightline_render::scene::Rgba = [0.07, 0.075, 0.085, 1.0];
@@ -35,6 +36,19 @@ pub struct PanelState {
     pub seek_s: f64,
     /// What happened (newest last).
     pub messages: VecDeque<String>,
+    /// The terrain, where a DEM was given (`--dem`).
+    pub terrain: Option<TerrainPanel>,
+}
+
+/// The panel's terrain section.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TerrainPanel {
+    /// The DEM, as opened.
+    pub dem: String,
+    /// What becomes of landmarks the terrain hides.
+    pub occluded: Occluded,
+    /// The terrain's skyline is drawn.
+    pub skyline: bool,
 }
 
 impl Default for PanelState {
@@ -49,6 +63,7 @@ impl Default for PanelState {
             profile_path: "sightline-profile.toml".into(),
             seek_s: 0.0,
             messages: VecDeque::new(),
+            terrain: None,
         }
     }
 }
@@ -174,6 +189,18 @@ pub fn panel_ui(
         }
         if live.filter != FilterKind::Paper {
             ui.label(RichText::new("gains apply to the paper filter").weak());
+        }
+
+        if let Some(terrain) = &mut state.terrain {
+            heading(ui, "Terrain");
+            ui.label(RichText::new(terrain.dem.as_str()).weak());
+            ui.horizontal(|ui| {
+                ui.label("hidden landmarks");
+                for o in [Occluded::Hide, Occluded::Dim] {
+                    ui.selectable_value(&mut terrain.occluded, o, o.name());
+                }
+            });
+            ui.checkbox(&mut terrain.skyline, "skyline");
         }
 
         heading(ui, "Registration");

@@ -109,6 +109,25 @@ impl Viewer {
         self.camera = Some(camera);
     }
 
+    /// Hide what the terrain of `dem` hides and draw its skyline; `wait`: every frame
+    /// waits for the first horizon (headless frames), else labels go unoccluded until it
+    /// is built.
+    pub fn set_terrain(&mut self, dem: std::sync::Arc<sightline_core::terrain::Dem>, wait: bool) {
+        let style = &self.composer.builder.style;
+        let params = sightline_core::terrain::HorizonParams {
+            max_range_m: style.max_range_m,
+            refraction_k: style.refraction_k,
+            ..Default::default()
+        };
+        self.panel.terrain = Some(super::panel::TerrainPanel {
+            dem: dem.source.clone(),
+            occluded: style.occluded,
+            skyline: style.skyline,
+        });
+        self.composer.terrain = Some(sightline_core::terrain::HorizonWorker::spawn(dem, params));
+        self.composer.terrain_wait = wait;
+    }
+
     /// Scale the world's models (1: true size).
     pub fn set_model_scale(&mut self, scale: f64) {
         self.composer.model_scale = scale;
@@ -294,6 +313,10 @@ impl Viewer {
             }
         }
         self.composer.builder.style.label_inset_px = [left, 0.0, right, 0.0];
+        if let Some(t) = &self.panel.terrain {
+            self.composer.builder.style.occluded = t.occluded;
+            self.composer.builder.style.skyline = t.skyline;
+        }
         let mut scene = Scene::empty();
         self.composer.compose(
             &self.db,
