@@ -494,3 +494,47 @@ fn the_viewer_records_every_sample_and_its_captures() {
     assert_eq!(collected.turntable.len(), 1);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_dem_hides_in_the_viewer_what_its_terrain_hides_and_the_panel_dims_it() {
+    use sightline_core::terrain::{Dem, Grid};
+    use sightline_render::overlay::Occluded;
+    // A crater around the HRL patio: the ground at the patio's height out to 1 km, then a
+    // wall 600 m higher, out past every landmark of the site (all 1–15 km away).
+    let eye = hrl().default_standpoint().expect("standpoint").position;
+    let (lat0, lon0) = (eye.lat_deg(), eye.lon_deg());
+    let (n, step) = (721, 1.0 / 1200.0);
+    let mut heights = Vec::with_capacity(n * n);
+    for r in 0..n {
+        for c in 0..n {
+            let north = (lat0 + 0.3 - r as f64 * step - lat0) * 111_195.0;
+            let east = (lon0 - 0.3 + c as f64 * step - lon0) * 111_195.0 * lat0.to_radians().cos();
+            let wall = if north.hypot(east) > 1000.0 { 600.0 } else { 0.0 };
+            heights.push((eye.height_m - 10.0 + wall) as f32);
+        }
+    }
+    let grid = Grid {
+        north_deg: lat0 + 0.3,
+        west_deg: lon0 - 0.3,
+        dlat_deg: step,
+        dlon_deg: step,
+        rows: n,
+        cols: n,
+        heights,
+    };
+    let mut viewer = sim_viewer(DisplayKind::Monitor, 3);
+    viewer.set_terrain(std::sync::Arc::new(Dem::from_grid("crater", grid)), true);
+    let Ok(mut gpu) = HeadlessViewer::new(&mut viewer) else {
+        panic!("no GPU adapter: install Mesa's software rasterizer (mesa-vulkan-drivers)");
+    };
+    let _ = run(&mut viewer, &mut gpu, 20, &[]);
+    let labels = viewer.labels();
+    assert!(!labels.is_empty(), "landmarks in view");
+    assert!(labels.iter().all(|l| l.occluded && !l.shown), "behind the wall: {labels:?}");
+    // The panel's toggle: dimmed, they are labelled again, still marked occluded.
+    viewer.panel.terrain.as_mut().expect("the panel's terrain section").occluded = Occluded::Dim;
+    let _ = run(&mut viewer, &mut gpu, 5, &[]);
+    let labels = viewer.labels();
+    assert!(labels.iter().any(|l| l.shown) && labels.iter().all(|l| l.occluded), "{labels:?}");
+    viewer.live.stop();
+}
