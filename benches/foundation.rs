@@ -223,7 +223,7 @@ fn rolling_hills() -> Dem {
         cols: n,
         heights,
     };
-    Dem::from_grid("rolling hills", grid)
+    Dem::from_grid("rolling hills", grid).expect("a grid")
 }
 
 fn terrain(c: &mut Criterion) {

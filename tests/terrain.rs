@@ -356,37 +356,116 @@ fn a_geotiff_written_by_tifffile_reads_as_the_hills() {
     }
 }
 
-#[test]
-fn a_geotiff_written_by_the_tiff_crate_with_pixel_is_area_reads_at_pixel_centres() {
+/// A GeoTIFF of i16 heights written by the `tiff` crate's encoder (strips, no
+/// compression: the layout of SRTM GeoTIFFs): `w`×`h` pixels of `step`° from the
+/// north-west corner (`west`, `north`) of its tie point; `area`: PixelIsArea (the tie
+/// point a pixel's corner), else PixelIsPoint; heights from `height(lat, lon)` at each
+/// sample's own place.
+fn write_geotiff(
+    path: &Path,
+    (w, h): (u32, u32),
+    step: f64,
+    (west, north): (f64, f64),
+    area: bool,
+    height: impl Fn(f64, f64) -> f64,
+) {
     use tiff::encoder::{TiffEncoder, colortype::GrayI16};
     use tiff::tags::Tag;
-    // 0.01° pixels over 46.0..46.2 N, 7.0..7.2 E, heights in whole metres (i16, strips,
-    // no compression): the other common layout (SRTM GeoTIFFs).
-    let (w, hgt) = (20u32, 20u32);
-    let step = 0.01;
+    let half = if area { 0.5 } else { 0.0 };
     let mut data = Vec::new();
-    for r in 0..hgt {
+    for r in 0..h {
         for c in 0..w {
-            // PixelIsArea: the sample stands for the pixel's centre.
             let (lat, lon) =
-                (46.2 - (f64::from(r) + 0.5) * step, 7.0 + (f64::from(c) + 0.5) * step);
-            data.push((1000.0 * (lat - 46.0) + 2000.0 * (lon - 7.0)).round() as i16);
+                (north - (f64::from(r) + half) * step, west + (f64::from(c) + half) * step);
+            data.push(height(lat, lon).round() as i16);
         }
     }
-    let path = temp("area").join("area.tif");
-    let file = std::fs::File::create(&path).expect("create");
+    let file = std::fs::File::create(path).expect("create");
     let mut enc = TiffEncoder::new(file).expect("encoder");
-    let mut image = enc.new_image::<GrayI16>(w, hgt).expect("image");
+    let mut image = enc.new_image::<GrayI16>(w, h).expect("image");
     let e = image.encoder();
     e.write_tag(Tag::ModelPixelScaleTag, &[step, step, 0.0][..]).expect("scale");
-    e.write_tag(Tag::ModelTiepointTag, &[0.0, 0.0, 0.0, 7.0, 46.2, 0.0][..]).expect("tie");
-    // GTModelType geographic, GTRasterType PixelIsArea, GeographicType WGS84.
-    let keys: [u16; 16] = [1, 1, 0, 3, 1024, 0, 1, 2, 1025, 0, 1, 1, 2048, 0, 1, 4326];
+    e.write_tag(Tag::ModelTiepointTag, &[0.0, 0.0, 0.0, west, north, 0.0][..]).expect("tie");
+    // GTModelType geographic, GTRasterType PixelIsArea (1) or PixelIsPoint (2), WGS84.
+    let raster = if area { 1 } else { 2 };
+    let keys: [u16; 16] = [1, 1, 0, 3, 1024, 0, 1, 2, 1025, 0, 1, raster, 2048, 0, 1, 4326];
     e.write_tag(Tag::GeoKeyDirectoryTag, &keys[..]).expect("keys");
     image.write_data(&data).expect("data");
+}
+
+/// A plane, m: 1000 m per degree north, 2000 per degree east, from 46° N 7° E.
+fn plane(lat: f64, lon: f64) -> f64 {
+    1000.0 * (lat - 46.0) + 2000.0 * (lon - 7.0)
+}
+
+#[test]
+fn a_geotiff_written_by_the_tiff_crate_with_pixel_is_area_reads_at_pixel_centres() {
+    // 0.01° pixels over 46.0..46.2 N, 7.0..7.2 E.
+    let path = temp("area").join("area.tif");
+    write_geotiff(&path, (20, 20), 0.01, (7.0, 46.2), true, plane);
     let dem = Dem::open(&path).expect("opens");
     let h = dem.height_m(46.1, 7.1).expect("inside");
     assert!((h - 300.0).abs() < 0.6, "{h}");
+}
+
+#[test]
+fn the_seam_between_point_tiles_has_ground() {
+    // Two PixelIsPoint tiles side by side, as Copernicus ships them: each's samples stop
+    // a pixel short of the next tile's first (7.09° E, then 7.10° E).
+    let dir = temp("seam");
+    write_geotiff(&dir.join("a.tif"), (10, 10), 0.01, (7.0, 46.1), false, plane);
+    write_geotiff(&dir.join("b.tif"), (10, 10), 0.01, (7.1, 46.1), false, plane);
+    let dem = Dem::open(&dir).expect("the folder");
+    assert_eq!(dem.tile_count(), 2);
+    for lon in [7.05, 7.095, 7.15] {
+        let h = dem.height_m(46.05, lon).unwrap_or_else(|| panic!("ground at {lon}"));
+        // In the seam, the nearest edge's height: within a pixel's rise (20 m).
+        assert!((h - plane(46.05, lon)).abs() < 20.5, "{lon}: {h}");
+    }
+    assert_eq!(dem.height_m(46.05, 7.215), None, "past the last tile by more than a pixel");
+}
+
+#[test]
+fn a_horizon_takes_any_range_and_a_worker_drops_one_left_behind() {
+    use sightline_core::terrain::HorizonWorker;
+    let (_, dem) = tile();
+    let coarse = |max_range_m| HorizonParams {
+        azimuth_step_deg: 10.0,
+        max_range_m,
+        ..HorizonParams::default()
+    };
+    // Far past any horizon (held to 1000 km), not a number, nothing: no panic.
+    assert_eq!(Horizon::compute(&dem, eye(), &coarse(1e300)).bins(), 36);
+    assert_eq!(Horizon::compute(&dem, eye(), &coarse(f64::NAN)).samples, 0);
+    assert!(Horizon::compute(&dem, eye(), &coarse(0.0)).skyline(9).is_none());
+    // The worker: the first horizon at the standpoint; then, 20 km on, the old one is
+    // not used while the new one is built.
+    let mut worker = HorizonWorker::spawn(dem, coarse(30_000.0));
+    assert!(worker.update(&eye()).is_none() || worker.wait().is_some());
+    let first = worker.wait().expect("the first horizon").clone();
+    assert!((first.eye.lat_deg() - LAT0).abs() < 1e-9);
+    let (lat, lon) = latlon(0.0, 20_000.0);
+    let there = Geodetic::from_degrees(lat, lon, hills(lat, lon) + 1.7);
+    if let Some(h) = worker.update(&there) {
+        assert!((h.eye.lat_deg() - lat).abs() < 1e-6, "only the new one: {}", h.eye.lat_deg());
+    }
+    let second = worker.wait().expect("the second horizon");
+    assert!((second.eye.lat_deg() - lat).abs() < 1e-6);
+    assert!(
+        Dem::from_grid(
+            "bad",
+            sightline_core::terrain::Grid {
+                north_deg: 1.0,
+                west_deg: 0.0,
+                dlat_deg: 0.1,
+                dlon_deg: 0.1,
+                rows: 2,
+                cols: 2,
+                heights: vec![0.0; 3],
+            }
+        )
+        .is_err()
+    );
 }
 
 #[test]

@@ -523,7 +523,7 @@ fn a_dem_hides_in_the_viewer_what_its_terrain_hides_and_the_panel_dims_it() {
         heights,
     };
     let mut viewer = sim_viewer(DisplayKind::Monitor, 3);
-    viewer.set_terrain(std::sync::Arc::new(Dem::from_grid("crater", grid)), true);
+    viewer.set_terrain(std::sync::Arc::new(Dem::from_grid("crater", grid).expect("a grid")), true);
     let Ok(mut gpu) = HeadlessViewer::new(&mut viewer) else {
         panic!("no GPU adapter: install Mesa's software rasterizer (mesa-vulkan-drivers)");
     };

@@ -23,8 +23,10 @@ pub enum Occluded {
     /// Not labelled (`"shown": false` in the labels JSON).
     #[default]
     Hide,
-    /// Labelled, dimmed and marked "hidden", after every visible landmark in the
-    /// competition for places (its priority less [`OCCLUDED_PRIORITY_PENALTY`]).
+    /// Labelled, dimmed and marked "hidden", its priority less
+    /// [`OCCLUDED_PRIORITY_PENALTY`] in the competition for places (so a visible
+    /// landmark of like priority wins; a much more important hidden one still may not
+    /// give way to a minor visible one).
     Dim,
 }
 
@@ -106,7 +108,8 @@ pub struct LabelRecord {
     pub range_m: f64,
     /// Whether a label was drawn.
     pub shown: bool,
-    /// Whether the terrain hides it (false without a DEM).
+    /// Whether the terrain hides it (false without a DEM, and until the viewer's first
+    /// horizon is built).
     pub occluded: bool,
 }
 

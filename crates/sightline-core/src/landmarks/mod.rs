@@ -177,6 +177,10 @@ impl LandmarkSet {
         for (mut l, what) in std::mem::take(&mut self.needs_ground) {
             let ground = dem.map(|d| d.height_m(l.position.lat_deg(), l.position.lon_deg()));
             match ground {
+                // Dead Sea shore to above Everest, as for heights given: else a typo.
+                Some(Some(g)) if !(-1000.0..=10_000.0).contains(&(l.position.height_m + g)) => {
+                    left.add("a height outside [-1000, 10000] m above sea level", &what);
+                }
                 Some(Some(g)) => {
                     l.position.height_m += g;
                     if l.class == LandmarkClass::Standpoint {

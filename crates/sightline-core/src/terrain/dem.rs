@@ -60,10 +60,21 @@ impl Grid {
     /// outside the grid (by more than a hundredth of a sample) or where all four are void.
     #[must_use]
     pub fn height_m(&self, lat_deg: f64, lon_deg: f64) -> Option<f64> {
+        self.height_near_m(lat_deg, lon_deg, 0.01)
+    }
+
+    /// [`Self::height_m`], also up to `reach` samples outside the grid (at its edge's
+    /// height there): the seam between GeoTIFF tiles whose samples stop a pixel short
+    /// of their neighbour's.
+    #[must_use]
+    pub fn height_near_m(&self, lat_deg: f64, lon_deg: f64, reach: f64) -> Option<f64> {
+        if self.rows == 0 || self.cols == 0 || self.heights.len() != self.rows * self.cols {
+            return None;
+        }
         let r = (self.north_deg - lat_deg) / self.dlat_deg;
         let c = (lon_deg - self.west_deg) / self.dlon_deg;
         let (last_r, last_c) = ((self.rows - 1) as f64, (self.cols - 1) as f64);
-        if !(-0.01..=last_r + 0.01).contains(&r) || !(-0.01..=last_c + 0.01).contains(&c) {
+        if !(-reach..=last_r + reach).contains(&r) || !(-reach..=last_c + reach).contains(&c) {
             return None;
         }
         let (r, c) = (r.clamp(0.0, last_r), c.clamp(0.0, last_c));
@@ -109,6 +120,9 @@ impl Grid {
         (self.dlat_deg * metres_per_deg).min(east)
     }
 }
+
+/// The most samples one GeoTIFF may hold: 2 GiB of f32 heights (4° × 4° at 1″ is 2.1e8).
+const MAX_SAMPLES: usize = 1 << 29;
 
 /// The value SRTM writes for a void sample.
 const SRTM_VOID: i16 = -32768;
@@ -200,7 +214,8 @@ pub fn read_geotiff(path: &Path) -> Result<Grid, DemError> {
     let file = std::fs::File::open(path).map_err(|e| fail(path, e.to_string()))?;
     let tiff_err = |e: tiff::TiffError| fail(path, format!("not a readable TIFF ({e})"));
     let mut limits = Limits::default();
-    // A 1° Copernicus tile at 1″ is 52 MB of f32; a 2 GiB image is a mistake.
+    // A 1° Copernicus tile at 1″ is 13 M samples, 52 MB of f32; more than 2 GiB decoded
+    // is not a DEM this reads (and the sample count is checked below).
     limits.decoding_buffer_size = 2 << 30;
     limits.intermediate_buffer_size = 2 << 30;
     let mut d = Decoder::new(std::io::BufReader::new(file)).map_err(tiff_err)?.with_limits(limits);
@@ -208,6 +223,14 @@ pub fn read_geotiff(path: &Path) -> Result<Grid, DemError> {
     let (cols, rows) = (cols as usize, rows as usize);
     if cols < 2 || rows < 2 {
         return Err(fail(path, format!("{cols}×{rows} samples: a DEM needs at least 2×2")));
+    }
+    if rows.saturating_mul(cols) > MAX_SAMPLES {
+        return Err(fail(
+            path,
+            format!(
+                "{cols}×{rows} samples: more than {MAX_SAMPLES} (a 2° × 2° area at 1″); cut it into tiles"
+            ),
+        ));
     }
     match d.colortype().map_err(tiff_err)? {
         ColorType::Gray(_) => {}
@@ -431,9 +454,29 @@ impl Dem {
         Ok(dem)
     }
 
-    /// A DEM of one grid already in memory (tests, tools).
-    #[must_use]
-    pub fn from_grid(source: &str, grid: Grid) -> Self {
+    /// A DEM of one grid already in memory (tests, tools); an error where the grid is
+    /// not one (fewer than 2×2 samples, heights not rows × columns, spacing not positive).
+    pub fn from_grid(source: &str, grid: Grid) -> Result<Self, DemError> {
+        let ok = grid.rows >= 2
+            && grid.cols >= 2
+            && grid.heights.len() == grid.rows.saturating_mul(grid.cols)
+            && grid.dlat_deg > 0.0
+            && grid.dlon_deg > 0.0
+            && grid.north_deg.is_finite()
+            && grid.west_deg.is_finite();
+        if !ok {
+            return Err(DemError {
+                path: source.to_owned(),
+                what: format!(
+                    "not a grid: {}×{} samples, {} heights, spacing {}° × {}°",
+                    grid.cols,
+                    grid.rows,
+                    grid.heights.len(),
+                    grid.dlon_deg,
+                    grid.dlat_deg
+                ),
+            });
+        }
         let mut dem = Self {
             source: source.to_owned(),
             warnings: Vec::new(),
@@ -446,7 +489,7 @@ impl Dem {
             bounds: grid.bounds_deg(),
             grid: OnceLock::from(Some(grid)),
         });
-        dem
+        Ok(dem)
     }
 
     /// A file as a tile: `Ok(None)` when it is neither kind (by name and first bytes).
@@ -488,6 +531,11 @@ impl Dem {
 
     fn add(&mut self, tile: Tile) {
         let [s, w, n, e] = tile.bounds;
+        // Registered a sample wider on every side, for the seams (`lookup`).
+        let margin = match tile.grid.get() {
+            Some(Some(g)) => g.dlat_deg.max(g.dlon_deg),
+            _ => 0.0,
+        };
         let spacing = if let Some(Some(g)) = tile.grid.get() {
             g.spacing_m()
         } else {
@@ -499,8 +547,8 @@ impl Dem {
         };
         self.spacing_m = self.spacing_m.min(spacing);
         let k = self.tiles.len();
-        for lat in (s.floor() as i32)..=(n.floor() as i32) {
-            for lon in (w.floor() as i32)..=(e.floor() as i32) {
+        for lat in ((s - margin).floor() as i32)..=((n + margin).floor() as i32) {
+            for lon in ((w - margin).floor() as i32)..=((e + margin).floor() as i32) {
                 self.cells.entry((lat, lon)).or_default().push(k);
             }
         }
@@ -520,15 +568,26 @@ impl Dem {
     pub fn lookup(&self, lat_deg: f64, lon_deg: f64) -> Option<(&Grid, f64)> {
         let lon_deg = (lon_deg + 180.0).rem_euclid(360.0) - 180.0;
         let cell = (lat_deg.floor() as i32, lon_deg.floor() as i32);
-        self.cells.get(&cell)?.iter().find_map(|&k| {
-            let t = &self.tiles[k];
-            let [s, w, n, e] = t.bounds;
-            if lat_deg < s || lat_deg > n || lon_deg < w || lon_deg > e {
-                return None;
-            }
-            let g = t.grid()?;
-            Some((g, g.height_m(lat_deg, lon_deg)?))
-        })
+        let tiles = self.cells.get(&cell)?;
+        let inside = |k: &usize| {
+            let [s, w, n, e] = self.tiles[*k].bounds;
+            lat_deg >= s && lat_deg <= n && lon_deg >= w && lon_deg <= e
+        };
+        tiles
+            .iter()
+            .filter(|k| inside(k))
+            .find_map(|&k| {
+                let g = self.tiles[k].grid()?;
+                Some((g, g.height_m(lat_deg, lon_deg)?))
+            })
+            // In no tile: the seam a pixel wide between GeoTIFF tiles whose samples stop
+            // short of their neighbour's takes the nearest edge's height.
+            .or_else(|| {
+                tiles.iter().find_map(|&k| {
+                    let g = self.tiles[k].grid.get()?.as_ref()?;
+                    Some((g, g.height_near_m(lat_deg, lon_deg, 1.0)?))
+                })
+            })
     }
 
     /// The finest spacing between samples of any tile, metres.

@@ -108,6 +108,8 @@ pub struct Horizon {
 
 /// Spacing of the exact geodetic points of a march, metres.
 const KNOT_M: f64 = 1000.0;
+/// The farthest a horizon reaches, metres.
+pub const MAX_RANGE_M: f64 = 1_000_000.0;
 
 impl Horizon {
     /// The horizon of `dem` from `eye`, on as many threads as the machine has.
@@ -128,10 +130,17 @@ impl Horizon {
         let bins = (std::f64::consts::TAU / step_rad).round().max(1.0) as usize;
         let step_rad = std::f64::consts::TAU / bins as f64;
         let spacing = dem.spacing_m().clamp(1.0, 5000.0);
+        // Beyond 1000 km nothing stands above the horizon (from 10 km up it lies 360 km
+        // off); a range that is not a number is none.
+        let max_range_m = if params.max_range_m.is_finite() {
+            params.max_range_m.clamp(0.0, MAX_RANGE_M)
+        } else {
+            0.0
+        };
         // The sample distances, shared by every azimuth.
         let mut distances = Vec::new();
         let mut d = 0.5 * spacing;
-        while d <= params.max_range_m {
+        while d <= max_range_m {
             distances.push(d);
             d += spacing.max(d * step_rad);
         }
@@ -141,7 +150,7 @@ impl Horizon {
             up: eye.up_in_ecef(),
             k: params.refraction_k,
             distances: &distances,
-            knots: (params.max_range_m / KNOT_M).ceil() as usize + 1,
+            knots: (max_range_m / KNOT_M).ceil() as usize + 2,
             step_rad,
         };
         let threads = std::thread::available_parallelism().map_or(1, usize::from).clamp(1, 16);
@@ -209,7 +218,7 @@ impl Horizon {
         self.rises(b).last().map(|r| (f64::from(r.elevation_rad), f64::from(r.distance_m)))
     }
 
-    /// The highest apparent elevation of terrain nearer than `distance_m` in bin `b`.
+    /// The highest apparent elevation of terrain no farther than `distance_m` in bin `b`.
     #[must_use]
     pub fn highest_before(&self, b: usize, distance_m: f64) -> Option<Ridge> {
         let rises = self.rises(b);
@@ -335,10 +344,15 @@ impl March<'_> {
                 let p = a.foot.lerp(c.foot, f) + up * h - eye;
                 let (n, e, down) = (north.dot(p), east.dot(p), down_from_ecef.dot(p));
                 let theta = a.theta + f * (c.theta - a.theta);
-                let elevation = (-down).atan2(n.hypot(e)) + 0.5 * self.k * theta;
+                let horizontal = n.hypot(e);
+                let elevation = (-down).atan2(horizontal) + 0.5 * self.k * theta;
                 if elevation > best {
                     best = elevation;
-                    rises.push(Rise { distance_m: d as f32, elevation_rad: elevation as f32 });
+                    // The horizontal distance, as `sight` measures a landmark's.
+                    rises.push(Rise {
+                        distance_m: horizontal as f32,
+                        elevation_rad: elevation as f32,
+                    });
                 }
             }
             counts.push(rises.len() as u32);
@@ -349,6 +363,8 @@ impl March<'_> {
 
 /// The distance past which the horizon is recomputed, metres (issue 17).
 pub const RECOMPUTE_M: f64 = 50.0;
+/// The distance past which a horizon is not used at all while the next is built, metres.
+pub const STALE_M: f64 = 500.0;
 
 /// Builds horizons on a worker thread: [`Self::update`] asks for one when the standpoint
 /// has moved more than [`RECOMPUTE_M`] from the last asked for, and returns the newest
@@ -391,7 +407,9 @@ impl HorizonWorker {
         }
     }
 
-    /// The newest horizon, after asking for one at `eye` if it has moved far enough.
+    /// The newest horizon, after asking for one at `eye` if it has moved far enough;
+    /// `None` until the first is built, and while the newest stood more than
+    /// [`STALE_M`] from `eye` (a jump: the first fix, a replay's seek).
     pub fn update(&mut self, eye: &Geodetic) -> Option<&Arc<Horizon>> {
         if eye.is_valid() {
             let p = eye.to_ecef().0;
@@ -407,7 +425,10 @@ impl HorizonWorker {
         while let Ok(h) = self.results.try_recv() {
             self.latest = Some(h);
         }
-        self.latest.as_ref().map(|(_, h)| h)
+        let here = eye.to_ecef().0;
+        self.latest.as_ref().map(|(_, h)| h).filter(|h| {
+            !eye.is_valid() || h.frame.origin_ecef.0.distance(here) <= STALE_M + h.raised_m
+        })
     }
 
     /// Wait for the horizon of the last request (a headless frame's); `None` without one.
