@@ -531,3 +531,86 @@ fn lenient_forms_decode_as_gpsd_decodes_them() {
     assert_eq!(find("$PXYZA").class(), SentenceClass::Proprietary);
     assert_eq!(find(",181207,0,A*").class(), SentenceClass::Decoded);
 }
+
+/// The position filter (`fusion::position`, issue 13) over the real captures, sentence by
+/// sentence at the time each carries: gpsd says what is a fix. Before gpsd's first fix
+/// the filter has no position; after each fix it stands near gpsd's position of that fix
+/// — a Kalman update leaves it a fraction of the innovation from the fix, so within a
+/// few of the fix's own σ (from its quality and HDOP) unless the receiver jumped (the
+/// filter then restarts on the fix: distance 0).
+#[test]
+fn the_position_filter_follows_gpsds_fixes_on_every_capture() {
+    use sightline_core::fusion::position::{PositionFilter, fix_sigma_m};
+    use sightline_core::geo::{Geodetic, LocalNed};
+    if captures("the_position_filter_follows_gpsds_fixes_on_every_capture").is_none() {
+        return;
+    }
+    let mut failures = Vec::new();
+    let mut report = String::new();
+    for (name, [floor, ..]) in CAPTURES {
+        let blocks = blocks(&read(&format!("{name}.chk")));
+        let mut filter = PositionFilter::default();
+        let (mut t, mut day) = (None::<f64>, 0.0);
+        let mut seen_fix = false;
+        let (mut compared, mut worst, mut worst_at) = (0usize, 0f64, String::new());
+        let mut ratios = Vec::new();
+        for b in &blocks {
+            let Ok(s) = parse_no_panic(&b.sentence) else { continue };
+            // The sentence's own time of day, unwrapped across midnight; else the last.
+            if let Some(tod) = s.utc_time_s() {
+                if t.is_some_and(|t0| tod + day < t0 - 43_200.0) {
+                    day += 86_400.0;
+                }
+                t = Some(tod + day);
+            }
+            let Some(now) = t else { continue };
+            let gpsd_fix = tpv_with_fix(b).filter(|_| is_position_kind(&b.sentence));
+            if let Some(fix) = s.fix(now) {
+                filter.fix(&fix, s.kind());
+            }
+            if let Some((speed, track)) = s.ground_velocity() {
+                filter.velocity(now, speed, track);
+            }
+            seen_fix |= gpsd_fix.is_some();
+            if !seen_fix && filter.position().is_some() {
+                failures.push(format!(
+                    "{name}: line {}: a position before gpsd's first fix",
+                    b.line_no
+                ));
+            }
+            let (Some(tpv), Some(p), Some(fix)) = (gpsd_fix, filter.position(), s.fix(now)) else {
+                continue;
+            };
+            let (Some(lat), Some(lon)) = (tpv["lat"].as_f64(), tpv["lon"].as_f64()) else {
+                continue;
+            };
+            let Some(sigma) = fix_sigma_m(fix.quality, fix.hdop) else { continue };
+            let here = LocalNed::new(Geodetic { height_m: 0.0, ..p });
+            let there = here.to_ned(&Geodetic::from_degrees(lat, lon, 0.0));
+            let d = there.x.hypot(there.y);
+            assert!(d.is_finite(), "{name}: line {}: {p:?}", b.line_no);
+            compared += 1;
+            ratios.push(d / sigma);
+            if d / sigma > worst {
+                (worst, worst_at) =
+                    (d / sigma, format!("line {} ({d:.2} m, σ {sigma:.2} m)", b.line_no));
+            }
+        }
+        ratios.sort_by(f64::total_cmp);
+        let median = ratios.get(ratios.len() / 2).copied().unwrap_or(0.0);
+        let _ = writeln!(
+            report,
+            "{name}: {compared} fixes, distance/σ median {median:.2}, worst {worst:.2} at {worst_at}"
+        );
+        // A posterior is P/(P+R) of the innovation from the fix, and an innovation
+        // past 20σ restarts the filter: 5σ is far outside what a working filter leaves.
+        if worst > 5.0 {
+            failures.push(format!("{name}: {worst:.2}σ from gpsd's fix at {worst_at}"));
+        }
+        if compared < floor {
+            failures.push(format!("{name}: {compared} fixes compared, fewer than {floor}"));
+        }
+    }
+    eprintln!("{report}");
+    assert!(failures.is_empty(), "{}\n{report}", failures.join("\n"));
+}
