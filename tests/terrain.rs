@@ -350,6 +350,12 @@ fn a_geotiff_written_by_tifffile_reads_as_the_hills() {
     let corner = dem.height_m(46.15, 7.05).expect("the neighbours");
     assert!((corner - hills(46.15 - 1.0 / 1200.0, 7.05)).abs() < 5.0, "{corner}");
     assert_eq!(dem.height_m(46.2, 7.1), None);
+    // Cut short: an error naming the file.
+    let bytes = std::fs::read(fixtures.join("hills-glo30.tif")).expect("fixture");
+    let cut = temp("cut-tif").join("cut.tif");
+    std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).expect("write");
+    let e = Dem::open(&cut).expect_err("truncated").to_string();
+    assert!(e.contains("cut.tif"), "{e}");
     for (file, says) in [("utm.tif", "EPSG:32632"), ("rgb.tif", "one band")] {
         let e = Dem::open(&fixtures.join(file)).expect_err(file).to_string();
         assert!(e.contains(file) && e.contains(says), "{e}");

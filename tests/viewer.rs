@@ -527,14 +527,31 @@ fn a_dem_hides_in_the_viewer_what_its_terrain_hides_and_the_panel_dims_it() {
     let Ok(mut gpu) = HeadlessViewer::new(&mut viewer) else {
         panic!("no GPU adapter: install Mesa's software rasterizer (mesa-vulkan-drivers)");
     };
-    let _ = run(&mut viewer, &mut gpu, 20, &[]);
-    let labels = viewer.labels();
-    assert!(!labels.is_empty(), "landmarks in view");
-    assert!(labels.iter().all(|l| l.occluded && !l.shown), "behind the wall: {labels:?}");
+    // The simulated head turns on the wall clock (and the first frame waits for the
+    // horizon): frames until landmarks are in view, every one of them hidden.
+    let mut in_view = 0;
+    for _ in 0..90 {
+        let _ = run(&mut viewer, &mut gpu, 10, &[]);
+        let labels = viewer.labels();
+        assert!(labels.iter().all(|l| l.occluded && !l.shown), "behind the wall: {labels:?}");
+        in_view += labels.len();
+        if in_view > 0 {
+            break;
+        }
+    }
+    assert!(in_view > 0, "no landmark came into view in 15 s");
     // The panel's toggle: dimmed, they are labelled again, still marked occluded.
     viewer.panel.terrain.as_mut().expect("the panel's terrain section").occluded = Occluded::Dim;
-    let _ = run(&mut viewer, &mut gpu, 5, &[]);
-    let labels = viewer.labels();
-    assert!(labels.iter().any(|l| l.shown) && labels.iter().all(|l| l.occluded), "{labels:?}");
+    let mut shown = 0;
+    for _ in 0..90 {
+        let _ = run(&mut viewer, &mut gpu, 10, &[]);
+        let labels = viewer.labels();
+        assert!(labels.iter().all(|l| l.occluded), "{labels:?}");
+        shown += labels.iter().filter(|l| l.shown).count();
+        if shown > 0 {
+            break;
+        }
+    }
+    assert!(shown > 0, "no dimmed label in 15 s");
     viewer.live.stop();
 }

@@ -519,7 +519,11 @@ impl Dem {
             }));
         }
         if matches!(ext.as_deref(), Some("tif" | "tiff")) || tiff_magic {
-            let grid = read_geotiff(path)?;
+            // A malformed TIFF must not take the program down with it, should the
+            // decoder panic on one.
+            let grid = std::panic::catch_unwind(|| read_geotiff(path)).map_err(|_| {
+                fail(path, "the TIFF decoder failed on this file (a malformed TIFF)")
+            })??;
             return Ok(Some(Tile {
                 path: path.to_owned(),
                 bounds: grid.bounds_deg(),
