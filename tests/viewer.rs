@@ -528,10 +528,17 @@ fn a_dem_hides_in_the_viewer_what_its_terrain_hides_and_the_panel_dims_it() {
         panic!("no GPU adapter: install Mesa's software rasterizer (mesa-vulkan-drivers)");
     };
     // The simulated head turns on the wall clock (and the first frame waits for the
-    // horizon): frames until landmarks are in view, every one of them hidden.
+    // horizon): frames until landmarks are in view, every one of them hidden. One clock
+    // for all the frames (egui's animations must not see time run backwards).
+    let start = Instant::now();
+    let mut frame = |viewer: &mut Viewer| {
+        std::thread::sleep(Duration::from_secs_f64(1.0 / 60.0));
+        let input = raw_input(W, H, start.elapsed().as_secs_f64(), Vec::new());
+        gpu.frame(viewer, input, W, H, 1.0 / 60.0).expect("renders");
+    };
     let mut in_view = 0;
-    for _ in 0..90 {
-        let _ = run(&mut viewer, &mut gpu, 10, &[]);
+    for _ in 0..900 {
+        frame(&mut viewer);
         let labels = viewer.labels();
         assert!(labels.iter().all(|l| l.occluded && !l.shown), "behind the wall: {labels:?}");
         in_view += labels.len();
@@ -543,8 +550,8 @@ fn a_dem_hides_in_the_viewer_what_its_terrain_hides_and_the_panel_dims_it() {
     // The panel's toggle: dimmed, they are labelled again, still marked occluded.
     viewer.panel.terrain.as_mut().expect("the panel's terrain section").occluded = Occluded::Dim;
     let mut shown = 0;
-    for _ in 0..90 {
-        let _ = run(&mut viewer, &mut gpu, 10, &[]);
+    for _ in 0..900 {
+        frame(&mut viewer);
         let labels = viewer.labels();
         assert!(labels.iter().all(|l| l.occluded), "{labels:?}");
         shown += labels.iter().filter(|l| l.shown).count();
