@@ -141,6 +141,8 @@ pub struct OverlayBuilder {
     placed: Vec<Placed>,
     /// The skyline's segments this frame.
     segments: Vec<(Vec2, Vec2)>,
+    /// Per placed label: its range and whether the terrain hides it.
+    placed_info: Vec<(f64, bool)>,
     glyphs: Vec<GlyphQuad>,
     scratch: String,
 }
@@ -202,6 +204,7 @@ impl OverlayBuilder {
             anchors: Vec::new(),
             placed: Vec::new(),
             segments: Vec::new(),
+            placed_info: Vec::new(),
             glyphs: Vec::new(),
             scratch: String::new(),
         }
@@ -360,13 +363,14 @@ impl OverlayBuilder {
         // In layers, so the renderer draws each kind in one run: leaders, then anchor
         // marks and label boxes, then all text. Label boxes never overlap, so drawing
         // every box before any text paints the same picture as box-then-text per label.
-        let hidden = |anchors: &[(u32, glam::DVec2, f64, bool)], key: u32| {
-            anchors.iter().find(|a| a.0 == key).is_some_and(|a| a.3)
-        };
+        // Each placed label's range and whether it is dimmed, looked up once.
+        self.placed_info.clear();
+        self.placed_info.extend(self.placed.iter().map(|p| {
+            self.anchors.iter().find(|a| a.0 == p.key).map_or((0.0, false), |a| (a.2, a.3))
+        }));
         let tint = |c: Rgba, dim: bool| if dim { [c[0], c[1], c[2], c[3] * DIM_ALPHA] } else { c };
-        for p in &self.placed {
+        for (p, &(_, dim)) in self.placed.iter().zip(&self.placed_info) {
             if p.leader {
-                let dim = hidden(&self.anchors, p.key);
                 let color = tint(class_color(landmarks[p.key as usize].class), dim);
                 let end = p.box_px.nearest_point(p.anchor_px);
                 let a = p.anchor_px;
@@ -374,8 +378,7 @@ impl OverlayBuilder {
                 scene.quads.push(Quad::line(a, end, 1.5, color).following(a));
             }
         }
-        for p in &self.placed {
-            let dim = hidden(&self.anchors, p.key);
+        for (p, &(_, dim)) in self.placed.iter().zip(&self.placed_info) {
             let color = tint(class_color(landmarks[p.key as usize].class), dim);
             let r = Vec2::splat(4.0);
             let shadow = tint(INK_SHADOW, dim);
@@ -384,23 +387,20 @@ impl OverlayBuilder {
                     .following(p.anchor_px),
             );
         }
-        for p in &self.placed {
-            let dim = hidden(&self.anchors, p.key);
+        for (p, &(_, dim)) in self.placed.iter().zip(&self.placed_info) {
             let color = tint(class_color(landmarks[p.key as usize].class), dim);
             let label =
                 Quad::rounded_box(p.box_px.min, p.box_px.max, 4.0, tint(PANEL, dim), 1.5, color);
             scene.quads.push(label.following(p.anchor_px));
         }
         let (ascent, _) = self.text.line_metrics(Face::Bold, style.name_px);
-        for p in &self.placed {
+        for (p, &(range, dim)) in self.placed.iter().zip(&self.placed_info) {
             let l = &landmarks[p.key as usize];
-            let dim = hidden(&self.anchors, p.key);
             let color = tint(class_color(l.class), dim);
             let pen = p.box_px.min + Vec2::new(style.padding_px, style.padding_px + ascent);
             self.glyphs.clear();
             self.text.layout(Face::Bold, style.name_px, &l.name, pen, &mut self.glyphs);
             let name_glyphs = self.glyphs.len();
-            let range = self.anchors.iter().find(|a| a.0 == p.key).map_or(0.0, |a| a.2);
             self.scratch.clear();
             push_range(&mut self.scratch, range);
             if dim {

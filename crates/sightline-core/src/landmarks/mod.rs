@@ -198,13 +198,7 @@ impl LandmarkSet {
                 ),
             }
         }
-        for (reason, count, first) in left.reasons {
-            self.warnings.push(format!(
-                "{}: {count} feature{} left out: {reason} (the first: {first})",
-                self.source,
-                if count == 1 { "" } else { "s" }
-            ));
-        }
+        left.reasons_into(&self.source, &mut self.warnings);
     }
 
     /// The default observation point: the file's first standpoint.
@@ -512,6 +506,16 @@ impl Skips {
         *self.classes.entry(class.to_owned()).or_default() += 1;
     }
 
+    /// One warning per reason: `SOURCE: N features left out: REASON (the first: …)`.
+    fn reasons_into(&self, source: &str, warnings: &mut Vec<String>) {
+        for (reason, count, first) in &self.reasons {
+            let s = if *count == 1 { "" } else { "s" };
+            warnings.push(format!(
+                "{source}: {count} feature{s} left out: {reason} (the first: {first})"
+            ));
+        }
+    }
+
     /// A landmark whose `height_m` is above the ground: kept for the DEM's ground.
     pub(crate) fn on_ground(&mut self, landmark: Landmark, what: &str) {
         self.ground.push((landmark, what.to_owned()));
@@ -544,16 +548,10 @@ pub(crate) fn finish_import(
             set.landmarks.push(l);
         }
     }
+    skips.reasons_into(&set.source, &mut set.warnings);
     for (mut l, what) in skips.ground {
         unique(&mut l);
         set.needs_ground.push((l, what));
-    }
-    for (reason, count, first) in skips.reasons {
-        set.warnings.push(format!(
-            "{}: {count} feature{} left out: {reason} (the first: {first})",
-            set.source,
-            if count == 1 { "" } else { "s" }
-        ));
     }
     for (class, count) in skips.classes {
         set.warnings.push(format!(

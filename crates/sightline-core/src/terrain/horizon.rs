@@ -411,8 +411,9 @@ impl HorizonWorker {
     /// `None` until the first is built, and while the newest stood more than
     /// [`STALE_M`] from `eye` (a jump: the first fix, a replay's seek).
     pub fn update(&mut self, eye: &Geodetic) -> Option<&Arc<Horizon>> {
+        let here = eye.to_ecef().0;
         if eye.is_valid() {
-            let p = eye.to_ecef().0;
+            let p = here;
             if self.asked.is_none_or(|(a, _)| a.distance(p) > RECOMPUTE_M) {
                 let id = self.asked.map_or(0, |(_, n)| n + 1);
                 if let Some(tx) = &self.requests
@@ -425,7 +426,6 @@ impl HorizonWorker {
         while let Ok(h) = self.results.try_recv() {
             self.latest = Some(h);
         }
-        let here = eye.to_ecef().0;
         self.latest.as_ref().map(|(_, h)| h).filter(|h| {
             !eye.is_valid() || h.frame.origin_ecef.0.distance(here) <= STALE_M + h.raised_m
         })
