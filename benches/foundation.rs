@@ -10,12 +10,13 @@
 use std::hint::black_box;
 use std::path::Path;
 
+use criterion::measurement::WallTime;
 use criterion::{Criterion, criterion_group, criterion_main};
 use glam::Vec2;
 use sightline_core::attitude::EulerZyx;
 use sightline_core::camera::{Camera, View};
 use sightline_core::geo::{Geodetic, LocalNed, STANDARD_REFRACTION_K};
-use sightline_core::landmarks::{self, Landmark, LandmarkClass, LandmarkDb, ViewQuery};
+use sightline_core::landmarks::{self, DbBuilder, Landmark, LandmarkClass, LandmarkDb, ViewQuery};
 use sightline_core::layout::{Candidate, LabelLayout, Rect};
 use sightline_core::sensors::simulate::Rng;
 use sightline_core::terrain::{Dem, Grid, Horizon, HorizonParams};
@@ -34,30 +35,33 @@ fn hrl() -> Geodetic {
 
 /// `n` landmarks spread uniformly over a square `half_side_m` around the HRL patio.
 fn synthetic(n: usize, half_side_m: f64, seed: u64) -> Vec<Landmark> {
+    synthetic_iter(n, half_side_m, seed).collect()
+}
+
+/// [`synthetic`], one at a time (ten million never sit in a `Vec<Landmark>`).
+fn synthetic_iter(n: usize, half_side_m: f64, seed: u64) -> impl Iterator<Item = Landmark> {
     let frame = LocalNed::new(hrl());
     let mut rng = Rng::new(seed);
-    (0..n)
-        .map(|i| {
-            let ned = glam::DVec3::new(
-                (2.0 * rng.uniform() - 1.0) * half_side_m,
-                (2.0 * rng.uniform() - 1.0) * half_side_m,
-                -rng.uniform() * 800.0,
-            );
-            let mut position = frame.to_geodetic(ned);
-            position.height_m = -ned.z;
-            Landmark {
-                id: format!("s{i}"),
-                name: format!("Landmark {i}"),
-                class: LandmarkClass::Landmark,
-                priority: (rng.uniform() * 10.99) as u8,
-                model: None,
-                description: None,
-                position,
-                approximate: true,
-                uncertainty_m: None,
-            }
-        })
-        .collect()
+    (0..n).map(move |i| {
+        let ned = glam::DVec3::new(
+            (2.0 * rng.uniform() - 1.0) * half_side_m,
+            (2.0 * rng.uniform() - 1.0) * half_side_m,
+            -rng.uniform() * 800.0,
+        );
+        let mut position = frame.to_geodetic(ned);
+        position.height_m = -ned.z;
+        Landmark {
+            id: format!("s{i}"),
+            name: format!("Landmark {i}"),
+            class: LandmarkClass::Landmark,
+            priority: (rng.uniform() * 10.99) as u8,
+            model: None,
+            description: None,
+            position,
+            approximate: true,
+            uncertainty_m: None,
+        }
+    })
 }
 
 fn view(eye: Geodetic, heading_deg: f64) -> View {
@@ -130,28 +134,60 @@ fn layout(c: &mut Criterion) {
 fn queries(c: &mut Criterion) {
     let gazetteer =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/places/cities1000.csv.gz");
-    let Ok((places, _)) = landmarks::load_gazetteer_csv(&gazetteer) else {
-        eprintln!("{}: not found; the gazetteer queries skipped", gazetteer.display());
-        return;
-    };
-    let places = places.landmarks;
-    let db = LandmarkDb::new(places);
-    let index = db.index();
-    // Downtown Los Angeles looking south-west over the basin: one of the densest views.
+    let mut g = c.benchmark_group("view query");
+    let mut hits = Vec::new();
+    let mut scene = Scene::empty();
+    let hud = HudText::default();
+    match landmarks::load_gazetteer_csv(&gazetteer) {
+        Ok((places, _)) => gazetteer_views(&mut g, &LandmarkDb::new(places.landmarks)),
+        Err(_) => eprintln!("{}: not found; the gazetteer queries skipped", gazetteer.display()),
+    }
+    // One million landmarks over 1000 km × 1000 km (one per km²) around the patio, and
+    // ten million at the same density over ten times the area (a continent: 3162 km
+    // square), read back from a packed file.
+    let million = LandmarkDb::new(synthetic(1_000_000, 500_000.0, 11));
+    let ten_million = ten_million(&mut g);
+    let v = view(hrl(), 135.0);
+    for (db, n) in [(&million, "1M"), (&ten_million, "10M")] {
+        for range_km in [30.0, 100.0] {
+            let q = ViewQuery::new(&v, 0.0, range_km * 1000.0, 2f64.to_radians());
+            hits.clear();
+            db.query(&q, &mut hits);
+            eprintln!("{n} landmarks: {} in view within {range_km} km", hits.len());
+            g.bench_function(format!("{n} landmarks, {range_km} km"), |b| {
+                b.iter(|| {
+                    hits.clear();
+                    db.query(black_box(&q), &mut hits);
+                    black_box(hits.len())
+                })
+            });
+            let style = OverlayStyle { max_range_m: range_km * 1000.0, ..OverlayStyle::default() };
+            let mut builder = OverlayBuilder::new(style);
+            g.bench_function(
+                format!("{n} landmarks, {range_km} km: query + project + layout + draw list"),
+                |b| {
+                    b.iter(|| {
+                        builder.build(black_box(&v), db, &hud, 1.0 / 60.0, &mut scene, None);
+                        black_box(scene.quads.len())
+                    })
+                },
+            );
+        }
+    }
+    g.finish();
+}
+
+/// The gazetteer's densest view: downtown Los Angeles looking south-west over the basin.
+fn gazetteer_views(g: &mut criterion::BenchmarkGroup<'_, WallTime>, db: &LandmarkDb) {
     let la = view(Geodetic::from_degrees(34.0522, -118.2437, 100.0), 225.0);
     let q = ViewQuery::new(&la, 0.0, 100_000.0, 2f64.to_radians());
     let mut hits = Vec::new();
-    index.query(&q, &mut hits);
-    eprintln!(
-        "gazetteer: {} places, {} in the LA view within 100 km",
-        db.landmarks().len(),
-        hits.len()
-    );
-    let mut g = c.benchmark_group("view query");
+    db.query(&q, &mut hits);
+    eprintln!("gazetteer: {} places, {} in the LA view within 100 km", db.len(), hits.len());
     g.bench_function("gazetteer 144k, 100 km", |b| {
         b.iter(|| {
             hits.clear();
-            index.query(black_box(&q), &mut hits);
+            db.query(black_box(&q), &mut hits);
             black_box(hits.len())
         })
     });
@@ -160,41 +196,36 @@ fn queries(c: &mut Criterion) {
     let hud = HudText::default();
     g.bench_function("gazetteer 144k: query + project + layout + draw list", |b| {
         b.iter(|| {
-            builder.build(black_box(&la), &db, &hud, 1.0 / 60.0, &mut scene, None);
+            builder.build(black_box(&la), db, &hud, 1.0 / 60.0, &mut scene, None);
             black_box(scene.quads.len())
         })
     });
+}
 
-    // One million landmarks over 1000 km × 1000 km (one per km²) around the patio.
-    let million = synthetic(1_000_000, 500_000.0, 11);
-    let db = LandmarkDb::new(million);
-    let index = db.index();
-    let v = view(hrl(), 135.0);
-    for range_km in [30.0, 100.0] {
-        let q = ViewQuery::new(&v, 0.0, range_km * 1000.0, 2f64.to_radians());
-        hits.clear();
-        index.query(&q, &mut hits);
-        eprintln!("1M landmarks: {} in view within {range_km} km", hits.len());
-        g.bench_function(format!("1M landmarks, {range_km} km"), |b| {
-            b.iter(|| {
-                hits.clear();
-                index.query(black_box(&q), &mut hits);
-                black_box(hits.len())
-            })
-        });
-        let style = OverlayStyle { max_range_m: range_km * 1000.0, ..OverlayStyle::default() };
-        let mut builder = OverlayBuilder::new(style);
-        g.bench_function(
-            format!("1M landmarks, {range_km} km: query + project + layout + draw list"),
-            |b| {
-                b.iter(|| {
-                    builder.build(black_box(&v), &db, &hud, 1.0 / 60.0, &mut scene, None);
-                    black_box(scene.quads.len())
-                })
-            },
-        );
+/// Ten million synthetic landmarks (one per km² over 3162 km square around the patio)
+/// as a packed database in `target/bench-data` (written on the first run, about a minute),
+/// and its load from that file benchmarked.
+fn ten_million(g: &mut criterion::BenchmarkGroup<'_, WallTime>) -> LandmarkDb {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/bench-data");
+    let path = dir.join("synthetic-10m-v1.sldb");
+    if landmarks::read_packed(&path).is_err() {
+        eprintln!("writing {} (ten million landmarks, once)", path.display());
+        std::fs::create_dir_all(&dir).expect("bench-data folder");
+        let mut b = DbBuilder::with_capacity(10_000_000);
+        for l in synthetic_iter(10_000_000, 1_581_139.0, 13) {
+            b.push(l).expect("fits");
+        }
+        let site = landmarks::bundled_site("hrl-254").expect("bundled").expect("loads");
+        landmarks::write_packed(&path, &b.finish(), &site).expect("writes");
     }
-    g.finish();
+    let bytes = std::fs::metadata(&path).map_or(0, |m| m.len());
+    eprintln!("{}: {:.0} MB", path.display(), bytes as f64 / 1e6);
+    g.sample_size(10);
+    g.bench_function("10M landmarks: load the packed file (page cache)", |b| {
+        b.iter(|| black_box(landmarks::read_packed(&path).expect("reads").0.len()))
+    });
+    g.sample_size(100);
+    landmarks::read_packed(&path).expect("reads").0
 }
 
 /// A 3″ DEM of rolling hills (heights 0–1400 m, wavelengths 9–40 km) over 2.4° × 2.4°

@@ -78,7 +78,7 @@ pub fn replay(args: &ReplayArgs) -> Result<()> {
     let latency_ms = args.display_latency_ms.unwrap_or(rate.map_or(0.0, |r| 1000.0 / r));
     if let Some(dir) = &args.headless {
         let (site, display) =
-            (crate::site(args.landmarks.as_deref())?, DisplayConfig::new(args.display));
+            (crate::site_with(args.landmarks.as_deref(), None)?, DisplayConfig::new(args.display));
         let job = from_flags!(args => LogFrames { start_s, max_frames; log, dir, tracker: config, mode,
             site: &site, display: &display, width_px: args.size.0, height_px: args.size.1,
             rate_hz: rate.unwrap_or(60.0) });

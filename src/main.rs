@@ -130,13 +130,16 @@ fn within(lo: f64, hi: f64) -> impl clap::builder::TypedValueParser<Value = f64>
     })
 }
 
-/// The landmarks of `--landmarks`, or the bundled HRL Bldg. 254 site; its warnings
-/// (classes no style knows) on stderr.
+/// The landmarks of `--landmarks`, or the bundled HRL Bldg. 254 site, as a list (a
+/// packed database unpacked); its warnings (classes no style knows) on stderr.
 fn site(path: Option<&Path>) -> Result<LandmarkSet> {
-    site_with(path, None)
+    let mut set = site_with(path, None)?;
+    set.unpack();
+    Ok(set)
 }
 
-/// [`site`] with a DEM for the heights of what stands on the ground.
+/// The landmarks to draw, with a DEM for the heights of what stands on the ground: a
+/// packed database (`.sldb`) stays as read, for [`LandmarkSet::db`].
 fn site_with(path: Option<&Path>, dem: Option<&Arc<Dem>>) -> Result<LandmarkSet> {
     let options = landmarks::ImportOptions { dem: dem.cloned(), ..Default::default() };
     let set = landmarks::load_or_default_with(path, &options)?;

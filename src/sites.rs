@@ -10,7 +10,8 @@ use sightline_core::terrain::Dem;
 pub struct ImportArgs {
     /// The file: an Overpass JSON export of OpenStreetMap, GPX, KML, or a landmark file
     file: PathBuf,
-    /// The landmark file to write (GeoJSON, DESIGN.md)
+    /// The landmark file to write: GeoJSON (DESIGN.md), or a packed database where the
+    /// name ends in `.sldb` (docs/contracts.md: millions of landmarks load in a second)
     #[arg(long)]
     out: PathBuf,
     /// Keep only what lies in this box: S,W,N,E in degrees
@@ -40,16 +41,22 @@ pub fn import(args: &ImportArgs) -> Result<()> {
         standpoint: args.standpoint,
         dem: dem.map(std::sync::Arc::new),
     };
-    let set = landmarks::load_landmarks(&args.file, &options)?;
+    let mut set = landmarks::load_landmarks(&args.file, &options)?;
     for w in &set.warnings {
         eprintln!("sightline: {w}");
     }
-    std::fs::write(&args.out, landmarks::to_geojson(&set))
-        .with_context(|| format!("writing {}", args.out.display()))?;
+    let packed = args.out.extension().is_some_and(|e| e.eq_ignore_ascii_case("sldb"));
+    if packed {
+        landmarks::write_packed(&args.out, &set.db(), &set)
+    } else {
+        set.unpack();
+        std::fs::write(&args.out, landmarks::to_geojson(&set))
+    }
+    .with_context(|| format!("writing {}", args.out.display()))?;
     eprintln!(
         "sightline: {}: {} landmarks and {} standpoints written to {}",
         args.file.display(),
-        set.landmarks.len(),
+        set.landmark_count(),
         set.standpoints.len(),
         args.out.display()
     );

@@ -78,6 +78,13 @@ pub struct ViewArgs {
     record: Option<PathBuf>,
     #[command(flatten)]
     terrain: crate::TerrainArgs,
+    /// Share with a TAK team over Cursor-on-Target (repeatable): `udp://239.2.3.1:6969`
+    /// (TAK's multicast) or `tcp://HOST:8087` (a TAK server). Received points and members
+    /// are labelled; our position and line of sight go out.
+    #[arg(long, value_name = "URL")]
+    cot: Vec<sightline_core::cot::net::Endpoint>,
+    #[arg(long, help = "Our callsign on --cot (default Sightline-<pid>)")]
+    callsign: Option<String>,
 }
 
 /// Run the viewer.
@@ -107,7 +114,8 @@ pub fn view(args: &ViewArgs) -> Result<()> {
         from_flags!(args => ViewRequest { display, hfov_deg, display_latency_ms, models, model_scale, headless, record;
             site, source, tracker, profile, calibrate_rig: !args.uncalibrated, mode, camera, window,
             compass_convention: args.track.compass_convention, dem,
-            occluded: args.terrain.occluded, skyline: !args.terrain.no_skyline
+            occluded: args.terrain.occluded, skyline: !args.terrain.no_skyline,
+            cot: args.cot.clone(), callsign: args.callsign.clone()
         }),
     )?;
     Ok(())

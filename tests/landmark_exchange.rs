@@ -53,7 +53,7 @@ fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     path
 }
 
-fn get<'a>(set: &'a LandmarkSet, id: &str) -> &'a landmarks::Landmark {
+fn get(set: &LandmarkSet, id: &str) -> landmarks::Landmark {
     set.get(id).unwrap_or_else(|| panic!("{id} in {:?}", set.landmarks))
 }
 
@@ -310,5 +310,79 @@ fn import_and_export_on_the_command_line() {
         .expect("runs");
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("south must not exceed north"));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// `render` over the site as GeoJSON and as a packed database (`import --out X.sldb`):
+/// the same labels and the same picture; a damaged database named with its byte; the
+/// database exported back to GeoJSON loads as the site.
+#[test]
+fn a_packed_database_renders_what_its_geojson_renders() {
+    let dir = temp("sldb");
+    let geojson = Path::new(env!("CARGO_MANIFEST_DIR")).join("landmarks/hrl-254.geojson");
+    let packed = dir.join("hrl.sldb");
+    let o =
+        sightline().arg("import").arg(&geojson).arg("--out").arg(&packed).output().expect("runs");
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    let site = load_landmarks(&geojson, &ImportOptions::default()).expect("the site");
+    let said = format!("{} landmarks and 1 standpoints written", site.landmarks.len());
+    assert!(stderr.contains(&said), "{stderr}");
+    let render = |landmarks: &Path, name: &str| {
+        let (png, json) = (dir.join(format!("{name}.png")), dir.join(format!("{name}.json")));
+        let o = sightline()
+            .args(["render", "--landmarks"])
+            .arg(landmarks)
+            .args(["--heading", "135", "--pitch", "-4", "--hfov-deg", "60", "--renderer", "cpu"])
+            .arg("--out")
+            .arg(&png)
+            .arg("--labels-out")
+            .arg(&json)
+            .output()
+            .expect("runs");
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        (std::fs::read(png).expect("png"), std::fs::read_to_string(json).expect("json"))
+    };
+    let (png_a, json_a) = render(&geojson, "geojson");
+    let (png_b, json_b) = render(&packed, "packed");
+    let doc: serde_json::Value = serde_json::from_str(&json_a).expect("labels JSON");
+    let shown =
+        doc["labels"].as_array().map_or(0, |l| l.iter().filter(|l| l["shown"] == true).count());
+    assert!(shown >= 3, "the view labels the site: {json_a}");
+    assert_eq!(json_a, json_b);
+    assert!(png_a == png_b, "the same picture from both");
+    // Exported back: the site's landmarks, to GeoJSON's millimetre.
+    let back = dir.join("back.geojson");
+    let o = sightline()
+        .arg("export")
+        .arg(&packed)
+        .args(["--format", "geojson", "--out"])
+        .arg(&back)
+        .output()
+        .expect("runs");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let back = load_landmarks(&back, &ImportOptions::default()).expect("reads back");
+    assert_eq!(back.standpoints, site.standpoints);
+    let mut a: Vec<_> = site.landmarks.iter().map(|l| (&l.id, &l.name, l.class.name())).collect();
+    let mut b: Vec<_> = back.landmarks.iter().map(|l| (&l.id, &l.name, l.class.name())).collect();
+    a.sort();
+    b.sort();
+    assert_eq!(a, b);
+    // Cut short: render refuses it, naming the file and what is wrong.
+    let bytes = std::fs::read(&packed).expect("packed");
+    let cut = write_bytes(&dir, "cut.sldb", &bytes[..bytes.len() - 100]);
+    let o = sightline()
+        .args(["render", "--landmarks"])
+        .arg(&cut)
+        .args(["--renderer", "cpu", "--out"])
+        .arg(dir.join("cut.png"))
+        .output()
+        .expect("runs");
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(
+        stderr.contains(&cut.display().to_string()) && stderr.contains("cut short"),
+        "{stderr}"
+    );
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -34,14 +34,14 @@ impl Camera {
     /// directions at or behind the image plane (x ≤ 0).
     #[must_use]
     pub fn project(&self, v_in_sensor: DVec3) -> Option<DVec2> {
-        if v_in_sensor.x <= 0.0 || !v_in_sensor.is_finite() {
-            return None;
-        }
-        let f = self.focal_px();
-        Some(DVec2::new(
-            0.5 * f64::from(self.width_px) + f * v_in_sensor.y / v_in_sensor.x,
-            0.5 * f64::from(self.height_px) + f * v_in_sensor.z / v_in_sensor.x,
-        ))
+        self.projector().project(v_in_sensor)
+    }
+
+    /// [`Self::project`] with the focal length worked out once, for a frame's thousands.
+    #[must_use]
+    pub fn projector(&self) -> Projector {
+        let centre = 0.5 * DVec2::new(f64::from(self.width_px), f64::from(self.height_px));
+        Projector { focal_px: self.focal_px(), centre_px: centre }
     }
 
     /// The sensor-frame ray through pixel position `px` (not normalized; x = 1).
@@ -62,6 +62,25 @@ impl Camera {
             && px.y >= 0.0
             && px.x <= f64::from(self.width_px)
             && px.y <= f64::from(self.height_px)
+    }
+}
+
+/// A [`Camera`]'s projection with its focal length and centre worked out.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Projector {
+    focal_px: f64,
+    centre_px: DVec2,
+}
+
+impl Projector {
+    /// [`Camera::project`].
+    #[must_use]
+    pub fn project(&self, v_in_sensor: DVec3) -> Option<DVec2> {
+        if v_in_sensor.x <= 0.0 || !v_in_sensor.is_finite() {
+            return None;
+        }
+        let yz = DVec2::new(v_in_sensor.y, v_in_sensor.z);
+        Some(self.centre_px + self.focal_px * yz / v_in_sensor.x)
     }
 }
 

@@ -186,6 +186,25 @@ pub fn central_angle_rad(a: &Geodetic, b: &Geodetic) -> f64 {
     ua.cross(ub).length().atan2(ua.dot(ub))
 }
 
+/// The sine and cosine of the refraction lift δ = kθ/2 for a central angle θ given by
+/// its sine and cosine (a cross and a dot product of the two normals). A frame needs it
+/// for thousands of landmarks, nearly all with θ under 0.1 rad (640 km): there the
+/// series for asin θ (to θ⁷) and for sin δ and cos δ stand in for `atan2` and `sin_cos`,
+/// within 10⁻¹⁰ rad of them; libm elsewhere.
+#[must_use]
+pub fn refraction_lift_sin_cos(sin_theta: f64, cos_theta: f64, refraction_k: f64) -> (f64, f64) {
+    if sin_theta < 0.1 && cos_theta > 0.0 {
+        let s2 = sin_theta * sin_theta;
+        let theta = sin_theta * (1.0 + s2 * (1.0 / 6.0 + s2 * (3.0 / 40.0 + s2 * 5.0 / 112.0)));
+        let d = 0.5 * refraction_k * theta;
+        if d.abs() < 0.05 {
+            let d2 = d * d;
+            return (d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0)), 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0));
+        }
+    }
+    (0.5 * refraction_k * sin_theta.atan2(cos_theta)).sin_cos()
+}
+
 /// Bearing, elevation and range of a far point from a standpoint.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Observation {
@@ -350,6 +369,23 @@ mod tests {
         assert!(north.x > 100.0 && north.y.abs() < 1e-6);
         assert!(east.y > 80.0 && east.x.abs() < 0.01);
         assert!((up.z + 10.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_refraction_lift_series_agree_with_libm() {
+        // θ from 0 to past the series' range (0.1 rad), k from a sinking mirage (-2) to
+        // ducting (0.9), each against atan2 and sin_cos.
+        for i in 0..=400 {
+            let theta = f64::from(i) * 0.0005;
+            for k in [-2.0, -0.5, 0.0, 0.13, STANDARD_REFRACTION_K, 0.5, 0.9] {
+                let (s, c) = refraction_lift_sin_cos(theta.sin(), theta.cos(), k);
+                let (ws, wc) = (0.5 * k * theta).sin_cos();
+                assert!((s - ws).abs() < 1e-10 && (c - wc).abs() < 1e-10, "θ {theta}, k {k}");
+            }
+        }
+        // Behind the earth's quarter (cos θ < 0): libm.
+        let (s, _) = refraction_lift_sin_cos(0.05, -0.99875, 0.13);
+        assert!((s - (0.065 * 0.05f64.atan2(-0.99875)).sin()).abs() < 1e-15);
     }
 
     #[test]

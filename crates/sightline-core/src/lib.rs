@@ -11,11 +11,13 @@
 pub mod attitude;
 pub mod calib;
 pub mod camera;
+pub mod cot;
 pub mod drive;
 pub mod eval;
 pub mod fonts;
 pub mod fusion;
 pub mod geo;
+pub mod geoid;
 pub mod image;
 pub mod landmarks;
 pub mod layout;

@@ -6,7 +6,7 @@ use crate::overlay::{HudText, LabelRecord, OverlayBuilder, OverlayStyle};
 use crate::scene::Scene;
 use crate::{Offscreen, RenderError, cpu};
 use sightline_core::camera::View;
-use sightline_core::landmarks::{LandmarkDb, LandmarkSet};
+use sightline_core::landmarks::LandmarkSet;
 use sightline_core::terrain::Horizon;
 use std::sync::Arc;
 
@@ -60,7 +60,7 @@ pub fn render_view_with(
     renderer: RendererKind,
     horizon: Option<Arc<Horizon>>,
 ) -> Result<HeadlessFrame, RenderError> {
-    let db = LandmarkDb::new(set.landmarks.clone());
+    let db = set.db();
     let mut builder = OverlayBuilder::new(style);
     builder.horizon = horizon;
     let mut scene = Scene::empty();

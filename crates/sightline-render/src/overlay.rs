@@ -13,7 +13,7 @@ use crate::text::{Face, GlyphQuad, Text};
 use sightline_core::attitude::EulerZyx;
 use sightline_core::camera::View;
 use sightline_core::geo::{self, STANDARD_REFRACTION_K};
-use sightline_core::landmarks::{Landmark, LandmarkClass, LandmarkDb, ViewQuery};
+use sightline_core::landmarks::{LandmarkClass, LandmarkDb, ViewQuery};
 use sightline_core::layout::{Candidate, LabelLayout, LayoutParams, Placed, Rect};
 use sightline_core::terrain::Horizon;
 
@@ -111,6 +111,66 @@ pub struct LabelRecord {
     /// Whether the terrain hides it (false without a DEM, and until the viewer's first
     /// horizon is built).
     pub occluded: bool,
+    /// Where a shared landmark came from (`cot:<uid>`); absent for the landmark file's.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub source: Option<String>,
+    /// A shared landmark's freshness: 1 until its stale time, then falling to 0.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fade: Option<f32>,
+}
+
+/// What the team shares, as a small database beside the landmark file's, with each
+/// landmark's freshness (1 fresh, falling to 0 once stale), by its index there.
+#[derive(Clone, Debug, Default)]
+pub struct SharedLandmarks {
+    /// The landmarks (ids `cot:<uid>`).
+    pub db: Arc<LandmarkDb>,
+    /// Freshness by index in `db`.
+    pub fade: Vec<f32>,
+}
+
+impl SharedLandmarks {
+    /// The database of `shared` (a [`sightline_core::cot::Book`]'s landmarks), with their
+    /// freshness.
+    #[must_use]
+    pub fn new(shared: Vec<sightline_core::cot::Shared>) -> Self {
+        let by_id: std::collections::HashMap<String, f32> =
+            shared.iter().map(|s| (s.landmark.id.clone(), s.fade)).collect();
+        let db = LandmarkDb::new(shared.into_iter().map(|s| s.landmark).collect());
+        let fade =
+            (0..db.len() as u32).map(|i| by_id.get(db.id(i)).copied().unwrap_or(1.0)).collect();
+        Self { db: Arc::new(db), fade }
+    }
+}
+
+/// Keys of shared landmarks have this bit set (the database's own are below 2³¹).
+const SHARED_KEY: u32 = 1 << 31;
+
+/// The two databases a frame draws from, by layout key.
+#[derive(Clone, Copy)]
+struct Sources<'a> {
+    main: &'a LandmarkDb,
+    shared: Option<&'a SharedLandmarks>,
+}
+
+impl<'a> Sources<'a> {
+    /// The database a key's landmark is in, and its index there.
+    fn at(self, key: u32) -> (&'a LandmarkDb, u32) {
+        match self.shared {
+            Some(s) if key & SHARED_KEY != 0 => (&s.db, key & !SHARED_KEY),
+            _ => (self.main, key),
+        }
+    }
+
+    /// A key's freshness (1 for the database's own).
+    fn fade(self, key: u32) -> f32 {
+        match self.shared {
+            Some(s) if key & SHARED_KEY != 0 => {
+                s.fade.get((key & !SHARED_KEY) as usize).copied().unwrap_or(1.0)
+            }
+            _ => 1.0,
+        }
+    }
 }
 
 /// What the HUD says besides the heading.
@@ -133,6 +193,8 @@ pub struct OverlayBuilder {
     /// What the terrain hides from (about) here, if a DEM was given: built off the frame
     /// loop ([`sightline_core::terrain::HorizonWorker`]) and set by the caller.
     pub horizon: Option<Arc<Horizon>>,
+    /// What the team shares (CoT points and members), drawn beside the database's.
+    pub shared: Option<SharedLandmarks>,
     layout: LabelLayout,
     selected: Vec<u32>,
     candidates: Vec<Candidate>,
@@ -141,8 +203,8 @@ pub struct OverlayBuilder {
     placed: Vec<Placed>,
     /// The skyline's segments this frame.
     segments: Vec<(Vec2, Vec2)>,
-    /// Per placed label: its range and whether the terrain hides it.
-    placed_info: Vec<(f64, bool)>,
+    /// Per placed label: its range, whether it is dimmed as hidden, its opacity.
+    placed_info: Vec<(f64, bool, f32)>,
     glyphs: Vec<GlyphQuad>,
     scratch: String,
 }
@@ -158,6 +220,8 @@ fn class_color(class: LandmarkClass) -> Rgba {
         LandmarkClass::Windsock => [1.00, 0.90, 0.25, 1.0],
         LandmarkClass::Place | LandmarkClass::Standpoint => [0.80, 0.80, 0.80, 1.0],
         LandmarkClass::Landmark => [0.35, 0.90, 0.70, 1.0],
+        // People and vehicles: a colour apart from every kind of place.
+        LandmarkClass::Member => [0.98, 0.55, 0.85, 1.0],
     }
 }
 
@@ -199,6 +263,7 @@ impl OverlayBuilder {
             style,
             text: Text::new(),
             horizon: None,
+            shared: None,
             selected: Vec::new(),
             candidates: Vec::new(),
             anchors: Vec::new(),
@@ -211,8 +276,8 @@ impl OverlayBuilder {
     }
 
     /// The size of a landmark's label box, pixels.
-    fn label_size(text: &Text, style: &OverlayStyle, landmark: &Landmark, range_m: f64) -> Vec2 {
-        let name_w = text.width(Face::Bold, style.name_px, &landmark.name);
+    fn label_size(text: &Text, style: &OverlayStyle, name: &str, range_m: f64) -> Vec2 {
+        let name_w = text.width(Face::Bold, style.name_px, name);
         let detail_w = text.width(Face::Regular, style.detail_px, &format_range(range_m));
         Vec2::new(
             (name_w.max(detail_w) + 2.0 * style.padding_px).ceil(),
@@ -232,7 +297,6 @@ impl OverlayBuilder {
         labels: Option<&mut Vec<LabelRecord>>,
     ) {
         self.text.begin_frame();
-        let (landmarks, index) = (db.landmarks(), db.index());
         let style = &self.style;
         self.layout.params = style.layout;
         let camera = view.camera;
@@ -242,7 +306,13 @@ impl OverlayBuilder {
         // drop a landmark on the image edge; the exact test is the projection below.
         self.selected.clear();
         let q = ViewQuery::new(view, style.min_range_m, style.max_range_m, 2f64.to_radians());
-        index.query(&q, &mut self.selected);
+        db.query(&q, &mut self.selected);
+        let src = Sources { main: db, shared: self.shared.as_ref() };
+        if let Some(shared) = &self.shared {
+            let first = self.selected.len();
+            shared.db.query(&q, &mut self.selected);
+            self.selected[first..].iter_mut().for_each(|k| *k |= SHARED_KEY);
+        }
         // Project: per landmark one matrix product from ECEF into the camera frame, and
         // refraction as a rotation by k·θ/2 toward the zenith in the vertical plane.
         let sensor_from_ned = DMat3::from_quat(view.ned_from_sensor.inverse());
@@ -251,29 +321,32 @@ impl OverlayBuilder {
         let eye_up = view.frame.origin.up_in_ecef();
         let eye = view.frame.origin_ecef.0;
         let horizon_m = geo::horizon_distance_m(view.frame.origin.height_m, style.refraction_k);
+        let projector = camera.projector();
         self.candidates.clear();
         self.anchors.clear();
-        for &i in &self.selected {
-            let v = sensor_from_ecef * (index.position_ecef(i) - eye);
+        for &key in &self.selected {
+            let (db, i) = src.at(key);
+            let v = sensor_from_ecef * (db.position_ecef(i) - eye);
             let range_m = v.length();
             if range_m < style.min_range_m || range_m > style.max_range_m || range_m == 0.0 {
                 continue;
             }
             // Hidden by the earth: farther than the eye's and the landmark's horizon
             // distances together (the bulge of the sea between them, refraction included).
-            let target_h = landmarks[i as usize].position.height_m;
+            let target_h = db.position(i).height_m;
             if range_m > horizon_m + geo::horizon_distance_m(target_h, style.refraction_k) {
                 continue;
             }
             let dir = v / range_m;
-            let theta = {
-                let up = index.up_ecef(i);
-                eye_up.cross(up).length().atan2(eye_up.dot(up))
-            };
-            let delta = 0.5 * style.refraction_k * theta;
+            let up = db.up_ecef(i);
+            let (sin_d, cos_d) = geo::refraction_lift_sin_cos(
+                eye_up.cross(up).length(),
+                eye_up.dot(up),
+                style.refraction_k,
+            );
             let zenithward = (up_in_sensor - up_in_sensor.dot(dir) * dir).normalize_or_zero();
-            let apparent = dir * delta.cos() + zenithward * delta.sin();
-            let Some(anchor) = camera.project(apparent) else {
+            let apparent = dir * cos_d + zenithward * sin_d;
+            let Some(anchor) = projector.project(apparent) else {
                 continue;
             };
             if !camera.contains(anchor) {
@@ -284,19 +357,18 @@ impl OverlayBuilder {
             if (anchor.x as f32) < inset_left || (anchor.x as f32) > w - inset_right {
                 continue;
             }
-            let l = &landmarks[i as usize];
             let occluded = self
                 .horizon
                 .as_ref()
-                .is_some_and(|h| h.hides(index.position_ecef(i), index.up_ecef(i)).is_some());
-            self.anchors.push((i, anchor, range_m, occluded));
+                .is_some_and(|h| h.hides(db.position_ecef(i), db.up_ecef(i)).is_some());
+            self.anchors.push((key, anchor, range_m, occluded));
             let priority = match (occluded, style.occluded) {
-                (false, _) => l.priority,
-                (true, Occluded::Dim) => l.priority.saturating_sub(OCCLUDED_PRIORITY_PENALTY),
+                (false, _) => db.priority(i),
+                (true, Occluded::Dim) => db.priority(i).saturating_sub(OCCLUDED_PRIORITY_PENALTY),
                 (true, Occluded::Hide) => continue,
             };
             self.candidates.push(Candidate {
-                key: i,
+                key,
                 anchor_px: anchor.as_vec2(),
                 priority,
                 range_m: range_m as f32,
@@ -319,20 +391,22 @@ impl OverlayBuilder {
             area,
             dt_s,
             |key| {
-                let range = index.position_ecef(key).distance(view.frame.origin_ecef.0);
-                Self::label_size(text, style, &landmarks[key as usize], range)
+                let (db, i) = src.at(key);
+                let range = db.position_ecef(i).distance(view.frame.origin_ecef.0);
+                Self::label_size(text, style, db.name(i), range)
             },
             &mut self.placed,
         );
         if let Some(labels) = labels {
             labels.clear();
-            for (i, anchor, _, occluded) in &self.anchors {
-                let l = &landmarks[*i as usize];
-                let obs = view.frame.observe(&l.position, style.refraction_k);
-                let placed = self.placed.iter().find(|p| p.key == *i);
+            for &(key, anchor, _, occluded) in &self.anchors {
+                let (db, i) = src.at(key);
+                let obs = view.frame.observe(&db.position(i), style.refraction_k);
+                let placed = self.placed.iter().find(|p| p.key == key);
+                let shared = key & SHARED_KEY != 0;
                 labels.push(LabelRecord {
-                    id: l.id.clone(),
-                    name: l.name.clone(),
+                    id: db.id(i).to_owned(),
+                    name: db.name(i).to_owned(),
                     anchor_px: anchor.to_array(),
                     box_px: placed
                         .map(|p| [p.box_px.min.x, p.box_px.min.y, p.box_px.max.x, p.box_px.max.y]),
@@ -340,7 +414,9 @@ impl OverlayBuilder {
                     elevation_deg: obs.elevation_rad.to_degrees(),
                     range_m: obs.range_m,
                     shown: placed.is_some(),
-                    occluded: *occluded,
+                    occluded,
+                    source: shared.then(|| db.id(i).to_owned()),
+                    fade: shared.then(|| src.fade(key)),
                 });
             }
         }
@@ -365,51 +441,64 @@ impl OverlayBuilder {
         // every box before any text paints the same picture as box-then-text per label.
         // Each placed label's range and whether it is dimmed, looked up once.
         self.placed_info.clear();
+        let dim_hidden = style.occluded == Occluded::Dim;
         self.placed_info.extend(self.placed.iter().map(|p| {
-            self.anchors.iter().find(|a| a.0 == p.key).map_or((0.0, false), |a| (a.2, a.3))
+            let (range, hidden) =
+                self.anchors.iter().find(|a| a.0 == p.key).map_or((0.0, false), |a| (a.2, a.3));
+            let hidden = hidden && dim_hidden;
+            // A stale shared point fades to a quarter, then is gone.
+            let fade = 0.25 + 0.75 * src.fade(p.key);
+            (range, hidden, if hidden { DIM_ALPHA * fade } else { fade })
         }));
-        let tint = |c: Rgba, dim: bool| if dim { [c[0], c[1], c[2], c[3] * DIM_ALPHA] } else { c };
-        for (p, &(_, dim)) in self.placed.iter().zip(&self.placed_info) {
+        let tint = |c: Rgba, alpha: f32| [c[0], c[1], c[2], c[3] * alpha];
+        let class = |key: u32| {
+            let (db, i) = src.at(key);
+            class_color(db.class(i))
+        };
+        for (p, &(_, _, alpha)) in self.placed.iter().zip(&self.placed_info) {
             if p.leader {
-                let color = tint(class_color(landmarks[p.key as usize].class), dim);
+                let color = tint(class(p.key), alpha);
                 let end = p.box_px.nearest_point(p.anchor_px);
                 let a = p.anchor_px;
-                scene.quads.push(Quad::line(a, end, 3.0, tint(INK_SHADOW, dim)).following(a));
+                scene.quads.push(Quad::line(a, end, 3.0, tint(INK_SHADOW, alpha)).following(a));
                 scene.quads.push(Quad::line(a, end, 1.5, color).following(a));
             }
         }
-        for (p, &(_, dim)) in self.placed.iter().zip(&self.placed_info) {
-            let color = tint(class_color(landmarks[p.key as usize].class), dim);
+        for (p, &(_, _, alpha)) in self.placed.iter().zip(&self.placed_info) {
+            let color = tint(class(p.key), alpha);
             let r = Vec2::splat(4.0);
-            let shadow = tint(INK_SHADOW, dim);
+            let shadow = tint(INK_SHADOW, alpha);
             scene.quads.push(
                 Quad::rounded_box(p.anchor_px - r, p.anchor_px + r, 4.0, color, 1.5, shadow)
                     .following(p.anchor_px),
             );
         }
-        for (p, &(_, dim)) in self.placed.iter().zip(&self.placed_info) {
-            let color = tint(class_color(landmarks[p.key as usize].class), dim);
+        for (p, &(_, _, alpha)) in self.placed.iter().zip(&self.placed_info) {
+            let color = tint(class(p.key), alpha);
             let label =
-                Quad::rounded_box(p.box_px.min, p.box_px.max, 4.0, tint(PANEL, dim), 1.5, color);
+                Quad::rounded_box(p.box_px.min, p.box_px.max, 4.0, tint(PANEL, alpha), 1.5, color);
             scene.quads.push(label.following(p.anchor_px));
         }
         let (ascent, _) = self.text.line_metrics(Face::Bold, style.name_px);
-        for (p, &(range, dim)) in self.placed.iter().zip(&self.placed_info) {
-            let l = &landmarks[p.key as usize];
-            let color = tint(class_color(l.class), dim);
+        for (p, &(range, hidden, alpha)) in self.placed.iter().zip(&self.placed_info) {
+            let color = tint(class(p.key), alpha);
+            let name = {
+                let (db, i) = src.at(p.key);
+                db.name(i)
+            };
             let pen = p.box_px.min + Vec2::new(style.padding_px, style.padding_px + ascent);
             self.glyphs.clear();
-            self.text.layout(Face::Bold, style.name_px, &l.name, pen, &mut self.glyphs);
+            self.text.layout(Face::Bold, style.name_px, name, pen, &mut self.glyphs);
             let name_glyphs = self.glyphs.len();
             self.scratch.clear();
             push_range(&mut self.scratch, range);
-            if dim {
+            if hidden {
                 self.scratch.push_str(" · hidden");
             }
             let pen2 = pen + Vec2::new(0.0, style.detail_px + 4.0);
             self.text.layout(Face::Regular, style.detail_px, &self.scratch, pen2, &mut self.glyphs);
             for (k, g) in self.glyphs.iter().enumerate() {
-                let ink = if k < name_glyphs { tint(WHITE, dim) } else { color };
+                let ink = if k < name_glyphs { tint(WHITE, alpha) } else { color };
                 scene.quads.push(Quad::glyph(g, ink).following(p.anchor_px));
             }
         }

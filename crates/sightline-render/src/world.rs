@@ -181,7 +181,8 @@ impl ModelLibrary {
             LandmarkClass::Place
             | LandmarkClass::Water
             | LandmarkClass::Peak
-            | LandmarkClass::Standpoint => return None,
+            | LandmarkClass::Standpoint
+            | LandmarkClass::Member => return None,
             LandmarkClass::Building => "building",
             LandmarkClass::Tower | LandmarkClass::Airfield | LandmarkClass::Lighthouse => "tower",
             LandmarkClass::Chapel => "chapel",

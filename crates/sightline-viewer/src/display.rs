@@ -7,7 +7,7 @@ use glam::{DQuat, Mat3};
 
 use sightline_core::camera::{Camera, View};
 use sightline_core::geo::{self, Geodetic, LocalNed};
-use sightline_core::landmarks::LandmarkDb;
+use sightline_core::landmarks::{Landmark, LandmarkDb, ViewQuery};
 use sightline_core::terrain::HorizonWorker;
 use sightline_render::overlay::{HudText, LabelRecord, OverlayBuilder, OverlayStyle};
 use sightline_render::scene::{BackgroundKind, Scene};
@@ -129,6 +129,9 @@ pub struct Composer {
     /// Wait for the first horizon rather than draw without it (headless frames).
     pub terrain_wait: bool,
     placed: WorldView,
+    /// The landmarks in the world's range this frame (scratch).
+    in_range: Vec<u32>,
+    nearby: Vec<Landmark>,
 }
 
 impl Composer {
@@ -143,6 +146,8 @@ impl Composer {
             terrain: None,
             terrain_wait: false,
             placed: WorldView::default(),
+            in_range: Vec::new(),
+            nearby: Vec::new(),
         }
     }
 
@@ -174,9 +179,15 @@ impl Composer {
             scene.background.horizon_dip_rad = geo::horizon_dip_rad(true_pos.height_m, k) as f32;
             if scene.background.kind == BackgroundKind::Sky {
                 let eye = LocalNed::new(true_pos);
+                // The models within range, whole (the few a simulated site has).
+                let max_range_m = self.builder.style.max_range_m;
+                self.in_range.clear();
+                db.query(&ViewQuery::around(&true_pos, 0.0, max_range_m), &mut self.in_range);
+                self.nearby.clear();
+                self.nearby.extend(self.in_range.iter().map(|&i| db.landmark(i)));
                 self.placed.place(
                     &self.models,
-                    db.landmarks(),
+                    &self.nearby,
                     &eye,
                     self.builder.style.max_range_m,
                     self.model_scale,

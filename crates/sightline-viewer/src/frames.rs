@@ -107,7 +107,7 @@ struct Drawing<'a> {
     tracker: Tracker,
     gpu: Offscreen,
     composer: Composer,
-    db: LandmarkDb,
+    db: std::sync::Arc<LandmarkDb>,
     camera: Camera,
     fallback: Geodetic,
     scene: Scene,
@@ -195,7 +195,7 @@ pub fn write_log_frames(
         job,
         tracker,
         composer: Composer::new(job.display.style.clone(), models, job.display.world),
-        db: LandmarkDb::new(job.site.landmarks.clone()),
+        db: job.site.db(),
         camera: Camera {
             width_px: job.width_px,
             height_px: job.height_px,

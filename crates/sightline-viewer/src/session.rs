@@ -43,6 +43,9 @@ pub enum ViewError {
     /// The window or the headless frames failed.
     #[error(transparent)]
     Window(#[from] WindowError),
+    /// A Cursor-on-Target link could not be opened.
+    #[error("--cot {0}")]
+    Cot(String),
 }
 
 /// Everything `sightline view` is asked for.
@@ -86,6 +89,10 @@ pub struct ViewRequest {
     pub occluded: sightline_render::overlay::Occluded,
     /// Draw the terrain's skyline, at start (the panel toggles it).
     pub skyline: bool,
+    /// Cursor-on-Target links to the team (issue 18; none: nothing sent or received).
+    pub cot: Vec<sightline_core::cot::net::Endpoint>,
+    /// Our callsign on them (default `Sightline-<pid>`).
+    pub callsign: Option<String>,
 }
 
 fn range(name: &'static str, value: f64, lo: f64, hi: f64) -> Result<f64, ViewError> {
@@ -135,6 +142,14 @@ pub fn view(mut req: ViewRequest) -> Result<FrameStats, ViewError> {
     }
     if let Some(t) = &mut viewer.panel.terrain {
         (t.occluded, t.skyline) = (req.occluded, req.skyline);
+    }
+    if !req.cot.is_empty() {
+        let me = sightline_core::cot::Identity::new(req.callsign.as_deref());
+        eprintln!("sightline: cot: {} ({}) on {}", me.callsign, me.uid, {
+            let names: Vec<String> = req.cot.iter().map(ToString::to_string).collect();
+            names.join(", ")
+        });
+        viewer.set_team(sightline_core::cot::Team::open(&req.cot, me).map_err(ViewError::Cot)?);
     }
     req.window.fullscreen |= display.fullscreen;
     Ok(window::show(viewer, req.window, req.headless.as_deref())?)

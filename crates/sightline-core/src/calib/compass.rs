@@ -27,7 +27,7 @@ use super::{Collected, circular_mean};
 use super::{Sighting, TurntableStep};
 use crate::attitude::wrap_pi;
 use crate::geo::{Geodetic, LocalNed, STANDARD_REFRACTION_K};
-use crate::landmarks::LandmarkSet;
+use crate::landmarks::{LandmarkClass, LandmarkSet};
 use crate::profile::CompassMap;
 
 /// The map's spacing, degrees (the paper's 5°).
@@ -347,7 +347,8 @@ pub fn estimate_map(
             (Some(site), Some(eye)) => {
                 let frame = LocalNed::new(eye);
                 for Sighting { t_s: t, id, line } in &c.sightings {
-                    let Some(l) = site.landmarks.iter().find(|l| &l.id == id) else {
+                    let Some(l) = site.get(id).filter(|l| l.class != LandmarkClass::Standpoint)
+                    else {
                         notes.push(format!(
                             "sighting of {id:?} (line {line}) skipped: no such landmark in {}",
                             site.source

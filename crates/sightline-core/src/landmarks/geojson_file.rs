@@ -61,6 +61,16 @@ pub enum LandmarkError {
         /// What it is not.
         reason: String,
     },
+    /// A packed landmark database (`.sldb`) that is not one, or is damaged.
+    #[error("{path}: byte {at}: {reason}")]
+    Packed {
+        /// The file.
+        path: String,
+        /// The byte offset of what is wrong.
+        at: u64,
+        /// What is wrong.
+        reason: String,
+    },
     /// One feature is wrong.
     #[error("{path}{}: feature {index}{}: `{field}`: {reason}", if *line > 0 { format!(":{line}") } else { String::new() }, id.as_ref().map(|i| format!(" ({i})")).unwrap_or_default())]
     Feature {

@@ -8,12 +8,14 @@ mod gazetteer;
 mod geojson_file;
 mod index;
 mod osm;
-mod xml_files;
+mod packed;
+pub(crate) mod xml_files;
 
 pub use gazetteer::{GazetteerError, SkippedRow, load_gazetteer_csv};
 pub use geojson_file::{LandmarkError, load_geojson, parse_geojson, slug, to_geojson};
-pub use index::{LandmarkIndex, ViewQuery};
+pub use index::{DbBuilder, DbError, LandmarkDb, NODE, ViewQuery};
 pub use osm::{LEVEL_HEIGHT_M, osm_class, osm_metres, parse_overpass, read_pbf};
+pub use packed::{is_packed, read_packed, write_packed};
 pub use xml_files::{parse_gpx, parse_kml, to_gpx, to_kml};
 
 use crate::geo::Geodetic;
@@ -46,11 +48,13 @@ pub enum LandmarkClass {
     Place,
     /// Anything else worth a label.
     Landmark,
+    /// A team member (a TAK contact: a person, a vehicle; issue 18).
+    Member,
 }
 
 impl LandmarkClass {
     /// Every class, in the order of their file names.
-    pub const ALL: [Self; 12] = [
+    pub const ALL: [Self; 13] = [
         Self::Standpoint,
         Self::Building,
         Self::Tower,
@@ -63,6 +67,7 @@ impl LandmarkClass {
         Self::Water,
         Self::Place,
         Self::Landmark,
+        Self::Member,
     ];
 
     /// The class's name in files.
@@ -81,6 +86,7 @@ impl LandmarkClass {
             Self::Water => "water",
             Self::Place => "place",
             Self::Landmark => "landmark",
+            Self::Member => "member",
         }
     }
 
@@ -166,6 +172,9 @@ pub struct LandmarkSet {
     /// where it came from: their `height_m` is the height above the ground until
     /// [`Self::resolve_ground`] adds the DEM's ground to it.
     pub needs_ground: Vec<(Landmark, String)>,
+    /// The landmarks of a packed database (`.sldb`), kept as read: not in
+    /// [`Self::landmarks`] until [`Self::unpack`]; [`Self::db`] draws from both.
+    pub packed: Option<std::sync::Arc<LandmarkDb>>,
 }
 
 impl LandmarkSet {
@@ -222,38 +231,42 @@ impl LandmarkSet {
         Some(Geodetic::from_degrees(lat, lon, height_m.or(at.map(|s| s.height_m))?))
     }
 
-    /// A landmark (or standpoint) by id.
+    /// A landmark (or standpoint) by id, in the packed database too.
     #[must_use]
-    pub fn get(&self, id: &str) -> Option<&Landmark> {
-        self.landmarks.iter().chain(&self.standpoints).find(|l| l.id == id)
-    }
-}
-
-/// Landmarks with their spatial index: what a frame draws from. Owning both keeps the
-/// index in step with the landmarks it refers to.
-pub struct LandmarkDb {
-    landmarks: Vec<Landmark>,
-    index: LandmarkIndex,
-}
-
-impl LandmarkDb {
-    /// Index `landmarks`.
-    #[must_use]
-    pub fn new(landmarks: Vec<Landmark>) -> Self {
-        let index = LandmarkIndex::new(&landmarks);
-        Self { landmarks, index }
+    pub fn get(&self, id: &str) -> Option<Landmark> {
+        let listed = self.landmarks.iter().chain(&self.standpoints).find(|l| l.id == id);
+        listed.cloned().or_else(|| {
+            let db = self.packed.as_ref()?;
+            db.find(id).map(|i| db.landmark(i))
+        })
     }
 
-    /// The landmarks, in the order given.
+    /// How many landmarks, the packed database's included.
     #[must_use]
-    pub fn landmarks(&self) -> &[Landmark] {
-        &self.landmarks
+    pub fn landmark_count(&self) -> usize {
+        self.landmarks.len() + self.packed.as_ref().map_or(0, |db| db.len())
     }
 
-    /// Their index.
+    /// The database a frame draws from: the packed one as read (no copy) when nothing
+    /// was added to it, else one built over everything.
     #[must_use]
-    pub fn index(&self) -> &LandmarkIndex {
-        &self.index
+    pub fn db(&self) -> std::sync::Arc<LandmarkDb> {
+        match &self.packed {
+            Some(db) if self.landmarks.is_empty() => db.clone(),
+            Some(db) => std::sync::Arc::new(LandmarkDb::new(
+                db.iter().chain(self.landmarks.iter().cloned()).collect(),
+            )),
+            None => std::sync::Arc::new(LandmarkDb::new(self.landmarks.clone())),
+        }
+    }
+
+    /// The packed database's landmarks moved into [`Self::landmarks`], for what works
+    /// on the list (export, calibration, evaluation).
+    pub fn unpack(&mut self) {
+        if let Some(db) = self.packed.take() {
+            let added = std::mem::take(&mut self.landmarks);
+            self.landmarks = db.iter().chain(added).collect();
+        }
     }
 }
 
@@ -424,6 +437,15 @@ pub fn load_landmarks(
     let mut head = [0u8; 32];
     let n =
         std::io::Read::read(&mut std::fs::File::open(path).map_err(io)?, &mut head).map_err(io)?;
+    if is_packed(&head[..n]) {
+        let (db, mut set) = read_packed(path)?;
+        set.packed = Some(std::sync::Arc::new(db));
+        if options.bbox.is_some() {
+            set.unpack();
+        }
+        options.apply(&mut set);
+        return Ok(set);
+    }
     let pbf = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("pbf"));
     if pbf || head[..n].windows(9).any(|w| w == b"OSMHeader") {
         let mut set = read_pbf(path, options)?;

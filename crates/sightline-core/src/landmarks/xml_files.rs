@@ -19,25 +19,25 @@ use crate::geo::Geodetic;
 
 /// One element of a parsed document: its local name, attributes, text and children.
 #[derive(Debug, Default)]
-struct Element {
-    name: String,
-    attributes: Vec<(String, String)>,
-    text: String,
-    children: Vec<Element>,
+pub(crate) struct Element {
+    pub name: String,
+    pub attributes: Vec<(String, String)>,
+    pub text: String,
+    pub children: Vec<Element>,
     /// The 1-based line its start tag is on.
-    line: usize,
+    pub line: usize,
 }
 
 impl Element {
-    fn child(&self, name: &str) -> Option<&Element> {
+    pub fn child(&self, name: &str) -> Option<&Element> {
         self.children.iter().find(|c| c.name == name)
     }
 
-    fn child_text(&self, name: &str) -> Option<&str> {
+    pub fn child_text(&self, name: &str) -> Option<&str> {
         self.child(name).map(|c| c.text.trim()).filter(|t| !t.is_empty())
     }
 
-    fn attribute(&self, name: &str) -> Option<&str> {
+    pub fn attribute(&self, name: &str) -> Option<&str> {
         self.attributes.iter().find(|(k, _)| k == name).map(|(_, v)| v.as_str())
     }
 
@@ -54,7 +54,7 @@ impl Element {
 }
 
 /// Parse a whole document into its root element, or the file, line and reason.
-fn parse_xml(text: &str, source: &str) -> Result<Element, LandmarkError> {
+pub(crate) fn parse_xml(text: &str, source: &str) -> Result<Element, LandmarkError> {
     let line_of = |pos: u64| {
         let pos = usize::try_from(pos).unwrap_or(usize::MAX).min(text.len());
         memchr::memchr_iter(b'\n', &text.as_bytes()[..pos]).count() + 1

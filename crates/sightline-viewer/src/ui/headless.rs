@@ -127,6 +127,20 @@ fn frames_into(
         let (_, rgba) = gpu.frame(viewer, input, width, height, period.as_secs_f32())?;
         let path = dir.join(format!("frame-{k:05}.png"));
         sightline_render::write_png(&path, width, height, &rgba)?;
+        // Beside it, what it labelled (render's `--labels-out` document).
+        let doc = sightline_render::headless::LabelsDoc {
+            width,
+            height,
+            hfov_deg: viewer.display.hfov_deg,
+            refraction_k: viewer.refraction_k(),
+            labels: viewer.labels(),
+        };
+        let path = dir.join(format!("frame-{k:05}.json"));
+        std::fs::write(&path, serde_json::to_string_pretty(&doc).unwrap_or_default() + "\n")
+            .map_err(|source| HeadlessError::Folder { path: path.display().to_string(), source })?;
+    }
+    if let Some(s) = viewer.team_summary() {
+        eprintln!("sightline: cot: {s}");
     }
     Ok(viewer.stats.clone())
 }

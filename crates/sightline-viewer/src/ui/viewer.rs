@@ -55,12 +55,23 @@ pub struct Viewer {
     /// The adapter (for the panel).
     pub adapter: String,
     composer: Composer,
-    db: LandmarkDb,
+    db: std::sync::Arc<LandmarkDb>,
     labels: Vec<LabelRecord>,
     site_name: String,
     /// Where egui's panels were last frame, pixels: labels keep clear of them, and our
     /// pass draws their backdrops.
     panel_rects: Vec<egui::Rect>,
+    /// The team over Cursor-on-Target (`--cot`), and what of it the labels show.
+    team: Option<TeamView>,
+    /// The DEM, for the ground under shared points without a height.
+    dem: Option<std::sync::Arc<sightline_core::terrain::Dem>>,
+}
+
+/// The team's links and when its landmarks were last rebuilt.
+struct TeamView {
+    team: sightline_core::cot::Team,
+    version: u64,
+    built_s: f64,
 }
 
 impl Viewer {
@@ -77,7 +88,7 @@ impl Viewer {
         ctx.set_visuals(egui::Visuals::dark());
         let panel =
             PanelState { visible: display.panel, plots: display.plots, ..PanelState::default() };
-        let db = LandmarkDb::new(live.site.landmarks.clone());
+        let db = live.site.db();
         let site_name = live.site.title.clone().unwrap_or_else(|| live.site.source.clone());
         Self {
             composer: Composer::new(display.style.clone(), models, display.world),
@@ -92,7 +103,50 @@ impl Viewer {
             labels: Vec::new(),
             site_name,
             panel_rects: Vec::new(),
+            team: None,
+            dem: None,
             live,
+        }
+    }
+
+    /// Share with the team: what others send is labelled (`cot:<uid>`), our position and
+    /// line of sight go out (self SA).
+    pub fn set_team(&mut self, team: sightline_core::cot::Team) {
+        self.team = Some(TeamView { team, version: u64::MAX, built_s: f64::NEG_INFINITY });
+    }
+
+    /// The team's links' counts, if there is a team.
+    #[must_use]
+    pub fn team_summary(&self) -> Option<String> {
+        self.team.as_ref().map(|t| t.team.links.stats.summary())
+    }
+
+    /// Take what the team sent, send our self SA, and rebuild the shared landmarks when
+    /// they changed (or, while any is fading, twice a second).
+    fn update_team(&mut self, pose: &crate::display::ViewPose) {
+        let Some(tv) = &mut self.team else { return };
+        let now = sightline_core::cot::now_s();
+        tv.team.poll(now);
+        let e = sightline_core::attitude::EulerZyx::from_quat(pose.displayed);
+        tv.team.report(
+            now,
+            sightline_core::cot::Lookout {
+                position: pose.position,
+                azimuth_deg: e.yaw_rad.to_degrees(),
+                elevation_deg: e.pitch_rad.to_degrees(),
+                hfov_deg: self.display.hfov_deg,
+            },
+        );
+        let fading = tv.team.book.events().any(|e| e.is_stale(now));
+        if tv.version != tv.team.book.version || (fading && now - tv.built_s >= 0.5) {
+            let dem = self.dem.clone();
+            let ground = |lat: f64, lon: f64| dem.as_ref().and_then(|d| d.height_m(lat, lon));
+            // Without a height or a DEM: on our own ground (most shared points are near).
+            let fallback = pose.position.height_m - sightline_core::landmarks::EYE_LEVEL_M;
+            let shared = tv.team.shared(now, ground, fallback);
+            self.composer.builder.shared =
+                Some(sightline_render::overlay::SharedLandmarks::new(shared));
+            (tv.version, tv.built_s) = (tv.team.book.version, now);
         }
     }
 
@@ -113,6 +167,7 @@ impl Viewer {
     /// waits for the first horizon (headless frames), else labels go unoccluded until it
     /// is built.
     pub fn set_terrain(&mut self, dem: std::sync::Arc<sightline_core::terrain::Dem>, wait: bool) {
+        self.dem = Some(dem.clone());
         let style = &self.composer.builder.style;
         let params = sightline_core::terrain::HorizonParams {
             max_range_m: style.max_range_m,
@@ -137,6 +192,12 @@ impl Viewer {
     #[must_use]
     pub fn models(&self) -> &sightline_render::world::ModelLibrary {
         &self.composer.models
+    }
+
+    /// The refraction coefficient labels are projected with.
+    #[must_use]
+    pub fn refraction_k(&self) -> f64 {
+        self.composer.builder.style.refraction_k
     }
 
     /// The label records of the last frame.
@@ -317,6 +378,7 @@ impl Viewer {
             self.composer.builder.style.occluded = t.occluded;
             self.composer.builder.style.skyline = t.skyline;
         }
+        self.update_team(&view_pose);
         let mut scene = Scene::empty();
         self.composer.compose(
             &self.db,

@@ -1,0 +1,228 @@
+//! What the team has shared: the latest event of each uid, as landmarks for the view.
+//!
+//! A received point or member is the landmark `cot:<uid>` (its label's `source`), named by
+//! its callsign (else its uid), at the height its `hae` gives less the geoid's (ours are
+//! above sea level), or — where TAK says the height is not known — on the ground a DEM
+//! gives, else at the viewer's own ground height, marked approximate. It moves when its
+//! next event moves it; from its `stale` time it fades over [`FADE_S`], then it is gone.
+
+use std::collections::HashMap;
+
+use super::CotEvent;
+use crate::geo::Geodetic;
+use crate::landmarks::{Landmark, LandmarkClass};
+
+/// How long a stale event stays in view, fading, s.
+pub const FADE_S: f64 = 60.0;
+/// Most events kept (the least recently heard forgotten beyond): a flood of uids cannot
+/// grow without bound.
+pub const MAX_ENTRIES: usize = 2000;
+
+/// The id prefix of landmarks from CoT.
+pub const COT_PREFIX: &str = "cot:";
+
+#[derive(Clone, Debug)]
+struct Entry {
+    event: CotEvent,
+    heard_s: f64,
+}
+
+/// The latest event of each uid.
+#[derive(Clone, Debug, Default)]
+pub struct Book {
+    entries: HashMap<String, Entry>,
+    /// Bumped whenever what [`Self::landmarks`] gives may have changed.
+    pub version: u64,
+}
+
+/// One shared landmark and how faded it is.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Shared {
+    /// The landmark (`cot:<uid>`).
+    pub landmark: Landmark,
+    /// 1 while fresh, falling to 0 over [`FADE_S`] once stale.
+    pub fade: f32,
+    /// The CoT type.
+    pub kind: String,
+}
+
+impl Book {
+    /// Take `event` (heard at `now_s`, Unix seconds): kept if it is newer than what the
+    /// book has for its uid. Events stale on arrival are kept too (they fade).
+    pub fn take(&mut self, event: CotEvent, now_s: f64) {
+        if let Some(e) = self.entries.get(&event.uid)
+            && e.event.time_s > event.time_s
+        {
+            return;
+        }
+        if self.entries.len() >= MAX_ENTRIES
+            && !self.entries.contains_key(&event.uid)
+            && let Some(oldest) = self
+                .entries
+                .iter()
+                .min_by(|a, b| a.1.heard_s.total_cmp(&b.1.heard_s))
+                .map(|e| e.0.clone())
+        {
+            self.entries.remove(&oldest);
+        }
+        self.entries.insert(event.uid.clone(), Entry { event, heard_s: now_s });
+        self.version += 1;
+    }
+
+    /// Forget what has faded out by `now_s`; whether anything went.
+    pub fn expire(&mut self, now_s: f64) -> bool {
+        let before = self.entries.len();
+        self.entries.retain(|_, e| now_s < e.event.stale_s + FADE_S);
+        let gone = self.entries.len() < before;
+        if gone {
+            self.version += 1;
+        }
+        gone
+    }
+
+    /// How many events the book holds.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.entries.len()
+    }
+
+    /// Whether it holds none.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.entries.is_empty()
+    }
+
+    /// The latest event of `uid`.
+    #[must_use]
+    pub fn get(&self, uid: &str) -> Option<&CotEvent> {
+        self.entries.get(uid).map(|e| &e.event)
+    }
+
+    /// Every event, in no particular order.
+    pub fn events(&self) -> impl Iterator<Item = &CotEvent> {
+        self.entries.values().map(|e| &e.event)
+    }
+
+    /// Every point and member as a landmark at `now_s`, sorted by uid. `ground(lat, lon)`
+    /// is the ground's height above sea level there (a DEM), `fallback_m` the height for
+    /// a point with neither a known `hae` nor ground.
+    pub fn landmarks(
+        &self,
+        now_s: f64,
+        ground: impl Fn(f64, f64) -> Option<f64>,
+        fallback_m: f64,
+    ) -> Vec<Shared> {
+        let mut out: Vec<Shared> = self
+            .entries
+            .values()
+            .filter(|e| now_s < e.event.stale_s + FADE_S)
+            .map(|e| {
+                let ev = &e.event;
+                let sea = ev
+                    .hae_m
+                    .and_then(|h| crate::geoid::sea_level_height_m(ev.lat_deg, ev.lon_deg, h));
+                let (height_m, approximate) = match (sea, ground(ev.lat_deg, ev.lon_deg)) {
+                    (Some(h), _) => (h, false),
+                    (None, Some(g)) => (g, false),
+                    (None, None) => (fallback_m, true),
+                };
+                let mut l = Landmark::imported(
+                    format!("{COT_PREFIX}{}", ev.uid),
+                    ev.callsign.clone().unwrap_or_else(|| ev.uid.clone()),
+                    class_of(&ev.kind),
+                    Geodetic::from_degrees(ev.lat_deg, ev.lon_deg, height_m),
+                );
+                l.approximate = approximate;
+                l.uncertainty_m = ev.ce_m;
+                l.description.clone_from(&ev.remarks);
+                let fade = if now_s < ev.stale_s {
+                    1.0
+                } else {
+                    (1.0 - (now_s - ev.stale_s) / FADE_S).clamp(0.0, 1.0) as f32
+                };
+                Shared { landmark: l, fade, kind: ev.kind.clone() }
+            })
+            .collect();
+        out.sort_by(|a, b| a.landmark.id.cmp(&b.landmark.id));
+        out
+    }
+}
+
+/// The label style for a CoT type: atoms (`a-…`: units, people, vehicles) are members;
+/// everything else (markers, points) the generic landmark.
+#[must_use]
+pub fn class_of(kind: &str) -> LandmarkClass {
+    if kind.starts_with("a-") { LandmarkClass::Member } else { LandmarkClass::Landmark }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn event(uid: &str, time_s: f64, lat: f64) -> CotEvent {
+        CotEvent {
+            uid: uid.into(),
+            kind: "b-m-p-s-m".into(),
+            how: "h-e".into(),
+            time_s,
+            start_s: time_s,
+            stale_s: time_s + 30.0,
+            lat_deg: lat,
+            lon_deg: -118.7,
+            hae_m: None,
+            ce_m: None,
+            le_m: None,
+            callsign: Some(format!("{uid} spot")),
+            remarks: None,
+            sensor: None,
+            links: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn points_move_fade_and_go() {
+        let mut b = Book::default();
+        b.take(event("a", 100.0, 34.0), 100.0);
+        b.take(event("a", 90.0, 35.0), 101.0); // older: ignored
+        let l = b.landmarks(101.0, |_, _| None, 42.0);
+        assert_eq!(l.len(), 1);
+        assert_eq!((l[0].landmark.id.as_str(), l[0].landmark.name.as_str()), ("cot:a", "a spot"));
+        assert!((l[0].landmark.position.lat_deg() - 34.0).abs() < 1e-12);
+        assert!(
+            (l[0].landmark.position.height_m - 42.0).abs() < 1e-12 && l[0].landmark.approximate
+        );
+        b.take(event("a", 110.0, 34.1), 110.0); // it moves
+        let l = b.landmarks(110.0, |_, _| Some(7.0), 42.0);
+        assert!((l[0].landmark.position.lat_deg() - 34.1).abs() < 1e-12);
+        assert!(
+            (l[0].landmark.position.height_m - 7.0).abs() < 1e-12 && !l[0].landmark.approximate
+        );
+        // Stale at 140 s: half faded at 170 s, gone at 200 s.
+        assert!((b.landmarks(170.0, |_, _| None, 0.0)[0].fade - 0.5).abs() < 1e-6);
+        assert!(!b.expire(199.0));
+        assert!(b.expire(200.0) && b.is_empty());
+    }
+
+    #[test]
+    fn a_known_hae_is_turned_into_a_height_above_sea_level() {
+        let mut b = Book::default();
+        let mut e = event("m", 0.0, 34.0);
+        e.kind = "a-f-G-U-C".into();
+        e.hae_m = Some(100.0);
+        b.take(e, 0.0);
+        let l = &b.landmarks(0.0, |_, _| Some(5000.0), 0.0)[0];
+        let n = crate::geoid::undulation_m(34.0, -118.7).expect("geoid");
+        assert!((l.landmark.position.height_m - (100.0 - n)).abs() < 1e-9, "{n}");
+        assert_eq!(l.landmark.class, LandmarkClass::Member);
+    }
+
+    #[test]
+    fn a_flood_of_uids_keeps_the_book_bounded() {
+        let mut b = Book::default();
+        for i in 0..(MAX_ENTRIES + 500) {
+            b.take(event(&format!("u{i}"), i as f64, 34.0), i as f64);
+        }
+        assert_eq!(b.len(), MAX_ENTRIES);
+        assert!(b.get("u0").is_none() && b.get(&format!("u{}", MAX_ENTRIES + 499)).is_some());
+    }
+}

@@ -1,0 +1,456 @@
+//! The links CoT travels on (`--cot URL`, repeatable): TAK's situational-awareness
+//! multicast (`udp://239.2.3.1:6969`) and a TAK server's plain streaming port
+//! (`tcp://HOST:8087`). Blocking sockets on named threads; what arrives comes out of one
+//! bounded channel, what goes out waits in a bounded queue per link (dropped, and
+//! counted, when a link cannot keep up), so the frame loop never waits on the network.
+//!
+//! Guards (issue 18, item 5): an event over [`MAX_EVENT_BYTES`] is dropped; each sender
+//! may send [`SENDER_RATE_HZ`] events a second on average, [`SENDER_BURST`] at once (a
+//! member's position goes out at 1 Hz, ATAK's at most every 2 s; markers now and then),
+//! and a link as a whole [`LINK_RATE_HZ`] (a busy TAK server's relay); malformed XML is
+//! dropped; a multicast link hears only its group (its socket is bound to the group's
+//! address, so datagrams to the port from elsewhere are not delivered) and a TCP link only
+//! its server. Every drop is counted in [`Stats`], none stops a link.
+
+use std::collections::HashMap;
+use std::io::{Read as _, Write as _};
+use std::net::{Ipv4Addr, SocketAddr, SocketAddrV4, TcpStream, ToSocketAddrs as _, UdpSocket};
+use std::str::FromStr;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use super::{CotEvent, Framer, MAX_EVENT_BYTES};
+
+/// Each sender's sustained rate, events per second.
+pub const SENDER_RATE_HZ: f64 = 10.0;
+/// Each sender's burst, events.
+pub const SENDER_BURST: f64 = 20.0;
+/// A whole link's sustained rate, events per second (its burst: one second of it).
+pub const LINK_RATE_HZ: f64 = 500.0;
+/// Senders remembered for their rate (the least recent forgotten beyond).
+const MAX_SENDERS: usize = 4096;
+/// Events waiting to be taken, all links together.
+const INBOX: usize = 1024;
+/// Events waiting to go out, per link.
+const OUTBOX: usize = 64;
+
+/// Where CoT goes and comes from.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Endpoint {
+    /// A multicast group and port (`udp://239.2.3.1:6969`).
+    Multicast(SocketAddrV4),
+    /// A TAK server's plain TCP streaming port (`tcp://HOST:8087`).
+    Tcp {
+        /// Host name or address.
+        host: String,
+        /// Port.
+        port: u16,
+    },
+}
+
+impl FromStr for Endpoint {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let (scheme, rest) = s
+            .split_once("://")
+            .ok_or_else(|| format!("{s:?}: expected udp://GROUP:PORT or tcp://HOST:PORT"))?;
+        let (host, port) = rest
+            .rsplit_once(':')
+            .and_then(|(h, p)| Some((h, p.parse::<u16>().ok().filter(|&p| p > 0)?)))
+            .ok_or_else(|| format!("{s:?}: no HOST:PORT after {scheme}://"))?;
+        match scheme {
+            "udp" => {
+                let group: Ipv4Addr =
+                    host.parse().map_err(|_| format!("{s:?}: {host} is not an IPv4 address"))?;
+                if !group.is_multicast() {
+                    return Err(format!(
+                        "{s:?}: {group} is not a multicast group (224.0.0.0/4); TAK's is 239.2.3.1:6969 (unicast UDP is not supported)"
+                    ));
+                }
+                Ok(Self::Multicast(SocketAddrV4::new(group, port)))
+            }
+            "tcp" => Ok(Self::Tcp { host: host.to_owned(), port }),
+            "tls" | "ssl" => Err(format!(
+                "{s:?}: TLS to a TAK server is not built yet (issue 18, item 5); a plain tcp:// port works"
+            )),
+            other => Err(format!("{s:?}: {other}:// is not udp:// or tcp://")),
+        }
+    }
+}
+
+impl std::fmt::Display for Endpoint {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Multicast(a) => write!(f, "udp://{a}"),
+            Self::Tcp { host, port } => write!(f, "tcp://{host}:{port}"),
+        }
+    }
+}
+
+/// What the links have done, since they started.
+#[derive(Debug, Default)]
+pub struct Stats {
+    /// Events passed on.
+    pub received: AtomicU64,
+    /// Dropped: not a CoT event (broken XML, a missing part).
+    pub malformed: AtomicU64,
+    /// Dropped: over [`MAX_EVENT_BYTES`].
+    pub oversized: AtomicU64,
+    /// Dropped: a sender (or the link) over its rate.
+    pub rate_limited: AtomicU64,
+    /// Dropped: the inbox was full (nobody is taking events).
+    pub inbox_full: AtomicU64,
+    /// Events sent.
+    pub sent: AtomicU64,
+    /// Events not sent (a link down, its queue full, a socket error).
+    pub unsent: AtomicU64,
+}
+
+impl Stats {
+    /// The counts, in one line.
+    #[must_use]
+    pub fn summary(&self) -> String {
+        let g = |c: &AtomicU64| c.load(Ordering::Relaxed);
+        format!(
+            "{} received, {} malformed, {} oversized, {} over rate, {} unread; {} sent, {} unsent",
+            g(&self.received),
+            g(&self.malformed),
+            g(&self.oversized),
+            g(&self.rate_limited),
+            g(&self.inbox_full),
+            g(&self.sent),
+            g(&self.unsent)
+        )
+    }
+}
+
+/// One event as received.
+#[derive(Clone, Debug)]
+pub struct Received {
+    /// The event.
+    pub event: CotEvent,
+    /// Who sent it (the datagram's source, or the server).
+    pub from: String,
+}
+
+/// A token bucket.
+#[derive(Clone, Copy, Debug)]
+struct Bucket {
+    tokens: f64,
+    at: Instant,
+}
+
+impl Bucket {
+    fn take(&mut self, now: Instant, rate_hz: f64, burst: f64) -> bool {
+        self.tokens =
+            (self.tokens + now.duration_since(self.at).as_secs_f64() * rate_hz).min(burst);
+        self.at = now;
+        if self.tokens >= 1.0 {
+            self.tokens -= 1.0;
+            true
+        } else {
+            false
+        }
+    }
+}
+
+/// Rates per sender and for the link; parsing; the inbox.
+struct Gate {
+    senders: HashMap<String, Bucket>,
+    link: Bucket,
+    inbox: SyncSender<Received>,
+    stats: Arc<Stats>,
+    /// Events with this uid are our own, heard back (multicast loops them): not passed on.
+    own_uid: String,
+}
+
+impl Gate {
+    fn new(inbox: SyncSender<Received>, stats: Arc<Stats>, own_uid: String) -> Self {
+        let link = Bucket { tokens: LINK_RATE_HZ, at: Instant::now() };
+        Self { senders: HashMap::new(), link, inbox, stats, own_uid }
+    }
+
+    /// One event's bytes from `sender` (an address; events relayed by a server are
+    /// rated by their uid too).
+    fn admit(&mut self, bytes: &[u8], sender: &str) {
+        let now = Instant::now();
+        if !self.link.take(now, LINK_RATE_HZ, LINK_RATE_HZ) {
+            self.stats.rate_limited.fetch_add(1, Ordering::Relaxed);
+            return;
+        }
+        if bytes.len() > MAX_EVENT_BYTES {
+            self.stats.oversized.fetch_add(1, Ordering::Relaxed);
+            return;
+        }
+        let Ok(event) = CotEvent::parse(bytes, sender) else {
+            self.stats.malformed.fetch_add(1, Ordering::Relaxed);
+            return;
+        };
+        if event.uid == self.own_uid {
+            return;
+        }
+        let key = format!("{sender} {}", event.uid);
+        if self.senders.len() >= MAX_SENDERS && !self.senders.contains_key(&key) {
+            // Forget the quietest (fullest bucket, longest ago): a flood of new uids
+            // cannot grow the table.
+            if let Some(k) = self.senders.iter().min_by_key(|(_, b)| b.at).map(|(k, _)| k.clone()) {
+                self.senders.remove(&k);
+            }
+        }
+        let bucket = self.senders.entry(key).or_insert(Bucket { tokens: SENDER_BURST, at: now });
+        if !bucket.take(now, SENDER_RATE_HZ, SENDER_BURST) {
+            self.stats.rate_limited.fetch_add(1, Ordering::Relaxed);
+            return;
+        }
+        // Counted before it can be taken, so the counts never lag what was taken.
+        self.stats.received.fetch_add(1, Ordering::Relaxed);
+        if self.inbox.try_send(Received { event, from: sender.to_owned() }).is_err() {
+            self.stats.received.fetch_sub(1, Ordering::Relaxed);
+            self.stats.inbox_full.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+}
+
+/// The running links: events in from all, events out to all.
+pub struct CotLinks {
+    inbox: Receiver<Received>,
+    outboxes: Vec<SyncSender<Arc<String>>>,
+    /// What they have done.
+    pub stats: Arc<Stats>,
+    stop: Arc<AtomicBool>,
+    /// The endpoints, as given.
+    pub endpoints: Vec<Endpoint>,
+}
+
+impl std::fmt::Debug for CotLinks {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CotLinks").field("endpoints", &self.endpoints).finish_non_exhaustive()
+    }
+}
+
+impl CotLinks {
+    /// Open every endpoint. A multicast socket that cannot be opened (no such interface,
+    /// the port refused) is an error now, naming it; a TCP server that is not up yet is
+    /// retried in the background (every 1 s, then up to every 30 s). `own_uid`'s events
+    /// heard back are not passed on.
+    pub fn open(endpoints: &[Endpoint], own_uid: &str) -> Result<Self, String> {
+        let (inbox_tx, inbox) = sync_channel(INBOX);
+        let stats = Arc::new(Stats::default());
+        let stop = Arc::new(AtomicBool::new(false));
+        let mut outboxes = Vec::new();
+        for e in endpoints {
+            let (out_tx, out_rx) = sync_channel::<Arc<String>>(OUTBOX);
+            let gate = Gate::new(inbox_tx.clone(), stats.clone(), own_uid.to_owned());
+            match e {
+                Endpoint::Multicast(group) => {
+                    spawn_multicast(*group, gate, out_rx, stop.clone())
+                        .map_err(|err| format!("{e}: {err}"))?;
+                }
+                Endpoint::Tcp { host, port } => {
+                    spawn_tcp(host.clone(), *port, gate, out_rx, stop.clone())
+                        .map_err(|err| format!("{e}: {err}"))?;
+                }
+            }
+            outboxes.push(out_tx);
+        }
+        Ok(Self { inbox, outboxes, stats, stop, endpoints: endpoints.to_vec() })
+    }
+
+    /// Every event received since the last call.
+    pub fn drain(&self) -> impl Iterator<Item = Received> + '_ {
+        self.inbox.try_iter()
+    }
+
+    /// An event received, waiting up to `timeout` for one.
+    #[must_use]
+    pub fn recv_timeout(&self, timeout: Duration) -> Option<Received> {
+        self.inbox.recv_timeout(timeout).ok()
+    }
+
+    /// Send `event` on every link (queued; dropped and counted where a queue is full).
+    pub fn send(&self, event: &CotEvent) {
+        let xml = Arc::new(event.to_xml());
+        for out in &self.outboxes {
+            match out.try_send(xml.clone()) {
+                Ok(()) => {}
+                Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => {
+                    self.stats.unsent.fetch_add(1, Ordering::Relaxed);
+                }
+            }
+        }
+    }
+}
+
+impl Drop for CotLinks {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+    }
+}
+
+/// How long a blocking read waits before looking at the stop flag.
+const POLL: Duration = Duration::from_millis(200);
+
+fn spawn_multicast(
+    group: SocketAddrV4,
+    mut gate: Gate,
+    outbox: Receiver<Arc<String>>,
+    stop: Arc<AtomicBool>,
+) -> std::io::Result<()> {
+    use socket2::{Domain, Protocol, Socket, Type};
+    let socket = Socket::new(Domain::IPV4, Type::DGRAM, Some(Protocol::UDP))?;
+    // Other TAK clients on this machine listen on the same group and port.
+    socket.set_reuse_address(true)?;
+    // Bound to the group's address: only datagrams sent to the group arrive.
+    socket.bind(&SocketAddr::V4(group).into())?;
+    socket.join_multicast_v4(group.ip(), &Ipv4Addr::UNSPECIFIED)?;
+    socket.set_read_timeout(Some(POLL))?;
+    let rx: UdpSocket = socket.into();
+    let tx = UdpSocket::bind((Ipv4Addr::UNSPECIFIED, 0))?;
+    // Our own events loop back (two Sightlines on one machine hear each other), and go
+    // no further than the local network.
+    tx.set_multicast_loop_v4(true)?;
+    tx.set_multicast_ttl_v4(1)?;
+    let stats = gate.stats.clone();
+    let stop_rx = stop.clone();
+    std::thread::Builder::new().name(format!("cot-rx udp://{group}")).spawn(move || {
+        let mut buf = vec![0u8; MAX_EVENT_BYTES + 1];
+        while !stop_rx.load(Ordering::Relaxed) {
+            match rx.recv_from(&mut buf) {
+                Ok((n, from)) => gate.admit(&buf[..n], &from.to_string()),
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                    ) => {}
+                Err(_) => std::thread::sleep(POLL),
+            }
+        }
+    })?;
+    std::thread::Builder::new().name(format!("cot-tx udp://{group}")).spawn(move || {
+        while !stop.load(Ordering::Relaxed) {
+            let Ok(xml) = outbox.recv_timeout(POLL) else { continue };
+            let c =
+                if tx.send_to(xml.as_bytes(), group).is_ok() { &stats.sent } else { &stats.unsent };
+            c.fetch_add(1, Ordering::Relaxed);
+        }
+    })?;
+    Ok(())
+}
+
+fn spawn_tcp(
+    host: String,
+    port: u16,
+    mut gate: Gate,
+    outbox: Receiver<Arc<String>>,
+    stop: Arc<AtomicBool>,
+) -> std::io::Result<()> {
+    let name = format!("tcp://{host}:{port}");
+    let writer: Arc<Mutex<Option<TcpStream>>> = Arc::new(Mutex::new(None));
+    let stats = gate.stats.clone();
+    let (w, stop_w, tx_name) = (writer.clone(), stop.clone(), format!("cot-tx {name}"));
+    std::thread::Builder::new().name(format!("cot-rx {name}")).spawn(move || {
+        let mut backoff = Duration::from_secs(1);
+        while !stop.load(Ordering::Relaxed) {
+            let stream = (host.as_str(), port)
+                .to_socket_addrs()
+                .ok()
+                .and_then(|mut a| a.next())
+                .and_then(|a| TcpStream::connect_timeout(&a, Duration::from_secs(5)).ok());
+            let Some(mut stream) = stream else {
+                std::thread::sleep(backoff);
+                backoff = (backoff * 2).min(Duration::from_secs(30));
+                continue;
+            };
+            backoff = Duration::from_secs(1);
+            let _ = stream.set_read_timeout(Some(POLL));
+            let _ = stream.set_nodelay(true);
+            if let Ok(mut slot) = w.lock() {
+                *slot = stream.try_clone().ok();
+            }
+            let from = stream.peer_addr().map_or_else(|_| name.clone(), |a| a.to_string());
+            let mut framer = Framer::default();
+            let mut buf = vec![0u8; 16 * 1024];
+            while !stop.load(Ordering::Relaxed) {
+                match stream.read(&mut buf) {
+                    Ok(0) => break,
+                    Ok(n) => {
+                        framer.push(&buf[..n]);
+                        loop {
+                            let event = framer.next_event();
+                            // Counted before what follows is passed on.
+                            let dropped = std::mem::take(&mut framer.oversized);
+                            gate.stats.oversized.fetch_add(dropped, Ordering::Relaxed);
+                            let Some(event) = event else { break };
+                            gate.admit(&event, &from);
+                        }
+                    }
+                    Err(e)
+                        if matches!(
+                            e.kind(),
+                            std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                        ) => {}
+                    Err(_) => break,
+                }
+            }
+            if let Ok(mut slot) = w.lock() {
+                *slot = None;
+            }
+        }
+    })?;
+    std::thread::Builder::new().name(tx_name).spawn(move || {
+        while !stop_w.load(Ordering::Relaxed) {
+            let Ok(xml) = outbox.recv_timeout(POLL) else { continue };
+            let sent = writer
+                .lock()
+                .ok()
+                .and_then(|mut slot| slot.as_mut().map(|s| s.write_all(xml.as_bytes()).is_ok()))
+                .unwrap_or(false);
+            let c = if sent { &stats.sent } else { &stats.unsent };
+            c.fetch_add(1, Ordering::Relaxed);
+        }
+    })?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn endpoints_parse_and_say_what_is_wrong() {
+        assert_eq!(
+            "udp://239.2.3.1:6969".parse::<Endpoint>(),
+            Ok(Endpoint::Multicast(SocketAddrV4::new(Ipv4Addr::new(239, 2, 3, 1), 6969)))
+        );
+        assert_eq!(
+            "tcp://takserver.example:8087".parse::<Endpoint>(),
+            Ok(Endpoint::Tcp { host: "takserver.example".into(), port: 8087 })
+        );
+        for (s, says) in [
+            ("239.2.3.1:6969", "expected udp://"),
+            ("udp://10.0.0.1:6969", "not a multicast group"),
+            ("udp://239.2.3.1", "no HOST:PORT"),
+            ("udp://239.2.3.1:0", "no HOST:PORT"),
+            ("tls://tak:8089", "TLS"),
+            ("http://x:1", "not udp:// or tcp://"),
+        ] {
+            let e = s.parse::<Endpoint>().expect_err(s);
+            assert!(e.contains(says), "{s}: {e}");
+        }
+    }
+
+    #[test]
+    fn a_bucket_allows_its_burst_then_its_rate() {
+        let t0 = Instant::now();
+        let mut b = Bucket { tokens: SENDER_BURST, at: t0 };
+        let burst = (0..100).filter(|_| b.take(t0, SENDER_RATE_HZ, SENDER_BURST)).count();
+        assert_eq!(burst, SENDER_BURST as usize);
+        // One second later: ten more (10 Hz).
+        let t1 = t0 + Duration::from_secs(1);
+        let more = (0..100).filter(|_| b.take(t1, SENDER_RATE_HZ, SENDER_BURST)).count();
+        assert_eq!(more, SENDER_RATE_HZ as usize);
+    }
+}

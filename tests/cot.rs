@@ -1,0 +1,275 @@
+//! Cursor-on-Target against independent implementations (issue 18): pytak's events read
+//! by ours, ours read by ElementTree and by takproto (TAK's protobuf); and on the wire, in
+//! a network namespace this test makes with only `lo` in it, `sightline view --headless
+//! --cot udp://239.2.3.1:6969` and a pytak peer (tests/fixtures/cot/peer.py): the peer
+//! hears our self SA and puts a spot marker and a member along our line of sight; our
+//! frames label them (`"source": "cot:<uid>"`).
+
+mod support;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+use sightline_core::cot::{CotEvent, Identity, Lookout, Team};
+use sightline_core::geo::Geodetic;
+
+fn peer_script() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/cot/peer.py")
+}
+
+/// Whether pytak and takproto are installed; where not, `test` says what it skips (or
+/// fails under CI, which installs them).
+fn pytak(test: &str) -> bool {
+    let present = Command::new("python3")
+        .args(["-c", "import pytak, takproto"])
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !present {
+        support::skip(test, "pytak and takproto (python3 -m pip install pytak takproto)");
+    }
+    present
+}
+
+fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("sightline-cot-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir
+}
+
+fn json_lines(text: &str) -> Vec<serde_json::Value> {
+    text.lines()
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| serde_json::from_str(l).expect("JSON"))
+        .collect()
+}
+
+#[test]
+fn pytak_reads_ours_and_we_read_pytaks() {
+    const TEST: &str = "pytak_reads_ours_and_we_read_pytaks";
+    if !pytak(TEST) {
+        return;
+    }
+    // pytak's events, read by us.
+    let out = Command::new("python3").arg(peer_script()).arg("gen").output().expect("runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let cases = json_lines(&String::from_utf8_lossy(&out.stdout));
+    assert_eq!(cases.len(), 3);
+    for c in &cases {
+        let e =
+            CotEvent::parse(c["xml"].as_str().expect("xml").as_bytes(), "pytak").expect("parses");
+        assert_eq!(e.uid, c["uid"].as_str().expect("uid"));
+        assert_eq!(e.kind, c["type"].as_str().expect("type"));
+        assert_eq!(e.callsign.as_deref(), c["callsign"].as_str());
+        assert!((e.lat_deg - c["lat"].as_f64().expect("lat")).abs() < 1e-9);
+        assert!((e.lon_deg - c["lon"].as_f64().expect("lon")).abs() < 1e-9);
+        let hae = c["hae"].as_f64().expect("hae");
+        assert_eq!(e.hae_m, (hae < 9_999_999.0).then_some(hae), "{c}");
+        let stale =
+            sightline_core::cot::parse_time(c["stale"].as_str().expect("stale")).expect("time");
+        assert!((e.stale_s - stale).abs() < 1e-6);
+        assert!(e.stale_s > e.time_s);
+    }
+    // Ours (self SA, with its sensor), read by ElementTree and takproto.
+    let team =
+        Team::open(&[], Identity { uid: "SIGHTLINE-test".into(), callsign: "Alpha & Ω".into() })
+            .expect("no links");
+    let here = Geodetic::from_degrees(34.0452, -118.6938, 161.7);
+    let at = Lookout { position: here, azimuth_deg: 135.0, elevation_deg: -4.0, hfov_deg: 40.0 };
+    let now = sightline_core::cot::now_s();
+    let sa = team.self_sa(now, &at);
+    let dir = temp("check");
+    let file = dir.join("ours.xml");
+    std::fs::write(&file, sa.to_xml() + "\n").expect("writes");
+    let out =
+        Command::new("python3").arg(peer_script()).arg("check").arg(&file).output().expect("runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let seen = &json_lines(&String::from_utf8_lossy(&out.stdout))[0];
+    assert_eq!(seen["uid"], "SIGHTLINE-test");
+    assert_eq!(seen["type"], "a-f-G-U-C");
+    assert_eq!(seen["callsign"], "Alpha & Ω");
+    assert!((seen["lat"].as_f64().expect("lat") - 34.0452).abs() < 1e-7);
+    // Our height above sea level, as CoT's height above the ellipsoid: plus EGM96's geoid
+    // (−35.6 m here, so about 126 m).
+    let n = sightline_core::geoid::undulation_m(34.0452, -118.6938).expect("geoid");
+    assert!((n + 35.6).abs() < 1.0, "{n}");
+    assert!((seen["hae"].as_f64().expect("hae") - (161.7 + n)).abs() < 0.01);
+    assert!((seen["sensor"]["azimuth"].as_f64().expect("az") - 135.0).abs() < 0.01);
+    assert!((seen["sensor"]["fov"].as_f64().expect("fov") - 40.0).abs() < 0.01);
+    let proto = &seen["proto"];
+    assert_eq!(proto["uid"], "SIGHTLINE-test");
+    assert_eq!(proto["callsign"], "Alpha & Ω");
+    assert!((proto["lat"].as_f64().expect("lat") - 34.0452).abs() < 1e-7);
+    assert_eq!(proto["stale_ms"].as_f64().map(f64::round), Some(30_000.0));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Whether this machine lets a test make a network namespace of its own.
+fn netns(test: &str) -> bool {
+    let ok = Command::new("unshare")
+        .args(["-rn", "sh", "-c", "ip link set lo up && ip route add 224.0.0.0/4 dev lo"])
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ok {
+        support::skip(test, "a network namespace (unshare -rn, and ip from iproute2)");
+    }
+    ok
+}
+
+#[test]
+fn a_pytak_peer_and_a_view_share_over_multicast_in_a_namespace_of_their_own() {
+    const TEST: &str = "a_pytak_peer_and_a_view_share_over_multicast_in_a_namespace_of_their_own";
+    if !pytak(TEST) || !netns(TEST) {
+        return;
+    }
+    let dir = temp("multicast");
+    let frames = dir.join("frames");
+    let peer_out = dir.join("peer.jsonl");
+    let view_err = dir.join("view.stderr");
+    // Inside the namespace only `lo` exists, with the multicast route on it: nothing
+    // this test sends can leave the machine.
+    let script = format!(
+        "ip link set lo up && ip route add 224.0.0.0/4 dev lo && \
+         {{ python3 {peer} peer udp://239.2.3.1:6969 60 > {out} & }} && P=$! && \
+         {bin} view --headless {frames} --cot udp://239.2.3.1:6969 --callsign Alpha \
+             --uncalibrated --display handheld --size 640x360 --frame-rate 20 \
+             --max-frames 160 2> {err}; s=$?; sleep 1; kill $P; exit $s",
+        peer = peer_script().display(),
+        out = peer_out.display(),
+        bin = env!("CARGO_BIN_EXE_sightline"),
+        frames = frames.display(),
+        err = view_err.display(),
+    );
+    let status = Command::new("unshare").args(["-rn", "sh", "-c", &script]).status().expect("runs");
+    let stderr = std::fs::read_to_string(&view_err).unwrap_or_default();
+    assert!(status.success(), "{stderr}");
+    // The peer heard our self SA: our callsign, a line of sight.
+    let heard = json_lines(&std::fs::read_to_string(&peer_out).expect("peer's output"));
+    let ours: Vec<_> = heard.iter().filter(|h| h["callsign"] == "Alpha").collect();
+    assert!(ours.len() >= 5, "self SA at 1 Hz for 8 s: {heard:?}\n{stderr}");
+    assert!(ours.iter().all(|h| h["type"] == "a-f-G-U-C" && h["sensor"]["fov"].as_f64().is_some()));
+    // Our frames labelled what it put along our line of sight.
+    let mut labelled = std::collections::BTreeMap::<String, usize>::new();
+    let mut with_source = 0;
+    for k in 0..160 {
+        let Ok(text) = std::fs::read_to_string(frames.join(format!("frame-{k:05}.json"))) else {
+            continue;
+        };
+        let doc: serde_json::Value = serde_json::from_str(&text).expect("labels JSON");
+        for l in doc["labels"].as_array().expect("labels") {
+            if let Some(src) = l["source"].as_str() {
+                with_source += 1;
+                assert_eq!(l["id"].as_str(), Some(src));
+                if l["shown"] == true {
+                    *labelled.entry(src.to_owned()).or_default() += 1;
+                }
+            }
+        }
+    }
+    assert!(frames.join("frame-00159.json").exists(), "every frame's labels: {stderr}");
+    for uid in ["cot:peer-spot", "cot:peer-walker"] {
+        assert!(
+            labelled.get(uid).copied().unwrap_or(0) >= 10,
+            "{uid} labelled in {labelled:?} ({with_source} records with a source)\n{stderr}"
+        );
+    }
+    assert!(stderr.contains("cot: ") && stderr.contains("received"), "{stderr}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+fn marker(uid: &str, lat: f64) -> CotEvent {
+    let now = sightline_core::cot::now_s();
+    CotEvent {
+        uid: uid.into(),
+        kind: "b-m-p-s-m".into(),
+        how: "h-e".into(),
+        time_s: now,
+        start_s: now,
+        stale_s: now + 60.0,
+        lat_deg: lat,
+        lon_deg: -118.7,
+        hae_m: None,
+        ce_m: None,
+        le_m: None,
+        callsign: Some(uid.to_uppercase()),
+        remarks: None,
+        sensor: None,
+        links: Vec::new(),
+    }
+}
+
+/// A TAK server's streaming port on 127.0.0.1, played by the test: events split at odd
+/// places, garbage, a broken and an oversized event, a flood; the server going away.
+#[test]
+fn a_tak_server_link_frames_its_stream_guards_it_and_reconnects() {
+    use sightline_core::cot::net::{CotLinks, Endpoint, SENDER_BURST};
+    use std::io::{Read as _, Write as _};
+    use std::sync::atomic::Ordering;
+    use std::time::{Duration, Instant};
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("binds");
+    let port = listener.local_addr().expect("addr").port();
+    let links =
+        CotLinks::open(&[Endpoint::Tcp { host: "127.0.0.1".into(), port }], "me").expect("opens");
+    let accept = |what: &str| {
+        listener.set_nonblocking(true).expect("nonblocking");
+        let until = Instant::now() + Duration::from_secs(10);
+        loop {
+            match listener.accept() {
+                Ok((s, _)) => {
+                    s.set_nonblocking(false).expect("blocking");
+                    return s;
+                }
+                Err(_) if Instant::now() < until => std::thread::sleep(Duration::from_millis(20)),
+                Err(e) => panic!("{what}: no connection: {e}"),
+            }
+        }
+    };
+    let mut server = accept("first");
+    let mut stream = Vec::new();
+    stream.extend_from_slice(marker("one", 34.0).to_xml().as_bytes());
+    stream.extend_from_slice(b"\n  garbage <event uid='broken'><point lat='x'/></event>\n");
+    stream
+        .extend_from_slice(format!("<event uid='huge'>{}</event>", "x".repeat(70_000)).as_bytes());
+    stream.extend_from_slice(marker("two", 34.1).to_xml().as_bytes());
+    for chunk in stream.chunks(777) {
+        server.write_all(chunk).expect("writes");
+    }
+    let mut got = Vec::new();
+    let until = Instant::now() + Duration::from_secs(5);
+    while got.len() < 2 && Instant::now() < until {
+        got.extend(links.recv_timeout(Duration::from_millis(100)).map(|r| r.event.uid));
+    }
+    assert_eq!(got, ["one", "two"]);
+    assert_eq!(links.stats.malformed.load(Ordering::Relaxed), 1, "{}", links.stats.summary());
+    assert_eq!(links.stats.oversized.load(Ordering::Relaxed), 1, "{}", links.stats.summary());
+    // What we send reaches the server, whole.
+    links.send(&marker("ours", 34.2));
+    server.set_read_timeout(Some(Duration::from_secs(5))).expect("timeout");
+    let mut heard = Vec::new();
+    let mut buf = [0u8; 4096];
+    while !heard.ends_with(b"</event>") {
+        let n = server.read(&mut buf).expect("reads our event");
+        assert!(n > 0, "closed");
+        heard.extend_from_slice(&buf[..n]);
+    }
+    assert_eq!(CotEvent::parse(&heard, "server").expect("ours parses").uid, "ours");
+    // The server goes away and comes back: the link reconnects.
+    drop(server);
+    let mut server = accept("after the drop");
+    // A flood from one sender: its burst passes, the rest is counted.
+    let flood: Vec<u8> =
+        (0..200).flat_map(|_| marker("flood", 34.3).to_xml().into_bytes()).collect();
+    server.write_all(&flood).expect("writes");
+    let until = Instant::now() + Duration::from_secs(3);
+    let mut passed = 0;
+    while Instant::now() < until {
+        passed += links.recv_timeout(Duration::from_millis(100)).map_or(0, |_| 1);
+    }
+    let limited = links.stats.rate_limited.load(Ordering::Relaxed);
+    assert!(
+        passed >= SENDER_BURST as usize && passed <= SENDER_BURST as usize + 40,
+        "{passed} passed"
+    );
+    assert_eq!(passed as u64 + limited, 200, "{}", links.stats.summary());
+}
