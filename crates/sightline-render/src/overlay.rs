@@ -120,13 +120,18 @@ pub struct LabelRecord {
 }
 
 /// What the team shares, as a small database beside the landmark file's, with each
-/// landmark's freshness (1 fresh, falling to 0 once stale), by its index there.
+/// landmark's freshness (1 fresh, falling to 0 once stale) and its book slot (its layout
+/// key, the same across rebuilds), by its index there.
 #[derive(Clone, Debug, Default)]
 pub struct SharedLandmarks {
     /// The landmarks (ids `cot:<uid>`).
     pub db: Arc<LandmarkDb>,
     /// Freshness by index in `db`.
     pub fade: Vec<f32>,
+    /// Book slot by index in `db`.
+    slot: Vec<u32>,
+    /// Index in `db` by book slot.
+    index_of: std::collections::HashMap<u32, u32>,
 }
 
 impl SharedLandmarks {
@@ -134,12 +139,16 @@ impl SharedLandmarks {
     /// freshness.
     #[must_use]
     pub fn new(shared: Vec<sightline_core::cot::Shared>) -> Self {
-        let by_id: std::collections::HashMap<String, f32> =
-            shared.iter().map(|s| (s.landmark.id.clone(), s.fade)).collect();
+        let by_id: std::collections::HashMap<String, (f32, u32)> = shared
+            .iter()
+            .map(|s| (s.landmark.id.clone(), (s.fade, s.slot & !SHARED_KEY)))
+            .collect();
         let db = LandmarkDb::new(shared.into_iter().map(|s| s.landmark).collect());
-        let fade =
-            (0..db.len() as u32).map(|i| by_id.get(db.id(i)).copied().unwrap_or(1.0)).collect();
-        Self { db: Arc::new(db), fade }
+        let of = |i: u32| by_id.get(db.id(i)).copied().unwrap_or((1.0, i));
+        let fade = (0..db.len() as u32).map(|i| of(i).0).collect();
+        let slot: Vec<u32> = (0..db.len() as u32).map(|i| of(i).1).collect();
+        let index_of = slot.iter().enumerate().map(|(i, &s)| (s, i as u32)).collect();
+        Self { db: Arc::new(db), fade, slot, index_of }
     }
 }
 
@@ -154,10 +163,13 @@ struct Sources<'a> {
 }
 
 impl<'a> Sources<'a> {
-    /// The database a key's landmark is in, and its index there.
+    /// The database a key's landmark is in, and its index there. (A shared key comes
+    /// only from this frame's query of this database, so its slot is always there.)
     fn at(self, key: u32) -> (&'a LandmarkDb, u32) {
         match self.shared {
-            Some(s) if key & SHARED_KEY != 0 => (&s.db, key & !SHARED_KEY),
+            Some(s) if key & SHARED_KEY != 0 => {
+                (&s.db, s.index_of.get(&(key & !SHARED_KEY)).copied().unwrap_or(0))
+            }
             _ => (self.main, key),
         }
     }
@@ -166,7 +178,8 @@ impl<'a> Sources<'a> {
     fn fade(self, key: u32) -> f32 {
         match self.shared {
             Some(s) if key & SHARED_KEY != 0 => {
-                s.fade.get((key & !SHARED_KEY) as usize).copied().unwrap_or(1.0)
+                let i = s.index_of.get(&(key & !SHARED_KEY)).copied().unwrap_or(0);
+                s.fade.get(i as usize).copied().unwrap_or(1.0)
             }
             _ => 1.0,
         }
@@ -311,7 +324,10 @@ impl OverlayBuilder {
         if let Some(shared) = &self.shared {
             let first = self.selected.len();
             shared.db.query(&q, &mut self.selected);
-            self.selected[first..].iter_mut().for_each(|k| *k |= SHARED_KEY);
+            // Keyed by book slot: a shared label keeps its place as the database is rebuilt.
+            for k in &mut self.selected[first..] {
+                *k = SHARED_KEY | shared.slot[*k as usize];
+            }
         }
         // Project: per landmark one matrix product from ECEF into the camera frame, and
         // refraction as a rotation by k·θ/2 toward the zenith in the vertical plane.

@@ -18,6 +18,9 @@ pub const FADE_S: f64 = 60.0;
 /// grow without bound.
 pub const MAX_ENTRIES: usize = 2000;
 
+/// Slots wrap below 2³¹.
+const SLOT_MASK: u32 = (1 << 31) - 1;
+
 /// The id prefix of landmarks from CoT.
 pub const COT_PREFIX: &str = "cot:";
 
@@ -25,6 +28,7 @@ pub const COT_PREFIX: &str = "cot:";
 struct Entry {
     event: CotEvent,
     heard_s: f64,
+    slot: u32,
 }
 
 /// The latest event of each uid.
@@ -33,6 +37,7 @@ pub struct Book {
     entries: HashMap<String, Entry>,
     /// Bumped whenever what [`Self::landmarks`] gives may have changed.
     pub version: u64,
+    next_slot: u32,
 }
 
 /// One shared landmark and how faded it is.
@@ -44,6 +49,9 @@ pub struct Shared {
     pub fade: f32,
     /// The CoT type.
     pub kind: String,
+    /// Its uid's number in this book (below 2³¹), the same from its first event to its
+    /// last: the layout remembers its label by it.
+    pub slot: u32,
 }
 
 impl Book {
@@ -65,7 +73,14 @@ impl Book {
         {
             self.entries.remove(&oldest);
         }
-        self.entries.insert(event.uid.clone(), Entry { event, heard_s: now_s });
+        let slot = if let Some(e) = self.entries.get(&event.uid) {
+            e.slot
+        } else {
+            let s = self.next_slot;
+            self.next_slot = (s + 1) & SLOT_MASK;
+            s
+        };
+        self.entries.insert(event.uid.clone(), Entry { event, heard_s: now_s, slot });
         self.version += 1;
     }
 
@@ -140,7 +155,7 @@ impl Book {
                 } else {
                     (1.0 - (now_s - ev.stale_s) / FADE_S).clamp(0.0, 1.0) as f32
                 };
-                Shared { landmark: l, fade, kind: ev.kind.clone() }
+                Shared { landmark: l, fade, kind: ev.kind.clone(), slot: e.slot }
             })
             .collect();
         out.sort_by(|a, b| a.landmark.id.cmp(&b.landmark.id));
@@ -191,15 +206,21 @@ mod tests {
         assert!(
             (l[0].landmark.position.height_m - 42.0).abs() < 1e-12 && l[0].landmark.approximate
         );
+        let slot = l[0].slot;
+        b.take(event("b", 105.0, 33.0), 105.0);
         b.take(event("a", 110.0, 34.1), 110.0); // it moves
         let l = b.landmarks(110.0, |_, _| Some(7.0), 42.0);
+        assert_eq!(l[0].slot, slot, "a uid keeps its slot");
+        assert_ne!(l[1].slot, slot);
+        let l = &l[..1];
         assert!((l[0].landmark.position.lat_deg() - 34.1).abs() < 1e-12);
         assert!(
             (l[0].landmark.position.height_m - 7.0).abs() < 1e-12 && !l[0].landmark.approximate
         );
         // Stale at 140 s: half faded at 170 s, gone at 200 s.
         assert!((b.landmarks(170.0, |_, _| None, 0.0)[0].fade - 0.5).abs() < 1e-6);
-        assert!(!b.expire(199.0));
+        // b (stale at 135 s) is gone by 199 s, a not yet.
+        assert!(b.expire(199.0) && b.len() == 1 && b.get("a").is_some());
         assert!(b.expire(200.0) && b.is_empty());
     }
 

@@ -25,6 +25,29 @@ use crate::landmarks::xml_files::{Element, parse_xml};
 /// TAK's "not known" for a height or an error: 9 999 999.
 pub const UNKNOWN: f64 = 9_999_999.0;
 
+/// The longest uid or type an event may have, bytes (ATAK's are under 100); longer is
+/// refused.
+pub const MAX_ID_BYTES: usize = 256;
+/// Callsigns and remarks are cut to these many bytes (at a character), and links to
+/// this many: what a label and the book keep of a hostile event stays small.
+pub const MAX_CALLSIGN_BYTES: usize = 128;
+/// See [`MAX_CALLSIGN_BYTES`].
+pub const MAX_REMARKS_BYTES: usize = 1024;
+/// See [`MAX_CALLSIGN_BYTES`].
+pub const MAX_LINKS: usize = 16;
+
+/// `s` cut to at most `max` bytes, at a character boundary.
+fn cut(mut s: String, max: usize) -> String {
+    if s.len() > max {
+        let mut at = max;
+        while !s.is_char_boundary(at) {
+            at -= 1;
+        }
+        s.truncate(at);
+    }
+    s
+}
+
 /// One CoT event.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CotEvent {
@@ -118,6 +141,9 @@ impl CotEvent {
         };
         let uid = need("uid")?.to_owned();
         let kind = need("type")?.to_owned();
+        if uid.len() > MAX_ID_BYTES || kind.len() > MAX_ID_BYTES {
+            return Err(fail(format!("a uid or type longer than {MAX_ID_BYTES} bytes")));
+        }
         let how = root.attribute("how").unwrap_or("").to_owned();
         let (time_s, stale_s) = (time("time")?, time("stale")?);
         let start_s = if root.attribute("start").is_some() { time("start")? } else { time_s };
@@ -149,9 +175,11 @@ impl CotEvent {
         let callsign = detail
             .and_then(|d| d.child("contact"))
             .and_then(|c| c.attribute("callsign"))
-            .map(|c| c.trim().to_owned())
+            .map(|c| cut(c.trim().to_owned(), MAX_CALLSIGN_BYTES))
             .filter(|c| !c.is_empty());
-        let remarks = detail.and_then(|d| d.child_text("remarks")).map(str::to_owned);
+        let remarks = detail
+            .and_then(|d| d.child_text("remarks"))
+            .map(|r| cut(r.to_owned(), MAX_REMARKS_BYTES));
         let sensor = match detail.and_then(|d| d.child("sensor")) {
             None => None,
             Some(s) => match (number(s, "azimuth")?, number(s, "fov")?) {
@@ -169,6 +197,7 @@ impl CotEvent {
                 d.children
                     .iter()
                     .filter(|c| c.name == "link")
+                    .take(MAX_LINKS)
                     .filter_map(|l| {
                         Some(Link {
                             uid: l.attribute("uid")?.to_owned(),
@@ -378,5 +407,23 @@ mod tests {
             CotEvent::parse(huge.as_bytes(), "x").expect_err("huge").reason.contains("more than")
         );
         assert!(CotEvent::parse(&[0xff, 0xfe], "x").expect_err("bytes").reason.contains("UTF-8"));
+        let long = ok.replace("uid=\"u\"", &format!("uid=\"{}\"", "u".repeat(300)));
+        assert!(
+            CotEvent::parse(long.as_bytes(), "x").expect_err("long").reason.contains("longer than")
+        );
+        // What a label keeps of an event stuffed with text and links stays small.
+        let stuffed = ok.replace(
+            "</event>",
+            &format!(
+                "<detail><contact callsign='{}'/><remarks>{}</remarks>{}</detail></event>",
+                "é".repeat(100),
+                "r".repeat(5000),
+                "<link uid='a' relation='p-p' type='a-f'/>".repeat(100)
+            ),
+        );
+        let e = CotEvent::parse(stuffed.as_bytes(), "x").expect("parses");
+        assert_eq!(e.callsign.map(|c| c.len()), Some(MAX_CALLSIGN_BYTES));
+        assert_eq!(e.remarks.map(|r| r.len()), Some(MAX_REMARKS_BYTES));
+        assert_eq!(e.links.len(), MAX_LINKS);
     }
 }

@@ -354,11 +354,10 @@ fn spawn_tcp(
     std::thread::Builder::new().name(format!("cot-rx {name}")).spawn(move || {
         let mut backoff = Duration::from_secs(1);
         while !stop.load(Ordering::Relaxed) {
-            let stream = (host.as_str(), port)
-                .to_socket_addrs()
-                .ok()
-                .and_then(|mut a| a.next())
-                .and_then(|a| TcpStream::connect_timeout(&a, Duration::from_secs(5)).ok());
+            // Every address the name has (`localhost`: ::1, then 127.0.0.1), in turn.
+            let stream = (host.as_str(), port).to_socket_addrs().ok().and_then(|mut addrs| {
+                addrs.find_map(|a| TcpStream::connect_timeout(&a, Duration::from_secs(5)).ok())
+            });
             let Some(mut stream) = stream else {
                 std::thread::sleep(backoff);
                 backoff = (backoff * 2).min(Duration::from_secs(30));
@@ -366,6 +365,8 @@ fn spawn_tcp(
             };
             backoff = Duration::from_secs(1);
             let _ = stream.set_read_timeout(Some(POLL));
+            // A server that stops reading cannot hold our sender (nor its lock) for long.
+            let _ = stream.set_write_timeout(Some(Duration::from_secs(2)));
             let _ = stream.set_nodelay(true);
             if let Ok(mut slot) = w.lock() {
                 *slot = stream.try_clone().ok();

@@ -1,5 +1,6 @@
 //! TAK's XML streaming on TCP: events back to back (each with or without its XML
-//! declaration, newlines or nothing between), cut at each `</event>`.
+//! declaration, newlines or nothing between), cut at each `</event>`. Linear in what
+//! arrives, and never holding more than [`MAX_EVENT_BYTES`] waiting for an end.
 
 /// The largest event accepted, bytes (issue 18: 64 KiB). A TAK event is a few hundred
 /// bytes; one with a drawing or an attachment's description a few kilobytes.
@@ -25,46 +26,51 @@ impl Framer {
         self.buf.extend_from_slice(bytes);
     }
 
-    /// The next whole event's bytes (from its `<?xml` or `<event` to its `</event>`).
+    /// The next whole event's bytes, from its `<event` to its `</event>` (declarations
+    /// and whatever else lies between events are dropped).
     pub fn next_event(&mut self) -> Option<Vec<u8>> {
         loop {
             let Some(end) = memchr::memmem::find(&self.buf, END) else {
-                if self.buf.len() > MAX_EVENT_BYTES {
-                    // No end in sight: drop it all but what could begin the next event.
-                    self.oversized += 1;
-                    let after_start = memchr::memmem::find(&self.buf, START).map_or(0, |i| i + 1);
-                    let keep_from = self.resync_from(after_start);
-                    self.drop_front(keep_from);
-                }
+                self.bound();
                 return None;
             };
             let stop = end + END.len();
-            // Where this event begins: its `<event`, or the declaration just before it.
+            // The event this end closes begins at the last `<event` before it (a start
+            // cut off by a broken sender is left behind with what precedes it).
             let Some(open) = memchr::memmem::rfind(&self.buf[..end], START) else {
                 // An end without a start: the tail of an event dropped as oversized.
                 self.drop_front(stop);
                 continue;
             };
-            let begin = memchr::memmem::rfind(&self.buf[..open], b"<?xml").unwrap_or(open);
-            if stop - begin > MAX_EVENT_BYTES {
+            self.drop_front(open);
+            let len = stop - open;
+            if len > MAX_EVENT_BYTES {
                 self.oversized += 1;
-                self.drop_front(stop);
+                self.drop_front(len);
                 continue;
             }
-            let event = self.buf[begin..stop].to_vec();
-            self.dropped_bytes +=
-                self.buf[..begin].iter().filter(|b| !b.is_ascii_whitespace()).count() as u64;
-            self.buf.drain(..stop);
+            let event = self.buf[..len].to_vec();
+            self.buf.drain(..len);
             return Some(event);
         }
     }
 
-    /// Where the first `<event` at or after `from` is (the buffer's end if none, less
-    /// what could be the start of one split across reads).
-    fn resync_from(&self, from: usize) -> usize {
-        let from = from.min(self.buf.len());
-        memchr::memmem::find(&self.buf[from..], START)
-            .map_or(self.buf.len().saturating_sub(START.len()), |i| from + i)
+    /// With no end in the buffer, keep it within [`MAX_EVENT_BYTES`]: only from the last
+    /// `<event` (an event still arriving) when that fits, else only the few bytes that
+    /// could begin one. An event whose start is dropped is counted as oversized.
+    fn bound(&mut self) {
+        if self.buf.len() <= MAX_EVENT_BYTES {
+            return;
+        }
+        let first = memchr::memmem::find(&self.buf, START);
+        let keep = match memchr::memmem::rfind(&self.buf, START) {
+            Some(last) if self.buf.len() - last <= MAX_EVENT_BYTES => last,
+            _ => self.buf.len() - (START.len() - 1),
+        };
+        if first.is_some_and(|f| f < keep) {
+            self.oversized += 1;
+        }
+        self.drop_front(keep);
     }
 
     fn drop_front(&mut self, n: usize) {
@@ -94,11 +100,7 @@ mod tests {
                     got.push(String::from_utf8(e).expect("utf8"));
                 }
             }
-            assert_eq!(got.len(), 3, "chunks of {chunk}: {got:?}");
-            assert!(
-                got.iter().all(|g| g.trim_start().starts_with("<?xml") || g.starts_with("<event"))
-            );
-            assert!(got.iter().all(|g| g.ends_with("</event>")));
+            assert_eq!(got, [E, E, E], "chunks of {chunk}");
             assert_eq!(f.oversized, 0);
         }
     }
@@ -119,5 +121,39 @@ mod tests {
         f.push(E.as_bytes());
         assert_eq!(f.next_event().as_deref(), Some(E.as_bytes()));
         assert!(f.buf.len() < MAX_EVENT_BYTES);
+    }
+
+    #[test]
+    fn junk_and_broken_starts_do_not_cost_the_good_event_after_them() {
+        let good = format!("<event uid='good'>{}</event>", "y".repeat(30_000));
+        // 40 kB of junk, then the event, in 1.4 kB reads: the buffer passes 64 KiB
+        // before the event's end arrives.
+        let mut f = Framer::default();
+        let mut stream = "j".repeat(40_000).into_bytes();
+        stream.extend_from_slice(good.as_bytes());
+        let mut got = Vec::new();
+        for c in stream.chunks(1400) {
+            f.push(c);
+            got.extend(f.next_event());
+        }
+        assert_eq!(got, [good.as_bytes()]);
+        assert_eq!(f.oversized, 0);
+        // A declaration and a start cut off, then a whole event.
+        let mut f = Framer::default();
+        f.push(format!("<?xml version='1.0'?><event uid='cut'<?xml version='1.0'?>{E}").as_bytes());
+        assert_eq!(f.next_event().as_deref(), Some(E.as_bytes()));
+    }
+
+    #[test]
+    fn an_endless_run_of_starts_stays_bounded() {
+        let mut f = Framer::default();
+        let chunk = "<event".repeat(16 * 1024 / 6);
+        for _ in 0..200 {
+            f.push(chunk.as_bytes());
+            assert!(f.next_event().is_none());
+            assert!(f.buf.len() <= MAX_EVENT_BYTES, "{}", f.buf.len());
+        }
+        f.push(E.as_bytes());
+        assert_eq!(f.next_event().as_deref(), Some(E.as_bytes()));
     }
 }

@@ -21,6 +21,9 @@ use crate::geo::Geodetic;
 /// Landmarks (or boxes) under one box of the tree.
 pub const NODE: usize = 16;
 
+/// The most landmarks one database holds: 2³¹ − 1.
+pub const MAX_LANDMARKS: u32 = (1 << 31) - 1;
+
 /// The fields few landmarks have, kept aside from the columns.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub(crate) struct Extras {
@@ -57,8 +60,9 @@ pub enum DbError {
     /// Ids and names together exceed what 32-bit offsets address.
     #[error("the landmarks' ids and names come to more than 4 GiB of text")]
     TextTooLarge,
-    /// More landmarks than 32-bit indices count.
-    #[error("{0} landmarks: at most 4,294,967,295 fit one database")]
+    /// More landmarks than one database holds (2³¹ − 1: indices are `u32`, and the
+    /// overlay keeps the top bit for what the team shares).
+    #[error("{0} landmarks: at most 2,147,483,647 fit one database")]
     TooMany(usize),
 }
 
@@ -318,7 +322,10 @@ impl DbBuilder {
 
     /// Add one landmark.
     pub fn push(&mut self, l: Landmark) -> Result<(), DbError> {
-        let i = u32::try_from(self.len()).map_err(|_| DbError::TooMany(self.len() + 1))?;
+        let i = u32::try_from(self.len())
+            .ok()
+            .filter(|&i| i < MAX_LANDMARKS)
+            .ok_or(DbError::TooMany(self.len() + 1))?;
         let c = &mut self.cols;
         let p = l.position;
         c.geo.push([p.lat_rad, p.lon_rad, p.height_m]);

@@ -22,9 +22,16 @@ pub const MAGIC: &[u8; 4] = b"SLDB";
 /// The layout this build writes and reads.
 pub const VERSION: u32 = 1;
 const HEADER: u64 = 40;
+/// The largest height above or below sea level a packed landmark may have, m.
+const MAX_HEIGHT_M: f64 = 1e7;
 
 fn padded(len: u64) -> u64 {
     len.div_ceil(8) * 8
+}
+
+/// [`padded`] where `len` comes from a file: `None` past `u64::MAX`.
+fn padded_checked(len: u64) -> Option<u64> {
+    len.checked_next_multiple_of(8)
 }
 
 /// Write `db` with `site`'s title and standpoints (its landmarks are `db`'s) to `path`.
@@ -118,10 +125,11 @@ pub fn read_packed(path: &Path) -> Result<(LandmarkDb, LandmarkSet), LandmarkErr
         Some(extras_len),
         Some(site_len),
     ];
-    let want =
-        sections.iter().try_fold(HEADER, |acc, s| s.and_then(|s| acc.checked_add(padded(s))));
+    let want = sections
+        .iter()
+        .try_fold(HEADER, |acc, s| s.and_then(padded_checked).and_then(|s| acc.checked_add(s)));
     match want {
-        Some(w) if w == file_len && u32::try_from(n).is_ok() => {}
+        Some(w) if w == file_len && n <= u64::from(super::index::MAX_LANDMARKS) => {}
         Some(w) if w > file_len => {
             return Err(bad(
                 file_len,
@@ -167,10 +175,11 @@ pub fn read_packed(path: &Path) -> Result<(LandmarkDb, LandmarkSet), LandmarkErr
 
     for (i, g) in geo.iter().enumerate() {
         // (A nanoradian over the poles and the antimeridian: degrees turned to radians
-        // may land an ulp past them.)
+        // may land an ulp past them. Heights within ±10,000 km: beyond, the tree's box
+        // arithmetic would overflow.)
         let ok = g[0].abs() <= std::f64::consts::FRAC_PI_2 + 1e-9
             && g[1].abs() <= std::f64::consts::PI + 1e-9
-            && g[2].is_finite();
+            && g[2].abs() <= MAX_HEIGHT_M;
         if !ok {
             return Err(bad(
                 geo_at + 24 * i as u64,
@@ -272,11 +281,12 @@ mod tests {
 
         // Each corruption is named, at its byte.
         let bytes = std::fs::read(&path).expect("reads");
-        let cases: [(&str, Corrupt, &str); 6] = [
+        let cases: [(&str, Corrupt, &str); 7] = [
             ("cut", |b: &mut Vec<u8>| b.truncate(b.len() - 9), "cut short"),
             ("magic", |b: &mut Vec<u8>| b[0] = b'X', "no SLDB magic"),
             ("version", |b: &mut Vec<u8>| b[4] = 9, "version 9"),
             ("count", |b: &mut Vec<u8>| b[8] += 1, "cut short"),
+            ("huge site", |b: &mut Vec<u8>| b[32..40].copy_from_slice(&[0xff; 8]), "do not match"),
             (
                 "latitude",
                 (|b: &mut Vec<u8>| b[40..48].copy_from_slice(&f64::NAN.to_le_bytes())),

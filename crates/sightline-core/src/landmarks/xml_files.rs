@@ -66,8 +66,16 @@ pub(crate) fn parse_xml(text: &str, source: &str) -> Result<Element, LandmarkErr
         message,
     };
     let mut stack: Vec<Element> = vec![Element::default()];
+    // The line of each token, counted on from the last (the reader only moves forward):
+    // linear in the document, where counting from its start each time was quadratic.
+    let (mut counted_to, mut line) = (0usize, 1usize);
     loop {
-        let at = line_of(reader.buffer_position());
+        let pos = usize::try_from(reader.buffer_position()).unwrap_or(usize::MAX).min(text.len());
+        if pos >= counted_to {
+            line += memchr::memchr_iter(b'\n', &text.as_bytes()[counted_to..pos]).count();
+            counted_to = pos;
+        }
+        let at = line;
         let event = reader
             .read_event()
             .map_err(|e| fail(line_of(reader.error_position()), e.to_string()))?;

@@ -137,8 +137,11 @@ impl Viewer {
                 hfov_deg: self.display.hfov_deg,
             },
         );
+        // At most 4 times a second however fast events arrive (a flood cannot make every
+        // frame rebuild), twice a second for the fading alone.
         let fading = tv.team.book.events().any(|e| e.is_stale(now));
-        if tv.version != tv.team.book.version || (fading && now - tv.built_s >= 0.5) {
+        let since = now - tv.built_s;
+        if (tv.version != tv.team.book.version && since >= 0.25) || (fading && since >= 0.5) {
             let dem = self.dem.clone();
             let ground = |lat: f64, lon: f64| dem.as_ref().and_then(|d| d.height_m(lat, lon));
             // Without a height or a DEM: on our own ground (most shared points are near).
