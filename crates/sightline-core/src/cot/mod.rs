@@ -13,6 +13,7 @@ pub mod book;
 pub mod net;
 mod stream;
 pub mod team;
+pub mod triangulate;
 
 pub use book::{Book, Shared};
 pub use stream::{Framer, MAX_EVENT_BYTES};
