@@ -2,8 +2,9 @@
 //! by ours, ours read by ElementTree and by takproto (TAK's protobuf); and on the wire, in
 //! a network namespace this test makes with only `lo` in it, `sightline view --headless
 //! --cot udp://239.2.3.1:6969` and a pytak peer (tests/fixtures/cot/peer.py): the peer
-//! hears our self SA and puts a spot marker and a member along our line of sight; our
-//! frames label them (`"source": "cot:<uid>"`).
+//! hears our self SA and puts a spot marker and a member along our line of sight, and
+//! two members' bearing lines crossing near it; our frames label them (`"source":
+//! "cot:<uid>"`) and the crossing (`"triangulated:<uid>"`).
 
 mod support;
 
@@ -168,7 +169,7 @@ fn a_pytak_peer_and_a_view_share_over_multicast_in_a_namespace_of_their_own() {
         }
     }
     assert!(frames.join("frame-00159.json").exists(), "every frame's labels: {stderr}");
-    for uid in ["cot:peer-spot", "cot:peer-walker"] {
+    for uid in ["cot:peer-spot", "cot:peer-walker", "triangulated:peer-line-0"] {
         assert!(
             labelled.get(uid).copied().unwrap_or(0) >= 10,
             "{uid} labelled in {labelled:?} ({with_source} records with a source)\n{stderr}"
@@ -196,6 +197,7 @@ fn marker(uid: &str, lat: f64) -> CotEvent {
         remarks: None,
         sensor: None,
         links: Vec::new(),
+        bearing: None,
     }
 }
 
@@ -272,4 +274,71 @@ fn a_tak_server_link_frames_its_stream_guards_it_and_reconnects() {
         "{passed} passed"
     );
     assert_eq!(passed as u64 + limited, 200, "{}", links.stats.summary());
+}
+
+/// Two members mark the same tower from standpoints 1 km apart (bearing lines: no DEM, no
+/// range): each labels the crossing, `triangulated:<uid>` of the earlier line, within its
+/// ellipse; only the earlier line's author publishes it. With a range, or a ground, a mark
+/// is a spot marker there.
+#[test]
+fn two_members_marks_triangulate_the_thing_they_marked() {
+    use sightline_core::cot::book::TRIANGULATED_PREFIX;
+    use sightline_core::geo::LocalNed;
+    let tower = Geodetic::from_degrees(34.07, -118.69, 400.0);
+    let look = |from: Geodetic| {
+        let o = LocalNed::new(from).observe(&tower, 0.0);
+        Lookout {
+            position: from,
+            azimuth_deg: o.bearing_rad.to_degrees() + 0.3,
+            elevation_deg: o.geometric_elevation_rad.to_degrees() - 0.2,
+            hfov_deg: 40.0,
+        }
+    };
+    let me = |uid: &str| Identity { uid: uid.into(), callsign: uid.to_uppercase() };
+    let mut alpha = Team::open(&[], me("alpha")).expect("no links");
+    let mut bravo = Team::open(&[], me("bravo")).expect("no links");
+    let (a, b) = (
+        Geodetic::from_degrees(34.0452, -118.6938, 161.7),
+        Geodetic::from_degrees(34.0452, -118.6829, 150.0),
+    );
+    let now = sightline_core::cot::now_s();
+    let mark_a = alpha.mark(now, &look(a), |_, _| None, None);
+    let mark_b = bravo.mark(now + 1.0, &look(b), |_, _| None, None);
+    assert_eq!(mark_a.kind, "u-rb-a");
+    // Each hears the other's line (as the network would carry it: through its XML).
+    let heard = |e: &CotEvent| CotEvent::parse(e.to_xml().as_bytes(), "net").expect("parses");
+    alpha.book.take(heard(&mark_b), now + 1.0);
+    bravo.book.take(heard(&mark_a), now + 1.0);
+    for team in [&alpha, &bravo] {
+        let fixes = team.fixes(now + 2.0, |_, _| None, 0.0);
+        assert_eq!(fixes.len(), 1, "{fixes:?}");
+        let f = &fixes[0];
+        assert_eq!(f.shared.landmark.id, format!("{TRIANGULATED_PREFIX}{}", mark_a.uid));
+        assert!(f.fix.ellipse_contains(&tower), "{:?}", f.fix);
+        let shared = team.shared(now + 2.0, |_, _| None, 0.0);
+        assert_eq!(shared.len(), 1, "only the crossing is a point: {shared:?}");
+    }
+    assert_eq!(alpha.publish_fixes(now + 2.0, |_, _| None, 0.0), 1);
+    assert_eq!(alpha.publish_fixes(now + 3.0, |_, _| None, 0.0), 0, "again only after 5 s");
+    assert_eq!(bravo.publish_fixes(now + 2.0, |_, _| None, 0.0), 0);
+    // A range, or the ground, makes a point.
+    let spot = alpha.mark(now, &look(a), |_, _| None, Some(2000.0));
+    assert_eq!(spot.kind, "b-m-p-s-m");
+    let d = a
+        .to_ecef()
+        .0
+        .distance(Geodetic::from_degrees(spot.lat_deg, spot.lon_deg, a.height_m).to_ecef().0);
+    assert!((d - 2000.0).abs() < 100.0, "{d}");
+    // Flat ground at 300 m: the line of sight (looking 5° down from 1300 m) meets it
+    // about 11.4 km out.
+    let high = Lookout {
+        position: Geodetic { height_m: 1300.0, ..a },
+        azimuth_deg: 0.0,
+        elevation_deg: -5.0,
+        hfov_deg: 40.0,
+    };
+    let hit = alpha.mark(now, &high, |_, _| Some(300.0), None);
+    assert_eq!(hit.kind, "b-m-p-s-m");
+    let north_m = (hit.lat_deg - a.lat_deg()).to_radians() * 6_371_000.0;
+    assert!((north_m - 1000.0 / 5f64.to_radians().tan()).abs() < 300.0, "{north_m}");
 }

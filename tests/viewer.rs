@@ -562,3 +562,58 @@ fn a_dem_hides_in_the_viewer_what_its_terrain_hides_and_the_panel_dims_it() {
     assert!(shown > 0, "no dimmed label in 15 s");
     viewer.live.stop();
 }
+
+/// The viewer on a TAK server's port (played by the test on 127.0.0.1): self SA goes out
+/// with the displayed line of sight, and the M key marks it as a bearing line whose bearing
+/// is that line of sight's; the panel's team section says so.
+#[test]
+fn the_m_key_marks_the_line_of_sight_for_the_team() {
+    use sightline_core::cot::net::Endpoint;
+    use sightline_core::cot::{CotEvent, Framer, Identity, Team};
+    use std::io::Read as _;
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("binds");
+    let port = listener.local_addr().expect("addr").port();
+    let mut viewer = sim_viewer(DisplayKind::Monitor, 5);
+    let me = Identity { uid: "SIGHTLINE-viewer-test".into(), callsign: "Viewer".into() };
+    let endpoint = Endpoint::Tcp { host: "127.0.0.1".into(), port };
+    viewer.set_team(Team::open(&[endpoint], me).expect("opens"));
+    let Ok(mut gpu) = HeadlessViewer::new(&mut viewer) else {
+        eprintln!("no GPU adapter: skipping");
+        return;
+    };
+    let (mut server, _) = listener.accept().expect("the viewer connects");
+    server.set_read_timeout(Some(Duration::from_millis(200))).expect("timeout");
+    run(&mut viewer, &mut gpu, 90, &[(60, egui::Key::M)]);
+    let mut framer = Framer::default();
+    let mut events = Vec::new();
+    let mut buf = [0u8; 8192];
+    let until = Instant::now() + Duration::from_secs(5);
+    while Instant::now() < until && !events.iter().any(|e: &CotEvent| e.kind == "u-rb-a") {
+        if let Ok(n) = server.read(&mut buf) {
+            framer.push(&buf[..n]);
+        }
+        while let Some(e) = framer.next_event() {
+            events.push(CotEvent::parse(&e, "viewer").expect("the viewer's events parse"));
+        }
+    }
+    let sa: Vec<&CotEvent> = events.iter().filter(|e| e.kind == "a-f-G-U-C").collect();
+    let mark = events.iter().find(|e| e.kind == "u-rb-a").expect("the mark went out");
+    assert!(!sa.is_empty(), "self SA went out");
+    assert_eq!(sa[0].callsign.as_deref(), Some("Viewer"));
+    // The mark's bearing is the line of sight self SA last reported before it (the head
+    // moves, so within a few degrees).
+    let before = sa.iter().rev().find(|s| s.time_s <= mark.time_s).expect("SA before the mark");
+    let line = mark.bearing.expect("a bearing line");
+    let sensor = before.sensor.expect("a sensor");
+    let d = (line.bearing_deg - sensor.azimuth_deg + 540.0).rem_euclid(360.0) - 180.0;
+    assert!(d.abs() < 5.0, "mark {} vs SA {}", line.bearing_deg, sensor.azimuth_deg);
+    assert_eq!(mark.links[0].uid, "SIGHTLINE-viewer-test");
+    assert!(
+        viewer.panel.messages.iter().any(|m| m.contains("marked a bearing line")),
+        "{:?}",
+        viewer.panel.messages
+    );
+    let team = viewer.panel.team.as_ref().expect("a team section");
+    assert!(team.counts.contains("sent"), "{}", team.counts);
+    viewer.live.stop();
+}

@@ -9,6 +9,7 @@
 use std::collections::HashMap;
 
 use super::CotEvent;
+use super::triangulate::{CHI2_2DOF_95, Fix, Sighting, triangulate};
 use crate::geo::Geodetic;
 use crate::landmarks::{Landmark, LandmarkClass};
 
@@ -130,7 +131,9 @@ impl Book {
         let mut out: Vec<Shared> = self
             .entries
             .values()
-            .filter(|e| now_s < e.event.stale_s + FADE_S)
+            // A bearing line is a line from its member, not a point: it is labelled
+            // where lines cross ([`Self::fixes`]).
+            .filter(|e| now_s < e.event.stale_s + FADE_S && e.event.bearing.is_none())
             .map(|e| {
                 let ev = &e.event;
                 let sea = ev
@@ -163,6 +166,176 @@ impl Book {
     }
 }
 
+/// A point where members' bearing lines cross.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SharedFix {
+    /// The point as a landmark (`triangulated:<uid>`, `uid` the earliest line's), named by
+    /// that line's callsign and the ellipse's semi-major axis.
+    pub shared: Shared,
+    /// The fix.
+    pub fix: Fix,
+    /// The lines' uids, earliest first, and their authors.
+    pub lines: Vec<(String, String)>,
+}
+
+/// The id prefix of triangulated points.
+pub const TRIANGULATED_PREFIX: &str = "triangulated:";
+
+/// Bearing lines considered at once (the most recent).
+const MAX_LINES: usize = 64;
+
+/// A line is taken to see the same thing as a fix when the fix lies within this many of
+/// its standard errors of it ...
+pub const SAME_THING_SIGMAS: f64 = 3.0;
+/// ... and no farther from its member than this many times the line's drawn length.
+pub const REACH: f64 = 1.5;
+
+impl Book {
+    /// Where members' bearing lines (`u-rb-a`, not stale) cross: lines from different
+    /// authors (a line's `p-p` link, else its uid) are taken to see the same thing when
+    /// their crossing lies ahead of each, within [`REACH`] times its drawn length, and
+    /// within [`SAME_THING_SIGMAS`] standard errors of each (two lines always cross in
+    /// plan: for a pair it is their inclinations and lengths that must agree) — the
+    /// most consistent pair first, then every other author's line that agrees with it —
+    /// and each line joins one crossing at most. A line's σ is its own
+    /// (`<__sightline sigma_deg>`), else `default_sigma_deg`; its origin's height its
+    /// `hae` less the geoid, else `ground`, else `fallback_m`.
+    pub fn fixes(
+        &self,
+        now_s: f64,
+        default_sigma_deg: f64,
+        ground: impl Fn(f64, f64) -> Option<f64>,
+        fallback_m: f64,
+    ) -> Vec<SharedFix> {
+        struct Line<'a> {
+            entry: &'a Entry,
+            author: &'a str,
+            sight: Sighting,
+            drawn_m: f64,
+        }
+        let mut lines: Vec<Line<'_>> = self
+            .entries
+            .values()
+            .filter(|e| !e.event.is_stale(now_s))
+            .filter_map(|e| {
+                let b = e.event.bearing?;
+                let ev = &e.event;
+                let height = ev
+                    .hae_m
+                    .and_then(|h| crate::geoid::sea_level_height_m(ev.lat_deg, ev.lon_deg, h))
+                    .or_else(|| ground(ev.lat_deg, ev.lon_deg))
+                    .unwrap_or(fallback_m);
+                let sigma = b.sigma_deg.unwrap_or(default_sigma_deg).to_radians();
+                let author = ev
+                    .links
+                    .iter()
+                    .find(|l| l.relation == "p-p")
+                    .map_or(ev.uid.as_str(), |l| l.uid.as_str());
+                Some(Line {
+                    entry: e,
+                    drawn_m: b.range_m,
+                    author,
+                    sight: Sighting {
+                        from: Geodetic::from_degrees(ev.lat_deg, ev.lon_deg, height),
+                        azimuth_rad: b.bearing_deg.to_radians(),
+                        elevation_rad: b.inclination_deg.to_radians(),
+                        sigma_azimuth_rad: sigma,
+                        sigma_elevation_rad: sigma,
+                    },
+                })
+            })
+            .collect();
+        lines.sort_by(|a, b| b.entry.event.time_s.total_cmp(&a.entry.event.time_s));
+        lines.truncate(MAX_LINES);
+        lines.sort_by(|a, b| {
+            a.entry
+                .event
+                .time_s
+                .total_cmp(&b.entry.event.time_s)
+                .then(a.entry.event.uid.cmp(&b.entry.event.uid))
+        });
+        // How far, in its σ, the worst of `group`'s lines misses their crossing.
+        let consistent = |group: &[usize]| -> Option<(Fix, f64)> {
+            let sights: Vec<Sighting> = group.iter().map(|&k| lines[k].sight).collect();
+            let fix = triangulate(&sights).ok()?;
+            // Ahead of each within half as far again as its member drew it.
+            let reach = group.iter().zip(&sights).all(|(&k, s)| {
+                let d = s.from.to_ecef().0.distance(fix.position.to_ecef().0);
+                lines[k].drawn_m <= 0.0 || d <= REACH * lines[k].drawn_m
+            });
+            if !reach {
+                return None;
+            }
+            let worst = fix
+                .misses_rad
+                .iter()
+                .zip(&sights)
+                .map(|(m, s)| m / s.sigma_azimuth_rad)
+                .fold(0.0, f64::max);
+            (worst <= SAME_THING_SIGMAS).then_some((fix, worst))
+        };
+        let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
+        for i in 0..lines.len() {
+            for j in i + 1..lines.len() {
+                if lines[i].author != lines[j].author
+                    && let Some((_, worst)) = consistent(&[i, j])
+                {
+                    pairs.push((worst, i, j));
+                }
+            }
+        }
+        pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut used = vec![false; lines.len()];
+        let mut out = Vec::new();
+        for (_, i, j) in pairs {
+            if used[i] || used[j] {
+                continue;
+            }
+            let mut group = vec![i, j];
+            for k in 0..lines.len() {
+                if !used[k]
+                    && !group.contains(&k)
+                    && group.iter().all(|&g| lines[g].author != lines[k].author)
+                {
+                    let mut with = group.clone();
+                    with.push(k);
+                    if consistent(&with).is_some() {
+                        group = with;
+                    }
+                }
+            }
+            let Some((fix, _)) = consistent(&group) else { continue };
+            group.sort_unstable();
+            for &g in &group {
+                used[g] = true;
+            }
+            let first = lines[group[0]].entry;
+            let name = first.event.callsign.clone().unwrap_or_else(|| first.event.uid.clone());
+            let mut landmark = Landmark::imported(
+                format!("{TRIANGULATED_PREFIX}{}", first.event.uid),
+                format!("{name} ±{:.0} m", fix.semi_major_m),
+                LandmarkClass::Landmark,
+                fix.position,
+            );
+            landmark.uncertainty_m = Some(fix.semi_major_m / CHI2_2DOF_95.sqrt());
+            out.push(SharedFix {
+                shared: Shared {
+                    landmark,
+                    fade: 1.0,
+                    kind: "b-m-p-s-m".to_owned(),
+                    slot: first.slot,
+                },
+                lines: group
+                    .iter()
+                    .map(|&g| (lines[g].entry.event.uid.clone(), lines[g].author.to_owned()))
+                    .collect(),
+                fix,
+            });
+        }
+        out
+    }
+}
+
 /// The label style for a CoT type: atoms (`a-…`: units, people, vehicles) are members;
 /// everything else (markers, points) the generic landmark.
 #[must_use]
@@ -191,6 +364,7 @@ mod tests {
             remarks: None,
             sensor: None,
             links: Vec::new(),
+            bearing: None,
         }
     }
 
@@ -235,6 +409,62 @@ mod tests {
         let n = crate::geoid::undulation_m(34.0, -118.7).expect("geoid");
         assert!((l.landmark.position.height_m - (100.0 - n)).abs() < 1e-9, "{n}");
         assert_eq!(l.landmark.class, LandmarkClass::Member);
+    }
+
+    /// A bearing line from `from` toward `to`, by `author`.
+    fn line(uid: &str, author: &str, from: &Geodetic, to: &Geodetic, off_deg: f64) -> CotEvent {
+        let o = crate::geo::LocalNed::new(*from).observe(to, 0.0);
+        let mut e = event(uid, 100.0, from.lat_deg());
+        e.kind = "u-rb-a".into();
+        e.lon_deg = from.lon_deg();
+        e.hae_m = crate::geoid::ellipsoid_height_m(from.lat_deg(), from.lon_deg(), from.height_m);
+        e.callsign = Some("Tower?".into());
+        e.links.push(super::super::Link {
+            uid: author.into(),
+            relation: "p-p".into(),
+            kind: "a-f-G-U-C".into(),
+        });
+        e.bearing = Some(super::super::BearingLine {
+            bearing_deg: o.bearing_rad.to_degrees() + off_deg,
+            inclination_deg: o.geometric_elevation_rad.to_degrees(),
+            range_m: o.range_m,
+            sigma_deg: Some(0.5),
+        });
+        e
+    }
+
+    #[test]
+    fn bearing_lines_from_two_members_cross_into_a_fix() {
+        let a = Geodetic::from_degrees(34.0452, -118.6938, 161.7);
+        let b = Geodetic::from_degrees(34.0452, -118.6829, 150.0);
+        let tower = Geodetic::from_degrees(34.07, -118.69, 400.0);
+        let elsewhere = Geodetic::from_degrees(34.02, -118.72, 50.0);
+        let mut book = Book::default();
+        book.take(line("la", "alpha", &a, &tower, 0.2), 100.0);
+        book.take(line("lb", "bravo", &b, &tower, -0.3), 100.0);
+        // Alpha's second line, elsewhere, and one of Bravo's the same way: a second fix;
+        // never Alpha with Alpha.
+        book.take(line("la2", "alpha", &a, &elsewhere, 0.0), 100.0);
+        book.take(line("lb2", "bravo", &b, &elsewhere, 0.1), 100.0);
+        let fixes = book.fixes(110.0, 2.0, |_, _| None, 0.0);
+        assert_eq!(fixes.len(), 2, "{fixes:?}");
+        let at_tower =
+            fixes.iter().find(|f| f.shared.landmark.id == "triangulated:la").expect("the tower's");
+        assert!(at_tower.fix.ellipse_contains(&tower), "{:?}", at_tower.fix);
+        let uids: Vec<&str> = at_tower.lines.iter().map(|l| l.0.as_str()).collect();
+        assert_eq!(uids, ["la", "lb"]);
+        assert!(at_tower.shared.landmark.name.starts_with("Tower? ±"));
+        // The lines themselves are not points to label.
+        assert!(book.landmarks(110.0, |_, _| None, 0.0).is_empty());
+        // Lines that meet far beyond where they were drawn to (Bravo's turned 10°
+        // clockwise: they meet about 6 km out, the tower is 2.7 km), or not ahead of both
+        // (turned 60°), make no fix.
+        for off in [10.0, 60.0] {
+            let mut book = Book::default();
+            book.take(line("la", "alpha", &a, &tower, 0.0), 100.0);
+            book.take(line("lb", "bravo", &b, &tower, off), 100.0);
+            assert!(book.fixes(110.0, 2.0, |_, _| None, 0.0).is_empty(), "{off}");
+        }
     }
 
     #[test]

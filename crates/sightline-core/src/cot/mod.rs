@@ -15,7 +15,7 @@ mod stream;
 pub mod team;
 pub mod triangulate;
 
-pub use book::{Book, Shared};
+pub use book::{Book, Shared, SharedFix};
 pub use stream::{Framer, MAX_EVENT_BYTES};
 pub use team::{Identity, Lookout, Team};
 
@@ -82,6 +82,25 @@ pub struct CotEvent {
     pub sensor: Option<Sensor>,
     /// `<link uid relation type>`s.
     pub links: Vec<Link>,
+    /// A range-and-bearing line's (`u-rb-a`: `<range>`, `<bearing>`, `<inclination>`),
+    /// from the event's point.
+    pub bearing: Option<BearingLine>,
+}
+
+/// A range-and-bearing line (ATAK's `u-rb-a`): from the event's point, along a true
+/// bearing and an inclination, this far; with Sightline's own `<__sightline sigma_deg>`,
+/// how well the line is known.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BearingLine {
+    /// True bearing, degrees (a magnetic one, `<northRef value="1">`, is turned true with
+    /// WMM2025 at the point).
+    pub bearing_deg: f64,
+    /// Inclination above the horizon, degrees.
+    pub inclination_deg: f64,
+    /// How long the line is drawn, m.
+    pub range_m: f64,
+    /// The line's standard error, degrees (`None`: not said).
+    pub sigma_deg: Option<f64>,
 }
 
 /// A `<sensor>` element: a line of sight.
@@ -209,6 +228,8 @@ impl CotEvent {
                     .collect()
             })
             .unwrap_or_default();
+        let bearing =
+            detail.map(|d| bearing_line(d, lat_deg, lon_deg, &number)).transpose()?.flatten();
         Ok(Self {
             uid,
             kind,
@@ -225,6 +246,7 @@ impl CotEvent {
             remarks,
             sensor,
             links,
+            bearing,
         })
     }
 
@@ -276,6 +298,16 @@ impl CotEvent {
                 esc(&l.kind)
             );
         }
+        if let Some(b) = &self.bearing {
+            let _ = write!(
+                x,
+                "<range value=\"{:.1}\"/><bearing value=\"{:.3}\"/><inclination value=\"{:.3}\"/><rangeUnits value=\"1\"/><bearingUnits value=\"0\"/><northRef value=\"0\"/>",
+                b.range_m, b.bearing_deg, b.inclination_deg
+            );
+            if let Some(s) = b.sigma_deg {
+                let _ = write!(x, "<__sightline sigma_deg=\"{s:.3}\"/>");
+            }
+        }
         if let Some(r) = &self.remarks {
             let _ = write!(x, "<remarks>{}</remarks>", esc(r));
         }
@@ -288,6 +320,43 @@ impl CotEvent {
     pub fn is_stale(&self, now_s: f64) -> bool {
         now_s >= self.stale_s
     }
+}
+
+/// An attribute of an element as a finite number (`None`: absent), or why not.
+type NumberOf<'a> = dyn Fn(&Element, &str) -> Result<Option<f64>, CotError> + 'a;
+
+/// A `<detail>`'s range-and-bearing line, if it has `<range>` and `<bearing>`.
+fn bearing_line(
+    d: &Element,
+    lat_deg: f64,
+    lon_deg: f64,
+    number: &NumberOf<'_>,
+) -> Result<Option<BearingLine>, CotError> {
+    let value = |name: &str| d.child(name).map_or(Ok(None), |e| number(e, "value"));
+    let (Some(range_m), Some(mut bearing_deg)) = (value("range")?, value("bearing")?) else {
+        return Ok(None);
+    };
+    match d.child("northRef").and_then(|n| n.attribute("value")).map(str::trim) {
+        None | Some("0") => {}
+        Some("1") => {
+            let at = crate::geo::Geodetic::from_degrees(lat_deg, lon_deg, 0.0);
+            let Ok(dec) = crate::geo::declination_rad(&at, crate::geo::CalendarDate::today())
+            else {
+                return Ok(None);
+            };
+            bearing_deg += dec.to_degrees();
+        }
+        // Grid north: not a direction without the grid's convergence.
+        Some(_) => return Ok(None),
+    }
+    let sigma_deg =
+        d.child("__sightline").map_or(Ok(None), |e| number(e, "sigma_deg"))?.filter(|s| *s > 0.0);
+    Ok(Some(BearingLine {
+        bearing_deg: bearing_deg.rem_euclid(360.0),
+        inclination_deg: value("inclination")?.unwrap_or(0.0),
+        range_m,
+        sigma_deg,
+    }))
 }
 
 /// An ISO 8601 time in UTC (`2020-12-16T19:59:34.911Z`, any number of decimals, or an
@@ -359,6 +428,25 @@ mod tests {
     }
 
     #[test]
+    fn an_atak_range_and_bearing_line_reads() {
+        // ATAK's R&B line as WinTAK and ATAK send it (true north, metres, degrees).
+        let rb = r"<event version='2.0' uid='58df2fcd' type='u-rb-a' time='2026-12-20T10:00:00Z' start='2026-12-20T10:00:00Z' stale='2026-12-20T10:10:00Z' how='h-e'><point lat='38.8208' lon='-77.0549' hae='9999999.0' ce='9999999.0' le='9999999.0' /><detail><range value='886.144457943895'/><bearing value='45.59655671674022'/><inclination value='0.0'/><rangeUnits value='1'/><bearingUnits value='0'/><northRef value='0'/><contact callsign='R&amp;B 1'/></detail></event>";
+        let b = CotEvent::parse(rb.as_bytes(), "atak").expect("parses").bearing.expect("a line");
+        assert!((b.bearing_deg - 45.596_556_716_740_22).abs() < 1e-9);
+        assert!((b.range_m - 886.144_457_943_895).abs() < 1e-9);
+        assert_eq!((b.inclination_deg, b.sigma_deg), (0.0, None));
+        // Magnetic north: turned true by the declination there (about −11° near
+        // Washington in 2026: west).
+        let magnetic = rb.replace("<northRef value='0'/>", "<northRef value='1'/>");
+        let m =
+            CotEvent::parse(magnetic.as_bytes(), "atak").expect("parses").bearing.expect("a line");
+        let dec = m.bearing_deg - b.bearing_deg;
+        assert!((-13.0..-9.0).contains(&dec), "{dec}");
+        let grid = rb.replace("<northRef value='0'/>", "<northRef value='2'/>");
+        assert_eq!(CotEvent::parse(grid.as_bytes(), "atak").expect("parses").bearing, None);
+    }
+
+    #[test]
     fn an_event_round_trips_through_its_xml() {
         let e = CotEvent {
             uid: "SIGHTLINE-a&b".into(),
@@ -381,6 +469,12 @@ mod tests {
                 range_m: Some(5000.0),
             }),
             links: vec![Link { uid: "x".into(), relation: "p-p".into(), kind: "a-f".into() }],
+            bearing: Some(BearingLine {
+                bearing_deg: 45.5,
+                inclination_deg: 1.25,
+                range_m: 2500.0,
+                sigma_deg: Some(0.5),
+            }),
         };
         let back = CotEvent::parse(e.to_xml().as_bytes(), "test").expect("parses");
         assert_eq!(back, e);

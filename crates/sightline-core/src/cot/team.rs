@@ -7,9 +7,29 @@
 //! [`SA_INTERVAL_S`], and at once on a move of [`SA_MOVE_M`] or a turn of
 //! [`SA_TURN_DEG`]; it goes stale after [`SA_STALE_S`].
 
+use std::collections::HashMap;
+
+use glam::DVec3;
+
+use super::book::{SharedFix, TRIANGULATED_PREFIX};
 use super::net::{CotLinks, Endpoint};
-use super::{Book, CotEvent, Sensor, Shared};
-use crate::geo::Geodetic;
+use super::{BearingLine, Book, CotEvent, Link, Sensor, Shared};
+use crate::geo::{Geodetic, LocalNed};
+
+/// Our marks' standard error, degrees: the registration error the README measures
+/// (typical under 1°), until each label carries its own bound (issue 15).
+pub const MARK_SIGMA_DEG: f64 = 1.0;
+/// Other members' bearing lines' standard error where they do not say, degrees (a
+/// phone's compass).
+pub const FOREIGN_SIGMA_DEG: f64 = 2.0;
+/// How long a mark's bearing line is drawn without a range, m.
+pub const MARK_LINE_M: f64 = 10_000.0;
+/// How far a mark's line of sight is followed to the terrain, m.
+const MARK_MARCH_M: f64 = 30_000.0;
+/// Marks and triangulated points hold this long, s.
+const MARK_STALE_S: f64 = 600.0;
+/// A triangulated point we publish goes out again this often, s.
+const FIX_INTERVAL_S: f64 = 5.0;
 
 /// Self SA's interval, s.
 pub const SA_INTERVAL_S: f64 = 1.0;
@@ -71,13 +91,22 @@ pub struct Team {
     /// Who we are.
     pub me: Identity,
     last_sa: Option<(f64, Lookout)>,
+    marks: u32,
+    published: HashMap<String, f64>,
 }
 
 impl Team {
     /// Open the links (see [`CotLinks::open`]).
     pub fn open(endpoints: &[Endpoint], me: Identity) -> Result<Self, String> {
         let links = CotLinks::open(endpoints, &me.uid)?;
-        Ok(Self { links, book: Book::default(), me, last_sa: None })
+        Ok(Self {
+            links,
+            book: Book::default(),
+            me,
+            last_sa: None,
+            marks: 0,
+            published: HashMap::new(),
+        })
     }
 
     /// Take what has arrived and forget what has faded, at `now_s` (Unix seconds).
@@ -88,14 +117,159 @@ impl Team {
         self.book.expire(now_s);
     }
 
-    /// What others share, as landmarks (see [`Book::landmarks`]).
+    /// What the team shares, as landmarks: points and members (see [`Book::landmarks`])
+    /// and where bearing lines cross (see [`Book::fixes`]; a triangulated point another
+    /// Sightline published is ours too, and shown once).
     pub fn shared(
         &self,
         now_s: f64,
         ground: impl Fn(f64, f64) -> Option<f64>,
         fallback_m: f64,
     ) -> Vec<Shared> {
-        self.book.landmarks(now_s, ground, fallback_m)
+        let fixes = self.fixes(now_s, &ground, fallback_m);
+        let mut out = self.book.landmarks(now_s, &ground, fallback_m);
+        out.retain(|s| {
+            let published = s.landmark.id.strip_prefix(super::book::COT_PREFIX);
+            !fixes.iter().any(|f| Some(f.shared.landmark.id.as_str()) == published)
+        });
+        out.extend(fixes.into_iter().map(|f| f.shared));
+        out
+    }
+
+    /// Where the team's bearing lines cross ([`Book::fixes`], foreign lines at
+    /// [`FOREIGN_SIGMA_DEG`]).
+    pub fn fixes(
+        &self,
+        now_s: f64,
+        ground: impl Fn(f64, f64) -> Option<f64>,
+        fallback_m: f64,
+    ) -> Vec<SharedFix> {
+        self.book.fixes(now_s, FOREIGN_SIGMA_DEG, ground, fallback_m)
+    }
+
+    /// Mark what the line of sight `at` is on: where it meets the ground (`ground`, a DEM)
+    /// or at `range_m`, a spot marker (`b-m-p-s-m`) there; else a bearing line (`u-rb-a`)
+    /// from us along it, which a second member's line to the same thing triangulates.
+    /// Sent, and kept in our own book. The event.
+    pub fn mark(
+        &mut self,
+        now_s: f64,
+        at: &Lookout,
+        ground: impl Fn(f64, f64) -> Option<f64>,
+        range_m: Option<f64>,
+    ) -> CotEvent {
+        self.marks += 1;
+        let n = self.marks;
+        let (az, el) = (at.azimuth_deg.to_radians(), at.elevation_deg.to_radians());
+        let frame = LocalNed::new(at.position);
+        let along = |r: f64| {
+            frame.to_geodetic(r * DVec3::new(el.cos() * az.cos(), el.cos() * az.sin(), -el.sin()))
+        };
+        let hit = range_m.filter(|r| r.is_finite() && *r > 0.0).or_else(|| {
+            // Follow the line of sight out until it passes below the ground.
+            (1..=(MARK_MARCH_M / 30.0) as u32).map(|k| 30.0 * f64::from(k)).find(|&r| {
+                let p = along(r);
+                ground(p.lat_deg(), p.lon_deg()).is_some_and(|g| p.height_m <= g)
+            })
+        });
+        let author =
+            Link { uid: self.me.uid.clone(), relation: "p-p".into(), kind: "a-f-G-U-C".into() };
+        let (point, kind, bearing) = match hit {
+            Some(r) => (along(r), "b-m-p-s-m", None),
+            None => (
+                at.position,
+                "u-rb-a",
+                Some(BearingLine {
+                    bearing_deg: at.azimuth_deg.rem_euclid(360.0),
+                    inclination_deg: at.elevation_deg,
+                    range_m: MARK_LINE_M,
+                    sigma_deg: Some(MARK_SIGMA_DEG),
+                }),
+            ),
+        };
+        let (lat, lon) = (point.lat_deg(), point.lon_deg());
+        let event = CotEvent {
+            uid: format!("{}-mark-{n}", self.me.uid),
+            kind: kind.to_owned(),
+            how: "h-e".to_owned(),
+            time_s: now_s,
+            start_s: now_s,
+            stale_s: now_s + MARK_STALE_S,
+            lat_deg: lat,
+            lon_deg: lon,
+            hae_m: crate::geoid::ellipsoid_height_m(lat, lon, point.height_m),
+            ce_m: None,
+            le_m: None,
+            callsign: Some(format!("{} mark {n}", self.me.callsign)),
+            remarks: None,
+            sensor: None,
+            links: vec![author],
+            bearing,
+        };
+        self.links.send(&event);
+        self.book.take(event.clone(), now_s);
+        event
+    }
+
+    /// Publish the triangulated points whose earliest line is ours (so that one member
+    /// publishes each), every [`FIX_INTERVAL_S`]: spot markers `triangulated:<uid>` with
+    /// `ce` the ellipse's 1σ along its major axis and the ellipse in the remarks. How
+    /// many went out.
+    pub fn publish_fixes(
+        &mut self,
+        now_s: f64,
+        ground: impl Fn(f64, f64) -> Option<f64>,
+        fallback_m: f64,
+    ) -> usize {
+        let mut sent = 0;
+        for f in self.fixes(now_s, ground, fallback_m) {
+            let ours = f.lines.first().is_some_and(|(_, author)| *author == self.me.uid);
+            let id = &f.shared.landmark.id;
+            let due = self.published.get(id).is_none_or(|t| now_s - t >= FIX_INTERVAL_S);
+            if !(ours && due) {
+                continue;
+            }
+            let p = f.fix.position;
+            let (lat, lon) = (p.lat_deg(), p.lon_deg());
+            let event = CotEvent {
+                uid: id.clone(),
+                kind: "b-m-p-s-m".to_owned(),
+                how: "h-g-i-g-o".to_owned(),
+                time_s: now_s,
+                start_s: now_s,
+                stale_s: now_s + MARK_STALE_S,
+                lat_deg: lat,
+                lon_deg: lon,
+                hae_m: crate::geoid::ellipsoid_height_m(lat, lon, p.height_m),
+                ce_m: Some(f.fix.semi_major_m / super::triangulate::CHI2_2DOF_95.sqrt()),
+                le_m: Some(f.fix.height_95_m / 1.96),
+                callsign: Some(f.shared.landmark.name.clone()),
+                remarks: Some(format!(
+                    "triangulated by Sightline from {} lines: 95 % ellipse {:.0} x {:.0} m, major axis {:.0} deg; height +-{:.0} m",
+                    f.lines.len(),
+                    f.fix.semi_major_m,
+                    f.fix.semi_minor_m,
+                    f.fix.major_azimuth_rad.to_degrees(),
+                    f.fix.height_95_m
+                )),
+                sensor: None,
+                links: f
+                    .lines
+                    .iter()
+                    .map(|(uid, _)| Link {
+                        uid: uid.clone(),
+                        relation: "p-s".into(),
+                        kind: "u-rb-a".into(),
+                    })
+                    .collect(),
+                bearing: None,
+            };
+            debug_assert!(id.starts_with(TRIANGULATED_PREFIX));
+            self.links.send(&event);
+            self.published.insert(id.clone(), now_s);
+            sent += 1;
+        }
+        sent
     }
 
     /// Send self SA if it is due: a second since the last, or a move or turn since it.
@@ -148,6 +322,7 @@ impl Team {
                 range_m: None,
             }),
             links: Vec::new(),
+            bearing: None,
         }
     }
 }

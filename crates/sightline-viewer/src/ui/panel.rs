@@ -38,6 +38,21 @@ pub struct PanelState {
     pub messages: VecDeque<String>,
     /// The terrain, where a DEM was given (`--dem`).
     pub terrain: Option<TerrainPanel>,
+    /// The team, where `--cot` was given.
+    pub team: Option<TeamPanel>,
+}
+
+/// The panel's team section.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TeamPanel {
+    /// Our callsign and uid.
+    pub me: String,
+    /// The links' counts.
+    pub counts: String,
+    /// What the team shares now: points, members, triangulated points.
+    pub shared: String,
+    /// A range for the next mark, m (empty: the terrain's, else a bearing line).
+    pub mark_range_m: String,
 }
 
 /// The panel's terrain section.
@@ -64,6 +79,7 @@ impl Default for PanelState {
             seek_s: 0.0,
             messages: VecDeque::new(),
             terrain: None,
+            team: None,
         }
     }
 }
@@ -110,6 +126,8 @@ pub enum UiAction {
     Screenshot,
     /// Toggle fullscreen.
     ToggleFullscreen,
+    /// Mark what the crosshair is on (M), for the team.
+    Mark,
     /// Leave.
     Quit,
 }
@@ -201,6 +219,20 @@ pub fn panel_ui(
                 }
             });
             ui.checkbox(&mut terrain.skyline, "skyline");
+        }
+
+        if let Some(team) = &mut state.team {
+            heading(ui, "Team (Cursor-on-Target)");
+            ui.label(RichText::new(team.me.as_str()).weak());
+            ui.label(team.shared.as_str());
+            ui.label(RichText::new(team.counts.as_str()).weak());
+            ui.horizontal(|ui| {
+                if ui.button("Mark (M)").clicked() {
+                    actions.push(UiAction::Mark);
+                }
+                ui.label("at range, m");
+                ui.add(egui::TextEdit::singleline(&mut team.mark_range_m).desired_width(70.0));
+            });
         }
 
         heading(ui, "Registration");

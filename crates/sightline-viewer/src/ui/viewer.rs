@@ -67,11 +67,12 @@ pub struct Viewer {
     dem: Option<std::sync::Arc<sightline_core::terrain::Dem>>,
 }
 
-/// The team's links and when its landmarks were last rebuilt.
+/// The team's links, when its landmarks were last rebuilt, and where we last looked.
 struct TeamView {
     team: sightline_core::cot::Team,
     version: u64,
     built_s: f64,
+    lookout: Option<sightline_core::cot::Lookout>,
 }
 
 impl Viewer {
@@ -112,13 +113,41 @@ impl Viewer {
     /// Share with the team: what others send is labelled (`cot:<uid>`), our position and
     /// line of sight go out (self SA).
     pub fn set_team(&mut self, team: sightline_core::cot::Team) {
-        self.team = Some(TeamView { team, version: u64::MAX, built_s: f64::NEG_INFINITY });
+        self.panel.team = Some(super::panel::TeamPanel {
+            me: format!("{} ({})", team.me.callsign, team.me.uid),
+            ..Default::default()
+        });
+        self.team =
+            Some(TeamView { team, version: u64::MAX, built_s: f64::NEG_INFINITY, lookout: None });
     }
 
     /// The team's links' counts, if there is a team.
     #[must_use]
     pub fn team_summary(&self) -> Option<String> {
         self.team.as_ref().map(|t| t.team.links.stats.summary())
+    }
+
+    /// Mark what the crosshair is on, for the team (see [`sightline_core::cot::Team::mark`]).
+    fn mark(&mut self) -> String {
+        let Some(tv) = &mut self.team else {
+            return "no team to mark for: start with --cot".to_owned();
+        };
+        let Some(at) = tv.lookout else {
+            return "no view yet to mark from".to_owned();
+        };
+        let range = self
+            .panel
+            .team
+            .as_ref()
+            .and_then(|p| p.mark_range_m.trim().parse::<f64>().ok())
+            .filter(|r| r.is_finite() && *r > 0.0);
+        let dem = self.dem.clone();
+        let ground = move |lat: f64, lon: f64| dem.as_ref().and_then(|d| d.height_m(lat, lon));
+        let e = tv.team.mark(sightline_core::cot::now_s(), &at, ground, range);
+        match e.bearing {
+            Some(b) => format!("marked a bearing line at {:.1}° ({})", b.bearing_deg, e.uid),
+            None => format!("marked a point at {:.5}, {:.5} ({})", e.lat_deg, e.lon_deg, e.uid),
+        }
     }
 
     /// Take what the team sent, send our self SA, and rebuild the shared landmarks when
@@ -128,25 +157,35 @@ impl Viewer {
         let now = sightline_core::cot::now_s();
         tv.team.poll(now);
         let e = sightline_core::attitude::EulerZyx::from_quat(pose.displayed);
-        tv.team.report(
-            now,
-            sightline_core::cot::Lookout {
-                position: pose.position,
-                azimuth_deg: e.yaw_rad.to_degrees(),
-                elevation_deg: e.pitch_rad.to_degrees(),
-                hfov_deg: self.display.hfov_deg,
-            },
-        );
+        let lookout = sightline_core::cot::Lookout {
+            position: pose.position,
+            azimuth_deg: e.yaw_rad.to_degrees(),
+            elevation_deg: e.pitch_rad.to_degrees(),
+            hfov_deg: self.display.hfov_deg,
+        };
+        tv.team.report(now, lookout);
+        tv.lookout = Some(lookout);
+        let dem = self.dem.clone();
+        let ground = move |lat: f64, lon: f64| dem.as_ref().and_then(|d| d.height_m(lat, lon));
+        let fallback = pose.position.height_m - sightline_core::landmarks::EYE_LEVEL_M;
+        tv.team.publish_fixes(now, &ground, fallback);
         // At most 4 times a second however fast events arrive (a flood cannot make every
         // frame rebuild), twice a second for the fading alone.
         let fading = tv.team.book.events().any(|e| e.is_stale(now));
         let since = now - tv.built_s;
         if (tv.version != tv.team.book.version && since >= 0.25) || (fading && since >= 0.5) {
-            let dem = self.dem.clone();
-            let ground = |lat: f64, lon: f64| dem.as_ref().and_then(|d| d.height_m(lat, lon));
             // Without a height or a DEM: on our own ground (most shared points are near).
-            let fallback = pose.position.height_m - sightline_core::landmarks::EYE_LEVEL_M;
-            let shared = tv.team.shared(now, ground, fallback);
+            let shared = tv.team.shared(now, &ground, fallback);
+            if let Some(p) = &mut self.panel.team {
+                let fixes = shared
+                    .iter()
+                    .filter(|s| {
+                        s.landmark.id.starts_with(sightline_core::cot::book::TRIANGULATED_PREFIX)
+                    })
+                    .count();
+                p.shared = format!("{} shared, {fixes} triangulated", shared.len() - fixes);
+                p.counts = tv.team.links.stats.summary();
+            }
             self.composer.builder.shared =
                 Some(sightline_render::overlay::SharedLandmarks::new(shared));
             (tv.version, tv.built_s) = (tv.team.book.version, now);
@@ -288,6 +327,7 @@ impl Viewer {
                 }
                 Ok(None)
             }
+            UiAction::Mark => Ok(Some(self.mark())),
             UiAction::Screenshot | UiAction::ToggleFullscreen | UiAction::Quit => return true,
         };
         match result {
@@ -331,6 +371,9 @@ impl Viewer {
                     if i.key_pressed(key) {
                         actions.push(UiAction::SetMode(mode));
                     }
+                }
+                if i.key_pressed(Key::M) {
+                    actions.push(UiAction::Mark);
                 }
                 if i.key_pressed(Key::Space) {
                     actions.push(UiAction::Sighting(self.panel.sighting_target.clone()));
