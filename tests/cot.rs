@@ -342,3 +342,90 @@ fn two_members_marks_triangulate_the_thing_they_marked() {
     let north_m = (hit.lat_deg - a.lat_deg()).to_radians() * 6_371_000.0;
     assert!((north_m - 1000.0 / 5f64.to_radians().tan()).abs() < 300.0, "{north_m}");
 }
+
+/// FreeTAKServer's Python, where it is installed (`.ci/run` puts it in a venv under
+/// `target/fts-venv`; `SIGHTLINE_FTS_PYTHON` names another).
+fn freetakserver(test: &str) -> Option<PathBuf> {
+    let python = std::env::var_os("SIGHTLINE_FTS_PYTHON").map_or_else(
+        || Path::new(env!("CARGO_MANIFEST_DIR")).join("target/fts-venv/bin/python"),
+        PathBuf::from,
+    );
+    let present = Command::new(&python)
+        .args(["-c", "import FreeTAKServer"])
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !present {
+        support::skip(test, "FreeTAKServer (a venv at target/fts-venv: see .ci/run)");
+    }
+    present.then_some(python)
+}
+
+/// A real TAK server: FreeTAKServer, started by the test in a network namespace with only
+/// `lo` (it listens on every address), relays between a pytak peer and `view --headless
+/// --cot tcp://127.0.0.1:8087` — the peer hears our self SA through it, and our frames
+/// label the peer's points and the crossing of its bearing lines.
+#[test]
+fn a_freetakserver_relays_between_a_pytak_peer_and_a_view() {
+    const TEST: &str = "a_freetakserver_relays_between_a_pytak_peer_and_a_view";
+    if !pytak(TEST) || !netns(TEST) {
+        return;
+    }
+    let Some(fts) = freetakserver(TEST) else { return };
+    let dir = temp("fts");
+    let frames = dir.join("frames");
+    let (peer_out, view_err, fts_log) =
+        (dir.join("peer.jsonl"), dir.join("view.stderr"), dir.join("fts.log"));
+    // FreeTAKServer asks whether to use a YAML file and its address: "no", 127.0.0.1. It
+    // runs in a session of its own, so that it and its workers go together at the end.
+    let script = format!(
+        "ip link set lo up && cd {dir} && export FTS_DATA_PATH={dir}/data FTS_PERSISTENCE_PATH={dir}/data && \
+         mkdir -p {dir}/data && \
+         {{ printf 'no\\n127.0.0.1\\n\\n\\n\\n\\n\\n' | setsid {fts} -m FreeTAKServer.controllers.services.FTS \
+            -CoTPort 8087 -CoTIP 127.0.0.1 -AutoStart True > {log} 2>&1 & }} && F=$! && \
+         for i in $(seq 1 90); do sleep 1; (exec 3<>/dev/tcp/127.0.0.1/8087) 2>/dev/null && break; done && \
+         {{ python3 {peer} peer tcp://127.0.0.1:8087 60 > {out} & }} && P=$! && \
+         {bin} view --headless {frames} --cot tcp://127.0.0.1:8087 --callsign Alpha \
+             --uncalibrated --display handheld --size 640x360 --frame-rate 20 \
+             --max-frames 200 2> {err}; s=$?; kill $P; kill -- -$F; exit $s",
+        dir = dir.display(),
+        fts = fts.display(),
+        log = fts_log.display(),
+        peer = peer_script().display(),
+        out = peer_out.display(),
+        bin = env!("CARGO_BIN_EXE_sightline"),
+        frames = frames.display(),
+        err = view_err.display(),
+    );
+    let status =
+        Command::new("unshare").args(["-rn", "bash", "-c", &script]).status().expect("runs");
+    let stderr = std::fs::read_to_string(&view_err).unwrap_or_default();
+    let log = std::fs::read_to_string(&fts_log).unwrap_or_default();
+    let tail: String = log.lines().rev().take(20).collect::<Vec<_>>().join("\n");
+    assert!(status.success(), "{stderr}\nFreeTAKServer's log, last lines reversed:\n{tail}");
+    let heard = json_lines(&std::fs::read_to_string(&peer_out).unwrap_or_default());
+    assert!(heard.iter().filter(|h| h["callsign"] == "Alpha").count() >= 3, "{heard:?}\n{stderr}");
+    let mut labelled = std::collections::BTreeMap::<String, usize>::new();
+    for k in 0..200 {
+        let Ok(text) = std::fs::read_to_string(frames.join(format!("frame-{k:05}.json"))) else {
+            continue;
+        };
+        let doc: serde_json::Value = serde_json::from_str(&text).expect("labels JSON");
+        for l in doc["labels"].as_array().expect("labels") {
+            if let (Some(src), true) = (l["source"].as_str(), l["shown"] == true) {
+                *labelled.entry(src.to_owned()).or_default() += 1;
+            }
+        }
+    }
+    for uid in ["cot:peer-spot", "cot:peer-walker", "triangulated:peer-line-0"] {
+        assert!(
+            labelled.get(uid).copied().unwrap_or(0) >= 10,
+            "{uid}: {labelled:?}\n{stderr}\n{tail}"
+        );
+    }
+    assert!(
+        !labelled.contains_key("triangulated:peer-line-1"),
+        "one name for the crossing: {labelled:?}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

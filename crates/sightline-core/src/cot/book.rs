@@ -169,12 +169,12 @@ impl Book {
 /// A point where members' bearing lines cross.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SharedFix {
-    /// The point as a landmark (`triangulated:<uid>`, `uid` the earliest line's), named by
-    /// that line's callsign and the ellipse's semi-major axis.
+    /// The point as a landmark (`triangulated:<uid>`, `uid` its lines' first by uid),
+    /// named by that line's callsign and the ellipse's semi-major axis.
     pub shared: Shared,
     /// The fix.
     pub fix: Fix,
-    /// The lines' uids, earliest first, and their authors.
+    /// The lines' uids, in order, and their authors.
     pub lines: Vec<(String, String)>,
 }
 
@@ -305,7 +305,9 @@ impl Book {
                 }
             }
             let Some((fix, _)) = consistent(&group) else { continue };
-            group.sort_unstable();
+            // Named by the first of its lines by uid: the same however often each is
+            // sent again (by time it would flip as they are).
+            group.sort_by(|&x, &y| lines[x].entry.event.uid.cmp(&lines[y].entry.event.uid));
             for &g in &group {
                 used[g] = true;
             }

@@ -211,8 +211,8 @@ impl Team {
         event
     }
 
-    /// Publish the triangulated points whose earliest line is ours (so that one member
-    /// publishes each), every [`FIX_INTERVAL_S`]: spot markers `triangulated:<uid>` with
+    /// Publish the triangulated points whose first line (by uid) is ours (so that one
+    /// member publishes each), every [`FIX_INTERVAL_S`]: spot markers `triangulated:<uid>` with
     /// `ce` the ellipse's 1σ along its major axis and the ellipse in the remarks. How
     /// many went out.
     pub fn publish_fixes(
