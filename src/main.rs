@@ -28,6 +28,7 @@ macro_rules! from_flags {
 mod capture;
 mod logs;
 mod sites;
+mod team;
 mod view;
 
 #[derive(Parser)]
@@ -61,6 +62,8 @@ enum Command {
     Import(sites::ImportArgs),
     /// A landmark file as GPX or KML, for other apps.
     Export(sites::ExportArgs),
+    /// Mark a line of sight from a known position for a TAK team (Cursor-on-Target).
+    Mark(team::MarkArgs),
 }
 
 /// The tracker's options, as `view` and `replay` take them.
@@ -249,6 +252,7 @@ fn main() -> std::process::ExitCode {
         Some(Command::Eval(args)) => logs::eval(&args),
         Some(Command::Import(args)) => sites::import(&args),
         Some(Command::Export(args)) => sites::export(&args),
+        Some(Command::Mark(args)) => team::mark(&args),
         None => unreachable!("`view` parses as the view command"),
     };
     if let Err(e) = result {

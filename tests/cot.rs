@@ -429,3 +429,78 @@ fn a_freetakserver_relays_between_a_pytak_peer_and_a_view() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Sightline processes sharing marks on the wire: two `sightline mark` processes 1 km
+/// apart sight the same point (bearing lines, over multicast in a namespace with only
+/// `lo`), and a third, `view --headless`, labels where their lines cross.
+#[test]
+fn marks_from_two_sightline_processes_are_triangulated_by_a_third() {
+    use sightline_core::geo::LocalNed;
+    const TEST: &str = "marks_from_two_sightline_processes_are_triangulated_by_a_third";
+    if !netns(TEST) {
+        return;
+    }
+    let site = sightline_core::landmarks::bundled_site("hrl-254").expect("bundled").expect("loads");
+    let eye = site.default_standpoint().expect("standpoint").position;
+    // 2.5 km out at 145°, where the simulated head (seed 1) looks for most of its first
+    // seconds; the second member 1 km east of the first.
+    let frame = LocalNed::new(eye);
+    let b145 = 145f64.to_radians();
+    let mut target =
+        frame.to_geodetic(glam::DVec3::new(2500.0 * b145.cos(), 2500.0 * b145.sin(), 0.0));
+    target.height_m = 60.0;
+    let bravo = frame.to_geodetic(glam::DVec3::new(0.0, 1000.0, 0.0));
+    let bravo = Geodetic { height_m: eye.height_m, ..bravo };
+    let mark = |who: &str, from: Geodetic| {
+        let o = LocalNed::new(from).observe(&target, 0.0);
+        format!(
+            "{bin} mark --cot udp://239.2.3.1:6969 --callsign {who} --lat {} --lon {} --height {} \
+             --heading {} --pitch {} --for-s 20 2>> {{err}} &",
+            from.lat_deg(),
+            from.lon_deg(),
+            from.height_m,
+            o.bearing_rad.to_degrees(),
+            o.geometric_elevation_rad.to_degrees(),
+            bin = env!("CARGO_BIN_EXE_sightline"),
+        )
+    };
+    let dir = temp("marks");
+    let frames = dir.join("frames");
+    let err = dir.join("stderr");
+    let script = format!(
+        "ip link set lo up && ip route add 224.0.0.0/4 dev lo || exit 1; {ma} {mb} \
+         {bin} view --headless {frames} --cot udp://239.2.3.1:6969 --callsign Viewer \
+             --uncalibrated --display handheld --size 640x360 --frame-rate 20 \
+             --max-frames 160 2>> {{err}}; s=$?; wait; exit $s",
+        ma = mark("Alpha", eye),
+        mb = mark("Bravo", bravo),
+        bin = env!("CARGO_BIN_EXE_sightline"),
+        frames = frames.display(),
+    )
+    .replace("{err}", &err.display().to_string());
+    let status = Command::new("unshare").args(["-rn", "sh", "-c", &script]).status().expect("runs");
+    let stderr = std::fs::read_to_string(&err).unwrap_or_default();
+    assert!(status.success(), "{stderr}");
+    assert_eq!(stderr.matches("(u-rb-a)").count(), 2, "both marked a bearing line: {stderr}");
+    let mut crossing = 0;
+    let mut worst_m = 0.0f64;
+    for k in 0..160 {
+        let Ok(text) = std::fs::read_to_string(frames.join(format!("frame-{k:05}.json"))) else {
+            continue;
+        };
+        let doc: serde_json::Value = serde_json::from_str(&text).expect("labels JSON");
+        for l in doc["labels"].as_array().expect("labels") {
+            if l["source"].as_str().is_some_and(|s| s.starts_with("triangulated:"))
+                && l["shown"] == true
+            {
+                crossing += 1;
+                let r = l["range_m"].as_f64().expect("range");
+                worst_m = worst_m.max((r - eye.to_ecef().0.distance(target.to_ecef().0)).abs());
+            }
+        }
+    }
+    assert!(crossing >= 10, "the crossing labelled in {crossing} frames\n{stderr}");
+    // Exact sightings: the crossing is the target (its range from the viewer to a metre).
+    assert!(worst_m < 1.0, "{worst_m} m");
+    std::fs::remove_dir_all(&dir).ok();
+}
