@@ -343,7 +343,7 @@ fn frame(c: &mut Criterion) {
     let mut placed = sightline_render::world::WorldView::default();
     placed.place(
         &models,
-        &site.landmarks,
+        site.landmarks.iter().map(sightline_render::world::ModelSite::from),
         &sightline_core::geo::LocalNed::new(hrl()),
         100_000.0,
         1.0,

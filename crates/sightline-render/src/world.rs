@@ -11,7 +11,7 @@ use std::path::Path;
 
 use glam::{DMat3, DVec3, Mat3, Vec3};
 
-use sightline_core::geo::{self, LocalNed};
+use sightline_core::geo::{self, Geodetic, LocalNed};
 use sightline_core::landmarks::{Landmark, LandmarkClass};
 
 use crate::scene::{Mesh, MeshVertex, ModelInstance};
@@ -174,10 +174,16 @@ impl ModelLibrary {
     /// standpoints), and when the library has no generic model.
     #[must_use]
     pub fn for_landmark(&self, landmark: &Landmark) -> Option<u32> {
-        if let Some(m) = landmark.model.as_deref().and_then(|n| self.find(n)) {
+        self.model_for(landmark.class, landmark.model.as_deref())
+    }
+
+    /// [`Self::for_landmark`] by a landmark's class and the model its file names.
+    #[must_use]
+    pub fn model_for(&self, class: LandmarkClass, named: Option<&str>) -> Option<u32> {
+        if let Some(m) = named.and_then(|n| self.find(n)) {
             return Some(m);
         }
-        let by_class = match landmark.class {
+        let by_class = match class {
             LandmarkClass::Place
             | LandmarkClass::Water
             | LandmarkClass::Peak
@@ -193,6 +199,23 @@ impl ModelLibrary {
     }
 }
 
+/// What of a landmark its model needs: its class, the model its file names, where it is.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ModelSite<'a> {
+    /// Its class.
+    pub class: LandmarkClass,
+    /// The model its file names.
+    pub model: Option<&'a str>,
+    /// Its anchor (a model's top).
+    pub position: Geodetic,
+}
+
+impl<'a> From<&'a Landmark> for ModelSite<'a> {
+    fn from(l: &'a Landmark) -> Self {
+        Self { class: l.class, model: l.model.as_deref(), position: l.position }
+    }
+}
+
 /// What the world looks like from one eye: the models of the landmarks, each standing
 /// upright on the local vertical below its anchor, its top at the anchor.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -203,21 +226,21 @@ pub struct WorldView {
 }
 
 impl WorldView {
-    /// Place the models of `landmarks` as seen from `eye` (a `LocalNed` at the true
+    /// Place the models of `sites` as seen from `eye` (a `LocalNed` at the true
     /// position), leaving out those hidden by the earth's curvature and those farther
     /// than `max_range_m`.
-    pub fn place(
+    pub fn place<'a>(
         &mut self,
         library: &ModelLibrary,
-        landmarks: &[Landmark],
+        sites: impl IntoIterator<Item = ModelSite<'a>>,
         eye: &LocalNed,
         max_range_m: f64,
         scale: f64,
     ) {
         self.instances.clear();
         let horizon_m = geo::horizon_distance_m(eye.origin.height_m, geo::STANDARD_REFRACTION_K);
-        for l in landmarks {
-            let Some(model) = library.for_landmark(l) else {
+        for l in sites {
+            let Some(model) = library.model_for(l.class, l.model) else {
                 continue;
             };
             let top_ned = eye.to_ned(&l.position);
@@ -314,7 +337,13 @@ mod tests {
         };
         let place = Landmark { class: LandmarkClass::Place, ..tower.clone() };
         let mut view = WorldView::default();
-        view.place(&lib, &[tower.clone(), place], &LocalNed::new(eye), 100_000.0, 1.0);
+        view.place(
+            &lib,
+            [&tower, &place].map(ModelSite::from),
+            &LocalNed::new(eye),
+            100_000.0,
+            1.0,
+        );
         assert_eq!(view.instances.len(), 1, "places get no model");
         let i = view.instances[0];
         assert_eq!(i.model, lib.find("tower").expect("tower"));
@@ -329,7 +358,7 @@ mod tests {
         // Beyond the horizon: hidden (from 161.7 m the sea horizon is ~48 km; a 60 m
         // tower 200 km away is far below it).
         let far = Landmark { position: Geodetic::from_degrees(34.0452, -116.5, 60.0), ..tower };
-        view.place(&lib, &[far], &LocalNed::new(eye), 1e6, 1.0);
+        view.place(&lib, [ModelSite::from(&far)], &LocalNed::new(eye), 1e6, 1.0);
         assert!(view.instances.is_empty());
     }
 }

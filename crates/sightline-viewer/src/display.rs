@@ -7,11 +7,11 @@ use glam::{DQuat, Mat3};
 
 use sightline_core::camera::{Camera, View};
 use sightline_core::geo::{self, Geodetic, LocalNed};
-use sightline_core::landmarks::{Landmark, LandmarkDb, ViewQuery};
+use sightline_core::landmarks::{LandmarkDb, ViewQuery};
 use sightline_core::terrain::HorizonWorker;
 use sightline_render::overlay::{HudText, LabelRecord, OverlayBuilder, OverlayStyle};
 use sightline_render::scene::{BackgroundKind, Scene};
-use sightline_render::world::{ModelLibrary, WorldView};
+use sightline_render::world::{ModelLibrary, ModelSite, WorldView};
 
 /// How the view is shown.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -131,7 +131,6 @@ pub struct Composer {
     placed: WorldView,
     /// The landmarks in the world's range this frame (scratch).
     in_range: Vec<u32>,
-    nearby: Vec<Landmark>,
 }
 
 impl Composer {
@@ -147,7 +146,6 @@ impl Composer {
             terrain_wait: false,
             placed: WorldView::default(),
             in_range: Vec::new(),
-            nearby: Vec::new(),
         }
     }
 
@@ -179,15 +177,18 @@ impl Composer {
             scene.background.horizon_dip_rad = geo::horizon_dip_rad(true_pos.height_m, k) as f32;
             if scene.background.kind == BackgroundKind::Sky {
                 let eye = LocalNed::new(true_pos);
-                // The models within range, whole (the few a simulated site has).
+                // The models of what lies within range (read in place: nothing copied).
                 let max_range_m = self.builder.style.max_range_m;
                 self.in_range.clear();
                 db.query(&ViewQuery::around(&true_pos, 0.0, max_range_m), &mut self.in_range);
-                self.nearby.clear();
-                self.nearby.extend(self.in_range.iter().map(|&i| db.landmark(i)));
+                let sites = self.in_range.iter().map(|&i| ModelSite {
+                    class: db.class(i),
+                    model: db.model(i),
+                    position: db.position(i),
+                });
                 self.placed.place(
                     &self.models,
-                    &self.nearby,
+                    sites,
                     &eye,
                     self.builder.style.max_range_m,
                     self.model_scale,

@@ -219,14 +219,21 @@ impl LandmarkDb {
         self.up[i as usize].as_dvec3()
     }
 
+    /// The rare fields of landmark `i`, if it has any.
+    fn extras(&self, i: u32) -> Option<&Extras> {
+        self.cols.extras.binary_search_by_key(&i, |e| e.i).ok().map(|k| &self.cols.extras[k])
+    }
+
+    /// The model landmark `i`'s file names, if any.
+    #[must_use]
+    pub fn model(&self, i: u32) -> Option<&str> {
+        self.extras(i).and_then(|e| e.model.as_deref())
+    }
+
     /// Landmark `i`, whole.
     #[must_use]
     pub fn landmark(&self, i: u32) -> Landmark {
-        let extras = self
-            .cols
-            .extras
-            .binary_search_by_key(&i, |e| e.i)
-            .map_or_else(|_| Extras::default(), |k| self.cols.extras[k].clone());
+        let extras = self.extras(i).cloned().unwrap_or_default();
         Landmark {
             id: self.id(i).to_owned(),
             name: self.name(i).to_owned(),
