@@ -93,6 +93,9 @@ pub struct Team {
     last_sa: Option<(f64, Lookout)>,
     marks: u32,
     published: HashMap<String, f64>,
+    /// When the crossings were last worked out for publishing (every pair of lines is
+    /// triangulated: not every frame).
+    fixes_checked_s: f64,
 }
 
 impl Team {
@@ -106,6 +109,7 @@ impl Team {
             last_sa: None,
             marks: 0,
             published: HashMap::new(),
+            fixes_checked_s: f64::NEG_INFINITY,
         })
     }
 
@@ -221,6 +225,11 @@ impl Team {
         ground: impl Fn(f64, f64) -> Option<f64>,
         fallback_m: f64,
     ) -> usize {
+        // Each crossing goes out every FIX_INTERVAL_S: looking once a second is enough.
+        if (0.0..1.0).contains(&(now_s - self.fixes_checked_s)) {
+            return 0;
+        }
+        self.fixes_checked_s = now_s;
         let mut sent = 0;
         for f in self.fixes(now_s, ground, fallback_m) {
             let ours = f.lines.first().is_some_and(|(_, author)| *author == self.me.uid);
