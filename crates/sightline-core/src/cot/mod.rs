@@ -138,6 +138,39 @@ pub struct CotError {
 }
 
 impl CotEvent {
+    /// An event of `kind` about `uid` at `position` (its height above sea level, given as
+    /// CoT's `hae` above the ellipsoid through the geoid), sent at `now_s` and holding for
+    /// `holds_s`; no errors, detail or links yet.
+    #[must_use]
+    pub fn new(
+        uid: String,
+        kind: &str,
+        how: &str,
+        now_s: f64,
+        holds_s: f64,
+        position: &crate::geo::Geodetic,
+    ) -> Self {
+        let (lat_deg, lon_deg) = (position.lat_deg(), position.lon_deg());
+        Self {
+            uid,
+            kind: kind.to_owned(),
+            how: how.to_owned(),
+            time_s: now_s,
+            start_s: now_s,
+            stale_s: now_s + holds_s,
+            lat_deg,
+            lon_deg,
+            hae_m: crate::geoid::ellipsoid_height_m(lat_deg, lon_deg, position.height_m),
+            ce_m: None,
+            le_m: None,
+            callsign: None,
+            remarks: None,
+            sensor: None,
+            links: Vec::new(),
+            bearing: None,
+        }
+    }
+
     /// Parse one event, from `from` (for the error).
     pub fn parse(bytes: &[u8], from: &str) -> Result<Self, CotError> {
         let fail = |reason: String| CotError { from: from.to_owned(), reason };

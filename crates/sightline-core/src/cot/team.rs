@@ -191,24 +191,12 @@ impl Team {
                 }),
             ),
         };
-        let (lat, lon) = (point.lat_deg(), point.lon_deg());
+        let uid = format!("{}-mark-{n}", self.me.uid);
         let event = CotEvent {
-            uid: format!("{}-mark-{n}", self.me.uid),
-            kind: kind.to_owned(),
-            how: "h-e".to_owned(),
-            time_s: now_s,
-            start_s: now_s,
-            stale_s: now_s + MARK_STALE_S,
-            lat_deg: lat,
-            lon_deg: lon,
-            hae_m: crate::geoid::ellipsoid_height_m(lat, lon, point.height_m),
-            ce_m: None,
-            le_m: None,
             callsign: Some(format!("{} mark {n}", self.me.callsign)),
-            remarks: None,
-            sensor: None,
             links: vec![author],
             bearing,
+            ..CotEvent::new(uid, kind, "h-e", now_s, MARK_STALE_S, &point)
         };
         self.links.send(&event);
         self.book.take(event.clone(), now_s);
@@ -238,18 +226,15 @@ impl Team {
             if !(ours && due) {
                 continue;
             }
-            let p = f.fix.position;
-            let (lat, lon) = (p.lat_deg(), p.lon_deg());
+            let fixed = CotEvent::new(
+                id.clone(),
+                "b-m-p-s-m",
+                "h-g-i-g-o",
+                now_s,
+                MARK_STALE_S,
+                &f.fix.position,
+            );
             let event = CotEvent {
-                uid: id.clone(),
-                kind: "b-m-p-s-m".to_owned(),
-                how: "h-g-i-g-o".to_owned(),
-                time_s: now_s,
-                start_s: now_s,
-                stale_s: now_s + MARK_STALE_S,
-                lat_deg: lat,
-                lon_deg: lon,
-                hae_m: crate::geoid::ellipsoid_height_m(lat, lon, p.height_m),
                 ce_m: Some(f.fix.semi_major_m / super::triangulate::CHI2_2DOF_95.sqrt()),
                 le_m: Some(f.fix.height_95_m / 1.96),
                 callsign: Some(f.shared.landmark.name.clone()),
@@ -271,7 +256,7 @@ impl Team {
                         kind: "u-rb-a".into(),
                     })
                     .collect(),
-                bearing: None,
+                ..fixed
             };
             debug_assert!(id.starts_with(TRIANGULATED_PREFIX));
             self.links.send(&event);
@@ -309,19 +294,7 @@ impl Team {
     /// Our self SA event at `now_s`.
     #[must_use]
     pub fn self_sa(&self, now_s: f64, at: &Lookout) -> CotEvent {
-        let (lat, lon) = (at.position.lat_deg(), at.position.lon_deg());
         CotEvent {
-            uid: self.me.uid.clone(),
-            kind: "a-f-G-U-C".to_owned(),
-            how: "m-g".to_owned(),
-            time_s: now_s,
-            start_s: now_s,
-            stale_s: now_s + SA_STALE_S,
-            lat_deg: lat,
-            lon_deg: lon,
-            hae_m: crate::geoid::ellipsoid_height_m(lat, lon, at.position.height_m),
-            ce_m: None,
-            le_m: None,
             callsign: Some(self.me.callsign.clone()),
             remarks: None,
             sensor: Some(Sensor {
@@ -330,8 +303,14 @@ impl Team {
                 elevation_deg: Some(at.elevation_deg),
                 range_m: None,
             }),
-            links: Vec::new(),
-            bearing: None,
+            ..CotEvent::new(
+                self.me.uid.clone(),
+                "a-f-G-U-C",
+                "m-g",
+                now_s,
+                SA_STALE_S,
+                &at.position,
+            )
         }
     }
 }
