@@ -78,13 +78,15 @@ pub struct ViewArgs {
     record: Option<PathBuf>,
     #[command(flatten)]
     terrain: crate::TerrainArgs,
-    /// Share with a TAK team over Cursor-on-Target (repeatable): `udp://239.2.3.1:6969`
-    /// (TAK's multicast) or `tcp://HOST:8087` (a TAK server). Received points and members
-    /// are labelled; our position and line of sight go out.
-    #[arg(long, value_name = "URL")]
-    cot: Vec<sightline_core::cot::net::Endpoint>,
-    #[arg(long, help = "Our callsign on --cot (default Sightline-<pid>)")]
-    callsign: Option<String>,
+    #[command(flatten)]
+    cot: crate::team::CotArgs,
+    /// The range a mark (M) is put at, m, at start (the panel's Team section changes it;
+    /// without it, or terrain, a mark is a bearing line)
+    #[arg(long, value_parser = within(1.0, 1e6))]
+    mark_range: Option<f64>,
+    /// With --headless: press KEY at frame FRAME (repeatable; `40:M` marks at frame 40)
+    #[arg(long, value_name = "FRAME:KEY")]
+    press: Vec<sightline_viewer::window::Press>,
 }
 
 /// Run the viewer.
@@ -103,8 +105,13 @@ pub fn view(args: &ViewArgs) -> Result<()> {
     };
     let profile = args.track.profile()?.zip(args.track.calibration.clone());
     let window = from_flags!(args => WindowOptions {
-        size, fullscreen, monitor, pace, max_frames, stats_out, screenshot_dir; rate_hz: args.frame_rate
+        size, fullscreen, monitor, pace, max_frames, stats_out, screenshot_dir;
+        rate_hz: args.frame_rate, presses: args.press.clone()
     });
+    anyhow::ensure!(
+        args.press.is_empty() || args.headless.is_some(),
+        "--press: only with --headless (in a window, press the key)"
+    );
     let dem = args.terrain.dem()?;
     let (site, mode) =
         (crate::site_with(args.landmarks.as_deref(), dem.as_ref())?, args.track.mode);
@@ -115,7 +122,8 @@ pub fn view(args: &ViewArgs) -> Result<()> {
             site, source, tracker, profile, calibrate_rig: !args.uncalibrated, mode, camera, window,
             compass_convention: args.track.compass_convention, dem,
             occluded: args.terrain.occluded, skyline: !args.terrain.no_skyline,
-            cot: args.cot.clone(), callsign: args.callsign.clone()
+            cot: args.cot.cot.clone(), callsign: args.cot.callsign.clone(), cot_tls: args.cot.tls()?,
+            mark_range_m: args.mark_range
         }),
     )?;
     Ok(())

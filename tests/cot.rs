@@ -72,9 +72,12 @@ fn pytak_reads_ours_and_we_read_pytaks() {
         assert!(e.stale_s > e.time_s);
     }
     // Ours (self SA, with its sensor), read by ElementTree and takproto.
-    let team =
-        Team::open(&[], Identity { uid: "SIGHTLINE-test".into(), callsign: "Alpha & Ω".into() })
-            .expect("no links");
+    let team = Team::open(
+        &[],
+        None,
+        Identity { uid: "SIGHTLINE-test".into(), callsign: "Alpha & Ω".into() },
+    )
+    .expect("no links");
     let here = Geodetic::from_degrees(34.0452, -118.6938, 161.7);
     let at = Lookout { position: here, azimuth_deg: 135.0, elevation_deg: -4.0, hfov_deg: 40.0 };
     let now = sightline_core::cot::now_s();
@@ -211,8 +214,8 @@ fn a_tak_server_link_frames_its_stream_guards_it_and_reconnects() {
     use std::time::{Duration, Instant};
     let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("binds");
     let port = listener.local_addr().expect("addr").port();
-    let links =
-        CotLinks::open(&[Endpoint::Tcp { host: "127.0.0.1".into(), port }], "me").expect("opens");
+    let links = CotLinks::open(&[Endpoint::Tcp { host: "127.0.0.1".into(), port }], None, "me")
+        .expect("opens");
     let accept = |what: &str| {
         listener.set_nonblocking(true).expect("nonblocking");
         let until = Instant::now() + Duration::from_secs(10);
@@ -295,8 +298,8 @@ fn two_members_marks_triangulate_the_thing_they_marked() {
         }
     };
     let me = |uid: &str| Identity { uid: uid.into(), callsign: uid.to_uppercase() };
-    let mut alpha = Team::open(&[], me("alpha")).expect("no links");
-    let mut bravo = Team::open(&[], me("bravo")).expect("no links");
+    let mut alpha = Team::open(&[], None, me("alpha")).expect("no links");
+    let mut bravo = Team::open(&[], None, me("bravo")).expect("no links");
     let (a, b) = (
         Geodetic::from_degrees(34.0452, -118.6938, 161.7),
         Geodetic::from_degrees(34.0452, -118.6829, 150.0),

@@ -576,7 +576,7 @@ fn the_m_key_marks_the_line_of_sight_for_the_team() {
     let mut viewer = sim_viewer(DisplayKind::Monitor, 5);
     let me = Identity { uid: "SIGHTLINE-viewer-test".into(), callsign: "Viewer".into() };
     let endpoint = Endpoint::Tcp { host: "127.0.0.1".into(), port };
-    viewer.set_team(Team::open(&[endpoint], me).expect("opens"));
+    viewer.set_team(Team::open(&[endpoint], None, me).expect("opens"));
     let Ok(mut gpu) = HeadlessViewer::new(&mut viewer) else {
         eprintln!("no GPU adapter: skipping");
         return;

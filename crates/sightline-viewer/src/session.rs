@@ -93,6 +93,10 @@ pub struct ViewRequest {
     pub cot: Vec<sightline_core::cot::net::Endpoint>,
     /// Our callsign on them (default `Sightline-<pid>`).
     pub callsign: Option<String>,
+    /// Our certificate and the CAs trusted, for `tls://` links.
+    pub cot_tls: Option<sightline_core::cot::tls::TlsClient>,
+    /// The range a mark is put at, m, at start (`--mark-range`; the panel changes it).
+    pub mark_range_m: Option<f64>,
 }
 
 fn range(name: &'static str, value: f64, lo: f64, hi: f64) -> Result<f64, ViewError> {
@@ -149,7 +153,13 @@ pub fn view(mut req: ViewRequest) -> Result<FrameStats, ViewError> {
             let names: Vec<String> = req.cot.iter().map(ToString::to_string).collect();
             names.join(", ")
         });
-        viewer.set_team(sightline_core::cot::Team::open(&req.cot, me).map_err(ViewError::Cot)?);
+        viewer.set_team(
+            sightline_core::cot::Team::open(&req.cot, req.cot_tls.as_ref(), me)
+                .map_err(ViewError::Cot)?,
+        );
+        if let (Some(panel), Some(r)) = (&mut viewer.panel.team, req.mark_range_m) {
+            panel.mark_range_m = format!("{r}");
+        }
     }
     req.window.fullscreen |= display.fullscreen;
     Ok(window::show(viewer, req.window, req.headless.as_deref())?)

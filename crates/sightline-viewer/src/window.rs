@@ -96,6 +96,33 @@ pub struct WindowOptions {
     pub stats_out: Option<PathBuf>,
     /// Where screenshots go.
     pub screenshot_dir: PathBuf,
+    /// Keys pressed at given frames of headless frames (`--press FRAME:KEY`): scripted
+    /// runs and tests use the viewer's keys without a keyboard.
+    pub presses: Vec<Press>,
+}
+
+/// A key pressed at a headless frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Press {
+    /// The frame (0: the first).
+    pub frame: u64,
+    /// The key.
+    pub key: egui::Key,
+}
+
+impl std::str::FromStr for Press {
+    type Err = String;
+
+    /// `FRAME:KEY`, the key by egui's name for it (`M`, `Space`, `Tab`, `1`, `F12`).
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let (frame, key) =
+            s.split_once(':').ok_or_else(|| format!("{s:?}: expected FRAME:KEY (40:M)"))?;
+        let frame =
+            frame.trim().parse().map_err(|_| format!("{s:?}: {frame:?} is not a frame number"))?;
+        let key = egui::Key::from_name(key.trim())
+            .ok_or_else(|| format!("{s:?}: {key:?} is not a key (M, Space, Tab, 1, F12, …)"))?;
+        Ok(Self { frame, key })
+    }
 }
 
 impl Default for WindowOptions {
@@ -109,6 +136,7 @@ impl Default for WindowOptions {
             max_frames: None,
             stats_out: None,
             screenshot_dir: PathBuf::from("."),
+            presses: Vec::new(),
         }
     }
 }
@@ -172,7 +200,16 @@ pub fn show(
     if let Some((dir, frames)) = headless {
         let rate_hz = options.rate_hz.unwrap_or(60.0);
         let stats = options.stats_out.as_deref();
-        return Ok(crate::ui::write_frames(viewer, dir, options.size, rate_hz, frames, stats)?);
+        let presses = &options.presses;
+        return Ok(crate::ui::write_frames(
+            viewer,
+            dir,
+            options.size,
+            rate_hz,
+            frames,
+            presses,
+            stats,
+        )?);
     }
     let stats = run(viewer, options)?;
     if stats.frames == 0 {
@@ -503,6 +540,22 @@ impl ApplicationHandler for App {
             }
             (Some(at), Some(_)) => event_loop.set_control_flow(ControlFlow::WaitUntil(at)),
             _ => event_loop.set_control_flow(ControlFlow::Wait),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Press;
+
+    #[test]
+    fn presses_parse_by_egui_key_names_and_say_what_is_wrong() {
+        assert_eq!("40:M".parse(), Ok(Press { frame: 40, key: egui::Key::M }));
+        assert_eq!("0:Space".parse(), Ok(Press { frame: 0, key: egui::Key::Space }));
+        assert_eq!("7:1".parse(), Ok(Press { frame: 7, key: egui::Key::Num1 }));
+        for (s, says) in [("M", "FRAME:KEY"), ("x:M", "not a frame"), ("3:Hyper", "not a key")] {
+            let e = s.parse::<Press>().expect_err(s);
+            assert!(e.contains(says), "{s}: {e}");
         }
     }
 }

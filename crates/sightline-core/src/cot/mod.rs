@@ -13,6 +13,7 @@ pub mod book;
 pub mod net;
 mod stream;
 pub mod team;
+pub mod tls;
 pub mod triangulate;
 
 pub use book::{Book, Shared, SharedFix};

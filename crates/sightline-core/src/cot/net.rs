@@ -1,6 +1,8 @@
 //! The links CoT travels on (`--cot URL`, repeatable): TAK's situational-awareness
-//! multicast (`udp://239.2.3.1:6969`) and a TAK server's plain streaming port
-//! (`tcp://HOST:8087`). Blocking sockets on named threads; what arrives comes out of one
+//! multicast (`udp://239.2.3.1:6969`), unicast UDP to one peer (`udp://HOST:4242`, ATAK's
+//! unicast input; `?listen=PORT` where ours differs), and a TAK server's streaming port,
+//! plain (`tcp://HOST:8087`) or TLS with a client certificate (`tls://HOST:8089`, see
+//! [`super::tls`]). Blocking sockets on named threads; what arrives comes out of one
 //! bounded channel, what goes out waits in a bounded queue per link (dropped, and
 //! counted, when a link cannot keep up), so the frame loop never waits on the network.
 //!
@@ -9,8 +11,10 @@
 //! member's position goes out at 1 Hz, ATAK's at most every 2 s; markers now and then),
 //! and a link as a whole [`LINK_RATE_HZ`] (a busy TAK server's relay); malformed XML is
 //! dropped; a multicast link hears only its group (its socket is bound to the group's
-//! address, so datagrams to the port from elsewhere are not delivered) and a TCP link only
-//! its server. Every drop is counted in [`Stats`], none stops a link.
+//! address, so datagrams to the port from elsewhere are not delivered), a unicast link
+//! only its peer's address, and a TCP or TLS link only its server. Every drop is counted
+//! in [`Stats`], none stops a link; a link's failures (refused, a certificate rejected)
+//! are printed once each and kept in [`Stats::problems`].
 
 use std::collections::HashMap;
 use std::io::{Read as _, Write as _};
@@ -21,6 +25,7 @@ use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+use super::tls::TlsClient;
 use super::{CotEvent, Framer, MAX_EVENT_BYTES};
 
 /// Each sender's sustained rate, events per second.
@@ -41,9 +46,24 @@ const OUTBOX: usize = 64;
 pub enum Endpoint {
     /// A multicast group and port (`udp://239.2.3.1:6969`).
     Multicast(SocketAddrV4),
+    /// One peer over unicast UDP (`udp://HOST:PORT[?listen=PORT]`): sent to `peer`, heard
+    /// on `listen` (by default the same port, ATAK's convention) from `peer`'s address only.
+    Unicast {
+        /// Where events go.
+        peer: SocketAddrV4,
+        /// Our port.
+        listen: u16,
+    },
     /// A TAK server's plain TCP streaming port (`tcp://HOST:8087`).
     Tcp {
         /// Host name or address.
+        host: String,
+        /// Port.
+        port: u16,
+    },
+    /// A TAK server's TLS streaming port (`tls://HOST:8089`), with `--cot-cert`.
+    Tls {
+        /// Host name or address (checked against the server's certificate).
         host: String,
         /// Port.
         port: u16,
@@ -54,29 +74,44 @@ impl FromStr for Endpoint {
     type Err = String;
 
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        let (scheme, rest) = s
-            .split_once("://")
-            .ok_or_else(|| format!("{s:?}: expected udp://GROUP:PORT or tcp://HOST:PORT"))?;
+        let (scheme, rest) = s.split_once("://").ok_or_else(|| {
+            format!("{s:?}: expected udp://GROUP:PORT, udp://HOST:PORT, tcp://HOST:PORT or tls://HOST:PORT")
+        })?;
+        let (rest, query) = rest.split_once('?').map_or((rest, None), |(r, q)| (r, Some(q)));
         let (host, port) = rest
             .rsplit_once(':')
             .and_then(|(h, p)| Some((h, p.parse::<u16>().ok().filter(|&p| p > 0)?)))
             .ok_or_else(|| format!("{s:?}: no HOST:PORT after {scheme}://"))?;
+        let listen = match query {
+            None => None,
+            Some(q) if scheme == "udp" => Some(
+                q.strip_prefix("listen=")
+                    .and_then(|p| p.parse::<u16>().ok().filter(|&p| p > 0))
+                    .ok_or_else(|| format!("{s:?}: ?{q}: expected ?listen=PORT"))?,
+            ),
+            Some(q) => return Err(format!("{s:?}: ?{q}: {scheme}:// takes no options")),
+        };
         match scheme {
             "udp" => {
-                let group: Ipv4Addr =
+                let ip: Ipv4Addr =
                     host.parse().map_err(|_| format!("{s:?}: {host} is not an IPv4 address"))?;
-                if !group.is_multicast() {
-                    return Err(format!(
-                        "{s:?}: {group} is not a multicast group (224.0.0.0/4); TAK's is 239.2.3.1:6969 (unicast UDP is not supported)"
-                    ));
+                if ip.is_multicast() {
+                    if listen.is_some() {
+                        return Err(format!("{s:?}: a multicast group listens on its own port"));
+                    }
+                    Ok(Self::Multicast(SocketAddrV4::new(ip, port)))
+                } else if ip.is_unspecified() || ip.is_broadcast() {
+                    Err(format!("{s:?}: {ip} is not one peer (TAK's multicast is 239.2.3.1:6969)"))
+                } else {
+                    Ok(Self::Unicast {
+                        peer: SocketAddrV4::new(ip, port),
+                        listen: listen.unwrap_or(port),
+                    })
                 }
-                Ok(Self::Multicast(SocketAddrV4::new(group, port)))
             }
             "tcp" => Ok(Self::Tcp { host: host.to_owned(), port }),
-            "tls" | "ssl" => Err(format!(
-                "{s:?}: TLS to a TAK server is not built yet (issue 18, item 5); a plain tcp:// port works"
-            )),
-            other => Err(format!("{s:?}: {other}:// is not udp:// or tcp://")),
+            "tls" | "ssl" => Ok(Self::Tls { host: host.to_owned(), port }),
+            other => Err(format!("{s:?}: {other}:// is not udp://, tcp:// or tls://")),
         }
     }
 }
@@ -85,7 +120,10 @@ impl std::fmt::Display for Endpoint {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Self::Multicast(a) => write!(f, "udp://{a}"),
+            Self::Unicast { peer, listen } if *listen == peer.port() => write!(f, "udp://{peer}"),
+            Self::Unicast { peer, listen } => write!(f, "udp://{peer}?listen={listen}"),
             Self::Tcp { host, port } => write!(f, "tcp://{host}:{port}"),
+            Self::Tls { host, port } => write!(f, "tls://{host}:{port}"),
         }
     }
 }
@@ -107,9 +145,22 @@ pub struct Stats {
     pub sent: AtomicU64,
     /// Events not sent (a link down, its queue full, a socket error).
     pub unsent: AtomicU64,
+    /// What went wrong on the links, each once (`tls://…: the server's certificate …`).
+    pub problems: Mutex<Vec<String>>,
 }
 
 impl Stats {
+    /// Note a link's failure: printed and kept the first time, ignored after (a server
+    /// that refuses us is retried every 30 s, and says the same each time).
+    fn problem(&self, link: &str, what: &str) {
+        let line = format!("{link}: {what}");
+        let Ok(mut seen) = self.problems.lock() else { return };
+        if seen.len() < 64 && !seen.contains(&line) {
+            eprintln!("sightline: cot: {line}");
+            seen.push(line);
+        }
+    }
+
     /// The counts, in one line.
     #[must_use]
     pub fn summary(&self) -> String {
@@ -232,11 +283,15 @@ impl std::fmt::Debug for CotLinks {
 }
 
 impl CotLinks {
-    /// Open every endpoint. A multicast socket that cannot be opened (no such interface,
-    /// the port refused) is an error now, naming it; a TCP server that is not up yet is
-    /// retried in the background (every 1 s, then up to every 30 s). `own_uid`'s events
-    /// heard back are not passed on.
-    pub fn open(endpoints: &[Endpoint], own_uid: &str) -> Result<Self, String> {
+    /// Open every endpoint. A UDP socket that cannot be opened (no such interface, the
+    /// port taken) is an error now, naming it; a TCP or TLS server that is not up yet, or
+    /// refuses us, is retried in the background (every 1 s, then up to every 30 s).
+    /// `tls://` endpoints need `tls`. `own_uid`'s events heard back are not passed on.
+    pub fn open(
+        endpoints: &[Endpoint],
+        tls: Option<&TlsClient>,
+        own_uid: &str,
+    ) -> Result<Self, String> {
         let (inbox_tx, inbox) = sync_channel(INBOX);
         let stats = Arc::new(Stats::default());
         let stop = Arc::new(AtomicBool::new(false));
@@ -249,9 +304,27 @@ impl CotLinks {
                     spawn_multicast(*group, gate, out_rx, stop.clone())
                         .map_err(|err| format!("{e}: {err}"))?;
                 }
-                Endpoint::Tcp { host, port } => {
-                    spawn_tcp(host.clone(), *port, gate, out_rx, stop.clone())
+                Endpoint::Unicast { peer, listen } => {
+                    spawn_unicast(*peer, *listen, gate, out_rx, stop.clone())
                         .map_err(|err| format!("{e}: {err}"))?;
+                }
+                Endpoint::Tcp { host, port } => {
+                    spawn_stream(host.clone(), *port, None, gate, out_rx, stop.clone())
+                        .map_err(|err| format!("{e}: {err}"))?;
+                }
+                Endpoint::Tls { host, port } => {
+                    let tls = tls.ok_or_else(|| {
+                        format!("{e}: a TAK server's TLS port needs our certificate (--cot-cert FILE.p12)")
+                    })?;
+                    spawn_stream(
+                        host.clone(),
+                        *port,
+                        Some(tls.clone()),
+                        gate,
+                        out_rx,
+                        stop.clone(),
+                    )
+                    .map_err(|err| format!("{e}: {err}"))?;
                 }
             }
             outboxes.push(out_tx);
@@ -295,7 +368,7 @@ const POLL: Duration = Duration::from_millis(200);
 
 fn spawn_multicast(
     group: SocketAddrV4,
-    mut gate: Gate,
+    gate: Gate,
     outbox: Receiver<Arc<String>>,
     stop: Arc<AtomicBool>,
 ) -> std::io::Result<()> {
@@ -313,71 +386,190 @@ fn spawn_multicast(
     // no further than the local network.
     tx.set_multicast_loop_v4(true)?;
     tx.set_multicast_ttl_v4(1)?;
-    let stats = gate.stats.clone();
-    let stop_rx = stop.clone();
-    std::thread::Builder::new().name(format!("cot-rx udp://{group}")).spawn(move || {
-        let mut buf = vec![0u8; MAX_EVENT_BYTES + 1];
-        while !stop_rx.load(Ordering::Relaxed) {
-            match rx.recv_from(&mut buf) {
-                Ok((n, from)) => gate.admit(&buf[..n], &from.to_string()),
-                Err(e)
-                    if matches!(
-                        e.kind(),
-                        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
-                    ) => {}
-                Err(_) => std::thread::sleep(POLL),
-            }
-        }
-    })?;
-    std::thread::Builder::new().name(format!("cot-tx udp://{group}")).spawn(move || {
-        while !stop.load(Ordering::Relaxed) {
-            let Ok(xml) = outbox.recv_timeout(POLL) else { continue };
-            let c =
-                if tx.send_to(xml.as_bytes(), group).is_ok() { &stats.sent } else { &stats.unsent };
-            c.fetch_add(1, Ordering::Relaxed);
-        }
-    })?;
-    Ok(())
+    let link = Datagrams { name: format!("udp://{group}"), rx, tx, to: group, only_from: None };
+    link.spawn(gate, outbox, stop)
 }
 
-fn spawn_tcp(
+/// A datagram link's sockets: heard on `rx` (from `only_from` alone, where given), sent
+/// from `tx` to `to`.
+struct Datagrams {
+    name: String,
+    rx: UdpSocket,
+    tx: UdpSocket,
+    to: SocketAddrV4,
+    only_from: Option<Ipv4Addr>,
+}
+
+impl Datagrams {
+    fn spawn(
+        self,
+        mut gate: Gate,
+        outbox: Receiver<Arc<String>>,
+        stop: Arc<AtomicBool>,
+    ) -> std::io::Result<()> {
+        let Self { name, rx, tx, to, only_from } = self;
+        let stats = gate.stats.clone();
+        let stop_rx = stop.clone();
+        std::thread::Builder::new().name(format!("cot-rx {name}")).spawn(move || {
+            let mut buf = vec![0u8; MAX_EVENT_BYTES + 1];
+            while !stop_rx.load(Ordering::Relaxed) {
+                match rx.recv_from(&mut buf) {
+                    Ok((n, from)) => {
+                        if only_from.is_none_or(|ip| from.ip() == std::net::IpAddr::V4(ip)) {
+                            gate.admit(&buf[..n], &from.to_string());
+                        }
+                    }
+                    Err(e) if idle(&e) => {}
+                    // (A unicast peer not up yet answers with ICMP, read here as refused.)
+                    Err(_) => std::thread::sleep(POLL),
+                }
+            }
+        })?;
+        std::thread::Builder::new().name(format!("cot-tx {name}")).spawn(move || {
+            while !stop.load(Ordering::Relaxed) {
+                let Ok(xml) = outbox.recv_timeout(POLL) else { continue };
+                let c = if tx.send_to(xml.as_bytes(), to).is_ok() {
+                    &stats.sent
+                } else {
+                    &stats.unsent
+                };
+                c.fetch_add(1, Ordering::Relaxed);
+            }
+        })?;
+        Ok(())
+    }
+}
+
+/// A read that found nothing in its time, rather than a broken link.
+fn idle(e: &std::io::Error) -> bool {
+    matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut)
+}
+
+fn spawn_unicast(
+    peer: SocketAddrV4,
+    listen: u16,
+    gate: Gate,
+    outbox: Receiver<Arc<String>>,
+    stop: Arc<AtomicBool>,
+) -> std::io::Result<()> {
+    // A peer on this machine is heard on loopback only; another, on every interface.
+    let local = if peer.ip().is_loopback() { Ipv4Addr::LOCALHOST } else { Ipv4Addr::UNSPECIFIED };
+    let rx = UdpSocket::bind((local, listen))?;
+    rx.set_read_timeout(Some(POLL))?;
+    // Sent from the port we listen on, so the peer's replies to its source reach us.
+    let tx = rx.try_clone()?;
+    let link =
+        Datagrams { name: format!("udp://{peer}"), rx, tx, to: peer, only_from: Some(*peer.ip()) };
+    link.spawn(gate, outbox, stop)
+}
+
+/// How long a stream link's read waits before it sends what is queued (the most an
+/// event waits to go out).
+const STREAM_POLL: Duration = Duration::from_millis(50);
+
+/// A server's stream, plain or TLS.
+trait Stream: std::io::Read + std::io::Write + Send {}
+impl<T: std::io::Read + std::io::Write + Send> Stream for T {}
+
+/// Connect to `host:port` (every address the name has — `localhost`: ::1, then
+/// 127.0.0.1 — in turn), and over TLS complete the handshake.
+fn connect(
+    host: &str,
+    port: u16,
+    tls: Option<&TlsClient>,
+) -> Result<(Box<dyn Stream>, String), String> {
+    let addrs = (host, port).to_socket_addrs().map_err(|e| format!("{host}: {e}"))?;
+    let mut last = format!("{host}: no address");
+    let mut stream = None;
+    for a in addrs {
+        match TcpStream::connect_timeout(&a, Duration::from_secs(5)) {
+            Ok(s) => {
+                stream = Some(s);
+                break;
+            }
+            Err(e) => last = format!("{a}: {e}"),
+        }
+    }
+    let mut tcp = stream.ok_or(last)?;
+    let from = tcp.peer_addr().map_or_else(|_| format!("{host}:{port}"), |a| a.to_string());
+    // A server that stops reading cannot hold our sender for long.
+    let _ = tcp.set_write_timeout(Some(Duration::from_secs(2)));
+    let _ = tcp.set_nodelay(true);
+    let Some(tls) = tls else {
+        let _ = tcp.set_read_timeout(Some(STREAM_POLL));
+        return Ok((Box::new(tcp), from));
+    };
+    let mut conn = tls.connect(host)?;
+    let _ = tcp.set_read_timeout(Some(Duration::from_secs(5)));
+    while conn.is_handshaking() {
+        conn.complete_io(&mut tcp).map_err(|e| format!("TLS handshake: {e}"))?;
+    }
+    let _ = tcp.set_read_timeout(Some(STREAM_POLL));
+    Ok((Box::new(rustls::StreamOwned::new(conn, tcp)), from))
+}
+
+/// A TAK server's streaming port, plain or TLS: one thread reads (waiting at most
+/// [`STREAM_POLL`]) and sends what is queued in turn, reconnecting with backoff.
+fn spawn_stream(
     host: String,
     port: u16,
+    tls: Option<TlsClient>,
     mut gate: Gate,
     outbox: Receiver<Arc<String>>,
     stop: Arc<AtomicBool>,
 ) -> std::io::Result<()> {
-    let name = format!("tcp://{host}:{port}");
-    let writer: Arc<Mutex<Option<TcpStream>>> = Arc::new(Mutex::new(None));
+    let name = format!("{}://{host}:{port}", if tls.is_some() { "tls" } else { "tcp" });
     let stats = gate.stats.clone();
-    let (w, stop_w, tx_name) = (writer.clone(), stop.clone(), format!("cot-tx {name}"));
-    std::thread::Builder::new().name(format!("cot-rx {name}")).spawn(move || {
+    std::thread::Builder::new().name(format!("cot {name}")).spawn(move || {
+        // While the link is down, what is queued is not sent.
+        let unsent = |outbox: &Receiver<Arc<String>>| {
+            let n = outbox.try_iter().count() as u64;
+            stats.unsent.fetch_add(n, Ordering::Relaxed);
+        };
         let mut backoff = Duration::from_secs(1);
         while !stop.load(Ordering::Relaxed) {
-            // Every address the name has (`localhost`: ::1, then 127.0.0.1), in turn.
-            let stream = (host.as_str(), port).to_socket_addrs().ok().and_then(|mut addrs| {
-                addrs.find_map(|a| TcpStream::connect_timeout(&a, Duration::from_secs(5)).ok())
-            });
-            let Some(mut stream) = stream else {
-                std::thread::sleep(backoff);
-                backoff = (backoff * 2).min(Duration::from_secs(30));
-                continue;
+            let (mut stream, from) = match connect(&host, port, tls.as_ref()) {
+                Ok(s) => s,
+                Err(e) => {
+                    // A server that is down is retried quietly; one that refuses us is said.
+                    if tls.is_some() && e.starts_with("TLS") {
+                        gate.stats.problem(&name, &e);
+                    }
+                    let until = Instant::now() + backoff;
+                    while Instant::now() < until && !stop.load(Ordering::Relaxed) {
+                        std::thread::sleep(POLL);
+                        unsent(&outbox);
+                    }
+                    backoff = (backoff * 2).min(Duration::from_secs(30));
+                    continue;
+                }
             };
             backoff = Duration::from_secs(1);
-            let _ = stream.set_read_timeout(Some(POLL));
-            // A server that stops reading cannot hold our sender (nor its lock) for long.
-            let _ = stream.set_write_timeout(Some(Duration::from_secs(2)));
-            let _ = stream.set_nodelay(true);
-            if let Ok(mut slot) = w.lock() {
-                *slot = stream.try_clone().ok();
-            }
-            let from = stream.peer_addr().map_or_else(|_| name.clone(), |a| a.to_string());
             let mut framer = Framer::default();
             let mut buf = vec![0u8; 16 * 1024];
-            while !stop.load(Ordering::Relaxed) {
+            let (opened, mut heard) = (Instant::now(), false);
+            // A TLS server that does not accept our certificate closes the link as soon
+            // as it has checked it (TLS 1.3: after the handshake has completed here).
+            let refused = |e: &str| {
+                if let Some(tls) = tls.as_ref().filter(|_| opened.elapsed() < Duration::from_secs(2)) {
+                    let why = format!(
+                        "the server closed the link as soon as it opened ({e}): does it accept our certificate ({}, {})?",
+                        tls.subject,
+                        tls.cert_path.display()
+                    );
+                    stats.problem(&name, &why);
+                }
+            };
+            'link: while !stop.load(Ordering::Relaxed) {
                 match stream.read(&mut buf) {
-                    Ok(0) => break,
+                    Ok(0) => {
+                        if !heard {
+                            refused("end of stream");
+                        }
+                        break;
+                    }
                     Ok(n) => {
+                        heard = true;
                         framer.push(&buf[..n]);
                         loop {
                             let event = framer.next_event();
@@ -388,29 +580,24 @@ fn spawn_tcp(
                             gate.admit(&event, &from);
                         }
                     }
-                    Err(e)
-                        if matches!(
-                            e.kind(),
-                            std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
-                        ) => {}
-                    Err(_) => break,
+                    Err(e) if idle(&e) => {}
+                    Err(e) => {
+                        if !heard {
+                            refused(&e.to_string());
+                        } else if tls.is_some() {
+                            gate.stats.problem(&name, &format!("TLS: {e}"));
+                        }
+                        break;
+                    }
+                }
+                for xml in outbox.try_iter() {
+                    if stream.write_all(xml.as_bytes()).and_then(|()| stream.flush()).is_err() {
+                        stats.unsent.fetch_add(1, Ordering::Relaxed);
+                        break 'link;
+                    }
+                    stats.sent.fetch_add(1, Ordering::Relaxed);
                 }
             }
-            if let Ok(mut slot) = w.lock() {
-                *slot = None;
-            }
-        }
-    })?;
-    std::thread::Builder::new().name(tx_name).spawn(move || {
-        while !stop_w.load(Ordering::Relaxed) {
-            let Ok(xml) = outbox.recv_timeout(POLL) else { continue };
-            let sent = writer
-                .lock()
-                .ok()
-                .and_then(|mut slot| slot.as_mut().map(|s| s.write_all(xml.as_bytes()).is_ok()))
-                .unwrap_or(false);
-            let c = if sent { &stats.sent } else { &stats.unsent };
-            c.fetch_add(1, Ordering::Relaxed);
         }
     })?;
     Ok(())
@@ -430,13 +617,34 @@ mod tests {
             "tcp://takserver.example:8087".parse::<Endpoint>(),
             Ok(Endpoint::Tcp { host: "takserver.example".into(), port: 8087 })
         );
+        assert_eq!(
+            "tls://takserver.example:8089".parse::<Endpoint>(),
+            Ok(Endpoint::Tls { host: "takserver.example".into(), port: 8089 })
+        );
+        let unicast = |s: &str| s.parse::<Endpoint>().map(|e| (e.to_string(), e));
+        let peer = SocketAddrV4::new(Ipv4Addr::new(10, 0, 0, 7), 4242);
+        assert_eq!(
+            unicast("udp://10.0.0.7:4242"),
+            Ok(("udp://10.0.0.7:4242".into(), Endpoint::Unicast { peer, listen: 4242 }))
+        );
+        assert_eq!(
+            unicast("udp://10.0.0.7:4242?listen=4343"),
+            Ok((
+                "udp://10.0.0.7:4242?listen=4343".into(),
+                Endpoint::Unicast { peer, listen: 4343 }
+            ))
+        );
         for (s, says) in [
             ("239.2.3.1:6969", "expected udp://"),
-            ("udp://10.0.0.1:6969", "not a multicast group"),
+            ("udp://0.0.0.0:6969", "not one peer"),
+            ("udp://tak:4242", "not an IPv4 address"),
             ("udp://239.2.3.1", "no HOST:PORT"),
             ("udp://239.2.3.1:0", "no HOST:PORT"),
-            ("tls://tak:8089", "TLS"),
-            ("http://x:1", "not udp:// or tcp://"),
+            ("udp://239.2.3.1:6969?listen=1", "its own port"),
+            ("udp://127.0.0.1:4242?listen=0", "?listen=PORT"),
+            ("udp://127.0.0.1:4242?ttl=3", "?listen=PORT"),
+            ("tcp://tak:8087?listen=1", "no options"),
+            ("http://x:1", "not udp://, tcp:// or tls://"),
         ] {
             let e = s.parse::<Endpoint>().expect_err(s);
             assert!(e.contains(says), "{s}: {e}");

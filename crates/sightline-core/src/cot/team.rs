@@ -13,6 +13,7 @@ use glam::DVec3;
 
 use super::book::{SharedFix, TRIANGULATED_PREFIX};
 use super::net::{CotLinks, Endpoint};
+use super::tls::TlsClient;
 use super::{BearingLine, Book, CotEvent, Link, Sensor, Shared};
 use crate::geo::{Geodetic, LocalNed};
 
@@ -28,6 +29,9 @@ pub const MARK_LINE_M: f64 = 10_000.0;
 const MARK_MARCH_M: f64 = 30_000.0;
 /// Marks and triangulated points hold this long, s.
 const MARK_STALE_S: f64 = 600.0;
+/// Our marks go out again this often while fresh, s: a datagram can be lost, and a
+/// member who joins later hears them too (a TAK server keeps them; multicast does not).
+pub const MARK_RESEND_S: f64 = 5.0;
 /// A triangulated point we publish goes out again this often, s.
 const FIX_INTERVAL_S: f64 = 5.0;
 
@@ -92,6 +96,8 @@ pub struct Team {
     pub me: Identity,
     last_sa: Option<(f64, Lookout)>,
     marks: u32,
+    /// Our marks not stale yet, with when each last went out.
+    sent_marks: Vec<(f64, CotEvent)>,
     published: HashMap<String, f64>,
     /// When the crossings were last worked out for publishing (every pair of lines is
     /// triangulated: not every frame).
@@ -100,14 +106,19 @@ pub struct Team {
 
 impl Team {
     /// Open the links (see [`CotLinks::open`]).
-    pub fn open(endpoints: &[Endpoint], me: Identity) -> Result<Self, String> {
-        let links = CotLinks::open(endpoints, &me.uid)?;
+    pub fn open(
+        endpoints: &[Endpoint],
+        tls: Option<&TlsClient>,
+        me: Identity,
+    ) -> Result<Self, String> {
+        let links = CotLinks::open(endpoints, tls, &me.uid)?;
         Ok(Self {
             links,
             book: Book::default(),
             me,
             last_sa: None,
             marks: 0,
+            sent_marks: Vec::new(),
             published: HashMap::new(),
             fixes_checked_s: f64::NEG_INFINITY,
         })
@@ -200,6 +211,7 @@ impl Team {
         };
         self.links.send(&event);
         self.book.take(event.clone(), now_s);
+        self.sent_marks.push((now_s, event.clone()));
         event
     }
 
@@ -266,8 +278,8 @@ impl Team {
         sent
     }
 
-    /// Send self SA if it is due: a second since the last, or a move or turn since it.
-    /// Whether it was sent.
+    /// Send self SA if it is due (a second since the last, or a move or turn since it),
+    /// and our marks due again ([`MARK_RESEND_S`]). Whether self SA was sent.
     pub fn report(&mut self, now_s: f64, at: Lookout) -> bool {
         let due = match &self.last_sa {
             None => true,
@@ -287,6 +299,13 @@ impl Team {
         if due {
             self.links.send(&self.self_sa(now_s, &at));
             self.last_sa = Some((now_s, at));
+        }
+        self.sent_marks.retain(|(_, e)| now_s < e.stale_s);
+        for (sent_s, e) in &mut self.sent_marks {
+            if now_s - *sent_s >= MARK_RESEND_S || now_s < *sent_s {
+                self.links.send(e);
+                *sent_s = now_s;
+            }
         }
         due
     }

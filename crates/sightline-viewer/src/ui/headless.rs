@@ -94,9 +94,10 @@ pub fn write_frames(
     (width, height): (u32, u32),
     rate_hz: f64,
     count: u64,
+    presses: &[crate::window::Press],
     stats_out: Option<&std::path::Path>,
 ) -> Result<crate::pacing::FrameStats, HeadlessError> {
-    let stats = frames_into(&mut viewer, dir, (width, height), rate_hz, count)?;
+    let stats = frames_into(&mut viewer, dir, (width, height), rate_hz, count, presses)?;
     let json = serde_json::to_string_pretty(&stats).unwrap_or_default();
     eprintln!("sightline: {count} frames in {} ; frame statistics: {json}", dir.display());
     if let Some(path) = stats_out {
@@ -113,6 +114,7 @@ fn frames_into(
     (width, height): (u32, u32),
     rate_hz: f64,
     count: u64,
+    presses: &[crate::window::Press],
 ) -> Result<crate::pacing::FrameStats, HeadlessError> {
     std::fs::create_dir_all(dir)
         .map_err(|source| HeadlessError::Folder { path: dir.display().to_string(), source })?;
@@ -123,7 +125,8 @@ fn frames_into(
         let due = start + period.mul_f64(k as f64);
         std::thread::sleep(due.saturating_duration_since(std::time::Instant::now()));
         let t = start.elapsed().as_secs_f64();
-        let input = raw_input(width, height, t, Vec::new());
+        let keys = presses.iter().filter(|p| p.frame == k).flat_map(|p| key_press(p.key)).collect();
+        let input = raw_input(width, height, t, keys);
         let (_, rgba) = gpu.frame(viewer, input, width, height, period.as_secs_f32())?;
         let path = dir.join(format!("frame-{k:05}.png"));
         sightline_render::write_png(&path, width, height, &rgba)?;
