@@ -332,6 +332,19 @@ fn two_members_marks_triangulate_the_thing_they_marked() {
         .0
         .distance(Geodetic::from_degrees(spot.lat_deg, spot.lon_deg, a.height_m).to_ecef().0);
     assert!((d - 2000.0).abs() < 100.0, "{d}");
+    // Seen from where it was marked, with the view's refraction, the point is where the
+    // line of sight was (the lift at 20 km is 0.012°, at 2 km 0.0012°).
+    for range_m in [2000.0, 20_000.0] {
+        let spot = alpha.mark(now, &look(a), |_, _| None, Some(range_m));
+        let hae = spot.hae_m.expect("a height");
+        let height =
+            sightline_core::geoid::sea_level_height_m(spot.lat_deg, spot.lon_deg, hae).expect("N");
+        let at = Geodetic::from_degrees(spot.lat_deg, spot.lon_deg, height);
+        let seen = LocalNed::new(a).observe(&at, alpha.refraction_k);
+        let (az, el) = (seen.bearing_rad.to_degrees(), seen.elevation_rad.to_degrees());
+        assert!((el - look(a).elevation_deg).abs() < 1e-4, "{range_m} m: {el}");
+        assert!((az - look(a).azimuth_deg.rem_euclid(360.0)).abs() < 1e-6, "{range_m} m: {az}");
+    }
     // Flat ground at 300 m: the line of sight (looking 5° down from 1300 m) meets it
     // about 11.4 km out.
     let high = Lookout {

@@ -94,6 +94,10 @@ pub struct Team {
     pub book: Book,
     /// Who we are.
     pub me: Identity,
+    /// The refraction coefficient the view draws with: a mark's line of sight is the
+    /// apparent one, bent down to the geometric by k·θ/2 at each range (see
+    /// [`Self::mark`]).
+    pub refraction_k: f64,
     last_sa: Option<(f64, Lookout)>,
     marks: u32,
     /// Our marks not stale yet, with when each last went out.
@@ -116,6 +120,7 @@ impl Team {
             links,
             book: Book::default(),
             me,
+            refraction_k: crate::geo::STANDARD_REFRACTION_K,
             last_sa: None,
             marks: 0,
             sent_marks: Vec::new(),
@@ -177,8 +182,13 @@ impl Team {
         let n = self.marks;
         let (az, el) = (at.azimuth_deg.to_radians(), at.elevation_deg.to_radians());
         let frame = LocalNed::new(at.position);
+        // What is seen along the line of sight at range r lies below it by the
+        // refraction lift there, k·θ/2 (θ = r/R, the central angle): the marked point is
+        // seen exactly where the crosshair was.
+        let k = self.refraction_k;
         let along = |r: f64| {
-            frame.to_geodetic(r * DVec3::new(el.cos() * az.cos(), el.cos() * az.sin(), -el.sin()))
+            let e = el - 0.5 * k * r / crate::geo::EARTH_MEAN_RADIUS_M;
+            frame.to_geodetic(r * DVec3::new(e.cos() * az.cos(), e.cos() * az.sin(), -e.sin()))
         };
         let hit = range_m.filter(|r| r.is_finite() && *r > 0.0).or_else(|| {
             // Follow the line of sight out until it passes below the ground.

@@ -129,6 +129,7 @@ impl Viewer {
 
     /// Mark what the crosshair is on, for the team (see [`sightline_core::cot::Team::mark`]).
     fn mark(&mut self) -> String {
+        let refraction_k = self.refraction_k();
         let Some(tv) = &mut self.team else {
             return "no team to mark for: start with --cot".to_owned();
         };
@@ -143,6 +144,7 @@ impl Viewer {
             .filter(|r| r.is_finite() && *r > 0.0);
         let dem = self.dem.clone();
         let ground = move |lat: f64, lon: f64| dem.as_ref().and_then(|d| d.height_m(lat, lon));
+        tv.team.refraction_k = refraction_k;
         let e = tv.team.mark(sightline_core::cot::now_s(), &at, ground, range);
         match e.bearing {
             Some(b) => format!("marked a bearing line at {:.1}° ({})", b.bearing_deg, e.uid),
