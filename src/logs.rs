@@ -133,6 +133,10 @@ pub struct EvalArgs {
     compass_convention: Option<TiltConvention>,
     #[arg(long = "robust", value_name = "NAME=VALUE", help = "A robust-filter parameter")]
     robust: Vec<String>,
+    /// Write every scored (frame, landmark) pair's error and 95 % bound here (CSV:
+    /// mode,filter,t_s,range_m,error_deg,bound_deg)
+    #[arg(long, value_name = "FILE")]
+    bound_csv: Option<PathBuf>,
 }
 
 pub fn eval(args: &EvalArgs) -> Result<()> {
@@ -154,8 +158,12 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
         model: &model,
         collect_calibration: args.plots.is_some(),
         truth: args.truth.as_deref(),
+        keep_bound_pairs: args.bound_csv.is_some(),
     };
     let evaluation = eval::evaluate(&args.log, &setup, &mut Terminal::new(Terminal::LOG))?;
+    if let Some(path) = &args.bound_csv {
+        write_bound_csv(path, &evaluation).with_context(|| path.display().to_string())?;
+    }
     let report = EvalReport::new(&args.log, &model, &evaluation);
     if args.json {
         println!("{}", serde_json::to_string(&report)?);
@@ -169,6 +177,28 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// `eval --bound-csv`: every run's scored pairs.
+fn write_bound_csv(path: &std::path::Path, evaluation: &eval::Evaluation) -> std::io::Result<()> {
+    use std::io::Write as _;
+    let mut out = std::io::BufWriter::new(std::fs::File::create(path)?);
+    writeln!(out, "mode,filter,t_s,range_m,error_deg,bound_deg")?;
+    for r in &evaluation.runs {
+        for p in &r.bound_pairs {
+            writeln!(
+                out,
+                "{},{},{:.4},{:.1},{:.5},{:.5}",
+                r.mode.name(),
+                r.filter.name(),
+                p.t_s,
+                p.range_m,
+                p.error_deg,
+                p.bound_deg
+            )?;
+        }
+    }
+    out.flush()
 }
 
 #[derive(clap::Args)]

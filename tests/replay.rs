@@ -73,14 +73,21 @@ fn one_row_per_gyro_sample_with_design_md_columns() {
     let summary = json_of(&out);
     let (header, rows) = read_csv(&csv);
     assert_eq!(header, CSV_HEADER);
-    assert_eq!(header, "t_s,qw,qx,qy,qz,heading_deg,pitch_deg,roll_deg,lat_deg,lon_deg,height_m");
+    assert_eq!(
+        header,
+        "t_s,qw,qx,qy,qz,heading_deg,pitch_deg,roll_deg,lat_deg,lon_deg,height_m,bound_deg"
+    );
     // 5 s at 1 kHz; rows start once the first compass word (92 ms late) has arrived.
     let gyro = summary["gyro_samples"].as_u64().expect("count");
     assert_eq!(gyro, 5000);
     assert!(rows.len() as u64 >= gyro - 100 && rows.len() as u64 <= gyro, "{} rows", rows.len());
     let mut with_position = 0;
     for r in &rows {
-        assert_eq!(r.len(), 11);
+        assert_eq!(r.len(), 12);
+        // The orientation's 95 % bound: there from the first row (a compass word), and
+        // a calibrated simulated rig's is under a degree once the filter has settled.
+        let bound = num(&r[11]);
+        assert!(bound > 0.0 && bound < 20.0, "{r:?}");
         let q = DQuat::from_xyzw(num(&r[2]), num(&r[3]), num(&r[4]), num(&r[1]));
         assert!((q.length() - 1.0).abs() < 1e-6);
         // Heading/pitch/roll are the ZYX Euler angles of the row's quaternion.

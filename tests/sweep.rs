@@ -27,6 +27,8 @@ fn rig(log: &Path) -> Value {
 
 #[test]
 fn hard_rigs_are_calibrated_and_tracked() {
+    // The registration bound's (frame, landmark) pairs within it, and all, of our filter.
+    let (mut within, mut pairs) = (0.0, 0.0);
     for seed in [2u32, 6, 14] {
         let latency_ms = 50.0 + 100.0 * f64::from(seed) / 19.0;
         let (cal, ses) = (temp(&format!("cal-{seed}.log.gz")), temp(&format!("ses-{seed}.log.gz")));
@@ -123,5 +125,25 @@ fn hard_rigs_are_calibrated_and_tracked() {
             "seed {seed}: raw {raw:.2}°, calibrated {calibrated:.2}°, stabilized robust {typical:.2}° \
              (peak {peak:.2}°), paper {paper:.2}°"
         );
+        // The 95 % bound (issue 15): on these three rigs 94–100 % of pairs lie within it
+        // (README's table: 95–97 % pooled over ten seeds), its median 2.7–5.8× the median
+        // error (the best-tracked rig, 6, widest).
+        let bound = ev["runs"]
+            .as_array()
+            .expect("runs")
+            .iter()
+            .find(|r| r["mode"] == "stabilized" && r["filter"] == "robust")
+            .map(|r| r["bound"].clone())
+            .expect("a bound");
+        let (coverage, samples) = (
+            bound["coverage"].as_f64().expect("coverage"),
+            bound["samples"].as_f64().expect("samples"),
+        );
+        let ratio = bound["width_ratio"].as_f64().expect("ratio");
+        assert!(coverage >= 0.88 && ratio > 1.5 && ratio < 7.0, "seed {seed}: bound {bound}");
+        within += coverage * samples;
+        pairs += samples;
     }
+    let pooled = within / pairs;
+    assert!((0.93..=0.99).contains(&pooled), "pooled coverage {pooled:.3}");
 }

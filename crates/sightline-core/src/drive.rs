@@ -73,6 +73,8 @@ pub struct DisplayFrame {
     pub q: DQuat,
     /// The position used, if any.
     pub position: Option<Geodetic>,
+    /// The tracker's registration-error bound for it, where it is measured.
+    pub bound: Option<crate::fusion::bound::Bound>,
 }
 
 /// A display frame with the truth of its moment.

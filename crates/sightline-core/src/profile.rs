@@ -46,6 +46,9 @@ const PROFILE_HEADER: &str = "\
 # compass.tilt_coupling     the compass's tilt error leaks into its heading times this
 #                           (tan dip for a tilt-compensated magnetometer; 0: no leak)
 # compass.tilt_lag_ms       the tilt sensor settles as a first-order lag of this time constant
+# bound.map_residual_deg    what the compass map leaves, 1 sigma, degrees (the registration bound)
+# bound.latency_sigma_ms    the compass latency's standard error, ms
+# bound.bias_sigma_dps      the gyro bias's standard error, deg/s
 ";
 
 /// The largest tilt coupling a profile may carry (tan 84°: a field that steep leaves a
@@ -126,6 +129,16 @@ pub enum ValueError {
     /// A tilt coupling that no compass has.
     #[error("compass.tilt_coupling = {0}: must lie in ±10 (tan of the dip: 5.7 at 80°)")]
     TiltCoupling(f64),
+    /// A bound input out of range.
+    #[error("bound.{key} = {value}: must lie in [0, {max}]")]
+    Bound {
+        /// The key.
+        key: &'static str,
+        /// Its value.
+        value: f64,
+        /// The most it may be.
+        max: f64,
+    },
     /// A tilt lag out of range.
     #[error("compass.tilt_lag_ms = {0}: must lie in [0, 2000]")]
     TiltLag(f64),
@@ -305,6 +318,31 @@ pub struct Profile {
     /// How the compass reports its tilt.
     #[serde(default)]
     pub compass: Compass,
+    /// What the registration-error bound needs from calibration (issue 15).
+    #[serde(default)]
+    pub bound: BoundInputs,
+}
+
+/// `[bound]`: calibration's own uncertainties, for the registration-error bound
+/// ([`crate::fusion::bound`]). The defaults are an uncalibrated rig's: a compass map not
+/// measured (what 20–30° of distortion peak to peak leaves after a constant: 8° RMS), the
+/// paper's latency known to 20 ms, a bias known to 0.1 °/s.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct BoundInputs {
+    /// The compass map's residual, 1σ, degrees: the sightings' RMS residual after the
+    /// map (with the sweep's fit where there was one).
+    pub map_residual_deg: f64,
+    /// The compass latency's standard error, ms.
+    pub latency_sigma_ms: f64,
+    /// The gyro bias's standard error (the largest axis), °/s.
+    pub bias_sigma_dps: f64,
+}
+
+impl Default for BoundInputs {
+    fn default() -> Self {
+        Self { map_residual_deg: 8.0, latency_sigma_ms: 20.0, bias_sigma_dps: 0.1 }
+    }
 }
 
 impl Default for Profile {
@@ -324,6 +362,7 @@ impl Profile {
             latency: Latency::default(),
             compass_map: CompassMap::default(),
             compass: Compass::default(),
+            bound: BoundInputs::default(),
         }
     }
 
@@ -392,6 +431,16 @@ impl Profile {
         let k = self.compass.tilt_coupling;
         if !(k.is_finite() && k.abs() <= MAX_TILT_COUPLING) {
             return Err(ValueError::TiltCoupling(k));
+        }
+        let b = &self.bound;
+        for (key, value, max) in [
+            ("map_residual_deg", b.map_residual_deg, 90.0),
+            ("latency_sigma_ms", b.latency_sigma_ms, 1000.0),
+            ("bias_sigma_dps", b.bias_sigma_dps, 100.0),
+        ] {
+            if !(value.is_finite() && (0.0..=max).contains(&value)) {
+                return Err(ValueError::Bound { key, value, max });
+            }
         }
         let lag = self.compass.tilt_lag_ms;
         if !(lag.is_finite() && (0.0..=MAX_TILT_LAG_MS).contains(&lag)) {
@@ -499,6 +548,23 @@ mod tests {
         let text = "version = 1\n[compass_map]\ntilt_terms = [0.0, 2.0, 0.0, 0.0]\n";
         let e = Profile::from_toml(text, "p.toml").expect_err("a term of 2").to_string();
         assert!(e.contains("tilt_terms"), "{e}");
+    }
+
+    #[test]
+    fn the_bound_keys_round_trip_and_are_checked() {
+        let mut p = Profile::uncalibrated();
+        p.bound =
+            BoundInputs { map_residual_deg: 0.12, latency_sigma_ms: 0.4, bias_sigma_dps: 0.02 };
+        assert_eq!(Profile::from_toml(&p.to_toml(), "t").expect("parses"), p);
+        for (key, value) in [
+            ("map_residual_deg", "-0.1"),
+            ("latency_sigma_ms", "nan"),
+            ("bias_sigma_dps", "1000.0"),
+        ] {
+            let text = format!("version = 1\n[bound]\n{key} = {value}\n");
+            let e = Profile::from_toml(&text, "p.toml").expect_err(key).to_string();
+            assert!(e.contains(&format!("bound.{key}")) && e.contains("p.toml"), "{e}");
+        }
     }
 
     #[test]

@@ -149,7 +149,13 @@ impl Visitor for Drawing<'_> {
         let q = e.predict(t_display_s);
         if context.has_truth {
             // It waits for the truth of its display time (as eval scores it).
-            to_match.push(DisplayFrame { run: 0, t_display_s, q, position: Some(position) });
+            to_match.push(DisplayFrame {
+                run: 0,
+                t_display_s,
+                q,
+                position: Some(position),
+                bound: None,
+            });
             return Ok(());
         }
         // A log without truth (so far): drawn at once, the sky following the tracked

@@ -447,7 +447,47 @@ pub fn calibrate(
             )),
         }
     }
+    profile.bound = bound_inputs(&report);
     (profile, report)
+}
+
+/// What the registration-error bound needs from a calibration: the map's error where the
+/// compass cannot show it — its constant, common to the compass and the fused estimate —
+/// as the standard error of the sightings' weighted mean residual after the map
+/// (√(1/Σ σᵢ⁻²), each sighting's σ its landmark's uncertainty at its range and the aim's;
+/// grown by √(χ²/ν) where the residuals spread more than their σ say), at least the
+/// map's sampling's 0.05°, 1° where a map has no sighting and the uncalibrated default
+/// where there is no map; the latency's and the bias's standard errors (the defaults
+/// where they were not measured).
+fn bound_inputs(report: &Report) -> crate::profile::BoundInputs {
+    let defaults = crate::profile::BoundInputs::default();
+    let used: Vec<(f64, f64)> = report
+        .map
+        .iter()
+        .flat_map(|m| &m.sightings)
+        .filter(|s| !s.outlier && s.sigma_rad > 0.0)
+        .map(|s| (wrap_pi(s.residual_after_rad), s.sigma_rad))
+        .collect();
+    let map_residual_deg = if used.is_empty() {
+        if report.map.is_some() { 1.0 } else { defaults.map_residual_deg }
+    } else {
+        let info: f64 = used.iter().map(|(_, s)| 1.0 / (s * s)).sum();
+        let chi2: f64 = used.iter().map(|(r, s)| (r / s).powi(2)).sum();
+        let spread =
+            if used.len() > 1 { (chi2 / (used.len() - 1) as f64).sqrt().max(1.0) } else { 1.0 };
+        ((1.0 / info).sqrt() * spread).to_degrees().max(0.05)
+    };
+    crate::profile::BoundInputs {
+        map_residual_deg,
+        latency_sigma_ms: report
+            .latency
+            .as_ref()
+            .map_or(defaults.latency_sigma_ms, |l| l.sigma_s * 1000.0),
+        bias_sigma_dps: report
+            .bias
+            .as_ref()
+            .map_or(defaults.bias_sigma_dps, |b| b.sigma_rps.max_element().to_degrees()),
+    }
 }
 
 /// The tilt coupling a profile takes from a fit: the fitted k within the profile's range

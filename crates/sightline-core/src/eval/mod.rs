@@ -110,6 +110,74 @@ impl ErrorStats {
     }
 }
 
+/// How the tracker's registration-error bound ([`crate::fusion::bound`]) held: the
+/// fraction of (frame, landmark) pairs whose error lay within their bound, and how wide
+/// the bound was against the error.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct BoundStats {
+    /// Pairs whose error was within their bound (the goal: 93–98 % for a 95 % bound).
+    pub coverage: f64,
+    /// The median bound, degrees.
+    pub median_bound_deg: f64,
+    /// The median error, degrees.
+    pub median_error_deg: f64,
+    /// Their ratio (a constant bound on heavy-tailed errors measures about 4).
+    pub width_ratio: f64,
+    /// Pairs scored.
+    pub samples: u64,
+}
+
+/// Pairs of (error, bound), degrees; and, where asked, each pair's display time and
+/// range.
+#[derive(Clone, Debug, Default)]
+struct BoundScore {
+    errors: Vec<f64>,
+    bounds: Vec<f64>,
+    kept: Option<Vec<BoundPair>>,
+}
+
+/// One scored (frame, landmark) pair and its bound (`eval --bound-csv`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BoundPair {
+    /// Display time, s.
+    pub t_s: f64,
+    /// The landmark's range, m (infinite: the orientation alone).
+    pub range_m: f64,
+    /// The registration error, degrees.
+    pub error_deg: f64,
+    /// Its 95 % bound, degrees.
+    pub bound_deg: f64,
+}
+
+impl BoundScore {
+    fn add(&mut self, t_s: f64, range_m: f64, error_deg: f64, bound_deg: f64) {
+        self.errors.push(error_deg);
+        self.bounds.push(bound_deg);
+        if let Some(k) = &mut self.kept {
+            k.push(BoundPair { t_s, range_m, error_deg, bound_deg });
+        }
+    }
+
+    fn stats(&mut self) -> Option<BoundStats> {
+        if self.errors.is_empty() {
+            return None;
+        }
+        let within = self.errors.iter().zip(&self.bounds).filter(|(e, b)| e <= b).count();
+        let n = self.errors.len();
+        self.errors.sort_by(f64::total_cmp);
+        self.bounds.sort_by(f64::total_cmp);
+        let (median_error_deg, median_bound_deg) =
+            (percentile(&self.errors, 0.5), percentile(&self.bounds, 0.5));
+        Some(BoundStats {
+            coverage: within as f64 / n as f64,
+            median_bound_deg,
+            median_error_deg,
+            width_ratio: median_bound_deg / median_error_deg,
+            samples: n as u64,
+        })
+    }
+}
+
 /// One mode's (and filter's) result.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct RunResult {
@@ -123,6 +191,17 @@ pub struct RunResult {
     /// BROAD's metric at the display frames, over `movement 1` (all frames without
     /// movement events).
     pub broad: Option<BroadRmse>,
+    /// How the registration-error bound held over the scored (frame, landmark) pairs:
+    /// the bound at each landmark's range (the GPS position's share included; the
+    /// landmark's own `uncertainty_m` not, since the truth here uses the same file).
+    pub bound: Option<BoundStats>,
+    /// How the orientation bound (a landmark at infinity) held against the orientation
+    /// error (BROAD's total) at the scored frames: the bound of logs without positions.
+    pub orientation_bound: Option<BoundStats>,
+    /// Every scored pair and its bound, where [`EvalSetup::keep_bound_pairs`] asked (the
+    /// orientation's, range infinite, where the log has no positions).
+    #[serde(skip)]
+    pub bound_pairs: Vec<BoundPair>,
     /// Registration error per [`INTERVAL_S`] of display time (scored frames only):
     /// whether it stays bounded over hours.
     pub intervals: Vec<IntervalStats>,
@@ -216,6 +295,22 @@ pub fn frame_errors(
     q: DQuat,
     position: &Geodetic,
 ) -> Vec<f64> {
+    frame_errors_at(landmarks, camera, true_q, true_position, q, position)
+        .into_iter()
+        .map(|(e, _)| e)
+        .collect()
+}
+
+/// [`frame_errors`] with each landmark's range from the position used, m.
+#[must_use]
+pub fn frame_errors_at(
+    landmarks: &[Geodetic],
+    camera: &Camera,
+    true_q: DQuat,
+    true_position: &Geodetic,
+    q: DQuat,
+    position: &Geodetic,
+) -> Vec<(f64, f64)> {
     let true_frame = LocalNed::new(*true_position);
     let est_frame = LocalNed::new(*position);
     let (w, h) = (f64::from(camera.width_px), f64::from(camera.height_px));
@@ -228,9 +323,9 @@ pub fn frame_errors(
         if !(0.0..=w).contains(&px.x) || !(0.0..=h).contains(&px.y) {
             continue;
         }
-        let d_est = est_frame.observe(l, STANDARD_REFRACTION_K).apparent_direction_ned;
-        let seen = true_q * (q.inverse() * d_est);
-        out.push(seen.angle_between(d_true).to_degrees());
+        let est = est_frame.observe(l, STANDARD_REFRACTION_K);
+        let seen = true_q * (q.inverse() * est.apparent_direction_ned);
+        out.push((seen.angle_between(d_true).to_degrees(), est.range_m));
     }
     out
 }
@@ -244,17 +339,28 @@ struct Run {
     errors: Vec<f64>,
     frames_with_view: u64,
     broad: BroadScore,
+    bound: BoundScore,
+    orientation_bound: BoundScore,
     records: Vec<FrameRecord>,
     frame_peaks: Vec<(f64, f64)>,
 }
 
 impl Run {
-    fn result(self) -> RunResult {
+    fn result(mut self) -> RunResult {
+        let (bound, orientation_bound) = (self.bound.stats(), self.orientation_bound.stats());
+        let bound_pairs = if bound.is_some() {
+            self.bound.kept.take()
+        } else {
+            self.orientation_bound.kept.take()
+        };
         RunResult {
             mode: self.mode,
             filter: self.filter,
             registration: ErrorStats::from_errors(self.errors, self.frames_with_view),
             broad: self.broad.rmse(),
+            bound,
+            orientation_bound,
+            bound_pairs: bound_pairs.unwrap_or_default(),
             intervals: intervals(&self.records, &self.frame_peaks),
             frames: self.records,
         }
@@ -289,6 +395,7 @@ impl Visitor for Evaluator<'_> {
                     t_display_s,
                     q: e.predict(t_display_s),
                     position: e.position,
+                    bound: Some(e.bound(t_display_s)),
                 });
             }
         }
@@ -302,13 +409,25 @@ impl Visitor for Evaluator<'_> {
         let (f, true_q) = (m.frame, m.true_q);
         let scored = context.scored_phase() && run.scored_from.is_some_and(|t| f.t_display_s >= t);
         if scored {
-            run.broad.add(orientation_error(f.q, true_q));
+            let o = orientation_error(f.q, true_q);
+            run.broad.add(o);
+            if let Some(b) = &f.bound {
+                let (e, bound) = (o.total_rad.to_degrees(), b.orientation_deg());
+                run.orientation_bound.add(f.t_display_s, f64::INFINITY, e, bound);
+            }
         }
         let mut median = f64::NAN;
         if let (Some(tpos), Some(pos)) = (m.true_position, f.position)
             && !self.landmarks.is_empty()
         {
-            let mut e = frame_errors(&self.landmarks, &self.model.camera, true_q, &tpos, f.q, &pos);
+            let ranged =
+                frame_errors_at(&self.landmarks, &self.model.camera, true_q, &tpos, f.q, &pos);
+            if let (Some(b), true) = (&f.bound, scored) {
+                for &(error, range) in &ranged {
+                    run.bound.add(f.t_display_s, range, error, b.at(range, None).0);
+                }
+            }
+            let mut e: Vec<f64> = ranged.into_iter().map(|(e, _)| e).collect();
             if !e.is_empty() && scored {
                 run.frames_with_view += 1;
                 e.sort_by(f64::total_cmp);
@@ -367,6 +486,8 @@ pub struct EvalSetup<'a> {
     pub collect_calibration: bool,
     /// A second log whose truth and events are merged in (`--truth LOG`).
     pub truth: Option<&'a Path>,
+    /// Keep every scored pair and its bound ([`RunResult::bound_pairs`]).
+    pub keep_bound_pairs: bool,
 }
 
 /// Evaluate `setup`'s runs over one walk of the log at `path`.
@@ -375,7 +496,9 @@ pub fn evaluate(
     setup: &EvalSetup<'_>,
     watch: &mut dyn Watch,
 ) -> Result<Evaluation, LogError> {
-    let EvalSetup { runs, config, site, model, collect_calibration, truth } = *setup;
+    let EvalSetup { runs, config, site, model, collect_calibration, truth, keep_bound_pairs } =
+        *setup;
+    let kept = || BoundScore { kept: keep_bound_pairs.then(Vec::new), ..BoundScore::default() };
     let source = path.display().to_string();
     let mut evaluator = Evaluator {
         runs: runs
@@ -391,6 +514,8 @@ pub fn evaluate(
                     errors: Vec::new(),
                     frames_with_view: 0,
                     broad: BroadScore::default(),
+                    bound: kept(),
+                    orientation_bound: kept(),
                     records: Vec::new(),
                     frame_peaks: Vec::new(),
                 }
@@ -489,6 +614,24 @@ impl std::fmt::Display for EvalReport<'_> {
             );
             let filter = if r.mode == Mode::Stabilized { r.filter.name() } else { "-" };
             writeln!(f, "{:<11} {:<7} {reg} | {broad}", r.mode.name(), filter)?;
+        }
+        writeln!(
+            f,
+            "the 95 % registration bound: pairs within it, its median (× the median error)"
+        )?;
+        for r in self.runs {
+            let Some(b) = r.bound.or(r.orientation_bound) else { continue };
+            let filter = if r.mode == Mode::Stabilized { r.filter.name() } else { "-" };
+            writeln!(
+                f,
+                "{:<11} {:<7} {:>5.1} % within, median {:.2}° ({:.1}×){}",
+                r.mode.name(),
+                filter,
+                100.0 * b.coverage,
+                b.median_bound_deg,
+                b.width_ratio,
+                if r.bound.is_none() { " (orientation alone)" } else { "" }
+            )?;
         }
         Ok(())
     }

@@ -15,6 +15,7 @@
 //! Knows attitude math, sensors and the profile; knows nothing of calibration's
 //! internals, windows or GPUs.
 
+pub mod bound;
 pub mod device;
 pub mod history;
 pub mod notch;
@@ -238,6 +239,9 @@ pub struct Health {
     /// Times the gyro's device clock stalled, went back or jumped (each started its
     /// mapping onto the session clock again).
     pub device_time_resets: u64,
+    /// The RMS of the compass words' heading innovations against the stabilized
+    /// estimate lately ([`bound::Consistency`]), rad (NaN before the first).
+    pub innovation_rad: f64,
 }
 
 impl Default for Health {
@@ -255,6 +259,7 @@ impl Default for Health {
             declination_rad: 0.0,
             history_short: 0,
             device_time_resets: 0,
+            innovation_rad: f64::NAN,
         }
     }
 }
@@ -280,6 +285,8 @@ pub struct Estimate {
     pub position: Option<Geodetic>,
     /// Health.
     pub health: Health,
+    /// What the registration-error bound needs ([`Self::bound`]).
+    pub uncertainty: bound::Uncertainty,
 }
 
 impl Default for Estimate {
@@ -293,6 +300,7 @@ impl Default for Estimate {
             filter: FilterKind::default(),
             position: None,
             health: Health::default(),
+            uncertainty: bound::Uncertainty::default(),
         }
     }
 }
@@ -305,6 +313,14 @@ pub fn rotate_by_rate(q: DQuat, rate_rps: DVec3, dt_s: f64) -> DQuat {
 }
 
 impl Estimate {
+    /// The registration-error bound of this estimate predicted to `t_display_s`
+    /// ([`bound`]).
+    #[must_use]
+    pub fn bound(&self, t_display_s: f64) -> bound::Bound {
+        let h = t_display_s - self.t_s;
+        bound::Bound::new(&self.uncertainty, if h.is_finite() { h } else { 0.0 })
+    }
+
     /// The orientation at display time `t_display_s`: the estimate turned on by its
     /// rate for the time between (the paper's one-frame-ahead predictor, for any
     /// horizon), and by half its angular acceleration times the time squared, up to
@@ -443,6 +459,11 @@ pub struct Tracker {
     waiting: std::collections::VecDeque<(CompassObs, bool)>,
     /// The profile's gyro notch, where it asks for one (made once the rate is known).
     notch: Option<notch::GyroNotch>,
+    /// The compass's innovations against the stabilized estimate, for the bound.
+    consistency: bound::Consistency,
+    /// Receive time of the last compass word the engine trusted (weight at least
+    /// [`bound::TRUSTED_WEIGHT`]), s.
+    last_trusted_compass_s: f64,
 }
 
 impl Tracker {
@@ -469,6 +490,8 @@ impl Tracker {
             last_gyro_rx_s: f64::NEG_INFINITY,
             waiting: std::collections::VecDeque::new(),
             notch: None,
+            consistency: bound::Consistency::default(),
+            last_trusted_compass_s: f64::NAN,
             config,
             mode: Mode::default(),
             engine,
@@ -570,6 +593,11 @@ impl Tracker {
                     self.rate_slope.clear();
                 }
                 self.rate_slope.push(t_s, rate);
+                if self.consistency.due(t_s)
+                    && let Some((q, _)) = self.stabilized()
+                {
+                    self.consistency.record(t_s, Tcm2Angles::from_quat(q));
+                }
                 self.health.gyro_samples += 1;
                 self.health.last_gyro_s = t_s;
                 self.last_gyro_rx_s = received;
@@ -855,6 +883,16 @@ impl Tracker {
             Engine::Vqf(v) if from_tcm2 && obs.tilt => v.compass(obs),
             Engine::Robust(_) | Engine::Vqf(_) | Engine::Device(_) => {}
         }
+        // What the engine made of it (the robust filter weighs each correction; the
+        // others take every word), for the bound.
+        let weight = match &self.engine {
+            Engine::Robust(r) => r.compass_weight(),
+            Engine::Paper(_) | Engine::Vqf(_) | Engine::Device(_) => 1.0,
+        };
+        self.consistency.word(obs);
+        if weight >= bound::TRUSTED_WEIGHT {
+            self.last_trusted_compass_s = obs.t_rx_s;
+        }
     }
 
     /// The stabilized engine's orientation and body rate, in the true frame.
@@ -886,34 +924,66 @@ impl Tracker {
         health.compass_weight = weight;
         health.history_short = short;
         health.device_time_resets = self.gyro_clock.device.resets();
+        health.innovation_rad = self.consistency.rms_rad();
         let stabilized = self.stabilized();
         health.initialized = stabilized.is_some();
+        let t_now = self.health.last_gyro_s;
+        let position_m = self.position.sigma_at(t_now);
         let base = Estimate {
             mode,
             filter: self.config.filter,
             position: self.position.position(),
             health,
+            uncertainty: bound::Uncertainty { position_m, ..bound::Uncertainty::default() },
             ..Estimate::default()
         };
-        let held = |x: Option<(f64, DQuat)>| match x {
-            Some((t, q)) => Estimate { t_s: t, ned_from_sensor: q, ..base },
+        // The head's rate, whatever the mode shows: the gyros'.
+        let turning = stabilized.map_or(0.0, |(_, r)| r.length());
+        let inputs = &self.config.profile.bound;
+        let held = |x: Option<(f64, DQuat)>, map_deg: f64| match x {
+            Some((t, q)) => {
+                // Shown until the next word, late by its latency and its age.
+                let age = self.config.profile.compass_latency_s() + (t_now - t).max(0.0);
+                let (orientation_rad, dominant) = bound::compass_only(map_deg, age, turning);
+                let uncertainty =
+                    bound::Uncertainty { orientation_rad, dominant, ..base.uncertainty };
+                Estimate { t_s: t, ned_from_sensor: q, uncertainty, ..base }
+            }
             None => base,
         };
         match mode {
-            Mode::Raw => held(self.raw),
-            Mode::Calibrated => held(self.calibrated),
+            Mode::Raw => held(self.raw, crate::profile::BoundInputs::default().map_residual_deg),
+            Mode::Calibrated => held(self.calibrated, inputs.map_residual_deg),
             Mode::Stabilized => match stabilized {
-                Some((q, rate)) => Estimate {
-                    t_s: self.health.last_gyro_s,
-                    ned_from_sensor: q,
-                    rate_rps: rate,
-                    accel_rps2: if matches!(self.engine, Engine::Device(_)) {
+                Some((q, rate)) => {
+                    let accel_rps2 = if matches!(self.engine, Engine::Device(_)) {
                         DVec3::ZERO
                     } else {
                         self.rate_slope.slope()
-                    },
-                    ..base
-                },
+                    };
+                    let (orientation_rad, dominant) = bound::stabilized(
+                        inputs,
+                        self.config.filter,
+                        health.innovation_rad,
+                        rate,
+                        t_now - self.last_trusted_compass_s,
+                        self.has_tcm2,
+                    );
+                    let uncertainty = bound::Uncertainty {
+                        orientation_rad,
+                        accel_rps2: accel_rps2.length(),
+                        position_m,
+                        dominant,
+                    };
+                    Estimate {
+                        t_s: t_now,
+                        ned_from_sensor: q,
+                        rate_rps: rate,
+                        accel_rps2,
+                        uncertainty,
+                        ..base
+                    }
+                }
                 None => base,
             },
         }

@@ -129,6 +129,29 @@ impl PositionFilter {
         Some(self.axes[0].p[0][0].max(self.axes[1].p[0][0]).max(0.0).sqrt())
     }
 
+    /// The estimate's standard error at `t_s`, horizontal (per axis, the larger) and
+    /// vertical, m: the last fix's, grown by the motion model over the time since
+    /// (a receiver under trees says nothing, and the error grows).
+    #[must_use]
+    pub fn sigma_at(&self, t_s: f64) -> Option<(f64, f64)> {
+        self.frame.as_ref()?;
+        let dt = self.last_t_s.map_or(0.0, |t0| (t_s - t0).clamp(0.0, 3600.0));
+        let grown = |axis: &Axis, q: f64| {
+            let mut a = *axis;
+            a.predict(dt, q);
+            a.p[0][0].max(0.0).sqrt()
+        };
+        let h = ACCEL_SIGMA_MPS2.powi(2);
+        let horizontal = grown(&self.axes[0], h).max(grown(&self.axes[1], h));
+        let vertical = if self.height {
+            grown(&self.axes[2], VERTICAL_ACCEL_SIGMA_MPS2.powi(2))
+        } else {
+            // No height yet: the eye's is taken from the ground, uncertain by metres.
+            10.0
+        };
+        Some((horizontal, vertical))
+    }
+
     fn predict(&mut self, t_s: f64) {
         let dt = self.last_t_s.map_or(0.0, |t0| (t_s - t0).clamp(0.0, 60.0));
         self.last_t_s = Some(self.last_t_s.map_or(t_s, |t0| t0.max(t_s)));

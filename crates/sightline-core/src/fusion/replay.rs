@@ -16,9 +16,10 @@ use crate::progress::Watch;
 use crate::sensors::Sample;
 use crate::sensors::log::LogError;
 
-/// The CSV header (DESIGN.md, `replay --out`).
+/// The CSV header (DESIGN.md, `replay --out`): `bound_deg` is the tracker's 95 %
+/// registration bound for the orientation alone (a landmark at infinity).
 pub const CSV_HEADER: &str =
-    "t_s,qw,qx,qy,qz,heading_deg,pitch_deg,roll_deg,lat_deg,lon_deg,height_m";
+    "t_s,qw,qx,qy,qz,heading_deg,pitch_deg,roll_deg,lat_deg,lon_deg,height_m,bound_deg";
 
 /// What rows to write.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -79,9 +80,11 @@ fn write_row(out: &mut dyn Write, t_s: f64, e: &Estimate) -> std::io::Result<()>
         a.roll_rad.to_degrees()
     )?;
     match e.position {
-        Some(p) => writeln!(out, "{:.8},{:.8},{:.3}", p.lat_deg(), p.lon_deg(), p.height_m),
-        None => writeln!(out, ",,"),
+        Some(p) => write!(out, "{:.8},{:.8},{:.3},", p.lat_deg(), p.lon_deg(), p.height_m)?,
+        None => write!(out, ",,,")?,
     }
+    let bound = e.bound(t_s).orientation_deg();
+    if bound.is_finite() { writeln!(out, "{bound:.4}") } else { writeln!(out) }
 }
 
 /// The replay as the walk's visitor.

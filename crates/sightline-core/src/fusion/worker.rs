@@ -185,9 +185,9 @@ struct Publisher {
 }
 
 impl Publisher {
-    fn write(&mut self, estimate: Estimate) {
+    fn write(&mut self, estimate: &Estimate) {
         let wall_s = self.epoch.elapsed().as_secs_f64();
-        self.input.write(Published { estimate, wall_s });
+        self.input.write(Published { estimate: *estimate, wall_s });
     }
 }
 
@@ -208,7 +208,7 @@ fn run(
             match inbox.try_recv() {
                 Ok(Command::SetMode(m)) => {
                     tracker.set_mode(m);
-                    out.write(tracker.estimate());
+                    out.write(&tracker.estimate());
                 }
                 Ok(Command::SetGains(g)) => tracker.set_gains(g),
                 Ok(Command::SetProfile(p)) => tracker.set_profile(*p),
@@ -217,7 +217,7 @@ fn run(
                     let config = TrackerConfig { filter: f, ..tracker.config().clone() };
                     tracker = Tracker::new(config);
                     tracker.set_mode(mode);
-                    out.write(tracker.estimate());
+                    out.write(&tracker.estimate());
                 }
                 Err(TryRecvError::Empty | TryRecvError::Disconnected) => break,
             }
@@ -227,7 +227,7 @@ fn run(
                 samples += 1;
                 stats.samples.store(samples, Ordering::Relaxed);
                 tracker.push(timed.t_s, &timed.sample);
-                out.write(tracker.estimate());
+                out.write(&tracker.estimate());
                 if let Some(tap) = tap
                     && tap.try_send(timed).is_err()
                 {

@@ -539,6 +539,13 @@ impl Rig {
                 // The fluid settles as a first-order lag of this time constant.
                 tilt_lag_ms: p.tilt_settle_s * 1000.0,
             },
+            // Known exactly but for what the map's sampling and linear tilt terms leave,
+            // and the bias's wander since its still period.
+            bound: crate::profile::BoundInputs {
+                map_residual_deg: 0.1,
+                latency_sigma_ms: 0.5,
+                bias_sigma_dps: 0.005,
+            },
         }
     }
 

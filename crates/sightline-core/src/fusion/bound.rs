@@ -1,0 +1,450 @@
+//! The registration-error bound (issue 15): how far from its label, 95 % of the time, a
+//! landmark's true line of sight lies — from the error sources the system measures.
+//!
+//! Each source is a standard error of the drawn line of sight (per axis of the image,
+//! radians), and independent sources add in quadrature. In the stabilized mode:
+//!
+//! - **the compass's disagreement** ([`Consistency`]): each compass word's heading
+//!   (calibrated, its tilt leak taken out) against the fused estimate of the moment it
+//!   describes, as an RMS over [`INNOVATION_TAU_S`]. The fused estimate follows the
+//!   compass with the filter's time constant, so a share of what the compass gets wrong
+//!   is the estimate's own error ([`innovation_share`], per engine). This is the term
+//!   that follows the rig: a worse compass, the leak and lag that a moving head shows, a
+//!   disturbance, all raise it;
+//! - **the compass map's constant**, which compass and estimate share and no innovation
+//!   shows: what calibration measured of it (`[bound] map_residual_deg`, the standard
+//!   error of the sightings' mean residual);
+//! - **the latency**: its standard error (`[bound] latency_sigma_ms`) times the head's
+//!   rate, for a late compass (TCM2 or NMEA words);
+//! - **the bias while the compass is lost**: its standard error (`[bound]
+//!   bias_sigma_dps`) times the time since the last compass word the engine trusted
+//!   (weight ≥ [`TRUSTED_WEIGHT`]) — a disturbed or silent compass;
+//! - **the prediction**: [`PREDICTION_PER_ACCEL`] × |α| × horizon²/2, the rate's change
+//!   over the horizon;
+//! - **a floor** ([`FLOOR_DEG`]);
+//! - **the position**: the GPS filter's σ (HDOP × the fix quality's range error, grown
+//!   while fixes are missing) over each landmark's range, and the landmark's own
+//!   `uncertainty_m` over its range.
+//!
+//! In the raw and calibrated modes, which show each compass word until the next: the
+//! map's error (the whole distortion in raw, the uncalibrated default) and the word's
+//! age (its latency and the time since it came) times the gyros' rate.
+//!
+//! The bound is the radius that holds a two-dimensional normal error of that σ per axis
+//! 95 % of the time: σ·√(−2 ln 0.05) = 2.448 σ. The innovation shares are the model's
+//! free constants, chosen on the hard preset's seeds 0–9 and checked on seeds 10–19 and
+//! on BROAD (README: "How far to trust each label").
+
+use glam::DVec3;
+
+/// The 95 % radius of a circular two-dimensional normal error, in σ: √(−2 ln 0.05).
+pub const K95: f64 = 2.447_746_830_680_816;
+/// The compass noise through the filter, 1σ, degrees.
+pub const FLOOR_DEG: f64 = 0.05;
+/// The share of the angular acceleration's effect over the horizon that the predictor
+/// misses.
+pub const PREDICTION_PER_ACCEL: f64 = 1.0;
+/// The time without a trusted compass word assumed before the first, s.
+pub const MEMORY_S: f64 = 6.0;
+
+/// How long the innovations' mean square averages over, s: long enough to hold many
+/// head movements, short enough to follow a rig whose compass grows worse.
+pub const INNOVATION_TAU_S: f64 = 30.0;
+/// The headings kept for the innovations: one every this long, s…
+const RING_STEP_S: f64 = 0.004;
+/// … this many (2 s: past any compass's latency).
+const RING_LEN: usize = 512;
+
+/// The compass words' heading innovations against the stabilized estimate of their
+/// moment, whatever the engine: how far the (calibrated, latency-compensated) compass
+/// and the fused estimate disagree lately. The filter's own error is a share of it
+/// ([`INNOVATION_SHARE`]); a rig whose compass is worse, a head that moves so that its
+/// leak and lag show, a disturbance, all raise it.
+#[derive(Clone, Debug)]
+pub struct Consistency {
+    /// (time, angles) of the stabilized estimate, oldest first, at most [`RING_LEN`].
+    ring: std::collections::VecDeque<(f64, crate::attitude::Tcm2Angles)>,
+    mean_sq: f64,
+    last_word_s: f64,
+}
+
+impl Default for Consistency {
+    fn default() -> Self {
+        Self {
+            ring: std::collections::VecDeque::with_capacity(RING_LEN),
+            mean_sq: f64::NAN,
+            last_word_s: f64::NAN,
+        }
+    }
+}
+
+impl Consistency {
+    /// Whether a heading at `t_s` is due in the ring (one every [`RING_STEP_S`]).
+    #[must_use]
+    pub fn due(&self, t_s: f64) -> bool {
+        self.ring.back().is_none_or(|&(t, _)| t_s - t >= RING_STEP_S || t_s < t)
+    }
+
+    /// The stabilized estimate's angles at `t_s`.
+    pub fn record(&mut self, t_s: f64, angles: crate::attitude::Tcm2Angles) {
+        if self.ring.back().is_some_and(|&(t, _)| t_s < t) {
+            self.ring.clear();
+        }
+        if self.ring.len() == RING_LEN {
+            self.ring.pop_front();
+        }
+        self.ring.push_back((t_s, angles));
+    }
+
+    /// A compass word (calibrated, true heading) against the estimate of its moment,
+    /// its tilt's leak into its heading taken out as the engines take it out. Every
+    /// word counts, those the engine refused too: a compass that disagrees is a reason
+    /// to trust the estimate less, whichever of the two is wrong.
+    pub fn word(&mut self, obs: &super::CompassObs) {
+        let Some(est) = self.angles_at(obs.t_seen_s) else { return };
+        let t_rx_s = obs.t_rx_s;
+        let e = crate::attitude::wrap_pi(obs.heading_unleaked(est) - est.heading_rad);
+        let dt = if self.last_word_s.is_finite() {
+            (t_rx_s - self.last_word_s).clamp(0.0, INNOVATION_TAU_S)
+        } else {
+            0.0
+        };
+        self.last_word_s = t_rx_s;
+        let e2 = e * e;
+        self.mean_sq = if self.mean_sq.is_finite() {
+            self.mean_sq + (dt / INNOVATION_TAU_S) * (e2 - self.mean_sq)
+        } else {
+            e2
+        };
+    }
+
+    /// The innovations' RMS lately, radians (NaN before the first).
+    #[must_use]
+    pub fn rms_rad(&self) -> f64 {
+        self.mean_sq.sqrt()
+    }
+
+    fn angles_at(&self, t_s: f64) -> Option<crate::attitude::Tcm2Angles> {
+        let (first, last) = (self.ring.front()?, self.ring.back()?);
+        if t_s < first.0 || t_s > last.0 + 0.1 {
+            return None;
+        }
+        let k = self.ring.partition_point(|&(t, _)| t <= t_s);
+        if k == 0 || k == self.ring.len() {
+            return Some(last.1);
+        }
+        let ((t0, a), (t1, b)) = (self.ring[k - 1], self.ring[k]);
+        let f = if t1 > t0 { (t_s - t0) / (t1 - t0) } else { 0.0 };
+        Some(crate::attitude::Tcm2Angles::from_rph(super::lerp_rph(a.to_rph(), b.to_rph(), f)))
+    }
+}
+
+/// What the bound needs from one estimate.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Uncertainty {
+    /// The orientation's standard error at the estimate's time, per axis, radians: every
+    /// source but the prediction.
+    pub orientation_rad: f64,
+    /// The angular acceleration, rad/s² (the prediction's share).
+    pub accel_rps2: f64,
+    /// The position's standard error, horizontal and vertical, m (`None`: no GPS
+    /// position, so none from it).
+    pub position_m: Option<(f64, f64)>,
+    /// The largest source, for the HUD.
+    pub dominant: Source,
+}
+
+impl Default for Uncertainty {
+    fn default() -> Self {
+        Self {
+            orientation_rad: f64::INFINITY,
+            accel_rps2: 0.0,
+            position_m: None,
+            dominant: Source::NoOrientation,
+        }
+    }
+}
+
+/// The largest source of a bound.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Source {
+    /// No orientation yet.
+    #[default]
+    NoOrientation,
+    /// The compass map (uncalibrated, or what calibration left).
+    CompassMap,
+    /// The compass's latency, at the head's rate.
+    Latency,
+    /// The gyro bias since the last compass word used (a disturbed or silent compass).
+    CompassLost,
+    /// The head's motion.
+    Motion,
+    /// The prediction's horizon.
+    Prediction,
+    /// The GPS position.
+    Position,
+}
+
+impl Source {
+    /// What the HUD says.
+    #[must_use]
+    pub fn says(self) -> &'static str {
+        match self {
+            Self::NoOrientation => "no orientation yet",
+            Self::CompassMap => "compass map: calibrate",
+            Self::Latency => "compass latency: calibrate",
+            Self::CompassLost => "compass disturbed or silent",
+            Self::Motion => "moving fast",
+            Self::Prediction => "prediction",
+            Self::Position => "GPS poor or lost",
+        }
+    }
+}
+
+/// Terms in quadrature, and the largest.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Terms {
+    sum_sq: f64,
+    largest: (f64, Source),
+}
+
+impl Terms {
+    /// Add a standard error `sigma` from `source`.
+    #[must_use]
+    pub fn with(mut self, source: Source, sigma: f64) -> Self {
+        let s = if sigma.is_finite() { sigma.abs() } else { f64::INFINITY };
+        self.sum_sq += s * s;
+        if s > self.largest.0 {
+            self.largest = (s, source);
+        }
+        self
+    }
+
+    /// The sum, and the largest source.
+    #[must_use]
+    pub fn total(self) -> (f64, Source) {
+        (self.sum_sq.sqrt(), self.largest.1)
+    }
+}
+
+/// The share of the compass's heading innovations that is the stabilized estimate's own
+/// error, per engine: the filter follows the compass with its own time constant, so
+/// each engine keeps its own share of what the compass gets wrong. Chosen on the hard
+/// preset's seeds 0–9 (README, the bound's table), checked on seeds 10–19 and BROAD.
+#[must_use]
+pub fn innovation_share(filter: super::FilterKind) -> f64 {
+    match filter {
+        super::FilterKind::Robust => 0.6,
+        super::FilterKind::Paper => 0.7,
+        super::FilterKind::Vqf | super::FilterKind::Device => 1.0,
+    }
+}
+
+/// The innovation assumed before the compass has been compared with the estimate, rad.
+pub const UNKNOWN_INNOVATION_RAD: f64 = 0.05;
+
+/// A compass word the engine weighs at least this much is one it trusted: the bias it
+/// carries is checked again.
+pub const TRUSTED_WEIGHT: f64 = 0.5;
+
+/// The orientation's standard error in the stabilized mode at an estimate's time.
+/// `innovation_rad` is the compass's weighted heading innovations' RMS lately
+/// ([`Consistency`]), `rate` the body rate (rad/s), `untrusted_s` the time since the
+/// last compass word the engine trusted; `late` whether the compass is a late one (TCM2
+/// or NMEA words, compared at their latency; not a 9-axis IMU's own magnetometer).
+#[must_use]
+pub fn stabilized(
+    inputs: &crate::profile::BoundInputs,
+    filter: super::FilterKind,
+    innovation_rad: f64,
+    rate: DVec3,
+    untrusted_s: f64,
+    late: bool,
+) -> (f64, Source) {
+    let w = if late { rate.length() } else { 0.0 };
+    let lost = if untrusted_s.is_finite() { untrusted_s.max(0.0) } else { MEMORY_S };
+    let innovation =
+        if innovation_rad.is_finite() { innovation_rad } else { UNKNOWN_INNOVATION_RAD };
+    Terms::default()
+        .with(Source::CompassMap, inputs.map_residual_deg.to_radians())
+        .with(Source::CompassMap, FLOOR_DEG.to_radians())
+        .with(Source::Motion, innovation_share(filter) * innovation)
+        .with(Source::Latency, inputs.latency_sigma_ms / 1000.0 * w)
+        .with(Source::CompassLost, inputs.bias_sigma_dps.to_radians() * lost)
+        .total()
+}
+
+/// The orientation's standard error in the raw and calibrated modes: the map's (the
+/// whole distortion in raw), and the word's age times the rate.
+#[must_use]
+pub fn compass_only(map_residual_deg: f64, age_s: f64, rate_rps: f64) -> (f64, Source) {
+    Terms::default()
+        .with(Source::CompassMap, map_residual_deg.to_radians())
+        .with(Source::Latency, age_s.max(0.0) * rate_rps)
+        .total()
+}
+
+/// One estimate's bound at a display time.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Bound {
+    /// The orientation's standard error at that time, per axis, radians (the prediction
+    /// included).
+    pub orientation_rad: f64,
+    /// The position's, horizontal and vertical, m.
+    pub position_m: Option<(f64, f64)>,
+    /// The largest source of the orientation's.
+    pub dominant: Source,
+}
+
+impl Bound {
+    /// From an estimate's uncertainty, `horizon_s` ahead of it.
+    #[must_use]
+    pub fn new(u: &Uncertainty, horizon_s: f64) -> Self {
+        let h = horizon_s.abs().min(super::predict::MAX_HORIZON_S * 4.0);
+        let prediction = PREDICTION_PER_ACCEL * u.accel_rps2 * 0.5 * h * h;
+        let (orientation_rad, dominant) = Terms::default()
+            .with(u.dominant, u.orientation_rad)
+            .with(Source::Prediction, prediction)
+            .total();
+        Self { orientation_rad, position_m: u.position_m, dominant }
+    }
+
+    /// The 95 % bound on the orientation alone (a landmark at infinity), degrees.
+    #[must_use]
+    pub fn orientation_deg(&self) -> f64 {
+        (K95 * self.orientation_rad).to_degrees()
+    }
+
+    /// The 95 % bound for a landmark `range_m` away whose own position is uncertain by
+    /// `landmark_sigma_m` (1σ, m), degrees; and whether the position is its largest part.
+    #[must_use]
+    pub fn at(&self, range_m: f64, landmark_sigma_m: Option<f64>) -> (f64, Source) {
+        let r = range_m.max(1.0);
+        let (h, v) = self.position_m.unwrap_or((0.0, 0.0));
+        // Per image axis: the horizontal error across the line of sight, and the vertical.
+        let position = (0.5 * (h * h + v * v)).sqrt() / r;
+        let own = landmark_sigma_m.filter(|s| s.is_finite()).unwrap_or(0.0) / r;
+        let (sigma, source) = Terms::default()
+            .with(self.dominant, self.orientation_rad)
+            .with(Source::Position, position)
+            .with(Source::Position, own)
+            .total();
+        ((K95 * sigma).to_degrees(), source)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_95_percent_radius_of_a_circular_normal_is_its_k95_sigma() {
+        // P(r ≤ kσ) = 1 − exp(−k²/2) for a circular two-dimensional normal.
+        assert!((1.0 - (-K95 * K95 / 2.0).exp() - 0.95).abs() < 1e-12);
+    }
+
+    #[test]
+    fn terms_add_in_quadrature_and_name_the_largest() {
+        let (s, src) =
+            Terms::default().with(Source::CompassMap, 3.0).with(Source::Latency, 4.0).total();
+        assert!((s - 5.0).abs() < 1e-12);
+        assert_eq!(src, Source::Latency);
+        let (s, _) = Terms::default().with(Source::Motion, f64::NAN).total();
+        assert!(s.is_infinite(), "a term not known is not small");
+    }
+
+    fn obs(t_rx_s: f64, t_seen_s: f64, heading_deg: f64) -> super::super::CompassObs {
+        super::super::CompassObs {
+            t_rx_s,
+            t_seen_s,
+            angles: crate::attitude::Tcm2Angles {
+                heading_rad: heading_deg.to_radians(),
+                pitch_rad: 0.0,
+                roll_rad: 0.0,
+            },
+            field_ut: None,
+            tilt: true,
+            tilt_coupling: 0.0,
+            magnetic_rad: heading_deg.to_radians(),
+        }
+    }
+
+    #[test]
+    fn innovations_compare_each_word_with_the_estimate_of_its_moment() {
+        let mut c = Consistency::default();
+        // The estimate turns at 10°/s; a compass 0.5° ahead of it, 92 ms late.
+        for k in 0..2000 {
+            let t = f64::from(k) * 0.001;
+            if c.due(t) {
+                let a = crate::attitude::Tcm2Angles {
+                    heading_rad: (10.0 * t).to_radians(),
+                    pitch_rad: 0.0,
+                    roll_rad: 0.0,
+                };
+                c.record(t, a);
+            }
+        }
+        for k in 0..16 {
+            let seen = 1.0 + f64::from(k) / 16.0;
+            c.word(&obs(seen + 0.092, seen, 10.0 * seen + 0.5));
+        }
+        // Compared at its moment, not at its receipt (0.92° further on).
+        assert!((c.rms_rad().to_degrees() - 0.5).abs() < 0.01, "{}", c.rms_rad().to_degrees());
+        // A word older than the ring says nothing.
+        let before = c.rms_rad();
+        c.word(&obs(0.1, -5.0, 50.0));
+        assert_eq!(c.rms_rad().to_bits(), before.to_bits());
+    }
+
+    #[test]
+    fn the_stabilized_bound_grows_while_the_compass_is_lost() {
+        let inputs = crate::profile::BoundInputs {
+            map_residual_deg: 0.1,
+            latency_sigma_ms: 1.0,
+            bias_sigma_dps: 0.02,
+        };
+        let at = |untrusted_s: f64| {
+            let (s, src) = stabilized(
+                &inputs,
+                super::super::FilterKind::Robust,
+                0.3f64.to_radians(),
+                DVec3::ZERO,
+                untrusted_s,
+                true,
+            );
+            (
+                Bound::new(
+                    &Uncertainty { orientation_rad: s, dominant: src, ..Uncertainty::default() },
+                    0.0,
+                ),
+                src,
+            )
+        };
+        let (now, _) = at(0.06);
+        let (later, src) = at(60.0);
+        // 0.02 °/s for a minute: 1.2° of bias at 1σ, over the rest.
+        assert_eq!(src, Source::CompassLost);
+        assert!(later.orientation_deg() > 2.4 && now.orientation_deg() < 0.6, "{now:?} {later:?}");
+    }
+
+    #[test]
+    fn the_position_counts_over_the_range_and_the_orientation_at_any() {
+        let u = Uncertainty {
+            orientation_rad: 0.1f64.to_radians(),
+            accel_rps2: 0.0,
+            position_m: Some((3.0, 4.5)),
+            dominant: Source::CompassMap,
+        };
+        let b = Bound::new(&u, 0.0);
+        let far = b.at(1e9, None).0;
+        assert!((far - b.orientation_deg()).abs() < 1e-9);
+        let (near, src) = b.at(500.0, None);
+        // (3² + 4.5²)/2 per axis → 3.82 m over 500 m: 0.44°, well over the 0.1°.
+        assert_eq!(src, Source::Position);
+        let expected = K95 * ((0.1f64.to_radians()).powi(2) + (3.824 / 500.0f64).powi(2)).sqrt();
+        assert!((near - expected.to_degrees()).abs() < 0.01, "{near}");
+        let with_own = b.at(500.0, Some(50.0)).0;
+        assert!(with_own > 10.0 * near.min(1.0), "{with_own}");
+    }
+}
