@@ -226,3 +226,64 @@ fn a_late_latch_draws_the_frame_it_defines_on_both_paths_and_leaves_the_hud() {
     let (fraction, _) = compare(&by_latch, &cpu, GPU_VS_CPU.per_pixel);
     assert!(fraction <= GPU_VS_CPU.max_fraction, "{fraction}");
 }
+
+/// Issue 15: each anchor shows the tracker's bound as a ring of that angular radius,
+/// and each label record carries it (`bound_deg`); a static pose (no bound) draws none,
+/// nor does a bound too wide to say anything (a quarter of the image).
+#[test]
+fn each_anchor_shows_its_bound_as_a_ring_of_that_angular_radius() {
+    use sightline_core::fusion::bound::{Bound, Source};
+    let (set, view) = site_view("hrl-254", 135.0, -4.0, 0.0, SIZE);
+    let db = sightline_core::landmarks::LandmarkDb::new(set.landmarks.clone());
+    let mut builder = sightline_render::overlay::OverlayBuilder::new(OverlayStyle::default());
+    let build = |builder: &mut sightline_render::overlay::OverlayBuilder| {
+        let (mut scene, mut labels) = (sightline_render::scene::Scene::empty(), Vec::new());
+        builder.build(&view, &db, &hud(), 0.0, &mut scene, Some(&mut labels));
+        (scene, labels)
+    };
+    let (plain, plain_labels) = build(&mut builder);
+    assert!(plain_labels.iter().all(|l| l.bound_deg.is_none()), "a static pose has no bound");
+    // 0.4° at 1σ (0.98° at 95 %), and a DGPS position.
+    let bound = Bound {
+        orientation_rad: 0.4f64.to_radians(),
+        position_m: Some((1.0, 1.5)),
+        dominant: Source::Motion,
+    };
+    builder.bound = Some(bound);
+    let (ringed, labels) = build(&mut builder);
+    let shown: Vec<_> = labels.iter().filter(|l| l.shown).collect();
+    assert!(shown.len() >= 3, "{} labels shown", shown.len());
+    for l in &labels {
+        let want = bound.at(l.range_m, None).0;
+        assert!(l.bound_deg.is_some_and(|b| (b - want).abs() < 1e-9), "{l:?}");
+        assert!(want > 0.97 && want < 1.2, "{want}");
+    }
+    // Two quads a ring (its shadow and itself) for each label shown.
+    assert_eq!(ringed.quads.len(), plain.quads.len() + 2 * shown.len());
+    // On the ring, the image changes; the focal length turns the angle into pixels.
+    let a = sightline_render::cpu::render_rgba(&plain, &builder.text);
+    let b = sightline_render::cpu::render_rgba(&ringed, &builder.text);
+    let focal = view.camera.focal_px();
+    let mut on_ring = 0;
+    for l in &shown {
+        let r = l.bound_deg.expect("bound").to_radians().tan() * focal;
+        let changed = [(r, 0.0), (-r, 0.0), (0.0, r), (0.0, -r)].iter().any(|(dx, dy)| {
+            let (x, y) = ((l.anchor_px[0] + dx).round(), (l.anchor_px[1] + dy).round());
+            if x < 0.0 || y < 0.0 || x >= f64::from(SIZE.0) || y >= f64::from(SIZE.1) {
+                return false;
+            }
+            let i = ((y as u32 * SIZE.0 + x as u32) * 4) as usize;
+            a[i..i + 3].iter().zip(&b[i..i + 3]).any(|(p, q)| p.abs_diff(*q) > 40)
+        });
+        on_ring += usize::from(changed);
+    }
+    assert!(on_ring * 2 >= shown.len(), "{on_ring} of {} rings seen", shown.len());
+    // Too wide to help: not drawn (the viewer's HUD says why).
+    builder.bound = Some(Bound { orientation_rad: 8f64.to_radians(), ..bound });
+    let (wide, _) = build(&mut builder);
+    assert_eq!(wide.quads.len(), plain.quads.len());
+    builder.style.bound_rings = false;
+    builder.bound = Some(bound);
+    let (off, _) = build(&mut builder);
+    assert_eq!(off.quads.len(), plain.quads.len(), "the panel's toggle");
+}

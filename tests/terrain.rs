@@ -119,7 +119,11 @@ fn ray_margin_rad(eye: Geodetic, target: Geodetic, guard_m: f64, k: f64) -> f64 
 }
 
 fn tile() -> (PathBuf, Arc<Dem>) {
-    let dir = temp("tile");
+    // A folder of its own for each caller: tests run in parallel, and one writing the
+    // tile while another opens it reads a truncated file.
+    static NEXT: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+    let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let dir = temp(&format!("tile-{n}"));
     let path = write_hgt(&dir);
     let dem = Dem::open(&path).expect("the tile opens");
     (path, Arc::new(dem))

@@ -81,15 +81,16 @@ def main():
         print("|---:|---|---:|---:|---:|---:|")
         for seed in parse_seeds(args.seeds):
             for key, pairs in sorted(seed_pairs(seed, work).items()):
+                pooled.setdefault(key, []).extend(pairs)
                 if key[0] != "stabilized":
                     continue
-                pooled.setdefault(key, []).extend(pairs)
                 w, b, e = stats(pairs)
                 print(f"| {seed} | {key[1]} | {100 * w:.1f} % | {b:.2f}° | {e:.3f}° | {b / e:.2f} |")
         print()
         for key, pairs in sorted(pooled.items()):
             w, b, e = stats(pairs)
-            print(f"pooled, {key[1]}: {100 * w:.1f} % within, median bound {b:.2f}° / "
+            name = key[1] if key[0] == "stabilized" else key[0]
+            print(f"pooled, {name}: {100 * w:.1f} % within, median bound {b:.2f}° / "
                   f"median error {e:.3f}° = {b / e:.2f} ({len(pairs)} pairs)")
         broad = pathlib.Path(args.broad)
         trials = sorted(broad.glob("*.log.gz")) if broad.is_dir() else []

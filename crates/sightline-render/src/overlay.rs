@@ -68,6 +68,9 @@ pub struct OverlayStyle {
     pub occluded: Occluded,
     /// Draw the terrain's skyline where there is a horizon (true).
     pub skyline: bool,
+    /// Draw each anchor's registration bound as a ring of that angular radius, where
+    /// the frame has one (true).
+    pub bound_rings: bool,
 }
 
 impl Default for OverlayStyle {
@@ -83,6 +86,7 @@ impl Default for OverlayStyle {
             hud: true,
             layout: LayoutParams::default(),
             label_inset_px: [0.0; 4],
+            bound_rings: true,
             occluded: Occluded::Hide,
             skyline: true,
         }
@@ -117,6 +121,10 @@ pub struct LabelRecord {
     /// A shared landmark's freshness: 1 until its stale time, then falling to 0.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub fade: Option<f32>,
+    /// The tracker's 95 % bound on its registration error at its range, degrees (the
+    /// viewer's; absent where no tracker drew the frame).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bound_deg: Option<f64>,
 }
 
 /// What the team shares, as a small database beside the landmark file's, with each
@@ -208,6 +216,9 @@ pub struct OverlayBuilder {
     pub horizon: Option<Arc<Horizon>>,
     /// What the team shares (CoT points and members), drawn beside the database's.
     pub shared: Option<SharedLandmarks>,
+    /// The tracker's registration bound for this frame, set by the caller (none: a
+    /// static pose).
+    pub bound: Option<sightline_core::fusion::bound::Bound>,
     layout: LabelLayout,
     selected: Vec<u32>,
     candidates: Vec<Candidate>,
@@ -277,6 +288,7 @@ impl OverlayBuilder {
             text: Text::new(),
             horizon: None,
             shared: None,
+            bound: None,
             selected: Vec::new(),
             candidates: Vec::new(),
             anchors: Vec::new(),
@@ -433,6 +445,7 @@ impl OverlayBuilder {
                     occluded,
                     source: shared.then(|| db.id(i).to_owned()),
                     fade: shared.then(|| src.fade(key)),
+                    bound_deg: self.bound.map(|b| b.at(obs.range_m, None).0),
                 });
             }
         }
@@ -478,6 +491,29 @@ impl OverlayBuilder {
                 let a = p.anchor_px;
                 scene.quads.push(Quad::line(a, end, 3.0, tint(INK_SHADOW, alpha)).following(a));
                 scene.quads.push(Quad::line(a, end, 1.5, color).following(a));
+            }
+        }
+        // Each anchor's bound, a ring of its angular radius (at least the anchor mark's;
+        // none wider than a quarter of the image, which says nothing a label can use:
+        // the HUD says why instead).
+        if let (true, Some(b)) = (style.bound_rings, &self.bound) {
+            let focal = camera.focal_px();
+            for (p, &(range, _, alpha)) in self.placed.iter().zip(&self.placed_info) {
+                let deg = b.at(range, None).0;
+                let r = (deg.to_radians().min(1.5).tan() * focal) as f32;
+                if !(r.is_finite() && r <= 0.25 * w) {
+                    continue;
+                }
+                let r = r.max(5.0);
+                let color = tint(class(p.key), 0.8 * alpha);
+                let (a, rv) = (p.anchor_px, Vec2::splat(r));
+                let shadow = tint(INK_SHADOW, 0.5 * alpha);
+                scene
+                    .quads
+                    .push(Quad::rounded_box(a - rv, a + rv, r, [0.0; 4], 2.5, shadow).following(a));
+                scene
+                    .quads
+                    .push(Quad::rounded_box(a - rv, a + rv, r, [0.0; 4], 1.0, color).following(a));
             }
         }
         for (p, &(_, _, alpha)) in self.placed.iter().zip(&self.placed_info) {

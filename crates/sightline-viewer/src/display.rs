@@ -111,6 +111,8 @@ pub struct ViewPose {
     pub position: Geodetic,
     /// True orientation and position (the world), where known.
     pub truth: Option<(DQuat, Geodetic)>,
+    /// The tracker's registration bound for the labels, where a tracker drew them.
+    pub bound: Option<sightline_core::fusion::bound::Bound>,
 }
 
 /// Builds views: the frame builder, the world's placement and the models.
@@ -169,6 +171,7 @@ impl Composer {
             self.builder.horizon =
                 if latest.is_none() && self.terrain_wait { t.wait().cloned() } else { latest };
         }
+        self.builder.bound = pose.bound;
         self.builder.build(&view, db, hud, dt_s, scene, labels);
         scene.models.clear();
         if let (true, Some((true_q, true_pos))) = (self.world, pose.truth) {

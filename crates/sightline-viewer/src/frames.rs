@@ -146,21 +146,15 @@ impl Visitor for Drawing<'_> {
             return Ok(());
         }
         let position = e.position.unwrap_or(self.fallback);
-        let q = e.predict(t_display_s);
+        let (q, bound) = (e.predict(t_display_s), Some(e.bound(t_display_s)));
         if context.has_truth {
             // It waits for the truth of its display time (as eval scores it).
-            to_match.push(DisplayFrame {
-                run: 0,
-                t_display_s,
-                q,
-                position: Some(position),
-                bound: None,
-            });
+            to_match.push(DisplayFrame { run: 0, t_display_s, q, position: Some(position), bound });
             return Ok(());
         }
         // A log without truth (so far): drawn at once, the sky following the tracked
         // pose.
-        self.draw(&ViewPose { displayed: q, position, truth: None })
+        self.draw(&ViewPose { displayed: q, position, truth: None, bound })
     }
 
     fn matched(&mut self, m: &MatchedFrame, _: &Context) -> Result<(), FramesError> {
@@ -172,6 +166,7 @@ impl Visitor for Drawing<'_> {
             displayed: m.frame.q,
             position,
             truth: Some((m.true_q, m.true_position.unwrap_or(position))),
+            bound: m.frame.bound,
         })
     }
 

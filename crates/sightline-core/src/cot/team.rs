@@ -17,8 +17,9 @@ use super::tls::TlsClient;
 use super::{BearingLine, Book, CotEvent, Link, Sensor, Shared};
 use crate::geo::{Geodetic, LocalNed};
 
-/// Our marks' standard error, degrees: the registration error the README measures
-/// (typical under 1°), until each label carries its own bound (issue 15).
+/// Our marks' standard error where the tracker gives none, degrees: the registration
+/// error the README measures (typical under 1°). The viewer's marks carry the tracker's
+/// own ([`Team::mark_sigma_deg`], from the registration bound).
 pub const MARK_SIGMA_DEG: f64 = 1.0;
 /// Other members' bearing lines' standard error where they do not say, degrees (a
 /// phone's compass).
@@ -98,6 +99,9 @@ pub struct Team {
     /// apparent one, bent down to the geometric by k·θ/2 at each range (see
     /// [`Self::mark`]).
     pub refraction_k: f64,
+    /// Our marks' standard error, degrees (1σ per axis: the tracker's registration bound
+    /// over 2.448, where the viewer sets it; else [`MARK_SIGMA_DEG`]).
+    pub mark_sigma_deg: f64,
     last_sa: Option<(f64, Lookout)>,
     marks: u32,
     /// Our marks not stale yet, with when each last went out.
@@ -121,6 +125,7 @@ impl Team {
             book: Book::default(),
             me,
             refraction_k: crate::geo::STANDARD_REFRACTION_K,
+            mark_sigma_deg: MARK_SIGMA_DEG,
             last_sa: None,
             marks: 0,
             sent_marks: Vec::new(),
@@ -208,7 +213,7 @@ impl Team {
                     bearing_deg: at.azimuth_deg.rem_euclid(360.0),
                     inclination_deg: at.elevation_deg,
                     range_m: MARK_LINE_M,
-                    sigma_deg: Some(MARK_SIGMA_DEG),
+                    sigma_deg: Some(self.mark_sigma_deg),
                 }),
             ),
         };

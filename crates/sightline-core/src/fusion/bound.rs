@@ -27,8 +27,10 @@
 //!   `uncertainty_m` over its range.
 //!
 //! In the raw and calibrated modes, which show each compass word until the next: the
-//! map's error (the whole distortion in raw, the uncalibrated default) and the word's
-//! age (its latency and the time since it came) times the gyros' rate.
+//! map's error (in raw, the map's correction at the word's heading, or without a map
+//! the uncalibrated default), the compass's own error as its innovations show it (all
+//! of it: these modes show the compass), and the word's age (its latency and the time
+//! since it came) times the gyros' rate.
 //!
 //! The bound is the radius that holds a two-dimensional normal error of that σ per axis
 //! 95 % of the time: σ·√(−2 ln 0.05) = 2.448 σ. The innovation shares are the model's
@@ -192,11 +194,11 @@ impl Source {
     pub fn says(self) -> &'static str {
         match self {
             Self::NoOrientation => "no orientation yet",
-            Self::CompassMap => "compass map: calibrate",
-            Self::Latency => "compass latency: calibrate",
+            Self::CompassMap => "recalibrate: compass map",
+            Self::Latency => "recalibrate: compass latency",
             Self::CompassLost => "compass disturbed or silent",
-            Self::Motion => "moving fast",
-            Self::Prediction => "prediction",
+            Self::Motion => "compass disagrees with the gyros",
+            Self::Prediction => "turning fast",
             Self::Position => "GPS poor or lost",
         }
     }
@@ -275,12 +277,15 @@ pub fn stabilized(
         .total()
 }
 
-/// The orientation's standard error in the raw and calibrated modes: the map's (the
-/// whole distortion in raw), and the word's age times the rate.
+/// The orientation's standard error in the raw and calibrated modes: the map's (in raw,
+/// its correction at the heading), the compass's own as its innovations show it
+/// (`innovation_rad`, NaN: not known yet), and the word's age times the rate.
 #[must_use]
-pub fn compass_only(map_residual_deg: f64, age_s: f64, rate_rps: f64) -> (f64, Source) {
+pub fn compass_only(map_deg: f64, innovation_rad: f64, age_s: f64, rate_rps: f64) -> (f64, Source) {
+    let compass = if innovation_rad.is_finite() { innovation_rad } else { UNKNOWN_INNOVATION_RAD };
     Terms::default()
-        .with(Source::CompassMap, map_residual_deg.to_radians())
+        .with(Source::CompassMap, map_deg.to_radians())
+        .with(Source::Motion, compass)
         .with(Source::Latency, age_s.max(0.0) * rate_rps)
         .total()
 }

@@ -940,19 +940,36 @@ impl Tracker {
         // The head's rate, whatever the mode shows: the gyros'.
         let turning = stabilized.map_or(0.0, |(_, r)| r.length());
         let inputs = &self.config.profile.bound;
+        // The compass's own error, as its disagreement with the fused estimate shows it
+        // (the compass modes show the compass: all of it is theirs).
+        let compass_rad = health.innovation_rad;
         let held = |x: Option<(f64, DQuat)>, map_deg: f64| match x {
             Some((t, q)) => {
                 // Shown until the next word, late by its latency and its age.
                 let age = self.config.profile.compass_latency_s() + (t_now - t).max(0.0);
-                let (orientation_rad, dominant) = bound::compass_only(map_deg, age, turning);
+                let (orientation_rad, dominant) =
+                    bound::compass_only(map_deg, compass_rad, age, turning);
                 let uncertainty =
                     bound::Uncertainty { orientation_rad, dominant, ..base.uncertainty };
                 Estimate { t_s: t, ned_from_sensor: q, uncertainty, ..base }
             }
             None => base,
         };
+        // The raw compass is off by the map's correction at its heading (where there is
+        // a map; the uncalibrated default where there is none).
+        let raw_map_deg = match (self.raw, self.calibrated) {
+            (Some((_, r)), Some((_, c)))
+                if !self.config.profile.compass_map.correction_deg.is_empty() =>
+            {
+                let d = wrap_pi(
+                    Tcm2Angles::from_quat(c).heading_rad - Tcm2Angles::from_quat(r).heading_rad,
+                );
+                d.to_degrees().hypot(inputs.map_residual_deg)
+            }
+            _ => crate::profile::BoundInputs::default().map_residual_deg,
+        };
         match mode {
-            Mode::Raw => held(self.raw, crate::profile::BoundInputs::default().map_residual_deg),
+            Mode::Raw => held(self.raw, raw_map_deg),
             Mode::Calibrated => held(self.calibrated, inputs.map_residual_deg),
             Mode::Stabilized => match stabilized {
                 Some((q, rate)) => {

@@ -17,6 +17,7 @@ pub const PANEL_BACKDROP: sightline_render::scene::Rgba = [0.07, 0.075, 0.085, 1
 
 /// The panel's own state (what is not the session's).
 #[derive(Clone, Debug, PartialEq)]
+#[allow(clippy::struct_excessive_bools)] // independent checkboxes, each named
 pub struct PanelState {
     /// The panel is shown (Tab).
     pub visible: bool,
@@ -24,6 +25,8 @@ pub struct PanelState {
     pub plots: bool,
     /// The sighting crosshair is shown.
     pub crosshair: bool,
+    /// Each anchor's registration bound is drawn as a ring.
+    pub bound_rings: bool,
     /// The landmark to sight (`None`: the one nearest the crosshair).
     pub sighting_target: Option<String>,
     /// The turntable's reading for the next step, degrees.
@@ -72,6 +75,7 @@ impl Default for PanelState {
             visible: true,
             plots: true,
             crosshair: false,
+            bound_rings: true,
             sighting_target: None,
             turntable_deg: 0.0,
             latency_window_s: 60.0,
@@ -286,6 +290,7 @@ pub fn panel_ui(
         });
         ui.horizontal(|ui| {
             ui.checkbox(&mut state.crosshair, "crosshair");
+            ui.checkbox(&mut state.bound_rings, "bound rings");
             let selected = state
                 .sighting_target
                 .as_deref()

@@ -65,6 +65,8 @@ pub struct Viewer {
     team: Option<TeamView>,
     /// The DEM, for the ground under shared points without a height.
     dem: Option<std::sync::Arc<sightline_core::terrain::Dem>>,
+    /// The registration bound of the last frame drawn.
+    last_bound: Option<sightline_core::fusion::bound::Bound>,
 }
 
 /// The team's links, when its landmarks were last rebuilt, and where we last looked.
@@ -106,6 +108,7 @@ impl Viewer {
             panel_rects: Vec::new(),
             team: None,
             dem: None,
+            last_bound: None,
             live,
         }
     }
@@ -130,6 +133,8 @@ impl Viewer {
     /// Mark what the crosshair is on, for the team (see [`sightline_core::cot::Team::mark`]).
     fn mark(&mut self) -> String {
         let refraction_k = self.refraction_k();
+        // The mark's σ: the tracker's own at the last frame (the bound's 1σ).
+        let sigma = self.last_bound.map(|b| b.orientation_rad.to_degrees());
         let Some(tv) = &mut self.team else {
             return "no team to mark for: start with --cot".to_owned();
         };
@@ -145,6 +150,9 @@ impl Viewer {
         let dem = self.dem.clone();
         let ground = move |lat: f64, lon: f64| dem.as_ref().and_then(|d| d.height_m(lat, lon));
         tv.team.refraction_k = refraction_k;
+        if let Some(s) = sigma.filter(|s| s.is_finite() && *s > 0.0) {
+            tv.team.mark_sigma_deg = s.clamp(0.01, 30.0);
+        }
         let e = tv.team.mark(sightline_core::cot::now_s(), &at, ground, range);
         match e.bearing {
             Some(b) => format!("marked a bearing line at {:.1}° ({})", b.bearing_deg, e.uid),
@@ -397,21 +405,29 @@ impl Viewer {
             });
         }
         let pose = self.live.display_pose(&camera);
-        let view_pose =
-            ViewPose { displayed: pose.displayed, position: pose.position, truth: pose.truth };
+        let bound = pose.estimate.bound(pose.t_display_s);
+        self.last_bound = Some(bound);
+        let view_pose = ViewPose {
+            displayed: pose.displayed,
+            position: pose.position,
+            truth: pose.truth,
+            bound: Some(bound),
+        };
         let hud = HudText {
             mode: self.live.mode.name().to_uppercase(),
             status: format!(
-                "{} · {}{}",
+                "{}{} · {}{}",
+                bound_warning(&bound).map(|w| w + " · ").unwrap_or_default(),
                 self.site_name,
                 self.live.filter.name(),
                 if self.live.has_truth() && self.display.world {
                     " · world: truth, labels: tracked"
                 } else {
                     ""
-                }
+                },
             ),
         };
+        self.composer.builder.style.bound_rings = self.panel.bound_rings;
         // Labels keep clear of the panels (where they were last frame).
         let (mut left, mut right) = (0.0f32, 0.0f32);
         for r in &self.panel_rects {
@@ -586,4 +602,59 @@ fn latch(
         (false, _) => late_m.as_mat3(),
     };
     Some(LateLatch { late_from_built, ned_from_camera })
+}
+
+/// Beyond this 95 % bound on the view's orientation, degrees, the HUD says why.
+pub const BOUND_WARN_DEG: f64 = 2.0;
+/// Beyond this GPS error, m (1σ, horizontal), the HUD says so: at 500 m, the nearest
+/// landmarks, 10 m is 1.1°.
+pub const POSITION_WARN_M: f64 = 10.0;
+
+/// What the HUD says of the bound, where it is too wide to trust the labels: the
+/// orientation's beyond [`BOUND_WARN_DEG`] with its largest source, or a GPS position
+/// worse than [`POSITION_WARN_M`].
+#[must_use]
+pub fn bound_warning(b: &sightline_core::fusion::bound::Bound) -> Option<String> {
+    let deg = b.orientation_deg();
+    if !deg.is_finite() || deg > BOUND_WARN_DEG {
+        let shown = if deg.is_finite() { format!("{deg:.1}°") } else { "unknown".to_owned() };
+        return Some(format!("⚠ {} (bound {shown})", b.dominant.says()));
+    }
+    match b.position_m {
+        Some((h, _)) if h > POSITION_WARN_M => Some(format!(
+            "⚠ {} (±{h:.0} m)",
+            sightline_core::fusion::bound::Source::Position.says()
+        )),
+        _ => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::bound_warning;
+    use sightline_core::fusion::bound::{Bound, Source};
+
+    #[test]
+    fn the_hud_says_why_a_bound_is_too_wide() {
+        let fine = Bound {
+            orientation_rad: 0.2f64.to_radians(),
+            position_m: Some((1.0, 1.5)),
+            dominant: Source::Motion,
+        };
+        assert_eq!(bound_warning(&fine), None);
+        // 1σ of 1° is a 2.45° bound: over the 2° the HUD allows, with its largest source.
+        let lost =
+            Bound { orientation_rad: 1f64.to_radians(), dominant: Source::CompassLost, ..fine };
+        let says = bound_warning(&lost).expect("a warning");
+        assert!(says.contains("compass disturbed or silent") && says.contains("2.4°"), "{says}");
+        let uncalibrated =
+            Bound { orientation_rad: 8f64.to_radians(), dominant: Source::CompassMap, ..fine };
+        assert!(bound_warning(&uncalibrated).expect("a warning").contains("recalibrate"));
+        let gps = Bound { position_m: Some((30.0, 45.0)), ..fine };
+        let says = bound_warning(&gps).expect("a warning");
+        assert!(says.contains("GPS poor or lost") && says.contains("30 m"), "{says}");
+        let none =
+            Bound { orientation_rad: f64::INFINITY, dominant: Source::NoOrientation, ..fine };
+        assert!(bound_warning(&none).expect("a warning").contains("no orientation yet"));
+    }
 }
