@@ -1,5 +1,5 @@
 //! Properties of the label layout over random scenes (proptest): boxes never overlap and
-//! stay on the image; small view motions move boxes with their anchors, without changing
+//! stay on the image, no leader runs through another box; small view motions move boxes with their anchors, without changing
 //! which labels show.
 
 use glam::Vec2;
@@ -73,12 +73,20 @@ fn assert_valid(out: &[Placed], params: &LayoutParams) {
                 "{a:?} crowds {b:?}"
             );
         }
-        // No box hides an anchor mark, its own included.
+        // No box hides an anchor mark, its own included; no leader runs through
+        // another label's box (issue 15: in the HMD view at the HRL site one did).
         for b in out {
             assert!(
                 !a.box_px.grown(ANCHOR_MARK_PX - 1e-3).contains_point(b.anchor_px),
                 "{a:?} hides the anchor of {b:?}"
             );
+            if b.leader && b.key != a.key {
+                let end = b.box_px.nearest_point(b.anchor_px);
+                assert!(
+                    !a.box_px.crossed_by(b.anchor_px, end),
+                    "{b:?}'s leader runs through {a:?}"
+                );
+            }
         }
     }
 }

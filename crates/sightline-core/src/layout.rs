@@ -71,6 +71,38 @@ impl Rect {
     pub fn nearest_point(&self, p: Vec2) -> Vec2 {
         p.clamp(self.min, self.max)
     }
+
+    /// Whether the segment from `a` to `b` passes through the box's inside (touching an
+    /// edge or a corner does not count): the slab test, each axis clipping the segment's
+    /// parameter range.
+    #[must_use]
+    pub fn crossed_by(&self, a: Vec2, b: Vec2) -> bool {
+        let d = b - a;
+        let (mut t0, mut t1) = (0.0f32, 1.0f32);
+        for (p, q, lo, hi) in
+            [(a.x, d.x, self.min.x, self.max.x), (a.y, d.y, self.min.y, self.max.y)]
+        {
+            if q.abs() < 1e-6 {
+                if p <= lo || p >= hi {
+                    return false;
+                }
+                continue;
+            }
+            let (mut u, mut v) = ((lo - p) / q, (hi - p) / q);
+            if u > v {
+                std::mem::swap(&mut u, &mut v);
+            }
+            t0 = t0.max(u);
+            t1 = t1.min(v);
+        }
+        // A crossing of some length, not a graze.
+        t1 - t0 > 1e-4
+    }
+}
+
+/// A placed label's leader: from its anchor to the nearest point of its box.
+fn leader_of(anchor: Vec2, box_px: &Rect) -> (Vec2, Vec2) {
+    (anchor, box_px.nearest_point(anchor))
 }
 
 /// A landmark that could be labelled this frame.
@@ -249,11 +281,20 @@ impl LabelLayout {
             let fits = |offset: Vec2, out: &[Placed]| {
                 let rect = Rect::from_min_size(c.anchor_px + offset, size_px);
                 let mark = rect.grown(ANCHOR_MARK_PX);
+                // A leader never runs through another label's box: neither this one's,
+                // where it is moved off its natural place, nor one already drawn.
+                let leader =
+                    ((offset - natural).length() > 0.5).then(|| leader_of(c.anchor_px, &rect));
                 screen.contains_rect(&rect)
                     && out.iter().all(|o| !o.box_px.overlaps(&rect, p.clearance_px))
                     && !mark.contains_point(c.anchor_px)
                     && reserved.iter().all(|&(_, a)| !mark.contains_point(a))
                     && out.iter().all(|o| !mark.contains_point(o.anchor_px))
+                    && leader.is_none_or(|(a, b)| out.iter().all(|o| !o.box_px.crossed_by(a, b)))
+                    && out.iter().filter(|o| o.leader).all(|o| {
+                        let (a, b) = leader_of(o.anchor_px, &o.box_px);
+                        !rect.crossed_by(a, b)
+                    })
             };
             // A landmark whose anchor already lies under a placed box cannot be shown.
             if out.iter().any(|o| o.box_px.grown(ANCHOR_MARK_PX).contains_point(c.anchor_px)) {
@@ -352,6 +393,18 @@ mod tests {
     }
 
     #[test]
+    fn a_segment_crosses_a_box_only_through_its_inside() {
+        let r = Rect { min: Vec2::new(10.0, 10.0), max: Vec2::new(20.0, 20.0) };
+        assert!(r.crossed_by(Vec2::new(0.0, 15.0), Vec2::new(30.0, 15.0)));
+        assert!(r.crossed_by(Vec2::new(0.0, 0.0), Vec2::new(15.0, 15.0)), "ends inside");
+        assert!(!r.crossed_by(Vec2::new(0.0, 0.0), Vec2::new(9.0, 30.0)));
+        assert!(!r.crossed_by(Vec2::new(0.0, 10.0), Vec2::new(30.0, 10.0)), "along an edge");
+        assert!(!r.crossed_by(Vec2::new(15.0, 0.0), Vec2::new(15.0, 10.0)), "up to an edge");
+        assert!(r.crossed_by(Vec2::new(15.0, 0.0), Vec2::new(15.0, 30.0)), "vertical, through");
+        assert!(!r.crossed_by(Vec2::new(25.0, 0.0), Vec2::new(25.0, 30.0)), "vertical, beside");
+    }
+
+    #[test]
     fn a_lone_label_sits_centred_above_its_anchor_without_a_leader() {
         let mut layout = LabelLayout::default();
         let mut out = Vec::new();
@@ -402,14 +455,16 @@ mod tests {
         let mut layout = LabelLayout::default();
         let viewport = SCREEN;
         let mut out = Vec::new();
-        let both = [cand(0, 640.0, 360.0, 9), cand(1, 650.0, 360.0, 5)];
+        // (Beside, not under: a box moved below its anchor has no way home above it but
+        // across its own anchor, and jumps.)
+        let both = [cand(0, 640.0, 360.0, 9), cand(1, 700.0, 360.0, 5)];
         layout.update(&both, viewport, 0.0, size, &mut out);
         let moved = out.iter().find(|p| p.key == 1).expect("placed").box_px;
         assert!(out.iter().find(|p| p.key == 1).expect("placed").leader);
         // The important one leaves the view: the other heads home, not in one jump.
         layout.update(&both[1..], viewport, 1.0 / 60.0, size, &mut out);
         let first_step = out[0].box_px;
-        let home = Rect::from_min_size(Vec2::new(590.0, 322.0), Vec2::new(120.0, 30.0));
+        let home = Rect::from_min_size(Vec2::new(640.0, 322.0), Vec2::new(120.0, 30.0));
         assert_ne!(first_step, home);
         assert!((first_step.min - home.min).length() < (moved.min - home.min).length());
         for _ in 0..120 {
