@@ -348,3 +348,28 @@ fn marks_are_sent_again_while_fresh() {
     team.report(mark.stale_s + 1.0, at);
     assert_eq!(marks_heard(), 0, "stale: not again");
 }
+
+/// A server that accepts and at once closes (one refusing our certificate, or full) is
+/// not reconnected to in a tight loop: the link backs off as from a refused connection
+/// (1 s, then 2 s, …), and what was queued meanwhile is counted unsent.
+#[test]
+fn a_server_that_closes_at_once_is_retried_with_backoff() {
+    use sightline_core::cot::net::{CotLinks, Endpoint};
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("a port");
+    let port = listener.local_addr().expect("addr").port();
+    listener.set_nonblocking(true).expect("nonblocking");
+    let links = CotLinks::open(&[Endpoint::Tcp { host: "127.0.0.1".into(), port }], None, "me")
+        .expect("opens");
+    let start = std::time::Instant::now();
+    let mut accepted = 0;
+    while start.elapsed() < std::time::Duration::from_millis(3500) {
+        if let Ok((s, _)) = listener.accept() {
+            accepted += 1;
+            drop(s);
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    // At 0, 1 and 3 s: three; a tight loop would be hundreds.
+    assert!((2..=4).contains(&accepted), "{accepted} connections in 3.5 s");
+    drop(links);
+}

@@ -477,16 +477,25 @@ fn bound_inputs(report: &Report) -> crate::profile::BoundInputs {
             if used.len() > 1 { (chi2 / (used.len() - 1) as f64).sqrt().max(1.0) } else { 1.0 };
         ((1.0 / info).sqrt() * spread).to_degrees().max(0.05)
     };
+    // Within the profile's ranges, or the default where a fit gave nothing usable.
+    let usable = |v: f64, max: f64, default: f64| {
+        if v.is_finite() && v >= 0.0 { v.min(max) } else { default }
+    };
     crate::profile::BoundInputs {
-        map_residual_deg,
-        latency_sigma_ms: report
-            .latency
-            .as_ref()
-            .map_or(defaults.latency_sigma_ms, |l| l.sigma_s * 1000.0),
-        bias_sigma_dps: report
-            .bias
-            .as_ref()
-            .map_or(defaults.bias_sigma_dps, |b| b.sigma_rps.max_element().to_degrees()),
+        map_residual_deg: usable(map_residual_deg, 90.0, defaults.map_residual_deg),
+        latency_sigma_ms: usable(
+            report.latency.as_ref().map_or(defaults.latency_sigma_ms, |l| l.sigma_s * 1000.0),
+            1000.0,
+            defaults.latency_sigma_ms,
+        ),
+        bias_sigma_dps: usable(
+            report
+                .bias
+                .as_ref()
+                .map_or(defaults.bias_sigma_dps, |b| b.sigma_rps.max_element().to_degrees()),
+            100.0,
+            defaults.bias_sigma_dps,
+        ),
     }
 }
 

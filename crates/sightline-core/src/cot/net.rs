@@ -316,6 +316,8 @@ impl CotLinks {
                     let tls = tls.ok_or_else(|| {
                         format!("{e}: a TAK server's TLS port needs our certificate (--cot-cert FILE.p12)")
                     })?;
+                    // A host no certificate can name is said now, not retried for ever.
+                    tls.connect(host).map_err(|err| format!("{e}: {err}"))?;
                     spawn_stream(
                         host.clone(),
                         *port,
@@ -477,6 +479,7 @@ fn connect(
     host: &str,
     port: u16,
     tls: Option<&TlsClient>,
+    stop: &AtomicBool,
 ) -> Result<(Box<dyn Stream>, String), String> {
     let addrs = (host, port).to_socket_addrs().map_err(|e| format!("{host}: {e}"))?;
     let mut last = format!("{host}: no address");
@@ -500,9 +503,22 @@ fn connect(
         return Ok((Box::new(tcp), from));
     };
     let mut conn = tls.connect(host)?;
-    let _ = tcp.set_read_timeout(Some(Duration::from_secs(5)));
+    // The whole handshake within its deadline: a server that trickles bytes cannot hold
+    // the link (nor the stop flag) for longer.
+    let _ = tcp.set_read_timeout(Some(POLL));
+    let deadline = Instant::now() + Duration::from_secs(10);
     while conn.is_handshaking() {
-        conn.complete_io(&mut tcp).map_err(|e| format!("TLS handshake: {e}"))?;
+        match conn.complete_io(&mut tcp) {
+            Ok(_) => {}
+            Err(e) if idle(&e) => {}
+            Err(e) => return Err(format!("TLS handshake: {e}")),
+        }
+        if stop.load(Ordering::Relaxed) {
+            return Err("stopped".into());
+        }
+        if Instant::now() > deadline {
+            return Err("TLS handshake: not done within 10 s".into());
+        }
     }
     let _ = tcp.set_read_timeout(Some(STREAM_POLL));
     Ok((Box::new(rustls::StreamOwned::new(conn, tcp)), from))
@@ -526,46 +542,37 @@ fn spawn_stream(
             let n = outbox.try_iter().count() as u64;
             stats.unsent.fetch_add(n, Ordering::Relaxed);
         };
+        // Wait `backoff` (what comes meanwhile is not sent), and double it.
+        let wait = |backoff: &mut Duration| {
+            let until = Instant::now() + *backoff;
+            while Instant::now() < until && !stop.load(Ordering::Relaxed) {
+                std::thread::sleep(POLL);
+                unsent(&outbox);
+            }
+            *backoff = (*backoff * 2).min(Duration::from_secs(30));
+        };
         let mut backoff = Duration::from_secs(1);
         while !stop.load(Ordering::Relaxed) {
-            let (mut stream, from) = match connect(&host, port, tls.as_ref()) {
+            let (mut stream, from) = match connect(&host, port, tls.as_ref(), &stop) {
                 Ok(s) => s,
                 Err(e) => {
                     // A server that is down is retried quietly; one that refuses us is said.
                     if tls.is_some() && e.starts_with("TLS") {
                         gate.stats.problem(&name, &e);
                     }
-                    let until = Instant::now() + backoff;
-                    while Instant::now() < until && !stop.load(Ordering::Relaxed) {
-                        std::thread::sleep(POLL);
-                        unsent(&outbox);
-                    }
-                    backoff = (backoff * 2).min(Duration::from_secs(30));
+                    wait(&mut backoff);
                     continue;
                 }
             };
-            backoff = Duration::from_secs(1);
             let mut framer = Framer::default();
             let mut buf = vec![0u8; 16 * 1024];
-            let (opened, mut heard) = (Instant::now(), false);
-            // A TLS server that does not accept our certificate closes the link as soon
-            // as it has checked it (TLS 1.3: after the handshake has completed here).
-            let refused = |e: &str| {
-                if let Some(tls) = tls.as_ref().filter(|_| opened.elapsed() < Duration::from_secs(2)) {
-                    let why = format!(
-                        "the server closed the link as soon as it opened ({e}): does it accept our certificate ({}, {})?",
-                        tls.subject,
-                        tls.cert_path.display()
-                    );
-                    stats.problem(&name, &why);
-                }
-            };
+            let (opened, mut heard, mut sent_here) = (Instant::now(), false, 0u64);
+            // Why the link ended, where it ended before anything was heard.
+            let mut ended: Option<String> = None;
             'link: while !stop.load(Ordering::Relaxed) {
                 match stream.read(&mut buf) {
                     Ok(0) => {
-                        if !heard {
-                            refused("end of stream");
-                        }
+                        ended = (!heard).then(|| "end of stream".to_owned());
                         break;
                     }
                     Ok(n) => {
@@ -582,11 +589,10 @@ fn spawn_stream(
                     }
                     Err(e) if idle(&e) => {}
                     Err(e) => {
-                        if !heard {
-                            refused(&e.to_string());
-                        } else if tls.is_some() {
+                        if heard && tls.is_some() {
                             gate.stats.problem(&name, &format!("TLS: {e}"));
                         }
+                        ended = (!heard).then(|| e.to_string());
                         break;
                     }
                 }
@@ -596,7 +602,29 @@ fn spawn_stream(
                         break 'link;
                     }
                     stats.sent.fetch_add(1, Ordering::Relaxed);
+                    sent_here += 1;
                 }
+            }
+            // A TLS server that does not accept our certificate closes the link as soon
+            // as it has checked it (TLS 1.3: after the handshake has completed here):
+            // what went out meanwhile it threw away.
+            let short = opened.elapsed() < Duration::from_secs(2);
+            if let (Some(e), Some(tls), true) = (&ended, tls.as_ref(), short) {
+                let why = format!(
+                    "the server closed the link as soon as it opened ({e}): does it accept our certificate ({}, {})?",
+                    tls.subject,
+                    tls.cert_path.display()
+                );
+                stats.problem(&name, &why);
+                stats.sent.fetch_sub(sent_here, Ordering::Relaxed);
+                stats.unsent.fetch_add(sent_here, Ordering::Relaxed);
+            }
+            // A link that lasted is tried again at once; one that a server closes soon
+            // after it opens (refusing us, or full) backs off as a refused connection does.
+            if opened.elapsed() >= Duration::from_secs(10) {
+                backoff = Duration::from_secs(1);
+            } else if !stop.load(Ordering::Relaxed) {
+                wait(&mut backoff);
             }
         }
     })?;

@@ -23,8 +23,9 @@
 //!   over the horizon;
 //! - **a floor** ([`FLOOR_DEG`]);
 //! - **the position**: the GPS filter's σ (HDOP × the fix quality's range error, grown
-//!   while fixes are missing) over each landmark's range, and the landmark's own
-//!   `uncertainty_m` over its range.
+//!   while fixes are missing) over each landmark's range, and, where the caller gives
+//!   it, the landmark's own `uncertainty_m` over its range ([`Bound::at`]; the labels
+//!   and `eval` leave it out: `eval`'s truth uses the same landmark file).
 //!
 //! In the raw and calibrated modes, which show each compass word until the next: the
 //! map's error (in raw, the map's correction at the word's heading, or without a map
@@ -60,7 +61,7 @@ const RING_LEN: usize = 512;
 /// The compass words' heading innovations against the stabilized estimate of their
 /// moment, whatever the engine: how far the (calibrated, latency-compensated) compass
 /// and the fused estimate disagree lately. The filter's own error is a share of it
-/// ([`INNOVATION_SHARE`]); a rig whose compass is worse, a head that moves so that its
+/// ([`innovation_share`]); a rig whose compass is worse, a head that moves so that its
 /// leak and lag show, a disturbance, all raise it.
 #[derive(Clone, Debug)]
 pub struct Consistency {
@@ -106,6 +107,9 @@ impl Consistency {
         let Some(est) = self.angles_at(obs.t_seen_s) else { return };
         let t_rx_s = obs.t_rx_s;
         let e = crate::attitude::wrap_pi(obs.heading_unleaked(est) - est.heading_rad);
+        if !e.is_finite() {
+            return;
+        }
         let dt = if self.last_word_s.is_finite() {
             (t_rx_s - self.last_word_s).clamp(0.0, INNOVATION_TAU_S)
         } else {
@@ -251,7 +255,7 @@ pub const UNKNOWN_INNOVATION_RAD: f64 = 0.05;
 pub const TRUSTED_WEIGHT: f64 = 0.5;
 
 /// The orientation's standard error in the stabilized mode at an estimate's time.
-/// `innovation_rad` is the compass's weighted heading innovations' RMS lately
+/// `innovation_rad` is the compass's heading innovations' RMS lately
 /// ([`Consistency`]), `rate` the body rate (rad/s), `untrusted_s` the time since the
 /// last compass word the engine trusted; `late` whether the compass is a late one (TCM2
 /// or NMEA words, compared at their latency; not a 9-axis IMU's own magnetometer).

@@ -865,32 +865,42 @@ impl Tracker {
     /// The stabilized engine takes a compass observation.
     fn feed(&mut self, obs: &CompassObs, from_tcm2: bool) {
         let cal = obs.angles;
-        match &mut self.engine {
+        let taken = match &mut self.engine {
             // The paper's filter takes the IMU's compass windows as TCM2 words, within
             // the TCM2's ±50° tilt range (beyond it a TCM2 reports E002).
             Engine::Paper(p) => {
-                if from_tcm2
-                    || (cal.pitch_rad.abs() <= TCM2_TILT_RANGE_RAD
-                        && cal.roll_rad.abs() <= TCM2_TILT_RANGE_RAD)
-                {
+                let within = cal.pitch_rad.abs() <= TCM2_TILT_RANGE_RAD
+                    && cal.roll_rad.abs() <= TCM2_TILT_RANGE_RAD;
+                if from_tcm2 || within {
                     p.compass(obs);
                 }
+                from_tcm2 || within
             }
             // The 9-axis engines take the IMU's accel and mag directly.
-            Engine::Robust(r) if from_tcm2 => r.compass(obs),
+            Engine::Robust(r) if from_tcm2 => {
+                r.compass(obs);
+                true
+            }
             // VQF's corrections are an accelerometer's and a magnetometer's: a heading
             // without a tilt is neither.
-            Engine::Vqf(v) if from_tcm2 && obs.tilt => v.compass(obs),
-            Engine::Robust(_) | Engine::Vqf(_) | Engine::Device(_) => {}
-        }
+            Engine::Vqf(v) if from_tcm2 && obs.tilt => {
+                v.compass(obs);
+                true
+            }
+            // A 9-axis IMU's window: the engine took its magnetometer sample by sample.
+            Engine::Robust(_) | Engine::Vqf(_) => !from_tcm2 && self.has_mag,
+            // A device's own fusion takes its own compass.
+            Engine::Device(_) => true,
+        };
+        self.consistency.word(obs);
         // What the engine made of it (the robust filter weighs each correction; the
-        // others take every word), for the bound.
+        // others take every word they take), for the bound: a word it took and trusted
+        // checks the bias it carries again.
         let weight = match &self.engine {
             Engine::Robust(r) => r.compass_weight(),
             Engine::Paper(_) | Engine::Vqf(_) | Engine::Device(_) => 1.0,
         };
-        self.consistency.word(obs);
-        if weight >= bound::TRUSTED_WEIGHT {
+        if taken && weight >= bound::TRUSTED_WEIGHT {
             self.last_trusted_compass_s = obs.t_rx_s;
         }
     }

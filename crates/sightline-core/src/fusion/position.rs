@@ -135,7 +135,11 @@ impl PositionFilter {
     #[must_use]
     pub fn sigma_at(&self, t_s: f64) -> Option<(f64, f64)> {
         self.frame.as_ref()?;
-        let dt = self.last_t_s.map_or(0.0, |t0| (t_s - t0).clamp(0.0, 3600.0));
+        // (No time to grow to, before the first sample: the last fix's.)
+        let dt = match self.last_t_s {
+            Some(t0) if t_s.is_finite() => (t_s - t0).clamp(0.0, 3600.0),
+            _ => 0.0,
+        };
         let grown = |axis: &Axis, q: f64| {
             let mut a = *axis;
             a.predict(dt, q);

@@ -150,9 +150,9 @@ impl Viewer {
         let dem = self.dem.clone();
         let ground = move |lat: f64, lon: f64| dem.as_ref().and_then(|d| d.height_m(lat, lon));
         tv.team.refraction_k = refraction_k;
-        if let Some(s) = sigma.filter(|s| s.is_finite() && *s > 0.0) {
-            tv.team.mark_sigma_deg = s.clamp(0.01, 30.0);
-        }
+        // No bound (no orientation yet): the most a mark may claim.
+        tv.team.mark_sigma_deg =
+            sigma.filter(|s| s.is_finite() && *s > 0.0).unwrap_or(30.0).clamp(0.01, 30.0);
         let e = tv.team.mark(sightline_core::cot::now_s(), &at, ground, range);
         match e.bearing {
             Some(b) => format!("marked a bearing line at {:.1}° ({})", b.bearing_deg, e.uid),
