@@ -65,8 +65,10 @@ const RING_LEN: usize = 512;
 /// leak and lag show, a disturbance, all raise it.
 #[derive(Clone, Debug)]
 pub struct Consistency {
-    /// (time, angles) of the stabilized estimate, oldest first, at most [`RING_LEN`].
-    ring: std::collections::VecDeque<(f64, crate::attitude::Tcm2Angles)>,
+    /// The stabilized estimate's roll, pitch and heading, at most [`RING_LEN`] of them.
+    ring: super::history::History<DVec3>,
+    /// When the newest went in, s.
+    last_s: f64,
     mean_sq: f64,
     last_word_s: f64,
 }
@@ -74,7 +76,8 @@ pub struct Consistency {
 impl Default for Consistency {
     fn default() -> Self {
         Self {
-            ring: std::collections::VecDeque::with_capacity(RING_LEN),
+            ring: super::history::History::with_capacity(RING_LEN),
+            last_s: f64::NAN,
             mean_sq: f64::NAN,
             last_word_s: f64::NAN,
         }
@@ -85,18 +88,16 @@ impl Consistency {
     /// Whether a heading at `t_s` is due in the ring (one every [`RING_STEP_S`]).
     #[must_use]
     pub fn due(&self, t_s: f64) -> bool {
-        self.ring.back().is_none_or(|&(t, _)| t_s - t >= RING_STEP_S || t_s < t)
+        !(t_s - self.last_s < RING_STEP_S && t_s >= self.last_s)
     }
 
     /// The stabilized estimate's angles at `t_s`.
     pub fn record(&mut self, t_s: f64, angles: crate::attitude::Tcm2Angles) {
-        if self.ring.back().is_some_and(|&(t, _)| t_s < t) {
+        if t_s < self.last_s {
             self.ring.clear();
         }
-        if self.ring.len() == RING_LEN {
-            self.ring.pop_front();
-        }
-        self.ring.push_back((t_s, angles));
+        self.ring.push(t_s, angles.to_rph());
+        self.last_s = t_s;
     }
 
     /// A compass word (calibrated, true heading) against the estimate of its moment,
@@ -131,17 +132,14 @@ impl Consistency {
     }
 
     fn angles_at(&self, t_s: f64) -> Option<crate::attitude::Tcm2Angles> {
-        let (first, last) = (self.ring.front()?, self.ring.back()?);
-        if t_s < first.0 || t_s > last.0 + 0.1 {
-            return None;
-        }
-        let k = self.ring.partition_point(|&(t, _)| t <= t_s);
-        if k == 0 || k == self.ring.len() {
-            return Some(last.1);
-        }
-        let ((t0, a), (t1, b)) = (self.ring[k - 1], self.ring[k]);
-        let f = if t1 > t0 { (t_s - t0) / (t1 - t0) } else { 0.0 };
-        Some(crate::attitude::Tcm2Angles::from_rph(super::lerp_rph(a.to_rph(), b.to_rph(), f)))
+        use super::history::Lookup;
+        let rph = match self.ring.at(t_s) {
+            Lookup::Between(a, b, f) => super::lerp_rph(a, b, f),
+            Lookup::Newest(a) => a,
+            // Older than the ring: nothing to compare it with.
+            Lookup::TooOld(_) | Lookup::Empty => return None,
+        };
+        Some(crate::attitude::Tcm2Angles::from_rph(rph))
     }
 }
 
