@@ -967,7 +967,7 @@ impl Tracker {
         };
         // The raw compass is off by the map's correction at its heading (where there is
         // a map; the uncalibrated default where there is none).
-        let raw_map_deg = match (self.raw, self.calibrated) {
+        let raw_map_deg = || match (self.raw, self.calibrated) {
             (Some((_, r)), Some((_, c)))
                 if !self.config.profile.compass_map.correction_deg.is_empty() =>
             {
@@ -979,7 +979,7 @@ impl Tracker {
             _ => crate::profile::BoundInputs::default().map_residual_deg,
         };
         match mode {
-            Mode::Raw => held(self.raw, raw_map_deg),
+            Mode::Raw => held(self.raw, raw_map_deg()),
             Mode::Calibrated => held(self.calibrated, inputs.map_residual_deg),
             Mode::Stabilized => match stabilized {
                 Some((q, rate)) => {
