@@ -77,8 +77,9 @@ pub fn replay(args: &ReplayArgs) -> Result<()> {
     let rate = args.frame_rate;
     let latency_ms = args.display_latency_ms.unwrap_or(rate.map_or(0.0, |r| 1000.0 / r));
     if let Some(dir) = &args.headless {
-        let (site, display) =
+        let (site, mut display) =
             (crate::site_with(args.landmarks.as_deref(), None)?, DisplayConfig::new(args.display));
+        display.hfov_deg = config.profile.display.hfov_deg.unwrap_or(display.hfov_deg);
         let job = from_flags!(args => LogFrames { start_s, max_frames; log, dir, tracker: config, mode,
             site: &site, display: &display, width_px: args.size.0, height_px: args.size.1,
             rate_hz: rate.unwrap_or(60.0) });
@@ -118,9 +119,10 @@ pub struct EvalArgs {
     /// From rendering to display, ms (default: one frame).
     #[arg(long, value_parser = within(0.0, 9_999.0))]
     display_latency_ms: Option<f64>,
-    /// The display's horizontal field of view, degrees (which landmarks are in view).
-    #[arg(long, default_value_t = 40.0, value_parser = within(1.0, 179.0))]
-    hfov_deg: f64,
+    /// The display's horizontal field of view, degrees (which landmarks are in view;
+    /// default: the profile's `[display] hfov_deg`, else 40).
+    #[arg(long, value_parser = within(1.0, 179.0))]
+    hfov_deg: Option<f64>,
     /// Not scored (but plotted): the first this many seconds of estimates, s.
     #[arg(long, default_value_t = 2.0, value_parser = within(0.0, f64::MAX))]
     warmup_s: f64,
@@ -143,10 +145,11 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
     let site = crate::site(args.landmarks.as_deref())?;
     let (rate_hz, warmup_s) = (args.frame_rate, args.warmup_s);
     let display_latency_s = args.display_latency_ms.unwrap_or(1000.0 / rate_hz) / 1000.0;
-    let camera = Camera { width_px: 1280, height_px: 720, hfov_rad: args.hfov_deg.to_radians() };
-    let model = FrameModel { rate_hz, display_latency_s, camera, warmup_s };
     let mut profile =
         args.calibration.as_deref().map(Profile::load).transpose()?.unwrap_or_default();
+    let hfov_deg = args.hfov_deg.or(profile.display.hfov_deg).unwrap_or(40.0);
+    let camera = Camera { width_px: 1280, height_px: 720, hfov_rad: hfov_deg.to_radians() };
+    let model = FrameModel { rate_hz, display_latency_s, camera, warmup_s };
     profile.compass.convention = args.compass_convention.unwrap_or(profile.compass.convention);
     let robust = RobustParams::default().with_overrides(&args.robust).context("--robust")?;
     let (config, runs) =

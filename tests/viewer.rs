@@ -245,6 +245,46 @@ fn panel_actions_reach_the_session() {
     viewer.live.stop();
 }
 
+#[test]
+fn the_display_alignment_guide_clicks_each_place_and_says_when_it_is_done() {
+    let mut viewer = sim_viewer(DisplayKind::Monitor, 4);
+    viewer.live.playback().expect("sim has playback").set_speed(16.0);
+    viewer.act(&UiAction::Align(true), W, H);
+    assert_eq!(viewer.panel.align_step, Some(0));
+    let places = sightline_core::calib::alignment::PLACES.len();
+    let deadline = Instant::now() + Duration::from_mins(1);
+    for k in 0..places {
+        // One capture at a time: each rests 2 s of source time (1/8 s of wall time here).
+        while viewer.live.calibration.capture.is_some() {
+            assert!(Instant::now() < deadline, "capture {k} did not end");
+            viewer.live.poll();
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        assert_eq!(viewer.panel.align_step, Some(k));
+        viewer.act(&UiAction::Sighting(Some("point-dume".into())), W, H);
+    }
+    assert_eq!(viewer.panel.align_step, None, "the guide ends after its last place");
+    assert!(
+        viewer.panel.messages.iter().any(|m| m.contains("pixel sightings recorded")),
+        "{:?}",
+        viewer.panel.messages
+    );
+    // Each sighting is an event with the guide's cursor in it, as calibration reads it.
+    let clicked: Vec<_> =
+        viewer.live.calibration.collected.sightings.iter().filter_map(|s| s.pixel).collect();
+    assert_eq!(clicked.len(), places);
+    for (k, p) in clicked.iter().enumerate() {
+        let want = sightline_viewer::ui::align_cursor(k, W, H);
+        assert!((p.u_px - want.u_px).abs() < 0.1 && (p.v_px - want.v_px).abs() < 0.1, "{p:?}");
+        assert!(p.width_px.to_bits() == f64::from(W).to_bits(), "{p:?}");
+    }
+    // The guide stops midway when asked.
+    viewer.act(&UiAction::Align(true), W, H);
+    viewer.act(&UiAction::Align(false), W, H);
+    assert_eq!(viewer.panel.align_step, None);
+    viewer.live.stop();
+}
+
 /// A simulated log replayed by a live session at `speed` times real time. The tap holds
 /// 4096 samples (`TAP_DEPTH`): at 24× a poll may come 170 ms late without a drop, which a
 /// loaded two-core test machine needs (at 64× it had 64 ms, and sometimes dropped).

@@ -19,6 +19,10 @@
 //! convention = "paper"           # or "axis": how the compass reports its tilt (DESIGN.md)
 //! tilt_coupling = 1.6            # its tilt error leaks into its heading × this (tan dip)
 //! tilt_lag_ms = 150.0            # its tilt sensor's first-order lag
+//! [alignment]
+//! display_from_sensor_deg = [0.0, 0.0, 0.0]   # ZYX yaw, pitch, roll of the display's frame in the sensor's
+//! [display]
+//! hfov_deg = 40.0                # optional: the display's (camera's) calibrated field of view
 //! ```
 //!
 //! A missing section takes its default: no declination (`deg = 0`), no bias, unit scale,
@@ -49,6 +53,9 @@ const PROFILE_HEADER: &str = "\
 # bound.map_residual_deg    what the compass map leaves, 1 sigma, degrees (the registration bound)
 # bound.latency_sigma_ms    the compass latency's standard error, ms
 # bound.bias_sigma_dps      the gyro bias's standard error, deg/s
+# alignment.display_from_sensor_deg  ZYX yaw, pitch, roll of the display's (camera's) frame in
+#                           the sensor's, degrees: ned_from_display = ned_from_sensor R(yaw, pitch, roll)
+# display.hfov_deg          (optional) the display's horizontal field of view as calibrated, degrees
 ";
 
 /// The largest tilt coupling a profile may carry (tan 84°: a field that steep leaves a
@@ -129,6 +136,17 @@ pub enum ValueError {
     /// A tilt coupling that no compass has.
     #[error("compass.tilt_coupling = {0}: must lie in ±10 (tan of the dip: 5.7 at 80°)")]
     TiltCoupling(f64),
+    /// A boresight angle out of range.
+    #[error("alignment.display_from_sensor_deg[{axis}] = {value}: must lie in ±45 degrees")]
+    Alignment {
+        /// 0 yaw, 1 pitch, 2 roll.
+        axis: usize,
+        /// Its value.
+        value: f64,
+    },
+    /// A field of view out of range.
+    #[error("display.hfov_deg = {0}: must lie in [1, 170] degrees")]
+    Hfov(f64),
     /// A bound input out of range.
     #[error("bound.{key} = {value}: must lie in [0, {max}]")]
     Bound {
@@ -321,6 +339,54 @@ pub struct Profile {
     /// What the registration-error bound needs from calibration (issue 15).
     #[serde(default)]
     pub bound: BoundInputs,
+    /// The display's (or camera's) frame in the sensor's: the boresight.
+    #[serde(default)]
+    pub alignment: Alignment,
+    /// The display's field of view, where calibrated.
+    #[serde(default)]
+    pub display: DisplayCal,
+}
+
+/// `[alignment]`: how the display's (or camera's) line of sight sits on the sensors. Its
+/// angles are the ZYX yaw, pitch and roll of the display's frame in the sensor's, so
+/// `ned_from_display = ned_from_sensor · R(yaw, pitch, roll)`: a display pitched up by
+/// 1.5° against the sensors shows a level landmark 1.5° below its centre when the sensors
+/// read level. A yaw cannot be told from the compass map's constant (the sightings that
+/// set one set the other), so `calibrate` leaves it 0 and the map holds it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct Alignment {
+    /// Yaw, pitch, roll, degrees.
+    pub display_from_sensor_deg: [f64; 3],
+}
+
+impl Alignment {
+    /// The largest angle a profile may carry, degrees: a display further off its sensors
+    /// than this is mounted wrong, not misaligned.
+    pub const MAX_DEG: f64 = 45.0;
+
+    /// The rotation `sensor_from_display`: the display's attitude in the sensor's frame.
+    #[must_use]
+    pub fn sensor_from_display(&self) -> glam::DQuat {
+        let [y, p, r] = self.display_from_sensor_deg.map(f64::to_radians);
+        crate::attitude::EulerZyx { yaw_rad: y, pitch_rad: p, roll_rad: r }.to_quat()
+    }
+
+    /// Whether it is the identity (no boresight correction).
+    #[must_use]
+    pub fn is_identity(&self) -> bool {
+        self.display_from_sensor_deg.iter().all(|a| *a == 0.0)
+    }
+}
+
+/// `[display]`: what calibration found of the display's projection.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct DisplayCal {
+    /// The horizontal field of view, degrees (`None`: not calibrated; the display's own
+    /// or `--hfov-deg` holds). `--hfov-deg` given on the command line wins.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hfov_deg: Option<f64>,
 }
 
 /// `[bound]`: calibration's own uncertainties, for the registration-error bound
@@ -363,6 +429,8 @@ impl Profile {
             compass_map: CompassMap::default(),
             compass: Compass::default(),
             bound: BoundInputs::default(),
+            alignment: Alignment::default(),
+            display: DisplayCal::default(),
         }
     }
 
@@ -441,6 +509,16 @@ impl Profile {
             if !(value.is_finite() && (0.0..=max).contains(&value)) {
                 return Err(ValueError::Bound { key, value, max });
             }
+        }
+        for (axis, &value) in self.alignment.display_from_sensor_deg.iter().enumerate() {
+            if !(value.is_finite() && value.abs() <= Alignment::MAX_DEG) {
+                return Err(ValueError::Alignment { axis, value });
+            }
+        }
+        if let Some(h) = self.display.hfov_deg
+            && !(h.is_finite() && (1.0..=170.0).contains(&h))
+        {
+            return Err(ValueError::Hfov(h));
         }
         let lag = self.compass.tilt_lag_ms;
         if !(lag.is_finite() && (0.0..=MAX_TILT_LAG_MS).contains(&lag)) {
@@ -572,6 +650,33 @@ mod tests {
         let p = Profile::from_toml("version = 1\n", "t").expect("parses");
         assert_eq!(p, Profile::uncalibrated());
         assert!((p.compass_latency_s() - 0.092).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_alignment_keys_round_trip_and_are_checked() {
+        let mut p = Profile::uncalibrated();
+        p.alignment.display_from_sensor_deg = [0.0, 1.5, -1.5];
+        p.display.hfov_deg = Some(42.0);
+        let text = p.to_toml();
+        assert!(text.contains("[alignment]") && text.contains("hfov_deg = 42"), "{text}");
+        assert_eq!(Profile::from_toml(&text, "t").expect("parses"), p);
+        // The display pitched up 1.5° against the sensors: its line of sight, in the
+        // sensor's frame, rises 1.5° (x forward, z down).
+        let sight = p.alignment.sensor_from_display() * glam::DVec3::X;
+        assert!(((-sight.z).asin().to_degrees() - 1.5).abs() < 1e-9, "{sight}");
+        // Without the sections: the identity and no field of view.
+        let bare = Profile::from_toml("version = 1\n", "t").expect("parses");
+        assert!(bare.alignment.is_identity() && bare.display.hfov_deg.is_none());
+        for (text, key) in [
+            ("[alignment]\ndisplay_from_sensor_deg = [0, 50, 0]", "display_from_sensor_deg[1]"),
+            ("[alignment]\ndisplay_from_sensor_deg = [0, 0, nan]", "display_from_sensor_deg[2]"),
+            ("[display]\nhfov_deg = 0.5", "display.hfov_deg"),
+        ] {
+            let e = Profile::from_toml(&format!("version = 1\n{text}\n"), "p.toml")
+                .expect_err(text)
+                .to_string();
+            assert!(e.contains(key) && e.contains("p.toml"), "{e}");
+        }
     }
 
     #[test]

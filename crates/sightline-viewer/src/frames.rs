@@ -111,6 +111,8 @@ struct Drawing<'a> {
     camera: Camera,
     fallback: Geodetic,
     scene: Scene,
+    /// The true display's attitude in the sensors (the log's rig, where it says).
+    seen: glam::DQuat,
     frames: u64,
     with_truth: u64,
 }
@@ -146,7 +148,8 @@ impl Visitor for Drawing<'_> {
             return Ok(());
         }
         let position = e.position.unwrap_or(self.fallback);
-        let (q, bound) = (e.predict(t_display_s), Some(e.bound(t_display_s)));
+        let q = e.predict(t_display_s) * self.job.tracker.profile.alignment.sensor_from_display();
+        let bound = Some(e.bound(t_display_s));
         if context.has_truth {
             // It waits for the truth of its display time (as eval scores it).
             to_match.push(DisplayFrame { run: 0, t_display_s, q, position: Some(position), bound });
@@ -165,7 +168,7 @@ impl Visitor for Drawing<'_> {
         self.draw(&ViewPose {
             displayed: m.frame.q,
             position,
-            truth: Some((m.true_q, m.true_position.unwrap_or(position))),
+            truth: Some((m.true_q * self.seen, m.true_position.unwrap_or(position))),
             bound: m.frame.bound,
         })
     }
@@ -192,21 +195,24 @@ pub fn write_log_frames(
     gpu.set_models(&models.meshes);
     let mut tracker = Tracker::new(job.tracker.clone());
     tracker.set_mode(job.mode);
+    let camera = Camera {
+        width_px: job.width_px,
+        height_px: job.height_px,
+        hfov_rad: job.display.hfov_deg.to_radians(),
+    };
     let mut frames = Drawing {
         job,
         tracker,
         composer: Composer::new(job.display.style.clone(), models, job.display.world),
         db: job.site.db(),
-        camera: Camera {
-            width_px: job.width_px,
-            height_px: job.height_px,
-            hfov_rad: job.display.hfov_deg.to_radians(),
-        },
+        camera,
         fallback: job
             .site
             .default_standpoint()
             .map_or_else(|| Geodetic::from_degrees(0.0, 0.0, 0.0), |s| s.position),
         scene: Scene::empty(),
+        seen: sightline_core::eval::DisplayModel::of_log(job.log, camera)
+            .map_or(glam::DQuat::IDENTITY, |d| d.sensor_from_display),
         frames: 0,
         with_truth: 0,
         gpu,

@@ -122,7 +122,9 @@ pub fn view(mut req: ViewRequest) -> Result<FrameStats, ViewError> {
         req.tracker.profile.compass.convention = c;
     }
     let mut display = DisplayConfig::new(req.display);
-    display.hfov_deg = range("hfov_deg", req.hfov_deg.unwrap_or(display.hfov_deg), 1.0, 170.0)?;
+    // --hfov-deg, else the profile's calibrated field of view, else the display's own.
+    let hfov = req.hfov_deg.or(req.tracker.profile.display.hfov_deg).unwrap_or(display.hfov_deg);
+    display.hfov_deg = range("hfov_deg", hfov, 1.0, 170.0)?;
     let rate_hz = range("frame_rate", req.window.rate_hz.unwrap_or(60.0), 1.0, 1000.0)?;
     let latency_ms = req.display_latency_ms.unwrap_or(1000.0 / rate_hz);
     let latency_s = range("display_latency_ms", latency_ms, 0.0, 999.0)? / 1000.0;

@@ -69,7 +69,9 @@ pub struct TurntableStep {
     pub line: u64,
 }
 
-/// A `sighting <id>` event: the line of sight is now on a landmark.
+/// A `sighting <id> [<u_px> <v_px> <width_px> <height_px>]` event: the line of sight is
+/// now on a landmark — the display's centre, or where it was clicked in an image of that
+/// size (a SPAAM-style alignment of the display).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Sighting {
     /// When, s.
@@ -78,6 +80,58 @@ pub struct Sighting {
     pub id: String,
     /// The log's line, for the report.
     pub line: u64,
+    /// Where the landmark was seen in the image, if not at its centre.
+    pub pixel: Option<Pixel>,
+}
+
+/// A position in an image, pixels ((0, 0) the top-left corner, u right, v down).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pixel {
+    /// Across.
+    pub u_px: f64,
+    /// Down.
+    pub v_px: f64,
+    /// The image's width.
+    pub width_px: f64,
+    /// Its height.
+    pub height_px: f64,
+}
+
+impl Sighting {
+    /// A sighting from its event's arguments: the id alone, or the id and four numbers
+    /// (the position within the image, and the image's size); `None` where they are
+    /// neither.
+    #[must_use]
+    pub fn parse(t_s: f64, line: u64, args: &str) -> Option<Self> {
+        let words: Vec<&str> = args.split_whitespace().collect();
+        let (id, pixel) = match words.as_slice() {
+            [id] => (*id, None),
+            [id, u, v, w, h] => {
+                let n: Vec<f64> = [u, v, w, h].iter().filter_map(|x| x.parse().ok()).collect();
+                let [u_px, v_px, width_px, height_px] = n.as_slice() else { return None };
+                let inside = (0.0..=*width_px).contains(u_px) && (0.0..=*height_px).contains(v_px);
+                if !(width_px.is_finite()
+                    && height_px.is_finite()
+                    && *width_px >= 1.0
+                    && *height_px >= 1.0
+                    && inside)
+                {
+                    return None;
+                }
+                (
+                    *id,
+                    Some(Pixel {
+                        u_px: *u_px,
+                        v_px: *v_px,
+                        width_px: *width_px,
+                        height_px: *height_px,
+                    }),
+                )
+            }
+            _ => return None,
+        };
+        Some(Self { t_s, id: id.to_owned(), line, pixel })
+    }
 }
 
 /// What one pass over a log collects for calibration.
@@ -245,27 +299,38 @@ impl Collected {
                             self.turntable.push(TurntableStep { t_s: t, reading_deg: deg, line });
                         }
                         _ => {
-                            self.bad_lines += 1;
-                            on_error(&LogError::Line {
-                                path: source.to_owned(),
-                                line,
-                                reason: PayloadError::EventArgs {
-                                    kind: e.kind.clone(),
-                                    args: e.args.clone(),
-                                }
-                                .into(),
-                            });
+                            let why = PayloadError::EventArgs {
+                                kind: e.kind.clone(),
+                                args: e.args.clone(),
+                            };
+                            self.bad_event(source, line, why, on_error);
                         }
                     },
                     "sighting" => {
-                        let id = e.args.trim().to_owned();
-                        self.sightings.push(Sighting { t_s: t, id, line });
+                        if let Some(s) = Sighting::parse(t, line, &e.args) {
+                            self.sightings.push(s);
+                        } else {
+                            let why = PayloadError::SightingArgs(e.args.clone());
+                            self.bad_event(source, line, why, on_error);
+                        }
                     }
                     _ => {}
                 }
             }
             Sample::Accel(_) | Sample::Mag(_) | Sample::Truth(_) | Sample::Unknown { .. } => {}
         }
+    }
+
+    /// An event whose arguments do not parse: counted and told, the rest goes on.
+    fn bad_event(
+        &mut self,
+        source: &str,
+        line: u64,
+        why: PayloadError,
+        on_error: &mut dyn FnMut(&LogError),
+    ) {
+        self.bad_lines += 1;
+        on_error(&LogError::Line { path: source.to_owned(), line, reason: why.into() });
     }
 
     /// The end of the input: a still period still open ends with it.

@@ -328,8 +328,10 @@ pub fn estimate_map(
         ));
     }
     // Sightings, each with the uncertainty of its landmark's position as an angle.
+    // (Pixel sightings align the display, `super::alignment`; the centre's set the map.)
     let mut sightings: Vec<Sight> = Vec::new();
-    if c.sightings.is_empty() {
+    let no_centre_sightings = c.sightings.iter().all(|s| s.pixel.is_some());
+    if no_centre_sightings {
         notes.push(
             "no sightings: the map has no absolute reference".to_owned()
                 + if grid.is_some() {
@@ -346,7 +348,9 @@ pub fn estimate_map(
             ),
             (Some(site), Some(eye)) => {
                 let frame = LocalNed::new(eye);
-                for Sighting { t_s: t, id, line } in &c.sightings {
+                for Sighting { t_s: t, id, line, .. } in
+                    c.sightings.iter().filter(|s| s.pixel.is_none())
+                {
                     let Some(l) = site.get(id).filter(|l| l.class != LandmarkClass::Standpoint)
                     else {
                         notes.push(format!(

@@ -10,6 +10,7 @@
 //! Knows attitude math, geodesy, landmarks, sensors and the profile; knows nothing of
 //! the tracker's internals, windows or GPUs.
 
+pub mod alignment;
 mod collect;
 pub mod compass;
 pub mod gyro;
@@ -19,7 +20,7 @@ pub mod spectrum;
 pub mod tilt;
 
 use collect::paper_words;
-pub use collect::{Collected, Sighting, StillPeriod, TurntableStep, Word};
+pub use collect::{Collected, Pixel, Sighting, StillPeriod, TurntableStep, Word};
 
 use std::path::Path;
 
@@ -132,6 +133,9 @@ pub struct Options {
     pub date: CalendarDate,
     /// How the compass reports its tilt (written into the profile).
     pub convention: TiltConvention,
+    /// The display's field of view when pixel sightings were clicked, degrees: where
+    /// their fit starts (the viewer's 40).
+    pub hfov_deg: f64,
 }
 
 impl Default for Options {
@@ -141,6 +145,7 @@ impl Default for Options {
             declination_deg: None,
             date: CalendarDate::today(),
             convention: TiltConvention::Paper,
+            hfov_deg: 40.0,
         }
     }
 }
@@ -175,6 +180,8 @@ pub struct Report {
     pub tilt: Option<tilt::TiltFit>,
     /// The z scale from the turntable's moves.
     pub step_scale: Option<gyro::StepScale>,
+    /// The display's alignment to the sensors and its field of view, from the sightings.
+    pub alignment: Option<alignment::AlignmentFit>,
     /// Things not calibrated (or calibrated with a caveat), each with its reason.
     pub notes: Vec<String>,
     /// Bad lines in the log.
@@ -219,6 +226,15 @@ pub struct Summary {
     pub sightings_used: usize,
     /// How the map was made, in words (`null`: no map).
     pub map: Option<String>,
+    /// The display's pitch against the sensors, degrees, and its standard error
+    /// (`[alignment] display_from_sensor_deg[1]`; `null`: not fitted).
+    pub display_pitch_deg: Option<[f64; 2]>,
+    /// Its roll, likewise (`display_from_sensor_deg[2]`; pixel sightings only).
+    pub display_roll_deg: Option<[f64; 2]>,
+    /// Its horizontal field of view, likewise (`[display] hfov_deg`).
+    pub display_hfov_deg: Option<[f64; 2]>,
+    /// The alignment's residual, pixels RMS.
+    pub alignment_rms_px: Option<f64>,
     /// What could not be calibrated, and why.
     pub notes: Vec<String>,
     /// Bad lines in the log.
@@ -256,6 +272,19 @@ impl Summary {
             sightings,
             sightings_used: map.map_or(0, |m| m.sightings.len()),
             map: map.map(|m| m.source.clone()),
+            display_pitch_deg: report
+                .alignment
+                .as_ref()
+                .map(|a| [a.pitch_rad.to_degrees(), a.pitch_sigma_rad.to_degrees()]),
+            display_roll_deg: report
+                .alignment
+                .as_ref()
+                .and_then(|a| Some([a.roll_rad?.to_degrees(), a.roll_sigma_rad?.to_degrees()])),
+            display_hfov_deg: report
+                .alignment
+                .as_ref()
+                .and_then(|a| Some([a.hfov_rad?.to_degrees(), a.hfov_sigma_rad?.to_degrees()])),
+            alignment_rms_px: report.alignment.as_ref().map(|a| a.rms_px),
             notes: report.notes.clone(),
             bad_lines: report.bad_lines,
         }
@@ -447,6 +476,30 @@ pub fn calibrate(
             )),
         }
     }
+    // The display's alignment and field of view, with the tilt at the moments the words
+    // describe (the latency and the tilt lag just found).
+    if let (Some(site), Some(eye), false) = (site, standpoint, collected.sightings.is_empty()) {
+        let (latency, lag) = (profile.compass_latency_s(), profile.compass.tilt_lag_ms / 1000.0);
+        let hfov = options.hfov_deg.to_radians();
+        let aims = alignment::aims(
+            &collected.sightings,
+            &words,
+            &heading,
+            site,
+            eye,
+            latency,
+            lag,
+            noise.map_or(0.0, |n| n.density_rps_rthz()),
+            hfov,
+            &mut report.notes,
+        );
+        if let Some(fit) = alignment::fit(&aims, hfov, &mut report.notes) {
+            profile.alignment.display_from_sensor_deg =
+                [0.0, fit.pitch_rad.to_degrees(), fit.roll_rad.unwrap_or(0.0).to_degrees()];
+            profile.display.hfov_deg = fit.hfov_rad.map(f64::to_degrees);
+            report.alignment = Some(fit);
+        }
+    }
     profile.bound = bound_inputs(&report);
     (profile, report)
 }
@@ -457,7 +510,8 @@ pub fn calibrate(
 /// (√(1/Σ σᵢ⁻²), each sighting's σ its landmark's uncertainty at its range and the aim's;
 /// grown by √(χ²/ν) where the residuals spread more than their σ say), at least the
 /// map's sampling's 0.05°, 1° where a map has no sighting and the uncalibrated default
-/// where there is no map; the latency's and the bias's standard errors (the defaults
+/// where there is no map, with the display alignment's standard errors in quadrature
+/// where it was fitted; the latency's and the bias's standard errors (the defaults
 /// where they were not measured).
 fn bound_inputs(report: &Report) -> crate::profile::BoundInputs {
     let defaults = crate::profile::BoundInputs::default();
@@ -477,6 +531,15 @@ fn bound_inputs(report: &Report) -> crate::profile::BoundInputs {
             if used.len() > 1 { (chi2 / (used.len() - 1) as f64).sqrt().max(1.0) } else { 1.0 };
         ((1.0 / info).sqrt() * spread).to_degrees().max(0.05)
     };
+    // The display's alignment is a constant error of the same kind: its pitch, its roll
+    // at the view's edge (about 20° out: × sin 20°) and half its field of view's error.
+    let map_residual_deg = report.alignment.as_ref().map_or(map_residual_deg, |a| {
+        let edge = 20f64.to_radians().sin();
+        map_residual_deg
+            .hypot(a.pitch_sigma_rad.to_degrees())
+            .hypot(a.roll_sigma_rad.map_or(0.0, |s| s.to_degrees() * edge))
+            .hypot(a.hfov_sigma_rad.map_or(0.0, |s| 0.5 * s.to_degrees()))
+    });
     // Within the profile's ranges, or the default where a fit gave nothing usable.
     let usable = |v: f64, max: f64, default: f64| {
         if v.is_finite() && v >= 0.0 { v.min(max) } else { default }
@@ -788,6 +851,45 @@ impl std::fmt::Display for Report {
         } else {
             writeln!(f, "  compass map: not calibrated")?;
         }
+        if let Some(a) = &self.alignment {
+            let deg = |v: f64| v.to_degrees();
+            let roll = a.roll_rad.zip(a.roll_sigma_rad).map_or_else(
+                || "not fitted".to_owned(),
+                |(r, s)| format!("{:+.2}° ± {:.2}°", deg(r), deg(s)),
+            );
+            let hfov = a.hfov_rad.zip(a.hfov_sigma_rad).map_or_else(
+                || "not fitted".to_owned(),
+                |(h, s)| format!("{:.2}° ± {:.2}°", deg(h), deg(s)),
+            );
+            writeln!(
+                f,
+                "  display alignment: pitch {:+.2}° ± {:.2}°, roll {roll}, field of view {hfov}; from {} sightings, residual {:.1} px RMS",
+                deg(a.pitch_rad),
+                deg(a.pitch_sigma_rad),
+                a.residuals.len(),
+                a.rms_px
+            )?;
+            for r in &a.residuals {
+                let at = r.aim.pixel.map_or_else(
+                    || "the centre".to_owned(),
+                    |p| {
+                        format!(
+                            "({:.0}, {:.0}) of {:.0}x{:.0}",
+                            p.u_px, p.v_px, p.width_px, p.height_px
+                        )
+                    },
+                );
+                writeln!(
+                    f,
+                    "    sighting {} (line {}) at {at}: elevation residual {:+.3}° ({:.1} px){}",
+                    r.aim.id,
+                    r.aim.line,
+                    deg(r.elevation_rad),
+                    r.px,
+                    if r.outlier { " (left out)" } else { "" }
+                )?;
+            }
+        }
         if self.bad_lines > 0 {
             writeln!(f, "  {} bad lines in the log were skipped", self.bad_lines)?;
         }
@@ -802,17 +904,29 @@ impl std::fmt::Display for Report {
 /// symmetric), by Gaussian elimination with partial pivoting; `None` where `a` is
 /// singular (a regressor that never varied).
 #[must_use]
-pub fn solve<const N: usize>(mut a: [[f64; N]; N], mut b: [f64; N]) -> Option<[f64; N]> {
+pub fn solve<const N: usize>(a: [[f64; N]; N], b: [f64; N]) -> Option<[f64; N]> {
+    let x = solve_dyn(a.iter().map(|r| r.to_vec()).collect(), b.to_vec())?;
+    x.try_into().ok()
+}
+
+/// [`solve`] for a system whose size is known only at run time (rows of `a`, each as
+/// long as `b`).
+#[must_use]
+pub fn solve_dyn(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Option<Vec<f64>> {
+    let n = b.len();
+    if a.len() != n || a.iter().any(|r| r.len() != n) {
+        return None;
+    }
     let scale = a.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
-    for col in 0..N {
-        let pivot = (col..N).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))?;
+    for col in 0..n {
+        let pivot = (col..n).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))?;
         if a[pivot][col].abs() <= 1e-12 * scale || a[pivot][col].is_nan() {
             return None;
         }
         a.swap(col, pivot);
         b.swap(col, pivot);
-        let top = a[col];
-        for row in col + 1..N {
+        let top = a[col].clone();
+        for row in col + 1..n {
             let f = a[row][col] / top[col];
             for (v, t) in a[row].iter_mut().zip(&top).skip(col) {
                 *v -= f * t;
@@ -820,9 +934,9 @@ pub fn solve<const N: usize>(mut a: [[f64; N]; N], mut b: [f64; N]) -> Option<[f
             b[row] -= f * b[col];
         }
     }
-    let mut x = [0.0; N];
-    for row in (0..N).rev() {
-        let rest: f64 = (row + 1..N).map(|k| a[row][k] * x[k]).sum();
+    let mut x = vec![0.0; n];
+    for row in (0..n).rev() {
+        let rest: f64 = (row + 1..n).map(|k| a[row][k] * x[k]).sum();
         x[row] = (b[row] - rest) / a[row][row];
     }
     x.iter().all(|v| v.is_finite()).then_some(x)

@@ -40,7 +40,8 @@ pub struct FrameModel {
     /// From rendering a frame to its being seen, s (one frame: the paper's
     /// one-frame-ahead prediction).
     pub display_latency_s: f64,
-    /// The display's camera: which landmarks are in view.
+    /// The display's camera as drawn (the profile's field of view): which landmarks are
+    /// in view.
     pub camera: Camera,
     /// Frames shown in the first this many seconds after the tracker's first estimate
     /// are drawn in the plots but not scored: the start-up, while the filter settles
@@ -56,6 +57,40 @@ impl Default for FrameModel {
             camera: Camera { width_px: 1280, height_px: 720, hfov_rad: 40f64.to_radians() },
             warmup_s: 2.0,
         }
+    }
+}
+
+/// A display: its attitude in the sensor's frame and its projection. What the labels are
+/// drawn through (the profile's `[alignment]` and field of view) and what the eye sees
+/// through (the rig's own, where the log says: a simulated rig's `rig` header).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DisplayModel {
+    /// `sensor_from_display`.
+    pub sensor_from_display: DQuat,
+    /// The pinhole.
+    pub camera: Camera,
+}
+
+impl DisplayModel {
+    /// The display as the profile `profile` has it, through `camera`.
+    #[must_use]
+    pub fn drawn(profile: &crate::profile::Profile, camera: Camera) -> Self {
+        Self { sensor_from_display: profile.alignment.sensor_from_display(), camera }
+    }
+
+    /// The display a log's header says its rig had (a simulated rig records its
+    /// parameters as `rig`), at `camera`'s size; `None` where the log does not say.
+    #[must_use]
+    pub fn of_log(path: &Path, camera: Camera) -> Option<Self> {
+        let reader = crate::sensors::log::LogReader::open(path).ok()?;
+        let rig: crate::sensors::simulate::RigParams =
+            serde_json::from_str(reader.meta("rig")?).ok()?;
+        let alignment =
+            crate::profile::Alignment { display_from_sensor_deg: rig.display_from_sensor_deg };
+        Some(Self {
+            sensor_from_display: alignment.sensor_from_display(),
+            camera: Camera { hfov_rad: rig.display_hfov_deg.to_radians(), ..camera },
+        })
     }
 }
 
@@ -289,23 +324,30 @@ fn landmark_positions(site: &LandmarkSet) -> Vec<Geodetic> {
 #[must_use]
 pub fn frame_errors(
     landmarks: &[Geodetic],
-    camera: &Camera,
+    drawn: &DisplayModel,
+    seen: &DisplayModel,
     true_q: DQuat,
     true_position: &Geodetic,
     q: DQuat,
     position: &Geodetic,
 ) -> Vec<f64> {
-    frame_errors_at(landmarks, camera, true_q, true_position, q, position)
+    frame_errors_at(landmarks, drawn, seen, true_q, true_position, q, position)
         .into_iter()
         .map(|(e, _)| e)
         .collect()
 }
 
-/// [`frame_errors`] with each landmark's range from the position used, m.
+/// [`frame_errors`] with each landmark's range from the position used, m. A label is
+/// drawn where the `drawn` display (estimated pose, the profile's alignment and field
+/// of view) projects the landmark; the eye sees that pixel through the `seen` display
+/// (true pose, the rig's own alignment and field of view); the error is the angle from
+/// that line of sight to the landmark's true one. With the two displays the same it is
+/// the angle between the estimated and the true lines of sight in the sensor's frame.
 #[must_use]
 pub fn frame_errors_at(
     landmarks: &[Geodetic],
-    camera: &Camera,
+    drawn: &DisplayModel,
+    seen: &DisplayModel,
     true_q: DQuat,
     true_position: &Geodetic,
     q: DQuat,
@@ -313,19 +355,27 @@ pub fn frame_errors_at(
 ) -> Vec<(f64, f64)> {
     let true_frame = LocalNed::new(*true_position);
     let est_frame = LocalNed::new(*position);
-    let (w, h) = (f64::from(camera.width_px), f64::from(camera.height_px));
+    let (true_display, display) =
+        (true_q * seen.sensor_from_display, q * drawn.sensor_from_display);
+    let same = drawn == seen;
     let mut out = Vec::new();
     for l in landmarks {
         let d_true = true_frame.observe(l, STANDARD_REFRACTION_K).apparent_direction_ned;
-        let Some(px) = camera.project(true_q.inverse() * d_true) else {
+        let Some(px) = seen.camera.project(true_display.inverse() * d_true) else {
             continue;
         };
-        if !(0.0..=w).contains(&px.x) || !(0.0..=h).contains(&px.y) {
+        if !seen.camera.contains(px) {
             continue;
         }
         let est = est_frame.observe(l, STANDARD_REFRACTION_K);
-        let seen = true_q * (q.inverse() * est.apparent_direction_ned);
-        out.push((seen.angle_between(d_true).to_degrees(), est.range_m));
+        let in_display = display.inverse() * est.apparent_direction_ned;
+        let looked = match drawn.camera.project(in_display).filter(|_| !same) {
+            // The drawn pixel, seen through the true display.
+            Some(px) => true_display * seen.camera.ray(px).normalize_or_zero(),
+            // The same display (or a label behind it): the direction itself.
+            None => true_display * in_display,
+        };
+        out.push((looked.angle_between(d_true).to_degrees(), est.range_m));
     }
     out
 }
@@ -372,6 +422,9 @@ struct Evaluator<'a> {
     runs: Vec<Run>,
     landmarks: Vec<Geodetic>,
     model: &'a FrameModel,
+    /// The display as drawn, and as the eye sees through it.
+    drawn: DisplayModel,
+    seen: DisplayModel,
     calibration: Option<(&'a str, Collected)>,
 }
 
@@ -420,8 +473,8 @@ impl Visitor for Evaluator<'_> {
         if let (Some(tpos), Some(pos)) = (m.true_position, f.position)
             && !self.landmarks.is_empty()
         {
-            let ranged =
-                frame_errors_at(&self.landmarks, &self.model.camera, true_q, &tpos, f.q, &pos);
+            let (drawn, seen) = (&self.drawn, &self.seen);
+            let ranged = frame_errors_at(&self.landmarks, drawn, seen, true_q, &tpos, f.q, &pos);
             if let (Some(b), true) = (&f.bound, scored) {
                 for &(error, range) in &ranged {
                     run.bound.add(f.t_display_s, range, error, b.at(range, None).0);
@@ -500,6 +553,10 @@ pub fn evaluate(
         *setup;
     let kept = || BoundScore { kept: keep_bound_pairs.then(Vec::new), ..BoundScore::default() };
     let source = path.display().to_string();
+    let drawn = DisplayModel::drawn(&config.profile, model.camera);
+    let seen = DisplayModel::of_log(path, model.camera)
+        .or_else(|| truth.and_then(|t| DisplayModel::of_log(t, model.camera)))
+        .unwrap_or(drawn);
     let mut evaluator = Evaluator {
         runs: runs
             .iter()
@@ -523,6 +580,8 @@ pub fn evaluate(
             .collect(),
         landmarks: site.map(landmark_positions).unwrap_or_default(),
         model,
+        drawn,
+        seen,
         calibration: collect_calibration.then(|| (source.as_str(), Collected::default())),
     };
     let frames =
@@ -663,12 +722,46 @@ mod tests {
         let l = frame.to_geodetic(DVec3::new(0.0, 10_000.0, 0.0));
         let truth = EulerZyx::from_degrees(90.0, 0.0, 0.0).to_quat();
         let est = EulerZyx::from_degrees(92.0, 0.0, 0.0).to_quat();
-        let cam = FrameModel::default().camera;
-        let e = frame_errors(&[l], &cam, truth, &eye, est, &eye);
+        let cam = DisplayModel {
+            sensor_from_display: DQuat::IDENTITY,
+            camera: FrameModel::default().camera,
+        };
+        let e = frame_errors(&[l], &cam, &cam, truth, &eye, est, &eye);
         assert_eq!(e.len(), 1);
         assert!((e[0] - 2.0).abs() < 1e-6, "{e:?}");
         // Out of the true view: not counted.
         let away = EulerZyx::from_degrees(270.0, 0.0, 0.0).to_quat();
-        assert!(frame_errors(&[l], &cam, away, &eye, away, &eye).is_empty());
+        assert!(frame_errors(&[l], &cam, &cam, away, &eye, away, &eye).is_empty());
+    }
+
+    #[test]
+    fn the_display_the_eye_sees_through_is_what_is_scored() {
+        // A landmark 10 km due east, 15° right of the line of sight; the pose exact.
+        let eye = Geodetic::from_degrees(34.0, -118.0, 100.0);
+        let frame = LocalNed::new(eye);
+        let l = frame.to_geodetic(DVec3::new(0.0, 10_000.0, 0.0));
+        let q = EulerZyx::from_degrees(75.0, 0.0, 0.0).to_quat();
+        let camera = FrameModel::default().camera;
+        let level = DisplayModel { sensor_from_display: DQuat::IDENTITY, camera };
+        // The display pitched 1.5° up on the sensors: drawn as if level, a label 15° out
+        // is off by the turn about the display's y axis, 1.5° × cos 15°; drawn with the
+        // alignment, by nothing.
+        let pitched = DisplayModel {
+            sensor_from_display: EulerZyx::from_degrees(0.0, 1.5, 0.0).to_quat(),
+            camera,
+        };
+        let e = frame_errors(&[l], &level, &pitched, q, &eye, q, &eye);
+        assert!((e[0] - 1.5 * 15f64.to_radians().cos()).abs() < 0.005, "{e:?}");
+        let e = frame_errors(&[l], &pitched, &pitched, q, &eye, q, &eye);
+        assert!(e[0].abs() < 1e-9, "{e:?}");
+        // A 42° display drawn as 40°: the label lands where a 40° pinhole puts 15°, which
+        // the 42° display shows at atan(f40/f42 · tan 15°).
+        let wide =
+            DisplayModel { camera: Camera { hfov_rad: 42f64.to_radians(), ..camera }, ..level };
+        let e = frame_errors(&[l], &level, &wide, q, &eye, q, &eye);
+        // f40/f42 = tan 21° / tan 20°.
+        let ratio = (21f64.to_radians().tan()) / (20f64.to_radians().tan());
+        let expected = (15f64.to_radians().tan() * ratio).atan().to_degrees() - 15.0;
+        assert!((e[0] - expected).abs() < 1e-6 && expected > 0.5, "{e:?} against {expected}");
     }
 }

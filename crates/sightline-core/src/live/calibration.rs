@@ -25,10 +25,13 @@ pub enum Capture {
         /// Source time it ends, s.
         until_s: f64,
     },
-    /// The line of sight rests on a landmark until `until_s`.
+    /// The line of sight rests on a landmark until `until_s` — at the display's centre,
+    /// or where `pixel` is (a SPAAM click: the landmark under a cursor there).
     Sighting {
         /// The landmark's id.
         id: String,
+        /// Where in the view it is, if not at the centre.
+        pixel: Option<calib::Pixel>,
         /// Source time it ends, s.
         until_s: f64,
     },
@@ -112,7 +115,14 @@ impl LiveCalibration {
                 }
                 self.event(now_s, "turntable", &format!("{reading_deg}"));
             }
-            Capture::Sighting { id, .. } => self.event(now_s, "sighting", id),
+            Capture::Sighting { id, pixel: None, .. } => self.event(now_s, "sighting", id),
+            Capture::Sighting { id, pixel: Some(p), .. } => {
+                let args = format!(
+                    "{id} {:.1} {:.1} {:.0} {:.0}",
+                    p.u_px, p.v_px, p.width_px, p.height_px
+                );
+                self.event(now_s, "sighting", &args);
+            }
         }
         self.capture = Some(capture);
         Ok(())
@@ -170,8 +180,10 @@ impl LiveCalibration {
                 self.say(format!("turntable step at {reading_deg:.1}° recorded"));
                 None
             }
-            Capture::Sighting { id, .. } => {
-                self.say(format!("sighting of {id} recorded"));
+            Capture::Sighting { id, pixel, .. } => {
+                let at = pixel
+                    .map_or_else(String::new, |p| format!(" at ({:.0}, {:.0})", p.u_px, p.v_px));
+                self.say(format!("sighting of {id}{at} recorded"));
                 None
             }
         }

@@ -255,6 +255,9 @@ pub struct Live {
     tap: Receiver<Timed>,
     playback: Option<Arc<Playback>>,
     truth: Truth,
+    /// The display the eye sees through, where the source says (a simulated rig's own
+    /// alignment and field of view): the truth is turned by it.
+    seen: Option<crate::eval::DisplayModel>,
     devices: Vec<(DeviceConfig, Arc<Mutex<DeviceStatus>>)>,
     /// What the source is.
     pub source_name: String,
@@ -345,11 +348,23 @@ impl Live {
         let worker = Worker::spawn_with_tap(source, tracker, mode, Some(tap_tx))
             .map_err(LiveError::Worker)?;
         let landmark_positions = site.landmarks.iter().map(|l| l.position).collect();
+        let camera = Camera { width_px: 1280, height_px: 720, hfov_rad: 40f64.to_radians() };
+        let seen = match (&truth, spec) {
+            (Truth::Sim(rig), _) => Some(crate::eval::DisplayModel {
+                sensor_from_display: rig.sensor_from_display(),
+                camera: rig.display_camera(),
+            }),
+            (Truth::Log { .. }, SourceSpec::Log(path)) => {
+                crate::eval::DisplayModel::of_log(path, camera)
+            }
+            _ => None,
+        };
         Ok(Self {
             worker,
             tap,
             playback,
             truth,
+            seen,
             devices,
             source_name,
             site,
@@ -546,8 +561,8 @@ impl Live {
     /// The pose for a frame to be shown `display_latency_s` from now (wall time).
     pub fn display_pose(&mut self, camera: &Camera) -> DisplayPose {
         let (e, sample_age_s, t_display_s) = self.newest();
-        let displayed = e.predict(t_display_s);
-        let truth = self.truth.at(t_display_s);
+        let displayed = self.display_of(e.predict(t_display_s));
+        let truth = self.truth_at(t_display_s);
         let fallback = self
             .site
             .default_standpoint()
@@ -574,9 +589,20 @@ impl Live {
                 w,
             );
             Plots::push(&mut self.plots.true_roll, t_display_s, t.roll_rad.to_degrees(), w);
+            // Both poses are the displays' already: the cameras are what differ.
+            let drawn =
+                crate::eval::DisplayModel { sensor_from_display: DQuat::IDENTITY, camera: *camera };
+            let seen = crate::eval::DisplayModel {
+                camera: Camera {
+                    hfov_rad: self.seen.map_or(camera.hfov_rad, |s| s.camera.hfov_rad),
+                    ..*camera
+                },
+                ..drawn
+            };
             let mut errors = crate::eval::frame_errors(
                 &self.landmark_positions,
-                camera,
+                &drawn,
+                &seen,
                 true_q,
                 &true_pos,
                 displayed,
@@ -635,10 +661,22 @@ impl Live {
         let (e, sample_age_s, t_display_s) = self.newest();
         LatchedPose {
             t_display_s,
-            displayed: e.predict(t_display_s),
-            truth: self.truth.at(t_display_s).map(|(q, _)| q),
+            displayed: self.display_of(e.predict(t_display_s)),
+            truth: self.truth_at(t_display_s).map(|(q, _)| q),
             sample_age_s,
         }
+    }
+
+    /// The display's pose for the sensors' `ned_from_sensor`: turned by the profile's
+    /// alignment (`[alignment] display_from_sensor_deg`).
+    fn display_of(&self, ned_from_sensor: DQuat) -> DQuat {
+        ned_from_sensor * self.profile.alignment.sensor_from_display()
+    }
+
+    /// The true display's pose and the eye's position at `t_s`, where known.
+    fn truth_at(&mut self, t_s: f64) -> Option<(DQuat, Option<Geodetic>)> {
+        let turn = self.seen.map_or(DQuat::IDENTITY, |s| s.sensor_from_display);
+        self.truth.at(t_s).map(|(q, p)| (q * turn, p))
     }
 
     /// Stop the worker.

@@ -68,6 +68,11 @@ pub enum PayloadError {
         /// Its arguments.
         args: String,
     },
+    /// A sighting whose arguments are neither an id nor an id and a pixel.
+    #[error(
+        "sighting {0:?}: expected a landmark id, or an id and `u_px v_px width_px height_px` with the pixel inside the image"
+    )]
+    SightingArgs(String),
 }
 
 /// Powers of ten that an `f64` holds exactly (10^22 is the last).

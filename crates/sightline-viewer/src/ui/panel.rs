@@ -29,6 +29,9 @@ pub struct PanelState {
     pub bound_rings: bool,
     /// The landmark to sight (`None`: the one nearest the crosshair).
     pub sighting_target: Option<String>,
+    /// The display alignment's guide (SPAAM), where running: the place in the view
+    /// (an index into `calib::alignment::PLACES`) the next sighting is clicked at.
+    pub align_step: Option<usize>,
     /// The turntable's reading for the next step, degrees.
     pub turntable_deg: f64,
     /// How much recent motion the latency estimate uses, s.
@@ -77,6 +80,7 @@ impl Default for PanelState {
             crosshair: false,
             bound_rings: true,
             sighting_target: None,
+            align_step: None,
             turntable_deg: 0.0,
             latency_window_s: 60.0,
             profile_path: "sightline-profile.toml".into(),
@@ -110,8 +114,11 @@ pub enum UiAction {
     CaptureBias,
     /// The rig rests on the turntable at this reading.
     TurntableStep(f64),
-    /// The crosshair is on this landmark (`None`: the nearest).
+    /// The crosshair (or, aligning the display, the guide's cursor) is on this landmark
+    /// (`None`: the nearest).
     Sighting(Option<String>),
+    /// Start (`true`) or stop the display alignment's guide.
+    Align(bool),
     /// The latency from the last this many seconds.
     LatencyFromLast(f64),
     /// Calibrate from everything collected.
@@ -321,6 +328,33 @@ pub fn panel_ui(
             .clicked()
         {
             actions.push(UiAction::Sighting(state.sighting_target.clone()));
+        }
+        // The display's alignment and field of view (SPAAM): a cursor at twelve places
+        // across the view; at each, put a landmark under it and sight it.
+        let places = sightline_core::calib::alignment::PLACES.len();
+        match state.align_step {
+            None => {
+                if ui
+                    .button("Align the display…")
+                    .on_hover_text(format!(
+                        "a cursor at {places} places across the view: put a landmark under each and press Space; then calibrate"
+                    ))
+                    .clicked()
+                {
+                    actions.push(UiAction::Align(true));
+                }
+            }
+            Some(k) => {
+                ui.horizontal(|ui| {
+                    ui.label(format!(
+                        "align: {} of {places}: put a landmark under the cyan cursor, hold, Space (Tab hides the panel)",
+                        k + 1
+                    ));
+                    if ui.button("Stop").clicked() {
+                        actions.push(UiAction::Align(false));
+                    }
+                });
+            }
         }
         ui.horizontal(|ui| {
             ui.label("latency from last");

@@ -259,7 +259,26 @@ impl Viewer {
     }
 
     fn nearest(&self, width: u32, height: u32) -> Option<(String, String)> {
-        let c = glam::DVec2::new(f64::from(width) / 2.0, f64::from(height) / 2.0);
+        self.nearest_to(glam::DVec2::new(f64::from(width) / 2.0, f64::from(height) / 2.0))
+    }
+
+    /// After a sighting: the display alignment's guide on to its next place, or done.
+    fn advance_alignment(&mut self) -> Option<String> {
+        let k = self.panel.align_step? + 1;
+        let places = sightline_core::calib::alignment::PLACES.len();
+        if k < places {
+            self.panel.align_step = Some(k);
+            None
+        } else {
+            self.panel.align_step = None;
+            Some(format!(
+                "{places} pixel sightings recorded: \"Calibrate from all collected\" fits the display's alignment and field of view"
+            ))
+        }
+    }
+
+    /// The landmark whose anchor was drawn nearest `c` (pixels): id and name.
+    fn nearest_to(&self, c: glam::DVec2) -> Option<(String, String)> {
         self.labels
             .iter()
             .min_by(|a, b| {
@@ -296,15 +315,28 @@ impl Viewer {
                 live.start_capture(Capture::Turntable { reading_deg: *deg, until_s }).map(|()| None)
             }
             UiAction::Sighting(target) => {
-                let id = target.clone().or_else(|| self.nearest(width, height).map(|n| n.0));
+                // Aligning the display: clicked at the guide's cursor.
+                let pixel = self.panel.align_step.map(|k| align_cursor(k, width, height));
+                let at = pixel.map_or_else(
+                    || glam::DVec2::new(f64::from(width) / 2.0, f64::from(height) / 2.0),
+                    |p| glam::DVec2::new(p.u_px, p.v_px),
+                );
+                let id = target.clone().or_else(|| self.nearest_to(at).map(|n| n.0));
                 let live = &mut self.live;
                 match id {
                     Some(id) => {
                         let until_s = live.now_s + REST_CAPTURE_S;
-                        live.start_capture(Capture::Sighting { id, until_s }).map(|()| None)
+                        let started = live.start_capture(Capture::Sighting { id, pixel, until_s });
+                        started.map(|()| self.advance_alignment())
                     }
                     None => Err(ActionError::NoLandmarkInView),
                 }
+            }
+            UiAction::Align(on) => {
+                self.panel.align_step = on.then_some(0);
+                Ok(on.then(|| {
+                    "aligning the display: put a landmark under the cyan cursor, hold still, press Space".to_owned()
+                }))
             }
             UiAction::LatencyFromLast(s) => live.latency_from_last(*s).map(|_| None),
             UiAction::CalibrateAll => {
@@ -486,6 +518,22 @@ impl Viewer {
                     panel_rects.push(r.response.rect);
                 }
             }
+            if let Some(k) = self.panel.align_step {
+                // The display alignment's cursor, where the next landmark goes.
+                let p = align_cursor(k, width, height);
+                let ppp = f64::from(ctx.pixels_per_point());
+                let c = egui::Pos2::new((p.u_px / ppp) as f32, (p.v_px / ppp) as f32);
+                let painter = ui.ctx().layer_painter(egui::LayerId::new(
+                    egui::Order::Foreground,
+                    egui::Id::unique("sightline alignment cursor"),
+                ));
+                let stroke = egui::Stroke::new(1.5, Color32::from_rgb(60, 230, 255));
+                for (a, b) in [((-16.0, 0.0), (16.0, 0.0)), ((0.0, -16.0), (0.0, 16.0))] {
+                    painter
+                        .line_segment([c + egui::vec2(a.0, a.1), c + egui::vec2(b.0, b.1)], stroke);
+                }
+                painter.circle_stroke(c, 8.0, stroke);
+            }
             if self.panel.crosshair {
                 let c = egui::Pos2::new(
                     width as f32 / 2.0 / ctx.pixels_per_point(),
@@ -626,6 +674,21 @@ pub fn bound_warning(b: &sightline_core::fusion::bound::Bound) -> Option<String>
             sightline_core::fusion::bound::Source::Position.says()
         )),
         _ => None,
+    }
+}
+
+/// Where the display alignment's guide puts its cursor at step `k` in a `width` ×
+/// `height` view: `calib::alignment::PLACES[k]` of the half width and half height from the centre.
+#[must_use]
+pub fn align_cursor(k: usize, width: u32, height: u32) -> sightline_core::calib::Pixel {
+    let places = &sightline_core::calib::alignment::PLACES;
+    let (fu, fv) = places[k % places.len()];
+    let (w, h) = (f64::from(width), f64::from(height));
+    sightline_core::calib::Pixel {
+        u_px: 0.5 * w * (1.0 + fu),
+        v_px: 0.5 * h * (1.0 + fv),
+        width_px: w,
+        height_px: h,
     }
 }
 

@@ -25,7 +25,7 @@ mod preset;
 
 pub use compass::{CompassModel, Magnetics, distortion_rad};
 use plan::{Jitter, wrap};
-pub use plan::{Plan, Rng, plan};
+pub use plan::{Plan, Rng, SPAAM_IMAGE, plan};
 pub use preset::Preset;
 
 use super::log::{LogError, LogWriter};
@@ -140,6 +140,19 @@ pub struct RigParams {
     pub gps_dropout_s: f64,
     /// Changes between differential and autonomous fixes per minute, on average (0).
     pub gps_quality_changes_per_min: f64,
+    /// The display's (or camera's) frame in the sensor's: ZYX yaw, pitch, roll, degrees
+    /// ([0, 0, 0]; the profile's `[alignment] display_from_sensor_deg`, a boresight error
+    /// for calibration to find).
+    pub display_from_sensor_deg: [f64; 3],
+    /// The display's true horizontal field of view, degrees (40: the viewer's default;
+    /// what the calibration scenario's pixel sightings are clicked through).
+    pub display_hfov_deg: f64,
+    /// Pixel sightings per landmark in the calibration scenario (0: none; at most 12): a
+    /// SPAAM-style alignment, each landmark put at this many places across a 1280x720
+    /// view and clicked there (`sighting <id> <u_px> <v_px> 1280 720`).
+    pub spaam_points: u32,
+    /// The click's error, pixels RMS (1).
+    pub click_sigma_px: f64,
     /// A preset drawn per seed into every parameter not given by name ("hard"; none by
     /// default; see [`Preset`]).
     pub preset: Option<Preset>,
@@ -196,6 +209,10 @@ impl Default for RigParams {
             gps_dropouts_per_min: 0.0,
             gps_dropout_s: 5.0,
             gps_quality_changes_per_min: 0.0,
+            display_from_sensor_deg: [0.0; 3],
+            display_hfov_deg: 40.0,
+            spaam_points: 0,
+            click_sigma_px: 1.0,
             preset: None,
             preset_drawn: None,
             given: Vec::new(),
@@ -261,6 +278,38 @@ impl RigParams {
                 name: "dip_deg",
                 value: self.dip_deg,
                 reason: "must lie in (-90, 90)",
+            });
+        }
+        if let Some(&value) = self
+            .display_from_sensor_deg
+            .iter()
+            .find(|a| !(a.is_finite() && a.abs() <= crate::profile::Alignment::MAX_DEG))
+        {
+            return Err(ParamError::Range {
+                name: "display_from_sensor_deg",
+                value,
+                reason: "each angle must lie in ±45 degrees",
+            });
+        }
+        if !(self.display_hfov_deg.is_finite() && (1.0..=170.0).contains(&self.display_hfov_deg)) {
+            return Err(ParamError::Range {
+                name: "display_hfov_deg",
+                value: self.display_hfov_deg,
+                reason: "must lie in [1, 170] degrees",
+            });
+        }
+        if self.spaam_points > crate::calib::alignment::PLACES.len() as u32 {
+            return Err(ParamError::Range {
+                name: "spaam_points",
+                value: f64::from(self.spaam_points),
+                reason: "must lie in [0, 12]",
+            });
+        }
+        if !(self.click_sigma_px.is_finite() && self.click_sigma_px >= 0.0) {
+            return Err(ParamError::Range {
+                name: "click_sigma_px",
+                value: self.click_sigma_px,
+                reason: "must be 0 or more",
             });
         }
         if self.gyro_rate_hz < self.compass_rate_hz || self.gyro_rate_hz > 10_000.0 {
@@ -546,6 +595,28 @@ impl Rig {
                 latency_sigma_ms: 0.5,
                 bias_sigma_dps: 0.005,
             },
+            alignment: crate::profile::Alignment {
+                display_from_sensor_deg: p.display_from_sensor_deg,
+            },
+            display: crate::profile::DisplayCal { hfov_deg: Some(p.display_hfov_deg) },
+        }
+    }
+
+    /// The display's true attitude in the sensor's frame (`sensor_from_display`).
+    #[must_use]
+    pub fn sensor_from_display(&self) -> DQuat {
+        crate::profile::Alignment { display_from_sensor_deg: self.params.display_from_sensor_deg }
+            .sensor_from_display()
+    }
+
+    /// The image a pixel sighting is clicked on: 1280x720 through the display's true
+    /// field of view.
+    #[must_use]
+    pub fn display_camera(&self) -> crate::camera::Camera {
+        crate::camera::Camera {
+            width_px: plan::SPAAM_IMAGE.0,
+            height_px: plan::SPAAM_IMAGE.1,
+            hfov_rad: self.params.display_hfov_deg.to_radians(),
         }
     }
 
@@ -592,7 +663,28 @@ impl Rig {
     /// `bias-truth X Y Z` event: the true gyro bias over the period, °/s (what a perfect
     /// calibration finds there; readers that do not know it ignore it).
     fn event(&mut self, t_s: f64, out: &mut Vec<Timed>) {
-        let e = self.plan.events[self.next_event].clone();
+        let mut e = self.plan.events[self.next_event].clone();
+        if let Some(&(_, los_ned)) =
+            self.plan.pixel_sightings.iter().find(|(k, _)| *k == self.next_event)
+        {
+            // Clicked where the landmark is seen now, through the display's own frame
+            // and field of view, within the click's error.
+            let q = Self::pose(&self.plan, &self.jitter, t_s, &mut 0) * self.sensor_from_display();
+            let camera = self.display_camera();
+            let mut click =
+                Rng::new(self.spec.seed ^ (self.next_event as u64).wrapping_mul(0x9E37));
+            let sigma = self.params.click_sigma_px;
+            if let Some(px) = camera.project(q.inverse() * los_ned) {
+                e.args = format!(
+                    "{} {:.1} {:.1} {} {}",
+                    e.args,
+                    px.x + sigma * click.gauss(),
+                    px.y + sigma * click.gauss(),
+                    camera.width_px,
+                    camera.height_px
+                );
+            }
+        }
         self.next_event += 1;
         let kind = e.kind.clone();
         out.push(Timed { t_s, sample: Sample::Event(Event { t_s, ..e }) });

@@ -58,6 +58,10 @@ pub struct Plan {
     pub(super) segments: Vec<Segment>,
     /// The scenario's events, in time order.
     pub events: Vec<Event>,
+    /// Pixel sightings: the index of a `sighting` event whose landmark is clicked where
+    /// it is seen (the rig fills in the pixel when it happens), and the landmark's true
+    /// direction, NED.
+    pub(super) pixel_sightings: Vec<(usize, glam::DVec3)>,
     /// Total length, s.
     pub duration_s: f64,
 }
@@ -156,6 +160,25 @@ impl Planner<'_> {
     }
 }
 
+/// The image pixel sightings are clicked on, pixels.
+pub const SPAAM_IMAGE: (u32, u32) = (1280, 720);
+
+use crate::calib::alignment::PLACES as SPAAM_PLACES;
+
+/// The sensor's (yaw, pitch, roll) that puts the display's line of sight along
+/// `display` (its ZYX angles), the display sitting in the sensor as `sensor_from_display`.
+fn sensor_pose_for(display: [f64; 3], sensor_from_display: glam::DQuat) -> [f64; 3] {
+    let q = crate::attitude::EulerZyx {
+        yaw_rad: display[0],
+        pitch_rad: display[1],
+        roll_rad: display[2],
+    }
+    .to_quat()
+        * sensor_from_display.inverse();
+    let e = crate::attitude::EulerZyx::from_quat(q);
+    [e.yaw_rad, e.pitch_rad, e.roll_rad]
+}
+
 /// The bearings (radians, true) and elevations of a site's landmarks from its standpoint.
 fn landmark_directions(site: &LandmarkSet, eye: &Geodetic) -> Vec<(String, f64, f64)> {
     let frame = LocalNed::new(*eye);
@@ -213,11 +236,38 @@ pub fn plan(
             p.max_rate = params.max_pan_dps.to_radians();
             // Off the table: a head again.
             p.head = true;
-            // Sightings: each landmark centred in the crosshair, held still.
+            // Sightings: each landmark centred in the display's crosshair, held still.
+            let sensor_from_display = crate::profile::Alignment {
+                display_from_sensor_deg: params.display_from_sensor_deg,
+            }
+            .sensor_from_display();
             for (id, bearing, elevation) in &dirs {
-                p.go([*bearing, *elevation, 0.0], 0.0);
+                p.go(sensor_pose_for([*bearing, *elevation, 0.0], sensor_from_display), 0.0);
                 p.event("sighting", id.clone());
                 p.hold(2.0);
+            }
+            // Pixel sightings (SPAAM): up to four landmarks spread over the list, each
+            // put at places across the view and clicked there.
+            let places = &SPAAM_PLACES[..(params.spaam_points as usize).min(SPAAM_PLACES.len())];
+            if !places.is_empty() && !dirs.is_empty() {
+                let focal = 0.5 * f64::from(SPAAM_IMAGE.0)
+                    / (0.5 * params.display_hfov_deg.to_radians()).tan();
+                let half = (0.5 * f64::from(SPAAM_IMAGE.0), 0.5 * f64::from(SPAAM_IMAGE.1));
+                let chosen = dirs.len().min(4);
+                for k in 0..chosen {
+                    let (id, bearing, elevation) = &dirs[k * dirs.len() / chosen];
+                    for &(fu, fv) in places {
+                        let (du, dv) = (fu * half.0, fv * half.1);
+                        let display =
+                            [bearing - (du / focal).atan(), elevation + (dv / focal).atan(), 0.0];
+                        p.go(sensor_pose_for(display, sensor_from_display), 0.0);
+                        let (ce, se) = (elevation.cos(), elevation.sin());
+                        let los = glam::DVec3::new(ce * bearing.cos(), ce * bearing.sin(), -se);
+                        p.plan.pixel_sightings.push((p.plan.events.len(), los));
+                        p.event("sighting", id.clone());
+                        p.hold(2.0);
+                    }
+                }
             }
             // Head swings, for the latency estimate.
             for k in 0..12 {
