@@ -119,8 +119,9 @@ pub struct EvalArgs {
     /// From rendering to display, ms (default: one frame).
     #[arg(long, value_parser = within(0.0, 9_999.0))]
     display_latency_ms: Option<f64>,
-    /// The display's horizontal field of view, degrees (which landmarks are in view;
-    /// default: the profile's `[display] hfov_deg`, else 40).
+    /// The field of view the labels are drawn with, degrees (default: the profile's
+    /// `[display] hfov_deg`, else 40); the display seen through is the log's rig's where
+    /// its header gives one, else this.
     #[arg(long, value_parser = within(1.0, 179.0))]
     hfov_deg: Option<f64>,
     /// Not scored (but plotted): the first this many seconds of estimates, s.
@@ -230,12 +231,18 @@ pub struct CalibrateArgs {
     compass_convention: TiltConvention,
     #[arg(long, help = "Print what was found as JSON (schema in docs/contracts.md)")]
     json: bool,
+    /// The field of view the display had when pixel sightings were clicked, degrees:
+    /// where the alignment's fit starts, and what it holds where it cannot fit it.
+    #[arg(long, default_value_t = 40.0, value_parser = within(1.0, 170.0))]
+    hfov_deg: f64,
 }
 
 pub fn calibrate(args: &CalibrateArgs) -> Result<()> {
     let site = crate::site(args.landmarks.as_deref())?;
     let (declination_deg, convention) = (args.declination_deg, args.compass_convention);
-    let mut options = calib::Options { declination_deg, convention, ..Default::default() };
+    let hfov_deg = args.hfov_deg;
+    let mut options =
+        calib::Options { declination_deg, convention, hfov_deg, ..Default::default() };
     if let Some(scale) = &args.gyro_scale {
         let Ok(xyz) = scale[..].try_into() else { bail!("--gyro-scale {scale:?}: three numbers") };
         options.gyro_scale = xyz;

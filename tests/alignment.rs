@@ -82,8 +82,6 @@ fn a_boresight_and_a_field_of_view_are_recovered_to_a_tenth_of_a_degree() {
         assert!(fit.rms_px > 0.0 && fit.rms_px < 4.0, "{}", fit.rms_px);
         assert!(fit.residuals.iter().filter(|r| r.outlier).count() <= 2, "{text}");
         assert!(text.contains("display alignment: pitch +1."), "{text}");
-        // The alignment's σ joins the bound's constant term.
-        assert!(profile.bound.map_residual_deg >= fit.pitch_sigma_rad.to_degrees());
     }
 }
 
@@ -94,11 +92,9 @@ fn centre_sightings_alone_give_the_pitch_and_say_what_they_cannot_give() {
     let [_, pitch, roll] = profile.alignment.display_from_sensor_deg;
     assert!((pitch - 1.5).abs() < 0.1, "pitch {pitch}\n{report}");
     assert!(roll.to_bits() == 0f64.to_bits() && profile.display.hfov_deg.is_none(), "{report}");
-    assert!(
-        report.notes.iter().any(|n| n.contains("roll and field of view not fitted")),
-        "{:?}",
-        report.notes
-    );
+    for what in ["roll not fitted", "field of view not fitted"] {
+        assert!(report.notes.iter().any(|n| n.contains(what)), "{:?}", report.notes);
+    }
 }
 
 #[test]

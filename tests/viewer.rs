@@ -294,6 +294,17 @@ fn fast_log(
     duration_s: Option<f64>,
     speed: f64,
 ) -> (std::path::PathBuf, Live) {
+    fast_log_with(scenario, &RigParams::default(), seed, duration_s, speed)
+}
+
+/// [`fast_log`] of a rig with `params`.
+fn fast_log_with(
+    scenario: Scenario,
+    params: &RigParams,
+    seed: u64,
+    duration_s: Option<f64>,
+    speed: f64,
+) -> (std::path::PathBuf, Live) {
     let site = hrl();
     let path = std::env::temp_dir().join(format!(
         "sightline-viewer-{:?}-{seed}-{}.log",
@@ -303,7 +314,7 @@ fn fast_log(
     sightline_core::sensors::simulate::simulate(
         scenario,
         &site,
-        &RigParams::default(),
+        params,
         seed,
         duration_s,
         &path,
@@ -322,10 +333,9 @@ fn fast_log(
     (path, live)
 }
 
-#[test]
-fn live_calibration_from_a_calibration_run_finds_the_rigs_latency_and_bias() {
-    let (path, mut live) = fast_log(Scenario::Calibration, 5, None, 24.0);
-    // The calibration scenario is about 300 s: under 15 s at 24×.
+/// Play the live session's log to its end (no sample dropped), then calibrate from all
+/// it collected and wait for the result to be applied.
+fn finish_and_calibrate(live: &mut Live) {
     let deadline = Instant::now() + Duration::from_mins(1);
     while !live.worker_counts().ended {
         assert!(Instant::now() < deadline, "the log did not finish");
@@ -342,6 +352,13 @@ fn live_calibration_from_a_calibration_run_finds_the_rigs_latency_and_bias() {
         live.poll();
         std::thread::sleep(Duration::from_millis(20));
     }
+}
+
+#[test]
+fn live_calibration_from_a_calibration_run_finds_the_rigs_latency_and_bias() {
+    let (path, mut live) = fast_log(Scenario::Calibration, 5, None, 24.0);
+    // The calibration scenario is about 300 s: under 15 s at 24×.
+    finish_and_calibrate(&mut live);
     // The rig's truth (RigParams::default): latency 92 ms, bias [0.3, -0.2, 0.15] °/s.
     // The offline calibration of the same run is within 1 ms and 0.01 °/s
     // (tools/calibration_accuracy.py); the live one reads the same samples.
@@ -352,6 +369,28 @@ fn live_calibration_from_a_calibration_run_finds_the_rigs_latency_and_bias() {
     }
     assert_eq!(p.compass_map.correction_deg.len(), 72);
     assert!(live.last_report.as_deref().is_some_and(|r| r.contains("compass latency")));
+    live.stop();
+    let _ = std::fs::remove_file(path);
+}
+
+#[test]
+fn live_calibration_fits_the_display_alignment_from_pixel_sightings() {
+    // A display pitched and rolled 1.5° on its sensors, of a 42° field of view, and the
+    // calibration run's pixel sightings (8 places at each of four landmarks).
+    let given: Vec<String> =
+        ["display_from_sensor_deg=[0, 1.5, 1.5]", "display_hfov_deg=42", "spaam_points=8"]
+            .map(str::to_owned)
+            .to_vec();
+    let params = RigParams::default().with_overrides(&given).expect("known names");
+    let (path, mut live) = fast_log_with(Scenario::Calibration, &params, 8, None, 24.0);
+    finish_and_calibrate(&mut live);
+    // What it found is applied (the offline fit of such runs is within 0.1°,
+    // tests/alignment.rs; the live one reads the same samples, through its window).
+    let [_, pitch, roll] = live.profile.alignment.display_from_sensor_deg;
+    let hfov = live.profile.display.hfov_deg.expect("the field of view is applied");
+    assert!((pitch - 1.5).abs() < 0.2 && (roll - 1.5).abs() < 0.2, "{pitch} {roll}");
+    assert!((hfov - 42.0).abs() < 0.2, "{hfov}");
+    assert!(live.last_report.as_deref().is_some_and(|r| r.contains("display alignment")));
     live.stop();
     let _ = std::fs::remove_file(path);
 }

@@ -18,10 +18,17 @@ It shares no code with Sightline:
     elevation raised by k*theta/2 (k = 0.13; theta the angle between the two
     ellipsoid normals), as NED (cos el cos az, cos el sin az, -sin el).
   * Landmarks: every feature whose class is not `standpoint`.
-  * A landmark is in view when its true line of sight, rotated into the true sensor
-    frame, lands inside the 1280x720 pinhole image of horizontal field of view 40 deg.
-  * The error is the angle between the true line of sight and q_true * q_est^-1
-    applied to the estimated one (the pixel where the anchor is drawn, seen by the eye).
+  * The display: the eye sees through the rig's own (the log header's `rig` JSON:
+    `display_from_sensor_deg`, ZYX yaw pitch roll of the display in the sensor, and
+    `display_hfov_deg`); the labels are drawn through the profile's (`--calibration`:
+    `[alignment] display_from_sensor_deg`, `[display] hfov_deg`, else 40 deg). Without
+    either, the display is the sensor and 40 deg.
+  * A landmark is in view when its true line of sight, rotated into the true display
+    frame, lands inside the 1280x720 pinhole image of the true field of view.
+  * The error: the label's pixel (the estimated line of sight in the drawn display,
+    projected through the drawn field of view), seen through the true display as a
+    line of sight, against the true one. With the two displays the same, the angle
+    between the true line of sight and q_true * q_est^-1 applied to the estimated one.
   * Rows within --warmup-s (2 s) of the first are not scored, as eval does not.
   * Median, p95, peak and RMS are compared with the eval JSON's stabilized run for
     --filter; tolerance 0.01 deg.
@@ -76,6 +83,28 @@ def slerp(a, b, f):
     return tuple(x / n for x in r)
 
 
+def zyx(yaw_deg, pitch_deg, roll_deg):
+    """The rotation matrix Rz(yaw) Ry(pitch) Rx(roll), rows."""
+    y, p, r = (math.radians(a) for a in (yaw_deg, pitch_deg, roll_deg))
+    cy, sy, cp, sp, cr, sr = math.cos(y), math.sin(y), math.cos(p), math.sin(p), math.cos(r), math.sin(r)
+    return ((cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr),
+            (sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr),
+            (-sp, cp * sr, cp * cr))
+
+
+def mat(m, v):
+    return tuple(sum(m[i][k] * v[k] for k in range(3)) for i in range(3))
+
+
+def mat_t(m, v):
+    return tuple(sum(m[k][i] * v[k] for k in range(3)) for i in range(3))
+
+
+def unit(v):
+    n = math.sqrt(sum(x * x for x in v))
+    return tuple(x / n for x in v)
+
+
 def up(lat, lon):
     la, lo = math.radians(lat), math.radians(lon)
     return (math.cos(la) * math.cos(lo), math.cos(la) * math.sin(lo), math.sin(la))
@@ -110,13 +139,17 @@ def main():
     ap.add_argument("--eval", required=True)
     ap.add_argument("--landmarks", required=True)
     ap.add_argument("--filter", default="paper")
+    ap.add_argument("--calibration", help="the profile eval drew through (its [alignment], [display])")
     ap.add_argument("--warmup-s", type=float, default=2.0,
                     help="rows within this long of the first are not scored (eval's --warmup-s)")
     args = ap.parse_args()
     opener = gzip.open if args.log.endswith(".gz") else open
     truth_t, truth = [], []
+    rig = {}
     with opener(args.log, "rt") as f:
         for line in f:
+            if line.startswith("# rig:"):
+                rig = json.loads(line.split(":", 1)[1])
             p = line.split()
             if len(p) >= 9 and p[1] == "truth":
                 truth_t.append(float(p[0]))
@@ -127,7 +160,20 @@ def main():
         gj = json.load(f)
     lms = [(ft["geometry"]["coordinates"][1], ft["geometry"]["coordinates"][0], ft["geometry"]["coordinates"][2])
            for ft in gj["features"] if ft["properties"].get("class") != "standpoint"]
-    focal = (W / 2) / math.tan(math.radians(HFOV_DEG) / 2)
+    drawn_align, drawn_hfov = (0.0, 0.0, 0.0), HFOV_DEG
+    if args.calibration:
+        import tomllib
+        with open(args.calibration, "rb") as f:
+            prof = tomllib.load(f)
+        drawn_align = tuple(prof.get("alignment", {}).get("display_from_sensor_deg", drawn_align))
+        drawn_hfov = prof.get("display", {}).get("hfov_deg", drawn_hfov)
+    seen_align = tuple(rig.get("display_from_sensor_deg") or drawn_align) if rig else drawn_align
+    seen_hfov = rig.get("display_hfov_deg") or drawn_hfov
+    same = seen_align == drawn_align and seen_hfov == drawn_hfov
+    r_seen, r_drawn = zyx(*seen_align), zyx(*drawn_align)
+    focal = (W / 2) / math.tan(math.radians(seen_hfov) / 2)
+    focal_drawn = (W / 2) / math.tan(math.radians(drawn_hfov) / 2)
+    print(f"display seen through: {seen_align} deg, {seen_hfov} deg; drawn through: {drawn_align} deg, {drawn_hfov} deg")
     errors = []
     first = None
     with open(args.csv) as f:
@@ -147,14 +193,20 @@ def main():
             pe = (float(row["lat_deg"]), float(row["lon_deg"]), float(row["height_m"]))
             for lm in lms:
                 dt = line_of_sight(*pt, lm)
-                c = rotate(qconj(qt), dt)
+                c = mat_t(r_seen, rotate(qconj(qt), dt))
                 if c[0] <= 0:
                     continue
                 u, v = W / 2 + focal * c[1] / c[0], H / 2 + focal * c[2] / c[0]
                 if not (0 <= u <= W and 0 <= v <= H):
                     continue
                 de = line_of_sight(*pe, lm)
-                seen = rotate(qt, rotate(qconj(qe), de))
+                d = mat_t(r_drawn, rotate(qconj(qe), de))
+                if same or d[0] <= 0:
+                    seen = rotate(qt, mat(r_seen, d))
+                else:
+                    # The label's pixel, and the line of sight through it in the true display.
+                    du, dv = focal_drawn * d[1] / d[0], focal_drawn * d[2] / d[0]
+                    seen = rotate(qt, mat(r_seen, unit((1.0, du / focal, dv / focal))))
                 errors.append(angle(seen, dt))
     if not errors:
         sys.exit("no landmark in view")

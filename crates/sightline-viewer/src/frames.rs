@@ -211,8 +211,12 @@ pub fn write_log_frames(
             .default_standpoint()
             .map_or_else(|| Geodetic::from_degrees(0.0, 0.0, 0.0), |s| s.position),
         scene: Scene::empty(),
-        seen: sightline_core::eval::DisplayModel::of_log(job.log, camera)
-            .map_or(glam::DQuat::IDENTITY, |d| d.sensor_from_display),
+        // The rig's own display where the log says, else the profile's (taken as right,
+        // as `eval` takes it).
+        seen: sightline_core::eval::DisplayModel::of_log(job.log, camera).map_or_else(
+            || job.tracker.profile.alignment.sensor_from_display(),
+            |d| d.sensor_from_display,
+        ),
         frames: 0,
         with_truth: 0,
         gpu,

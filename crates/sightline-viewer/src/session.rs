@@ -136,6 +136,7 @@ pub fn view(mut req: ViewRequest) -> Result<FrameStats, ViewError> {
     let live =
         Live::start_recording(&req.source, req.site, req.tracker, req.mode, latency_s, record)?;
     let mut viewer = Viewer::new(live, display.clone(), models, rate_hz);
+    viewer.hfov_from_profile = req.hfov_deg.is_none();
     viewer.set_model_scale(range("model_scale", req.model_scale, 1e-6, 1e6)?);
     if let Some((dir, fps)) = &req.camera {
         viewer.set_camera(ImageSequence::start(dir, *fps)?);

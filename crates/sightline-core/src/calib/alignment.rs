@@ -67,11 +67,12 @@ pub const HOLD_S: f64 = 2.0;
 pub const END_MARGIN_S: f64 = 0.1;
 /// Fewest compass words a sighting's tilt is taken from.
 pub const MIN_WORDS: usize = 3;
-/// Pixel sightings needed to fit the roll and the field of view.
+/// Pixel sightings needed to fit the roll or the field of view.
 pub const MIN_PIXEL_SIGHTINGS: usize = 6;
-/// The field of view is fitted only where the clicks span at least this fraction of the
-/// image's half height (vertically) or half width (across one landmark).
-pub const MIN_SPREAD: f64 = 0.2;
+/// The roll is fitted only where the clicks span at least this much of the image's half
+/// width across (from the leftmost to the rightmost), the field of view only where they
+/// span this much of its half height down.
+pub const MIN_SPREAD: f64 = 0.4;
 
 /// One sighting as the fit takes it.
 #[derive(Clone, Debug, PartialEq)]
@@ -289,11 +290,13 @@ fn level_ray(a: &Aim, pitch: f64, roll: f64, hfov: f64) -> DVec3 {
     (tilt * (display * ray)).normalize_or_zero()
 }
 
-/// What the parameters are: pitch always; roll and field of view where fitted; an
-/// elevation constant for each landmark clicked more than once (its survey's error,
-/// common to its clicks, held to 0 by a prior of the survey's σ).
+/// What the parameters are: pitch always (index 0); roll and field of view where fitted
+/// (their indices); an elevation constant for each landmark with more than one pixel
+/// sighting (its survey's error, common to its clicks, held to 0 by a prior of the
+/// survey's σ).
 struct Model {
-    fit_roll_hfov: bool,
+    roll_at: Option<usize>,
+    hfov_at: Option<usize>,
     nominal_hfov: f64,
     /// Each aim's landmark constant's index among the parameters, if it has one.
     group: Vec<Option<usize>>,
@@ -302,7 +305,8 @@ struct Model {
 
 impl Model {
     fn unpack(&self, x: &[f64]) -> (f64, f64, f64) {
-        if self.fit_roll_hfov { (x[0], x[1], x[2]) } else { (x[0], 0.0, self.nominal_hfov) }
+        let roll = self.roll_at.map_or(0.0, |k| x[k]);
+        (x[0], roll, self.hfov_at.map_or(self.nominal_hfov, |k| x[k]))
     }
 
     /// Each aim's elevation residual (true minus fitted), in σ and in radians.
@@ -337,18 +341,30 @@ pub fn fit(aims: &[Aim], nominal_hfov_rad: f64, notes: &mut Vec<String>) -> Opti
         return None;
     }
     let pixels: Vec<&Pixel> = aims.iter().filter_map(|a| a.pixel.as_ref()).collect();
-    let v_spread =
-        pixels.iter().map(|p| (p.v_px / p.height_px - 0.5).abs() * 2.0).fold(0.0f64, f64::max);
-    let fit_roll_hfov = pixels.len() >= MIN_PIXEL_SIGHTINGS && v_spread >= MIN_SPREAD;
-    if !fit_roll_hfov {
-        notes.push(format!(
-            "alignment: the display's roll and field of view not fitted: they need at least {MIN_PIXEL_SIGHTINGS} pixel sightings (`sighting <id> <u> <v> <w> <h>`) spread across the view ({} in the log)",
-            pixels.len()
-        ));
+    // How far the clicks spread, as fractions of the half width and half height.
+    let span = |at: fn(&Pixel) -> f64| {
+        let (lo, hi) = pixels
+            .iter()
+            .map(|p| at(p))
+            .fold((f64::MAX, f64::MIN), |(lo, hi), v| (lo.min(v), hi.max(v)));
+        if pixels.is_empty() { 0.0 } else { 2.0 * (hi - lo) }
+    };
+    let enough = pixels.len() >= MIN_PIXEL_SIGHTINGS;
+    let fit_roll = enough && span(|p| p.u_px / p.width_px) >= MIN_SPREAD;
+    let fit_hfov = enough && span(|p| p.v_px / p.height_px) >= MIN_SPREAD;
+    for (fitted, what, how) in [(fit_roll, "roll", "across"), (fit_hfov, "field of view", "down")] {
+        if !fitted {
+            notes.push(format!(
+                "alignment: the display's {what} not fitted: it needs at least {MIN_PIXEL_SIGHTINGS} pixel sightings (`sighting <id> <u> <v> <w> <h>`) spread {how} the view over {MIN_SPREAD} of its half size ({} in the log)",
+                pixels.len()
+            ));
+        }
     }
     // An elevation constant for each landmark clicked more than once, held to 0 by its
     // survey's uncertainty (a prior of that σ).
-    let base = if fit_roll_hfov { 3 } else { 1 };
+    let roll_at = fit_roll.then_some(1);
+    let hfov_at = fit_hfov.then_some(1 + usize::from(fit_roll));
+    let base = 1 + usize::from(fit_roll) + usize::from(fit_hfov);
     let mut names: Vec<&str> = Vec::new();
     let mut prior = Vec::new();
     let mut group = Vec::with_capacity(aims.len());
@@ -362,11 +378,16 @@ pub fn fit(aims: &[Aim], nominal_hfov_rad: f64, notes: &mut Vec<String>) -> Opti
             })
         }));
     }
-    let model =
-        Model { fit_roll_hfov, nominal_hfov: nominal_hfov_rad, group, params: base + names.len() };
+    let model = Model {
+        roll_at,
+        hfov_at,
+        nominal_hfov: nominal_hfov_rad,
+        group,
+        params: base + names.len(),
+    };
     let mut x = vec![0.0; model.params];
-    if fit_roll_hfov {
-        x[2] = nominal_hfov_rad;
+    if let Some(k) = hfov_at {
+        x[k] = nominal_hfov_rad;
     }
     // Gauss–Newton, reweighted (Huber), with outliers left out.
     let n_res = model.residuals(aims, &x).len();
@@ -460,10 +481,10 @@ pub fn fit(aims: &[Aim], nominal_hfov_rad: f64, notes: &mut Vec<String>) -> Opti
     Some(AlignmentFit {
         pitch_rad: pitch,
         pitch_sigma_rad: sigma(0),
-        roll_rad: fit_roll_hfov.then_some(roll),
-        roll_sigma_rad: fit_roll_hfov.then(|| sigma(1)),
-        hfov_rad: fit_roll_hfov.then_some(hfov),
-        hfov_sigma_rad: fit_roll_hfov.then(|| sigma(2)),
+        roll_rad: roll_at.map(|_| roll),
+        roll_sigma_rad: roll_at.map(sigma),
+        hfov_rad: hfov_at.map(|_| hfov),
+        hfov_sigma_rad: hfov_at.map(sigma),
         residuals,
         rms_px: if sq.1 > 0 { (sq.0 / sq.1 as f64).sqrt() } else { 0.0 },
     })
@@ -497,41 +518,55 @@ mod tests {
         }
     }
 
+    /// Exact pixel sightings at `places` through a display pitched `pitch`, rolled `roll`,
+    /// of field of view `hfov`, the sensors at several tilts and headings.
+    fn exact(places: &[(f64, f64)], pitch: f64, roll: f64, hfov: f64) -> Vec<Aim> {
+        let display = EulerZyx { yaw_rad: 0.0, pitch_rad: pitch, roll_rad: roll }.to_quat();
+        let f = 640.0 / (0.5 * hfov).tan();
+        (0u8..)
+            .zip(places)
+            .map(|(k, &(fu, fv))| {
+                // The sensors at some tilt and heading; the landmark where that ray meets.
+                let k = f64::from(k);
+                let (sp, sr, h) = (0.02 * (k % 3.0), -0.01 * (k % 2.0), 0.3 * fu);
+                let ray = DVec3::new(1.0, fu * 640.0 / f, fv * 360.0 / f);
+                let sensor = EulerZyx { yaw_rad: h, pitch_rad: sp, roll_rad: sr }.to_quat();
+                let w = (sensor * (display * ray)).normalize_or_zero();
+                let (u_px, v_px) = (640.0 + fu * 640.0, 360.0 + fv * 360.0);
+                let px = Pixel { u_px, v_px, width_px: 1280.0, height_px: 720.0 };
+                aim(Some(px), sp, sr, (-w.z).atan2(w.x.hypot(w.y)))
+            })
+            .collect()
+    }
+
     /// Exact sightings through a display pitched 1.5°, rolled −1.2°, of 42° field of
-    /// view, the sensors at several tilts: the fit finds all three.
+    /// view: the fit finds all three.
     #[test]
     fn exact_pixel_sightings_give_the_display_back() {
         let (pitch, roll, hfov) = (1.5f64.to_radians(), (-1.2f64).to_radians(), 42f64.to_radians());
-        let display = EulerZyx { yaw_rad: 0.0, pitch_rad: pitch, roll_rad: roll }.to_quat();
-        let f = 640.0 / (0.5 * hfov).tan();
-        let mut aims = Vec::new();
-        for (k, &(fu, fv)) in PLACES.iter().enumerate() {
-            // The sensors at some tilt and heading; the landmark where that ray meets.
-            let k = f64::from(u8::try_from(k).expect("12 places"));
-            let (sp, sr, h) = (0.02 * (k % 3.0), -0.01 * (k % 2.0), 0.3 * fu);
-            let ray = DVec3::new(1.0, fu * 640.0 / f, fv * 360.0 / f);
-            let sensor = EulerZyx { yaw_rad: h, pitch_rad: sp, roll_rad: sr }.to_quat();
-            let w = (sensor * (display * ray)).normalize_or_zero();
-            let (u_px, v_px) = (640.0 + fu * 640.0, 360.0 + fv * 360.0);
-            let px = Pixel { u_px, v_px, width_px: 1280.0, height_px: 720.0 };
-            aims.push(aim(Some(px), sp, sr, (-w.z).atan2(w.x.hypot(w.y))));
-        }
+        let aims = exact(&PLACES, pitch, roll, hfov);
         let mut notes = Vec::new();
         let fit = fit(&aims, 40f64.to_radians(), &mut notes).expect("fits");
         assert!((fit.pitch_rad - pitch).abs() < 1e-6, "{}", fit.pitch_rad.to_degrees());
         assert!((fit.roll_rad.expect("roll") - roll).abs() < 1e-6, "{:?}", fit.roll_rad);
         assert!((fit.hfov_rad.expect("hfov") - hfov).abs() < 1e-6, "{:?}", fit.hfov_rad);
         assert!(fit.rms_px < 1e-3 && fit.residuals.iter().all(|r| !r.outlier), "{}", fit.rms_px);
-        // Clicks along the middle row alone cannot show the field of view.
-        let row: Vec<Aim> = aims
-            .iter()
-            .filter(|a| a.pixel.is_some_and(|p| (p.v_px - 360.0).abs() < 1.0))
-            .cloned()
-            .collect();
-        let mut notes = Vec::new();
-        let fit = super::fit(&row, 40f64.to_radians(), &mut notes).expect("the pitch fits");
-        assert!(fit.hfov_rad.is_none(), "{fit:?}");
-        assert!(notes.iter().any(|n| n.contains("not fitted")), "{notes:?}");
+        // Clicks along a row, none down the view, cannot show the field of view; clicks
+        // down a column, none across, cannot show the roll. Each is said, and what the
+        // clicks can show is still fitted.
+        let row = [(-0.6, 0.0), (-0.3, 0.0), (0.0, 0.0), (0.3, 0.0), (0.6, 0.0), (-0.45, 0.05)];
+        let column = row.map(|(u, v)| (v, u));
+        for (places, fits_roll) in [(row, true), (column, false)] {
+            let mut notes = Vec::new();
+            let fit =
+                super::fit(&exact(&places, pitch, roll, hfov), 40f64.to_radians(), &mut notes)
+                    .expect("the pitch fits");
+            assert!((fit.pitch_rad - pitch).abs() < 1e-3, "{fit:?}");
+            assert_eq!(fit.roll_rad.is_some(), fits_roll, "{fit:?}");
+            assert_eq!(fit.hfov_rad.is_some(), !fits_roll, "{fit:?}");
+            let missing = if fits_roll { "field of view not fitted" } else { "roll not fitted" };
+            assert!(notes.iter().any(|n| n.contains(missing)), "{notes:?}");
+        }
     }
 
     /// Centre sightings alone give the pitch, and say the roll and field of view need
@@ -553,7 +588,9 @@ mod tests {
         assert!(
             fit.residuals[3].outlier && fit.residuals.iter().filter(|r| r.outlier).count() == 1
         );
-        assert!(notes.iter().any(|n| n.contains("roll and field of view not fitted")), "{notes:?}");
+        for what in ["roll not fitted", "field of view not fitted"] {
+            assert!(notes.iter().any(|n| n.contains(what)), "{notes:?}");
+        }
         assert!(notes.iter().any(|n| n.contains("left out")), "{notes:?}");
     }
 }

@@ -494,10 +494,23 @@ pub fn calibrate(
             &mut report.notes,
         );
         if let Some(fit) = alignment::fit(&aims, hfov, &mut report.notes) {
-            profile.alignment.display_from_sensor_deg =
-                [0.0, fit.pitch_rad.to_degrees(), fit.roll_rad.unwrap_or(0.0).to_degrees()];
-            profile.display.hfov_deg = fit.hfov_rad.map(f64::to_degrees);
-            report.alignment = Some(fit);
+            let pitch = fit.pitch_rad.to_degrees();
+            let roll = fit.roll_rad.unwrap_or(0.0).to_degrees();
+            let hfov_deg = fit.hfov_rad.map(f64::to_degrees);
+            let max = crate::profile::Alignment::MAX_DEG;
+            if pitch.abs() <= max
+                && roll.abs() <= max
+                && hfov_deg.is_none_or(|h| (1.0..=170.0).contains(&h))
+            {
+                profile.alignment.display_from_sensor_deg = [0.0, pitch, roll];
+                profile.display.hfov_deg = hfov_deg;
+                report.alignment = Some(fit);
+            } else {
+                report.notes.push(format!(
+                    "display alignment not written: the fit (pitch {pitch:.1}°, roll {roll:.1}°, field of view {}) lies beyond what a profile may hold (±{max}°, 1–170°) — sightings of the wrong landmark?",
+                    hfov_deg.map_or_else(|| "not fitted".to_owned(), |h| format!("{h:.1}°"))
+                ));
+            }
         }
     }
     profile.bound = bound_inputs(&report);
@@ -944,6 +957,44 @@ pub fn solve_dyn(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Option<Vec<f64>> {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn the_display_alignments_errors_join_the_bounds_constant() {
+        // One sighting known to 0.1° (the map's constant's standard error, 0.1°) and an
+        // alignment of pitch σ 0.2°, roll σ 0.3°, field of view σ 0.4°: in quadrature,
+        // the roll at the view's edge (× sin 20°) and half the field of view's.
+        let sighting = super::compass::SightingResult {
+            id: "a".into(),
+            line: 1,
+            true_bearing_rad: 0.0,
+            measured_rad: 0.0,
+            residual_before_rad: 0.0,
+            residual_after_rad: 0.0,
+            sigma_rad: 0.1f64.to_radians(),
+            range_m: 5000.0,
+            outlier: false,
+        };
+        let map = super::compass::MapEstimate {
+            map: crate::profile::CompassMap::default(),
+            source: String::new(),
+            turntable_steps: 0,
+            sightings: vec![sighting],
+        };
+        let mut report = super::Report { map: Some(map), ..super::Report::default() };
+        assert!((super::bound_inputs(&report).map_residual_deg - 0.1).abs() < 1e-9);
+        report.alignment = Some(super::alignment::AlignmentFit {
+            pitch_rad: 0.0,
+            pitch_sigma_rad: 0.2f64.to_radians(),
+            roll_rad: Some(0.0),
+            roll_sigma_rad: Some(0.3f64.to_radians()),
+            hfov_rad: Some(0.7),
+            hfov_sigma_rad: Some(0.4f64.to_radians()),
+            residuals: Vec::new(),
+            rms_px: 1.0,
+        });
+        let want = 0.1f64.hypot(0.2).hypot(0.3 * 20f64.to_radians().sin()).hypot(0.2);
+        assert!((super::bound_inputs(&report).map_residual_deg - want).abs() < 1e-9);
+    }
+
     #[test]
     fn solve_gives_the_solution_and_refuses_a_singular_system() {
         let a = [[4.0, 1.0, 0.0], [1.0, 3.0, 1.0], [0.0, 1.0, 2.0]];

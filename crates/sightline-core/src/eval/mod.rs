@@ -79,18 +79,25 @@ impl DisplayModel {
     }
 
     /// The display a log's header says its rig had (a simulated rig records its
-    /// parameters as `rig`), at `camera`'s size; `None` where the log does not say.
+    /// parameters as `rig`: its alignment, and its field of view where it gives one, else
+    /// `camera`'s), at `camera`'s size; `None` where the log does not say.
     #[must_use]
     pub fn of_log(path: &Path, camera: Camera) -> Option<Self> {
+        let (sensor_from_display, hfov) = Self::rig_of_log(path)?;
+        let hfov_rad = hfov.unwrap_or(camera.hfov_rad);
+        Some(Self { sensor_from_display, camera: Camera { hfov_rad, ..camera } })
+    }
+
+    /// What a log's `rig` header says of its display: `sensor_from_display`, and its field
+    /// of view, radians, where it gives one.
+    #[must_use]
+    pub fn rig_of_log(path: &Path) -> Option<(DQuat, Option<f64>)> {
         let reader = crate::sensors::log::LogReader::open(path).ok()?;
         let rig: crate::sensors::simulate::RigParams =
             serde_json::from_str(reader.meta("rig")?).ok()?;
         let alignment =
             crate::profile::Alignment { display_from_sensor_deg: rig.display_from_sensor_deg };
-        Some(Self {
-            sensor_from_display: alignment.sensor_from_display(),
-            camera: Camera { hfov_rad: rig.display_hfov_deg.to_radians(), ..camera },
-        })
+        Some((alignment.sensor_from_display(), rig.display_hfov_deg.map(f64::to_radians)))
     }
 }
 

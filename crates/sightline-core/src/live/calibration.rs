@@ -61,6 +61,10 @@ pub struct LiveCalibration {
     pub messages: VecDeque<String>,
     events: u64,
     running: Option<Receiver<(Profile, calib::Report)>>,
+    /// The field of view the view is drawn with, degrees (`None`: the calibration's
+    /// default 40): pixel sightings were clicked through it (the alignment's fit starts
+    /// from it, and holds it where it cannot fit it).
+    pub display_hfov_deg: Option<f64>,
     /// Where the captures' events are recorded too (`view --record`).
     pub(super) outbox: Option<std::sync::mpsc::SyncSender<crate::sensors::record::RecordedEvent>>,
 }
@@ -211,12 +215,14 @@ impl LiveCalibration {
         }
         let mut collected = self.collected.clone();
         collected.finish();
-        let site = site.clone();
+        let (site, hfov) = (site.clone(), self.display_hfov_deg);
         let (tx, rx) = sync_channel(1);
         std::thread::Builder::new()
             .name("calibrate".into())
             .spawn(move || {
-                let result = calib::calibrate(&collected, Some(&site), &calib::Options::default());
+                let mut options = calib::Options::default();
+                options.hfov_deg = hfov.unwrap_or(options.hfov_deg);
+                let result = calib::calibrate(&collected, Some(&site), &options);
                 let _ = tx.send(result);
             })
             .map_err(ActionError::Thread)?;
@@ -250,11 +256,20 @@ impl LiveCalibration {
                 if report.map.is_some() {
                     merged.compass_map = found.compass_map;
                 }
+                let alignment = report.alignment.as_ref();
+                if alignment.is_some() {
+                    merged.alignment = found.alignment;
+                }
+                if alignment.is_some_and(|a| a.hfov_rad.is_some()) {
+                    merged.display = found.display;
+                }
                 let done: Vec<&str> = [
                     report.bias.is_some().then_some("bias"),
                     report.declination.is_some().then_some("declination"),
                     report.latency.is_some().then_some("latency"),
                     report.map.is_some().then_some("compass map"),
+                    alignment.is_some().then_some("display alignment"),
+                    alignment.and_then(|a| a.hfov_rad).map(|_| "field of view"),
                 ]
                 .into_iter()
                 .flatten()

@@ -255,9 +255,10 @@ pub struct Live {
     tap: Receiver<Timed>,
     playback: Option<Arc<Playback>>,
     truth: Truth,
-    /// The display the eye sees through, where the source says (a simulated rig's own
-    /// alignment and field of view): the truth is turned by it.
-    seen: Option<crate::eval::DisplayModel>,
+    /// The display the eye sees through, where the source says (a simulated rig's own):
+    /// its attitude in the sensors (the truth is turned by it) and its field of view,
+    /// radians, where it gives one.
+    seen: Option<(DQuat, Option<f64>)>,
     devices: Vec<(DeviceConfig, Arc<Mutex<DeviceStatus>>)>,
     /// What the source is.
     pub source_name: String,
@@ -348,14 +349,13 @@ impl Live {
         let worker = Worker::spawn_with_tap(source, tracker, mode, Some(tap_tx))
             .map_err(LiveError::Worker)?;
         let landmark_positions = site.landmarks.iter().map(|l| l.position).collect();
-        let camera = Camera { width_px: 1280, height_px: 720, hfov_rad: 40f64.to_radians() };
         let seen = match (&truth, spec) {
-            (Truth::Sim(rig), _) => Some(crate::eval::DisplayModel {
-                sensor_from_display: rig.sensor_from_display(),
-                camera: rig.display_camera(),
-            }),
+            (Truth::Sim(rig), _) => Some((
+                rig.sensor_from_display(),
+                rig.params().display_hfov_deg.map(f64::to_radians),
+            )),
             (Truth::Log { .. }, SourceSpec::Log(path)) => {
-                crate::eval::DisplayModel::of_log(path, camera)
+                crate::eval::DisplayModel::rig_of_log(path)
             }
             _ => None,
         };
@@ -594,7 +594,7 @@ impl Live {
                 crate::eval::DisplayModel { sensor_from_display: DQuat::IDENTITY, camera: *camera };
             let seen = crate::eval::DisplayModel {
                 camera: Camera {
-                    hfov_rad: self.seen.map_or(camera.hfov_rad, |s| s.camera.hfov_rad),
+                    hfov_rad: self.seen.and_then(|s| s.1).unwrap_or(camera.hfov_rad),
                     ..*camera
                 },
                 ..drawn
@@ -673,9 +673,11 @@ impl Live {
         ned_from_sensor * self.profile.alignment.sensor_from_display()
     }
 
-    /// The true display's pose and the eye's position at `t_s`, where known.
+    /// The true display's pose and the eye's position at `t_s`, where known: the truth
+    /// turned by the rig's own display where the source says, else by the profile's
+    /// alignment (taken as right, as `eval` takes it).
     fn truth_at(&mut self, t_s: f64) -> Option<(DQuat, Option<Geodetic>)> {
-        let turn = self.seen.map_or(DQuat::IDENTITY, |s| s.sensor_from_display);
+        let turn = self.seen.map_or_else(|| self.profile.alignment.sensor_from_display(), |s| s.0);
         self.truth.at(t_s).map(|(q, p)| (q * turn, p))
     }
 
@@ -711,6 +713,10 @@ pub fn calibrate_simulated_rig(
         }
     }
     collected.finish();
-    let options = calib::Options { convention: params.compass_convention, ..Default::default() };
+    let options = calib::Options {
+        convention: params.compass_convention,
+        hfov_deg: params.display_hfov_deg.unwrap_or(40.0),
+        ..Default::default()
+    };
     calib::calibrate(&collected, Some(site), &options)
 }

@@ -134,7 +134,7 @@ fn frames_into(
         let doc = sightline_render::headless::LabelsDoc {
             width,
             height,
-            hfov_deg: viewer.display.hfov_deg,
+            hfov_deg: viewer.hfov_deg(),
             refraction_k: viewer.refraction_k(),
             labels: viewer.labels(),
         };

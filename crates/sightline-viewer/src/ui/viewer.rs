@@ -42,6 +42,9 @@ pub struct Viewer {
     pub live: Live,
     /// The display configuration.
     pub display: DisplayConfig,
+    /// The field of view follows the profile's `[display] hfov_deg` (no `--hfov-deg`):
+    /// a live calibration that fits it takes effect at once.
+    pub hfov_from_profile: bool,
     /// The panel.
     pub panel: PanelState,
     /// egui.
@@ -96,6 +99,7 @@ impl Viewer {
         Self {
             composer: Composer::new(display.style.clone(), models, display.world),
             display,
+            hfov_from_profile: false,
             panel,
             ctx,
             stats: FrameStats::new(1.0 / rate_hz),
@@ -163,6 +167,7 @@ impl Viewer {
     /// Take what the team sent, send our self SA, and rebuild the shared landmarks when
     /// they changed (or, while any is fading, twice a second).
     fn update_team(&mut self, pose: &crate::display::ViewPose) {
+        let hfov_deg = self.hfov_deg();
         let Some(tv) = &mut self.team else { return };
         let now = sightline_core::cot::now_s();
         tv.team.poll(now);
@@ -171,7 +176,7 @@ impl Viewer {
             position: pose.position,
             azimuth_deg: e.yaw_rad.to_degrees(),
             elevation_deg: e.pitch_rad.to_degrees(),
-            hfov_deg: self.display.hfov_deg,
+            hfov_deg,
         };
         tv.team.report(now, lookout);
         tv.lookout = Some(lookout);
@@ -275,6 +280,14 @@ impl Viewer {
                 "{places} pixel sightings recorded: \"Calibrate from all collected\" fits the display's alignment and field of view"
             ))
         }
+    }
+
+    /// The horizontal field of view the view is drawn with, degrees: the profile's where
+    /// it follows the profile and has one, else the display's.
+    #[must_use]
+    pub fn hfov_deg(&self) -> f64 {
+        let profile = self.live.profile.display.hfov_deg.filter(|_| self.hfov_from_profile);
+        profile.unwrap_or(self.display.hfov_deg)
     }
 
     /// The landmark whose anchor was drawn nearest `c` (pixels): id and name.
@@ -391,10 +404,11 @@ impl Viewer {
     ) -> ViewerFrame {
         // Update first: the session, then the keys.
         self.live.poll();
+        self.live.calibration.display_hfov_deg = Some(self.hfov_deg());
         let camera = Camera {
             width_px: width.max(1),
             height_px: height.max(1),
-            hfov_rad: self.display.hfov_deg.to_radians(),
+            hfov_rad: self.hfov_deg().to_radians(),
         };
         let mut actions = Vec::new();
         let ctx = self.ctx.clone();

@@ -144,9 +144,10 @@ pub struct RigParams {
     /// ([0, 0, 0]; the profile's `[alignment] display_from_sensor_deg`, a boresight error
     /// for calibration to find).
     pub display_from_sensor_deg: [f64; 3],
-    /// The display's true horizontal field of view, degrees (40: the viewer's default;
-    /// what the calibration scenario's pixel sightings are clicked through).
-    pub display_hfov_deg: f64,
+    /// The display's true horizontal field of view, degrees (none: whatever the viewer
+    /// draws with, so no error of it is simulated; pixel sightings are then clicked
+    /// through the viewer's default 40°).
+    pub display_hfov_deg: Option<f64>,
     /// Pixel sightings per landmark in the calibration scenario (0: none; at most 12): a
     /// SPAAM-style alignment, each landmark put at this many places across a 1280x720
     /// view and clicked there (`sighting <id> <u_px> <v_px> 1280 720`).
@@ -210,7 +211,7 @@ impl Default for RigParams {
             gps_dropout_s: 5.0,
             gps_quality_changes_per_min: 0.0,
             display_from_sensor_deg: [0.0; 3],
-            display_hfov_deg: 40.0,
+            display_hfov_deg: None,
             spaam_points: 0,
             click_sigma_px: 1.0,
             preset: None,
@@ -291,10 +292,12 @@ impl RigParams {
                 reason: "each angle must lie in ±45 degrees",
             });
         }
-        if !(self.display_hfov_deg.is_finite() && (1.0..=170.0).contains(&self.display_hfov_deg)) {
+        if let Some(h) = self.display_hfov_deg
+            && !(h.is_finite() && (1.0..=170.0).contains(&h))
+        {
             return Err(ParamError::Range {
                 name: "display_hfov_deg",
-                value: self.display_hfov_deg,
+                value: h,
                 reason: "must lie in [1, 170] degrees",
             });
         }
@@ -598,7 +601,7 @@ impl Rig {
             alignment: crate::profile::Alignment {
                 display_from_sensor_deg: p.display_from_sensor_deg,
             },
-            display: crate::profile::DisplayCal { hfov_deg: Some(p.display_hfov_deg) },
+            display: crate::profile::DisplayCal { hfov_deg: p.display_hfov_deg },
         }
     }
 
@@ -610,13 +613,13 @@ impl Rig {
     }
 
     /// The image a pixel sighting is clicked on: 1280x720 through the display's true
-    /// field of view.
+    /// field of view (40° where the rig does not say).
     #[must_use]
     pub fn display_camera(&self) -> crate::camera::Camera {
         crate::camera::Camera {
             width_px: plan::SPAAM_IMAGE.0,
             height_px: plan::SPAAM_IMAGE.1,
-            hfov_rad: self.params.display_hfov_deg.to_radians(),
+            hfov_rad: self.params.display_hfov_deg.unwrap_or(40.0).to_radians(),
         }
     }
 
@@ -674,7 +677,8 @@ impl Rig {
             let mut click =
                 Rng::new(self.spec.seed ^ (self.next_event as u64).wrapping_mul(0x9E37));
             let sigma = self.params.click_sigma_px;
-            if let Some(px) = camera.project(q.inverse() * los_ned) {
+            if let Some(px) = camera.project(q.inverse() * los_ned).filter(|p| camera.contains(*p))
+            {
                 e.args = format!(
                     "{} {:.1} {:.1} {} {}",
                     e.args,
@@ -683,6 +687,11 @@ impl Rig {
                     camera.width_px,
                     camera.height_px
                 );
+            } else {
+                // Not in the view (a field of view too narrow for the place): a note,
+                // not a sighting at the centre.
+                e.args = format!("pixel sighting of {} missed: not in the view", e.args);
+                "note".clone_into(&mut e.kind);
             }
         }
         self.next_event += 1;

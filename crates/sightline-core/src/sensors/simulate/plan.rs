@@ -251,7 +251,7 @@ pub fn plan(
             let places = &SPAAM_PLACES[..(params.spaam_points as usize).min(SPAAM_PLACES.len())];
             if !places.is_empty() && !dirs.is_empty() {
                 let focal = 0.5 * f64::from(SPAAM_IMAGE.0)
-                    / (0.5 * params.display_hfov_deg.to_radians()).tan();
+                    / (0.5 * params.display_hfov_deg.unwrap_or(40.0).to_radians()).tan();
                 let half = (0.5 * f64::from(SPAAM_IMAGE.0), 0.5 * f64::from(SPAAM_IMAGE.1));
                 let chosen = dirs.len().min(4);
                 for k in 0..chosen {
