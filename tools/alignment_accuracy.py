@@ -7,7 +7,7 @@ rolled on its sensors and a field of view not the viewer's 40° (`--pitch`, `--r
 `sightline calibrate --json`, and the fitted pitch, roll and field of view against the
 truth (with the fit's own standard errors).
 
-    cargo build --release && python3 tools/alignment_accuracy.py [--seeds 10] [--spaam 12] [--preset hard]
+    cargo build --release && python3 tools/alignment_accuracy.py [--seeds 10] [--first 1] [--spaam 12] [--preset hard]
 """
 import argparse
 import json
@@ -20,6 +20,7 @@ def main():
     here = pathlib.Path(__file__).resolve().parent.parent
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--first", type=int, default=1, help="the first seed")
     ap.add_argument("--spaam", type=int, default=12)
     ap.add_argument("--pitch", type=float, default=1.5)
     ap.add_argument("--roll", type=float, default=1.5)
@@ -29,7 +30,7 @@ def main():
     a = ap.parse_args()
     worst = {"pitch": 0.0, "roll": 0.0, "hfov": 0.0}
     with tempfile.TemporaryDirectory() as tmp:
-        for seed in range(1, a.seeds + 1):
+        for seed in range(a.first, a.first + a.seeds):
             log = pathlib.Path(tmp) / f"cal-{seed}.log.gz"
             params = [
                 f"display_from_sensor_deg=[0,{a.pitch},{a.roll}]",
