@@ -98,6 +98,32 @@ fn centre_sightings_alone_give_the_pitch_and_say_what_they_cannot_give() {
 }
 
 #[test]
+fn a_square_display_on_a_hard_rig_is_left_square() {
+    // The hard preset's seed 3 (its display square on its sensors): the tilt at its
+    // centre sightings errs by 0.3° (the gyros' biases wander after the still period),
+    // which must not be written as a boresight — it took this rig's typical
+    // registration error from 0.22° to 0.31° (tools/sweep.py) before the floor.
+    let given = ["preset=hard".to_owned()];
+    let params = RigParams::default().with_overrides(&given).expect("known names");
+    let path = temp("hard-square.log");
+    simulate(
+        Scenario::Calibration,
+        &site(),
+        &params,
+        3,
+        None,
+        &path,
+        &mut sightline_core::progress::Quiet,
+    )
+    .expect("simulates");
+    let (profile, report) = calibrated(&path);
+    let fit = report.alignment.as_ref().expect("a pitch is fitted");
+    assert!(fit.pitch_rad.to_degrees().abs() > 0.1, "{}", fit.pitch_rad.to_degrees());
+    assert!(profile.alignment.is_identity(), "{:?}", profile.alignment);
+    assert!(report.notes.iter().any(|n| n.contains("not written")), "{:?}", report.notes);
+}
+
+#[test]
 fn labels_are_scored_through_the_display_the_eye_sees_and_the_alignment_mends_them() {
     let cal = log("spaam-7.log", Scenario::Calibration, 7, &["spaam_points=12"], None);
     let session = log("session-7.log", Scenario::Session, 7, &[], Some(40.0));

@@ -55,6 +55,23 @@ pub const PLACES: [(f64, f64); 12] = [
     (0.3, 0.3),
 ];
 
+/// What a fit of the display must pass before it is written, degrees: the tilt at the
+/// sightings carries systematic errors its σ does not show (the gyros' x and y biases
+/// wander after the still period) — on the hard preset's seeds 1–20 the fits missed by
+/// up to 0.30° in pitch, 0.35° in roll and 0.56° in field of view (README), and a square
+/// display's centre sightings gave a pitch of −0.30° ± 0.05° (seed 3) — so a smaller
+/// pitch, roll or field-of-view change is told but not written (the display is taken
+/// as square on its sensors, its field of view as drawn). It must also lie beyond three
+/// of its σ.
+pub const SYSTEMATIC_DEG: f64 = 0.6;
+
+/// Whether a fitted value `value` (degrees, against what it would otherwise be) with
+/// standard error `sigma_deg` is worth writing: beyond [`SYSTEMATIC_DEG`] and three σ.
+#[must_use]
+pub fn worth_writing(value_deg: f64, sigma_deg: f64) -> bool {
+    value_deg.abs() > SYSTEMATIC_DEG.max(3.0 * sigma_deg)
+}
+
 /// A click's error, pixels (1σ): a cursor put on a distant landmark by hand.
 pub const CLICK_SIGMA_PX: f64 = 2.0;
 /// The tilt sensor's own error left after averaging a hold, degrees (1σ): the floor of
