@@ -251,6 +251,8 @@ fn the_display_alignment_guide_clicks_each_place_and_says_when_it_is_done() {
     viewer.live.playback().expect("sim has playback").set_speed(16.0);
     viewer.act(&UiAction::Align(true), W, H);
     assert_eq!(viewer.panel.align_step, Some(0));
+    // The cursor's places reach under the side panels: they hide while it runs.
+    assert!(!viewer.panel.visible);
     let places = sightline_core::calib::alignment::PLACES.len();
     let deadline = Instant::now() + Duration::from_mins(1);
     for k in 0..places {
@@ -264,6 +266,7 @@ fn the_display_alignment_guide_clicks_each_place_and_says_when_it_is_done() {
         viewer.act(&UiAction::Sighting(Some("point-dume".into())), W, H);
     }
     assert_eq!(viewer.panel.align_step, None, "the guide ends after its last place");
+    assert!(viewer.panel.visible, "the panels come back");
     assert!(
         viewer.panel.messages.iter().any(|m| m.contains("pixel sightings recorded")),
         "{:?}",

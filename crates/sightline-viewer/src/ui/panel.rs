@@ -347,7 +347,7 @@ pub fn panel_ui(
             Some(k) => {
                 ui.horizontal(|ui| {
                     ui.label(format!(
-                        "align: {} of {places}: put a landmark under the cyan cursor, hold, Space (Tab hides the panel)",
+                        "align: {} of {places}: put a landmark under the cyan cursor, hold, Space",
                         k + 1
                     ));
                     if ui.button("Stop").clicked() {

@@ -276,6 +276,7 @@ impl Viewer {
             None
         } else {
             self.panel.align_step = None;
+            self.panel.visible = true;
             Some(format!(
                 "{places} pixel sightings recorded: \"Calibrate from all collected\" fits the display's alignment and field of view"
             ))
@@ -346,7 +347,10 @@ impl Viewer {
                 }
             }
             UiAction::Align(on) => {
+                // The cursor's places reach under the side panels: hidden while aligning
+                // (the HUD says what to do; Tab shows them), shown again after.
                 self.panel.align_step = on.then_some(0);
+                self.panel.visible = !on;
                 Ok(on.then(|| {
                     "aligning the display: put a landmark under the cyan cursor, hold still, press Space".to_owned()
                 }))
@@ -462,7 +466,12 @@ impl Viewer {
         let hud = HudText {
             mode: self.live.mode.name().to_uppercase(),
             status: format!(
-                "{}{} · {}{}",
+                "{}{}{} · {}{}",
+                self.panel.align_step.map_or_else(String::new, |k| format!(
+                    "align the display {} of {}: a landmark under the cyan cursor, hold, Space · ",
+                    k + 1,
+                    sightline_core::calib::alignment::PLACES.len()
+                )),
                 bound_warning(&bound).map(|w| w + " · ").unwrap_or_default(),
                 self.site_name,
                 self.live.filter.name(),
