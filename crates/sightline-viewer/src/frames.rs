@@ -213,10 +213,8 @@ pub fn write_log_frames(
         scene: Scene::empty(),
         // The rig's own display where the log says, else the profile's (taken as right,
         // as `eval` takes it).
-        seen: sightline_core::eval::DisplayModel::of_log(job.log, camera).map_or_else(
-            || job.tracker.profile.alignment.sensor_from_display(),
-            |d| d.sensor_from_display,
-        ),
+        seen: sightline_core::eval::DisplayModel::rig_of_log(job.log)
+            .map_or_else(|| job.tracker.profile.alignment.sensor_from_display(), |d| d.0),
         frames: 0,
         with_truth: 0,
         gpu,

@@ -122,9 +122,7 @@ pub fn view(mut req: ViewRequest) -> Result<FrameStats, ViewError> {
         req.tracker.profile.compass.convention = c;
     }
     let mut display = DisplayConfig::new(req.display);
-    // --hfov-deg, else the profile's calibrated field of view, else the display's own.
-    let hfov = req.hfov_deg.or(req.tracker.profile.display.hfov_deg).unwrap_or(display.hfov_deg);
-    display.hfov_deg = range("hfov_deg", hfov, 1.0, 170.0)?;
+    display.hfov_deg = range("hfov_deg", req.hfov_deg.unwrap_or(display.hfov_deg), 1.0, 170.0)?;
     let rate_hz = range("frame_rate", req.window.rate_hz.unwrap_or(60.0), 1.0, 1000.0)?;
     let latency_ms = req.display_latency_ms.unwrap_or(1000.0 / rate_hz);
     let latency_s = range("display_latency_ms", latency_ms, 0.0, 999.0)? / 1000.0;
@@ -136,6 +134,7 @@ pub fn view(mut req: ViewRequest) -> Result<FrameStats, ViewError> {
     let live =
         Live::start_recording(&req.source, req.site, req.tracker, req.mode, latency_s, record)?;
     let mut viewer = Viewer::new(live, display.clone(), models, rate_hz);
+    // Without --hfov-deg, the profile's calibrated field of view, else the display's own.
     viewer.hfov_from_profile = req.hfov_deg.is_none();
     viewer.set_model_scale(range("model_scale", req.model_scale, 1e-6, 1e6)?);
     if let Some((dir, fps)) = &req.camera {

@@ -26,7 +26,7 @@
 //! it: the report says so. Residuals beyond [`HUBER_SIGMAS`] σ get Huber's falling
 //! weight; beyond [`OUTLIER_SIGMAS`], they are left out and named.
 
-use glam::{DQuat, DVec3};
+use glam::DVec3;
 
 use super::collect::{Pixel, Sighting, Word};
 use super::compass::SIGHTING_THRESHOLD_DPS;
@@ -100,20 +100,12 @@ pub struct Aim {
     pub line: u64,
     /// Where it was clicked (`None`: the centre).
     pub pixel: Option<Pixel>,
-    /// The landmark's true bearing and apparent elevation from the standpoint, radians.
-    pub bearing_rad: f64,
-    /// Likewise.
+    /// The landmark's apparent elevation from the standpoint, radians.
     pub elevation_rad: f64,
-    /// The landmark's range, m.
-    pub range_m: f64,
-    /// When, s.
-    pub t_s: f64,
     /// The sensors' ZYX pitch and roll at the sighting, radians.
     pub pitch_rad: f64,
     /// Likewise.
     pub roll_rad: f64,
-    /// Compass words its tilt was taken from.
-    pub words: usize,
     /// The elevation residual's uncertainty from the tilt and the click, radians (1σ).
     pub sigma_el_rad: f64,
     /// … and from the landmark's position (its uncertainty taken as large in height as
@@ -132,6 +124,18 @@ pub struct Residual {
     pub px: f64,
     /// Left out: too far from the fit for its uncertainty.
     pub outlier: bool,
+}
+
+/// What a profile takes of a fit (`None`: not written, the display taken as square on
+/// its sensors in that angle, its field of view as drawn).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Written {
+    /// The display's pitch, degrees.
+    pub pitch_deg: Option<f64>,
+    /// Its roll, degrees.
+    pub roll_deg: Option<f64>,
+    /// Its field of view, degrees.
+    pub hfov_deg: Option<f64>,
 }
 
 /// What the fit found.
@@ -153,6 +157,53 @@ pub struct AlignmentFit {
     pub residuals: Vec<Residual>,
     /// RMS of the residuals kept, pixels.
     pub rms_px: f64,
+    /// What of it a profile takes ([`AlignmentFit::decide`]).
+    pub written: Written,
+}
+
+impl AlignmentFit {
+    /// Decide what a profile takes of the fit (into [`AlignmentFit::written`]): each
+    /// value beyond [`SYSTEMATIC_DEG`] and three σ (the field of view's change from
+    /// `nominal_hfov_deg`, what the clicks were made through), each smaller one named in
+    /// `notes`; nothing where the fit lies beyond what a profile may hold (±45°,
+    /// 1–170°), with a note.
+    pub fn decide(&mut self, nominal_hfov_deg: f64, notes: &mut Vec<String>) {
+        let deg = f64::to_degrees;
+        let (pitch, roll) = (deg(self.pitch_rad), self.roll_rad.map(deg));
+        let hfov = self.hfov_rad.map(deg);
+        let max = crate::profile::Alignment::MAX_DEG;
+        self.written = Written::default();
+        if pitch.abs() > max
+            || roll.is_some_and(|r| r.abs() > max)
+            || hfov.is_some_and(|h| !(1.0..=170.0).contains(&h))
+        {
+            notes.push(format!(
+                "display alignment not written: the fit (pitch {pitch:.1}°, roll {}, field of view {}) lies beyond what a profile may hold (±{max}°, 1–170°) — sightings of the wrong landmark?",
+                roll.map_or_else(|| "not fitted".to_owned(), |r| format!("{r:.1}°")),
+                hfov.map_or_else(|| "not fitted".to_owned(), |h| format!("{h:.1}°"))
+            ));
+            return;
+        }
+        let mut keep = |what: &str, v: f64, sigma: f64| {
+            let worth = worth_writing(v, sigma);
+            if !worth {
+                notes.push(format!(
+                    "display {what} {v:+.2}° ± {sigma:.2}° not written: within {SYSTEMATIC_DEG}° or 3σ, what the tilt's systematic errors could make of a square display"
+                ));
+            }
+            worth
+        };
+        let written = Written {
+            pitch_deg: keep("pitch", pitch, deg(self.pitch_sigma_rad)).then_some(pitch),
+            roll_deg: roll
+                .zip(self.roll_sigma_rad)
+                .and_then(|(r, s)| keep("roll", r, deg(s)).then_some(r)),
+            hfov_deg: hfov.zip(self.hfov_sigma_rad).and_then(|(h, s)| {
+                keep("field of view change", h - nominal_hfov_deg, deg(s)).then_some(h)
+            }),
+        };
+        self.written = written;
+    }
 }
 
 /// Where the still moments around `t` begin and end: the gyros' trajectory turning
@@ -181,7 +232,7 @@ fn still_around(traj: &Trajectory, t: f64, threshold_rps: f64) -> (f64, f64) {
 /// The sensors' (pitch, roll), paper convention, at `t`: the trajectory there, held to
 /// the mean offset of the words whose moments lie in the still `span`; with the offsets'
 /// standard error (with the gyros' angle random walk, `gyro_density_rps_rthz`, over the
-/// time between the words and `t`) and their count. A word describes the fluid as it was `latency_s`
+/// time between the words and `t`). A word describes the fluid as it was `latency_s`
 /// before its receipt, and the fluid follows the tilt `lag_s` behind: so a word is taken
 /// against the trajectory `lag_s` earlier still, and only where its fluid has settled
 /// from the motion before the span (three lags in) and not yet felt the motion after it
@@ -194,7 +245,7 @@ fn tilt_at(
     latency_s: f64,
     lag_s: f64,
     gyro_density_rps_rthz: f64,
-) -> Option<((f64, f64), f64, usize)> {
+) -> Option<((f64, f64), f64)> {
     let (from, to) = (span.0 + 3.0 * lag_s, span.1 - END_MARGIN_S);
     let start = words.partition_point(|w| w.t_s - latency_s < from);
     let offsets: Vec<(f64, f64, f64)> = words[start..]
@@ -219,7 +270,7 @@ fn tilt_at(
     // The gyros' angle random walk between the words' moments and `t`.
     let walk = gyro_density_rps_rthz * (offsets.iter().map(|o| o.2).sum::<f64>() / n as f64).sqrt();
     let (r, p) = traj.tilt_at(t)?;
-    Some(((p + dp, r + dr), (spread / n as f64).sqrt().hypot(walk), n))
+    Some(((p + dp, r + dr), (spread / n as f64).sqrt().hypot(walk)))
 }
 
 /// The sightings as the fit takes them; those it cannot take, each with its reason in
@@ -250,7 +301,7 @@ pub fn aims(
         };
         let seen = frame.observe(&l.position, STANDARD_REFRACTION_K);
         let span = still_around(traj, s.t_s, threshold);
-        let Some(((p, r), tilt_se, n)) =
+        let Some(((p, r), tilt_se)) =
             tilt_at(traj, words, s.t_s, span, latency_s, lag_s, gyro_density_rps_rthz)
         else {
             notes.push(format!(
@@ -277,14 +328,10 @@ pub fn aims(
         out.push(Aim {
             id: s.id.clone(),
             line: s.line,
-            t_s: s.t_s,
             pixel: s.pixel,
-            bearing_rad: seen.bearing_rad,
             elevation_rad: seen.elevation_rad,
-            range_m: seen.range_m,
             pitch_rad: e.pitch_rad,
             roll_rad: e.roll_rad,
-            words: n,
             sigma_el_rad,
             landmark_sigma_rad: position,
         });
@@ -504,14 +551,8 @@ pub fn fit(aims: &[Aim], nominal_hfov_rad: f64, notes: &mut Vec<String>) -> Opti
         hfov_sigma_rad: hfov_at.map(sigma),
         residuals,
         rms_px: if sq.1 > 0 { (sq.0 / sq.1 as f64).sqrt() } else { 0.0 },
+        written: Written::default(),
     })
-}
-
-/// The rotation `sensor_from_display` a fit stands for (yaw 0).
-#[must_use]
-pub fn sensor_from_display(fit: &AlignmentFit) -> DQuat {
-    EulerZyx { yaw_rad: 0.0, pitch_rad: fit.pitch_rad, roll_rad: fit.roll_rad.unwrap_or(0.0) }
-        .to_quat()
 }
 
 #[cfg(test)]
@@ -522,14 +563,10 @@ mod tests {
         Aim {
             id: "a".into(),
             line: 1,
-            t_s: 0.0,
             pixel,
-            bearing_rad: 0.0,
             elevation_rad: el,
-            range_m: 5000.0,
             pitch_rad: pitch,
             roll_rad: roll,
-            words: 20,
             sigma_el_rad: 0.03f64.to_radians(),
             landmark_sigma_rad: 0.0,
         }

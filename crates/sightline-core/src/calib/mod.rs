@@ -493,50 +493,18 @@ pub fn calibrate(
             hfov,
             &mut report.notes,
         );
-        if let Some(fit) = alignment::fit(&aims, hfov, &mut report.notes) {
-            let pitch = fit.pitch_rad.to_degrees();
-            let roll = fit.roll_rad.unwrap_or(0.0).to_degrees();
-            let hfov_deg = fit.hfov_rad.map(f64::to_degrees);
-            let max = crate::profile::Alignment::MAX_DEG;
-            if pitch.abs() <= max
-                && roll.abs() <= max
-                && hfov_deg.is_none_or(|h| (1.0..=170.0).contains(&h))
-            {
-                // Written only where it stands out of what the tilt's systematic errors
-                // could make of a square display.
-                let deg = f64::to_degrees;
-                let keep = |what: &str, v: f64, sigma: f64, notes: &mut Vec<String>| {
-                    let worth = alignment::worth_writing(v, sigma);
-                    if !worth {
-                        notes.push(format!(
-                            "display {what} {v:+.2}° ± {sigma:.2}° not written: within {}° or 3σ, what the tilt's systematic errors could make of a square display",
-                            alignment::SYSTEMATIC_DEG
-                        ));
-                    }
-                    worth
-                };
-                let notes = &mut report.notes;
-                let pitch =
-                    if keep("pitch", pitch, deg(fit.pitch_sigma_rad), notes) { pitch } else { 0.0 };
-                let roll = match fit.roll_sigma_rad {
-                    Some(s) if keep("roll", roll, deg(s), notes) => roll,
-                    _ => 0.0,
-                };
-                profile.alignment.display_from_sensor_deg = [0.0, pitch, roll];
-                profile.display.hfov_deg = hfov_deg.zip(fit.hfov_sigma_rad).and_then(|(h, s)| {
-                    let change = h - options.hfov_deg;
-                    keep("field of view change", change, deg(s), notes).then_some(h)
-                });
-                report.alignment = Some(fit);
-            } else {
-                report.notes.push(format!(
-                    "display alignment not written: the fit (pitch {pitch:.1}°, roll {roll:.1}°, field of view {}) lies beyond what a profile may hold (±{max}°, 1–170°) — sightings of the wrong landmark?",
-                    hfov_deg.map_or_else(|| "not fitted".to_owned(), |h| format!("{h:.1}°"))
-                ));
-            }
+        if let Some(mut fit) = alignment::fit(&aims, hfov, &mut report.notes) {
+            // Written only where it stands out of what the tilt's systematic errors
+            // could make of a square display.
+            fit.decide(options.hfov_deg, &mut report.notes);
+            let w = fit.written;
+            profile.alignment.display_from_sensor_deg =
+                [0.0, w.pitch_deg.unwrap_or(0.0), w.roll_deg.unwrap_or(0.0)];
+            profile.display.hfov_deg = w.hfov_deg;
+            report.alignment = Some(fit);
         }
     }
-    profile.bound = bound_inputs(&report, &profile);
+    profile.bound = bound_inputs(&report);
     (profile, report)
 }
 
@@ -547,9 +515,9 @@ pub fn calibrate(
 /// grown by √(χ²/ν) where the residuals spread more than their σ say), at least the
 /// map's sampling's 0.05°, 1° where a map has no sighting and the uncalibrated default
 /// where there is no map, with the display alignment's standard errors in quadrature
-/// where `profile` takes it; the latency's and the bias's standard errors (the defaults
+/// for what the profile takes of it; the latency's and the bias's standard errors (the defaults
 /// where they were not measured).
-fn bound_inputs(report: &Report, profile: &Profile) -> crate::profile::BoundInputs {
+fn bound_inputs(report: &Report) -> crate::profile::BoundInputs {
     let defaults = crate::profile::BoundInputs::default();
     let used: Vec<(f64, f64)> = report
         .map
@@ -567,21 +535,16 @@ fn bound_inputs(report: &Report, profile: &Profile) -> crate::profile::BoundInpu
             if used.len() > 1 { (chi2 / (used.len() - 1) as f64).sqrt().max(1.0) } else { 1.0 };
         ((1.0 / info).sqrt() * spread).to_degrees().max(0.05)
     };
-    // The display's alignment, where the profile takes it, is a constant error of the
+    // The display's alignment, what the profile takes of it, is a constant error of the
     // same kind: its pitch, its roll at the view's edge (about 20° out: × sin 20°) and
     // half its field of view's error.
     let map_residual_deg = report.alignment.as_ref().map_or(map_residual_deg, |a| {
-        let edge = 20f64.to_radians().sin();
-        let [_, pitch, roll] = profile.alignment.display_from_sensor_deg;
-        let taken = |v: f64, sigma: f64| if v == 0.0 { 0.0 } else { sigma.to_degrees() };
+        let w = &a.written;
+        let taken = |v: Option<f64>, sigma: Option<f64>| v.and(sigma).map_or(0.0, f64::to_degrees);
         map_residual_deg
-            .hypot(taken(pitch, a.pitch_sigma_rad))
-            .hypot(a.roll_sigma_rad.map_or(0.0, |s| taken(roll, s) * edge))
-            .hypot(
-                a.hfov_sigma_rad
-                    .filter(|_| profile.display.hfov_deg.is_some())
-                    .map_or(0.0, |s| 0.5 * s.to_degrees()),
-            )
+            .hypot(taken(w.pitch_deg, Some(a.pitch_sigma_rad)))
+            .hypot(taken(w.roll_deg, a.roll_sigma_rad) * 20f64.to_radians().sin())
+            .hypot(0.5 * taken(w.hfov_deg, a.hfov_sigma_rad))
     });
     // Within the profile's ranges, or the default where a fit gave nothing usable.
     let usable = |v: f64, max: f64, default: f64| {
@@ -1010,8 +973,7 @@ mod tests {
             sightings: vec![sighting],
         };
         let mut report = super::Report { map: Some(map), ..super::Report::default() };
-        let mut profile = crate::profile::Profile::uncalibrated();
-        assert!((super::bound_inputs(&report, &profile).map_residual_deg - 0.1).abs() < 1e-9);
+        assert!((super::bound_inputs(&report).map_residual_deg - 0.1).abs() < 1e-9);
         report.alignment = Some(super::alignment::AlignmentFit {
             pitch_rad: 0.0,
             pitch_sigma_rad: 0.2f64.to_radians(),
@@ -1021,13 +983,16 @@ mod tests {
             hfov_sigma_rad: Some(0.4f64.to_radians()),
             residuals: Vec::new(),
             rms_px: 1.0,
+            written: super::alignment::Written::default(),
         });
         // Not taken by the profile (a fit too small to write): nothing added.
-        assert!((super::bound_inputs(&report, &profile).map_residual_deg - 0.1).abs() < 1e-9);
-        profile.alignment.display_from_sensor_deg = [0.0, 1.5, 1.5];
-        profile.display.hfov_deg = Some(42.0);
+        assert!((super::bound_inputs(&report).map_residual_deg - 0.1).abs() < 1e-9);
+        if let Some(a) = report.alignment.as_mut() {
+            let (pitch_deg, roll_deg, hfov_deg) = (Some(1.5), Some(1.5), Some(42.0));
+            a.written = super::alignment::Written { pitch_deg, roll_deg, hfov_deg };
+        }
         let want = 0.1f64.hypot(0.2).hypot(0.3 * 20f64.to_radians().sin()).hypot(0.2);
-        assert!((super::bound_inputs(&report, &profile).map_residual_deg - want).abs() < 1e-9);
+        assert!((super::bound_inputs(&report).map_residual_deg - want).abs() < 1e-9);
     }
 
     #[test]

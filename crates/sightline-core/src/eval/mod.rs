@@ -95,9 +95,7 @@ impl DisplayModel {
         let reader = crate::sensors::log::LogReader::open(path).ok()?;
         let rig: crate::sensors::simulate::RigParams =
             serde_json::from_str(reader.meta("rig")?).ok()?;
-        let alignment =
-            crate::profile::Alignment { display_from_sensor_deg: rig.display_from_sensor_deg };
-        Some((alignment.sensor_from_display(), rig.display_hfov_deg.map(f64::to_radians)))
+        Some((rig.sensor_from_display(), rig.display_hfov_deg.map(f64::to_radians)))
     }
 }
 

@@ -260,7 +260,8 @@ impl LiveCalibration {
                 if alignment.is_some() {
                     merged.alignment = found.alignment;
                 }
-                if alignment.is_some_and(|a| a.hfov_rad.is_some()) {
+                // A field of view not written is the one drawn: the profile's stays.
+                if alignment.is_some_and(|a| a.written.hfov_deg.is_some()) {
                     merged.display = found.display;
                 }
                 let done: Vec<&str> = [
@@ -269,7 +270,7 @@ impl LiveCalibration {
                     report.latency.is_some().then_some("latency"),
                     report.map.is_some().then_some("compass map"),
                     alignment.is_some().then_some("display alignment"),
-                    alignment.and_then(|a| a.hfov_rad).map(|_| "field of view"),
+                    alignment.and_then(|a| a.written.hfov_deg).map(|_| "field of view"),
                 ]
                 .into_iter()
                 .flatten()

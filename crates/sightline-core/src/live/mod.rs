@@ -350,10 +350,10 @@ impl Live {
             .map_err(LiveError::Worker)?;
         let landmark_positions = site.landmarks.iter().map(|l| l.position).collect();
         let seen = match (&truth, spec) {
-            (Truth::Sim(rig), _) => Some((
-                rig.sensor_from_display(),
-                rig.params().display_hfov_deg.map(f64::to_radians),
-            )),
+            (Truth::Sim(rig), _) => {
+                let p = rig.params();
+                Some((p.sensor_from_display(), p.display_hfov_deg.map(f64::to_radians)))
+            }
             (Truth::Log { .. }, SourceSpec::Log(path)) => {
                 crate::eval::DisplayModel::rig_of_log(path)
             }

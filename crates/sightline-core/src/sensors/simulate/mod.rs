@@ -25,7 +25,7 @@ mod preset;
 
 pub use compass::{CompassModel, Magnetics, distortion_rad};
 use plan::{Jitter, wrap};
-pub use plan::{Plan, Rng, SPAAM_IMAGE, plan};
+pub use plan::{Plan, Rng, plan};
 pub use preset::Preset;
 
 use super::log::{LogError, LogWriter};
@@ -222,6 +222,24 @@ impl Default for RigParams {
 }
 
 impl RigParams {
+    /// The display's true attitude in the sensor's frame (`sensor_from_display`).
+    #[must_use]
+    pub fn sensor_from_display(&self) -> DQuat {
+        crate::profile::Alignment { display_from_sensor_deg: self.display_from_sensor_deg }
+            .sensor_from_display()
+    }
+
+    /// The image a pixel sighting is clicked on: 1280x720 through the display's true
+    /// field of view (40° where the rig does not say).
+    #[must_use]
+    pub fn display_camera(&self) -> crate::camera::Camera {
+        crate::camera::Camera {
+            width_px: 1280,
+            height_px: 720,
+            hfov_rad: self.display_hfov_deg.unwrap_or(40.0).to_radians(),
+        }
+    }
+
     /// Override parameters by name: `["gyro_noise_dps=0.05", "gyro_bias_dps=[0,0,0]"]`.
     /// Values are JSON (numbers, arrays); an unknown name is an error naming it.
     pub fn with_overrides(&self, overrides: &[String]) -> Result<Self, ParamError> {
@@ -605,24 +623,6 @@ impl Rig {
         }
     }
 
-    /// The display's true attitude in the sensor's frame (`sensor_from_display`).
-    #[must_use]
-    pub fn sensor_from_display(&self) -> DQuat {
-        crate::profile::Alignment { display_from_sensor_deg: self.params.display_from_sensor_deg }
-            .sensor_from_display()
-    }
-
-    /// The image a pixel sighting is clicked on: 1280x720 through the display's true
-    /// field of view (40° where the rig does not say).
-    #[must_use]
-    pub fn display_camera(&self) -> crate::camera::Camera {
-        crate::camera::Camera {
-            width_px: plan::SPAAM_IMAGE.0,
-            height_px: plan::SPAAM_IMAGE.1,
-            hfov_rad: self.params.display_hfov_deg.unwrap_or(40.0).to_radians(),
-        }
-    }
-
     /// The scenario's length, s.
     #[must_use]
     pub fn duration_s(&self) -> f64 {
@@ -672,8 +672,9 @@ impl Rig {
         {
             // Clicked where the landmark is seen now, through the display's own frame
             // and field of view, within the click's error.
-            let q = Self::pose(&self.plan, &self.jitter, t_s, &mut 0) * self.sensor_from_display();
-            let camera = self.display_camera();
+            let q = Self::pose(&self.plan, &self.jitter, t_s, &mut 0)
+                * self.params.sensor_from_display();
+            let camera = self.params.display_camera();
             let mut click =
                 Rng::new(self.spec.seed ^ (self.next_event as u64).wrapping_mul(0x9E37));
             let sigma = self.params.click_sigma_px;

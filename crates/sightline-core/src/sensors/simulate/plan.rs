@@ -160,9 +160,6 @@ impl Planner<'_> {
     }
 }
 
-/// The image pixel sightings are clicked on, pixels.
-pub const SPAAM_IMAGE: (u32, u32) = (1280, 720);
-
 use crate::calib::alignment::PLACES as SPAAM_PLACES;
 
 /// The sensor's (yaw, pitch, roll) that puts the display's line of sight along
@@ -237,10 +234,7 @@ pub fn plan(
             // Off the table: a head again.
             p.head = true;
             // Sightings: each landmark centred in the display's crosshair, held still.
-            let sensor_from_display = crate::profile::Alignment {
-                display_from_sensor_deg: params.display_from_sensor_deg,
-            }
-            .sensor_from_display();
+            let sensor_from_display = params.sensor_from_display();
             for (id, bearing, elevation) in &dirs {
                 p.go(sensor_pose_for([*bearing, *elevation, 0.0], sensor_from_display), 0.0);
                 p.event("sighting", id.clone());
@@ -250,9 +244,9 @@ pub fn plan(
             // put at places across the view and clicked there.
             let places = &SPAAM_PLACES[..(params.spaam_points as usize).min(SPAAM_PLACES.len())];
             if !places.is_empty() && !dirs.is_empty() {
-                let focal = 0.5 * f64::from(SPAAM_IMAGE.0)
-                    / (0.5 * params.display_hfov_deg.unwrap_or(40.0).to_radians()).tan();
-                let half = (0.5 * f64::from(SPAAM_IMAGE.0), 0.5 * f64::from(SPAAM_IMAGE.1));
+                let camera = params.display_camera();
+                let focal = camera.focal_px();
+                let half = (0.5 * f64::from(camera.width_px), 0.5 * f64::from(camera.height_px));
                 let chosen = dirs.len().min(4);
                 for k in 0..chosen {
                     let (id, bearing, elevation) = &dirs[k * dirs.len() / chosen];
