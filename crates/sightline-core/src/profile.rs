@@ -389,6 +389,11 @@ pub struct DisplayCal {
     pub hfov_deg: Option<f64>,
 }
 
+impl DisplayCal {
+    /// The fields of view a profile may carry, degrees.
+    pub const HFOV_RANGE_DEG: std::ops::RangeInclusive<f64> = 1.0..=170.0;
+}
+
 /// `[bound]`: calibration's own uncertainties, for the registration-error bound
 /// ([`crate::fusion::bound`]). The defaults are an uncalibrated rig's: a compass map not
 /// measured (what 20–30° of distortion peak to peak leaves after a constant: 8° RMS), the
@@ -516,7 +521,7 @@ impl Profile {
             }
         }
         if let Some(h) = self.display.hfov_deg
-            && !(h.is_finite() && (1.0..=170.0).contains(&h))
+            && !(h.is_finite() && DisplayCal::HFOV_RANGE_DEG.contains(&h))
         {
             return Err(ValueError::Hfov(h));
         }

@@ -175,7 +175,7 @@ impl AlignmentFit {
         self.written = Written::default();
         if pitch.abs() > max
             || roll.is_some_and(|r| r.abs() > max)
-            || hfov.is_some_and(|h| !(1.0..=170.0).contains(&h))
+            || hfov.is_some_and(|h| !crate::profile::DisplayCal::HFOV_RANGE_DEG.contains(&h))
         {
             notes.push(format!(
                 "display alignment not written: the fit (pitch {pitch:.1}°, roll {}, field of view {}) lies beyond what a profile may hold (±{max}°, 1–170°) — sightings of the wrong landmark?",

@@ -311,7 +311,7 @@ impl RigParams {
             });
         }
         if let Some(h) = self.display_hfov_deg
-            && !(h.is_finite() && (1.0..=170.0).contains(&h))
+            && !(h.is_finite() && crate::profile::DisplayCal::HFOV_RANGE_DEG.contains(&h))
         {
             return Err(ParamError::Range {
                 name: "display_hfov_deg",
