@@ -471,7 +471,7 @@ fn marks_from_two_sightline_processes_are_triangulated_by_a_third() {
         let o = LocalNed::new(from).observe(&target, 0.0);
         format!(
             "{bin} mark --cot udp://239.2.3.1:6969 --callsign {who} --lat {} --lon {} --height {} \
-             --heading {} --pitch {} --for-s 20 2>> {{err}} &",
+             --heading {} --pitch {} --for-s 20 2>> {{err}}.{who} &",
             from.lat_deg(),
             from.lon_deg(),
             from.height_m,
@@ -497,7 +497,12 @@ fn marks_from_two_sightline_processes_are_triangulated_by_a_third() {
     let status = Command::new("unshare").args(["-rn", "sh", "-c", &script]).status().expect("runs");
     let stderr = std::fs::read_to_string(&err).unwrap_or_default();
     assert!(status.success(), "{stderr}");
-    assert_eq!(stderr.matches("(u-rb-a)").count(), 2, "both marked a bearing line: {stderr}");
+    // Each mark process writes its own file: two writers on one file interleave their
+    // lines (CI saw "marked marked …" and counted neither).
+    for who in ["Alpha", "Bravo"] {
+        let said = std::fs::read_to_string(format!("{}.{who}", err.display())).unwrap_or_default();
+        assert_eq!(said.matches("(u-rb-a)").count(), 1, "{who} marked a bearing line: {said}");
+    }
     let mut crossing = 0;
     let mut worst_m = 0.0f64;
     for k in 0..160 {
