@@ -116,6 +116,10 @@ pub fn mark(args: &MarkArgs) -> Result<()> {
     };
     let event = team.mark(sightline_core::cot::now_s(), &at, |_, _| None, args.range);
     let start = std::time::Instant::now();
+    eprintln!(
+        "sightline: marking {} ({}), again every second for {} s",
+        event.uid, event.kind, args.for_s
+    );
     loop {
         std::thread::sleep(
             std::time::Duration::from_secs(1)

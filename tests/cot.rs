@@ -485,6 +485,8 @@ fn marks_from_two_sightline_processes_are_triangulated_by_a_third() {
     let err = dir.join("stderr");
     let script = format!(
         "ip link set lo up && ip route add 224.0.0.0/4 dev lo || exit 1; {ma} {mb} \
+         for who in Alpha Bravo; do n=0; until grep -q marking {{err}}.$who 2>/dev/null; do \
+             n=$((n+1)); [ $n -gt 600 ] && exit 3; sleep 0.1; done; done; \
          {bin} view --headless {frames} --cot udp://239.2.3.1:6969 --callsign Viewer \
              --uncalibrated --display handheld --size 640x360 --frame-rate 20 \
              --max-frames 160 2>> {{err}}; s=$?; wait; exit $s",
@@ -498,10 +500,12 @@ fn marks_from_two_sightline_processes_are_triangulated_by_a_third() {
     let stderr = std::fs::read_to_string(&err).unwrap_or_default();
     assert!(status.success(), "{stderr}");
     // Each mark process writes its own file: two writers on one file interleave their
-    // lines (CI saw "marked marked …" and counted neither).
+    // lines (CI saw "marked marked …" and counted neither). The viewer starts once both
+    // are sending (their "marking" line: a loaded machine may take seconds to start
+    // them, and the head looks toward the target only in its first seconds).
     for who in ["Alpha", "Bravo"] {
         let said = std::fs::read_to_string(format!("{}.{who}", err.display())).unwrap_or_default();
-        assert_eq!(said.matches("(u-rb-a)").count(), 1, "{who} marked a bearing line: {said}");
+        assert_eq!(said.matches("(u-rb-a);").count(), 1, "{who} marked a bearing line: {said}");
     }
     let mut crossing = 0;
     let mut worst_m = 0.0f64;
