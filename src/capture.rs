@@ -136,6 +136,11 @@ pub struct SimulateArgs {
     /// to separate tracking from calibration error.
     #[arg(long)]
     ideal_profile: Option<PathBuf>,
+    /// Also write the simulated camera's video here (VP8 in Matroska; `camera_fps`,
+    /// `camera_latency_s`, `camera_exposure_s`, `camera_size_px`), its first frame's
+    /// arrival an `event camera-start` in the log. Needs the `camera` feature.
+    #[arg(long)]
+    camera_video: Option<PathBuf>,
 }
 
 pub fn simulate(args: &SimulateArgs) -> Result<()> {
@@ -148,7 +153,20 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
     let (site, out) =
         (crate::site(args.landmarks.as_deref())?, args.out.as_deref().context("--out")?);
     let watch = &mut Terminal::new(Terminal::SIMULATION);
-    let summary = simulate::simulate(scenario, &site, &params, seed, duration, out, watch)?;
+    let video = args.camera_video.as_deref();
+    if let Some(v) = video {
+        crate::camera::check_feature(&format!("--camera-video {}", v.display()))?;
+    }
+    let named = video.map(|v| v.to_string_lossy().into_owned());
+    let camera = named.as_deref().map(|v| (v, sightline_core::video::sim::CAMERA_START_S));
+    let summary = simulate::simulate_with_camera(
+        scenario, &site, &params, seed, duration, out, camera, watch,
+    )?;
+    if let Some(v) = video {
+        let rig = simulate::Rig::new(scenario, &site, &params, seed, duration);
+        let frames = crate::camera::write_sim_video(v, rig, &site)?;
+        eprintln!("{}: the simulated camera, {frames} frames", v.display());
+    }
     if let Some(path) = &args.ideal_profile {
         summary.ideal_profile.save(path)?;
         eprintln!("{}: the rig's ideal calibration", path.display());

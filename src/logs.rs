@@ -235,6 +235,14 @@ pub struct CalibrateArgs {
     /// where the alignment's fit starts, and what it holds where it cannot fit it.
     #[arg(long, default_value_t = 40.0, value_parser = within(1.0, 170.0))]
     hfov_deg: f64,
+    /// A camera's video beside the log (file:VIDEO): its latency, `[latency] camera_ms`,
+    /// from its image motion against the gyros. Needs the `camera` feature.
+    #[arg(long, value_name = "file:VIDEO")]
+    camera: Option<sightline_core::video::CameraSpec>,
+    /// The session time of the video's first frame, s (default: the log's
+    /// `camera-start` event).
+    #[arg(long, allow_negative_numbers = true, value_parser = within(-1e9, 1e9))]
+    camera_offset_s: Option<f64>,
 }
 
 pub fn calibrate(args: &CalibrateArgs) -> Result<()> {
@@ -246,6 +254,10 @@ pub fn calibrate(args: &CalibrateArgs) -> Result<()> {
     if let Some(scale) = &args.gyro_scale {
         let Ok(xyz) = scale[..].try_into() else { bail!("--gyro-scale {scale:?}: three numbers") };
         options.gyro_scale = xyz;
+    }
+    if let Some(spec) = &args.camera {
+        options.camera =
+            Some(crate::camera::calibration_input(spec, &args.log, args.camera_offset_s)?);
     }
     let curves = (args.curve_csv.as_deref(), args.curve_png.as_deref());
     let done = calibrate_log(

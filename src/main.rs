@@ -25,6 +25,7 @@ macro_rules! from_flags {
     };
 }
 
+mod camera;
 mod capture;
 mod logs;
 mod sites;

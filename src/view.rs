@@ -69,10 +69,19 @@ pub struct ViewArgs {
     /// Scale the models (1: true size).
     #[arg(long, default_value_t = 1.0, value_parser = within(1e-6, 1e6))]
     model_scale: f64,
-    #[arg(long, help = "The handheld camera: a folder of PNGs, looped, behind the labels")]
+    /// The handheld camera behind the labels: v4l2:/dev/videoN, file:VIDEO (played in
+    /// the --log's time), gst:PIPELINE (a GStreamer source), dir:FOLDER (PNGs, looped) or
+    /// sim (the simulated rig's camera). v4l2:, file: and gst: need the `camera` feature.
+    #[arg(long, value_name = "SOURCE")]
+    camera: Option<sightline_core::video::CameraSpec>,
+    #[arg(long, hide = true, conflicts_with = "camera", help = "= --camera dir:FOLDER")]
     camera_dir: Option<PathBuf>,
-    #[arg(long, default_value_t = 30.0, help = "The camera folder's frames per second")]
+    #[arg(long, default_value_t = 30.0, help = "A camera folder's (dir:) frames per second")]
     camera_fps: f64,
+    /// The session time of a recorded video's (file:) first frame, s (default: the log's
+    /// `camera-start` event).
+    #[arg(long, allow_negative_numbers = true, value_parser = within(-1e9, 1e9))]
+    camera_offset_s: Option<f64>,
     /// Record every sample and the panel's calibration captures to this session log.
     #[arg(long)]
     record: Option<PathBuf>,
@@ -116,7 +125,15 @@ pub fn view(args: &ViewArgs) -> Result<()> {
     let (site, mode) =
         (crate::site_with(args.landmarks.as_deref(), dem.as_ref())?, args.track.mode);
     let tracker = args.track.tracker(sightline_core::profile::Profile::default());
-    let camera = args.camera_dir.clone().map(|dir| (dir, args.camera_fps));
+    let spec = args
+        .camera
+        .clone()
+        .or_else(|| args.camera_dir.clone().map(sightline_core::video::CameraSpec::Dir));
+    let camera = spec
+        .map(|s| {
+            crate::camera::request(&s, args.camera_fps, args.log.as_deref(), args.camera_offset_s)
+        })
+        .transpose()?;
     run(
         from_flags!(args => ViewRequest { display, hfov_deg, display_latency_ms, models, model_scale, headless, record;
             site, source, tracker, profile, calibrate_rig: !args.uncalibrated, mode, camera, window,

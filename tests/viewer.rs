@@ -446,7 +446,7 @@ fn the_handheld_camera_folder_is_drawn_behind_the_labels() {
     let feed = sightline_viewer::display::ImageSequence::start(&dir, 30.0).expect("starts");
     assert_eq!(feed.files, 3);
     let bad = std::sync::Arc::clone(&feed.bad_files);
-    viewer.set_camera(feed);
+    viewer.set_camera(Box::new(feed));
     let mut gpu = HeadlessViewer::new(&mut viewer).expect("adapter");
     let rgba = run(&mut viewer, &mut gpu, 20, &[]);
     // Most of the frame is the camera's red (labels and the HUD cover the rest); no sky.

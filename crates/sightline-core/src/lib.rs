@@ -28,3 +28,4 @@ pub mod profile;
 pub mod progress;
 pub mod sensors;
 pub mod terrain;
+pub mod video;

@@ -11,6 +11,7 @@
 //! notch_hz = 322.0               # optional: a noise spike notched out (notch_width_hz, 30)
 //! [latency]
 //! compass_ms = 92.0              # the compass word describes the moment this long before its receipt
+//! camera_ms = 0.0                # a camera frame's arrival minus its mid-exposure
 //! [compass_map]
 //! step_deg = 5.0
 //! correction_deg = [ ... ]       # true minus measured (after declination), at measured 0, 5, ..., 355
@@ -40,6 +41,7 @@ const PROFILE_HEADER: &str = "\
 # gyro.scale                multiplies the rates after the bias, per axis
 # gyro.notch_hz, notch_width_hz  (optional) a noise spike notched out of the rates, Hz
 # latency.compass_ms        a compass word describes the moment this long before its receipt
+# latency.camera_ms         a camera frame's arrival minus its mid-exposure, ms (video see-through)
 # compass_map.step_deg      spacing of the map's samples, degrees
 # compass_map.correction_deg  true minus measured heading (after declination), degrees, at
 #                           measured headings 0, step, 2 step, ...; linear between, periodic
@@ -133,6 +135,9 @@ pub enum ValueError {
     /// A latency out of range.
     #[error("latency.compass_ms = {0}: must lie in [0, 1000)")]
     Latency(f64),
+    /// The camera's latency out of range.
+    #[error("latency.camera_ms = {0}: must lie in [0, 1000)")]
+    CameraLatency(f64),
     /// A tilt coupling that no compass has.
     #[error("compass.tilt_coupling = {0}: must lie in ±10 (tan of the dip: 5.7 at 80°)")]
     TiltCoupling(f64),
@@ -223,11 +228,14 @@ impl Default for Gyro {
 pub struct Latency {
     /// How long before its receipt the moment a compass word describes lies, ms.
     pub compass_ms: f64,
+    /// A camera frame's arrival minus its mid-exposure, ms (video see-through: its
+    /// labels are drawn with the pose this long before the frame arrived).
+    pub camera_ms: f64,
 }
 
 impl Default for Latency {
     fn default() -> Self {
-        Self { compass_ms: PAPER_COMPASS_LATENCY_MS }
+        Self { compass_ms: PAPER_COMPASS_LATENCY_MS, camera_ms: 0.0 }
     }
 }
 
@@ -500,6 +508,10 @@ impl Profile {
         let l = self.latency.compass_ms;
         if !(l.is_finite() && (0.0..1000.0).contains(&l)) {
             return Err(ValueError::Latency(l));
+        }
+        let l = self.latency.camera_ms;
+        if !(l.is_finite() && (0.0..1000.0).contains(&l)) {
+            return Err(ValueError::CameraLatency(l));
         }
         let k = self.compass.tilt_coupling;
         if !(k.is_finite() && k.abs() <= MAX_TILT_COUPLING) {

@@ -202,18 +202,7 @@ impl Composer {
     }
 }
 
-/// One picture of the handheld camera.
-#[derive(Clone, Debug, PartialEq)]
-pub struct CameraImage {
-    /// Width, pixels.
-    pub width: u32,
-    /// Height, pixels.
-    pub height: u32,
-    /// Tightly packed RGBA8, sRGB-encoded.
-    pub rgba: Vec<u8>,
-    /// Which file of the folder (0, 1, ...).
-    pub index: usize,
-}
+pub use sightline_core::video::feed::{Arrival, CameraFeed, CameraImage, SimFeed};
 
 /// Why the camera folder cannot be shown.
 #[derive(Debug, thiserror::Error)]
@@ -289,7 +278,8 @@ impl ImageSequence {
                     };
                     std::thread::sleep(due.saturating_duration_since(std::time::Instant::now()));
                     due += period;
-                    let image = CameraImage { width, height, rgba, index: k };
+                    let image =
+                        CameraImage { width, height, rgba, index: k, arrival: Arrival::Untimed };
                     if tx.send(image).is_err() {
                         break;
                     }
@@ -307,6 +297,17 @@ impl ImageSequence {
             newest = Some(image);
         }
         newest
+    }
+}
+
+impl CameraFeed for ImageSequence {
+    fn latest(&mut self, _now_s: f64) -> Option<CameraImage> {
+        ImageSequence::latest(self)
+    }
+
+    fn status(&self) -> String {
+        let bad = self.bad_files.load(std::sync::atomic::Ordering::Relaxed);
+        format!("an image folder of {} files ({bad} did not decode), looped", self.files)
     }
 }
 

@@ -40,6 +40,9 @@ pub enum ViewError {
     /// The camera folder cannot be shown.
     #[error("the camera folder: {0}")]
     Camera(#[from] CameraError),
+    /// `--camera sim` on a source that is not the simulated rig.
+    #[error("--camera sim: only with the simulated rig (no --log or devices)")]
+    SimCamera,
     /// The window or the headless frames failed.
     #[error(transparent)]
     Window(#[from] WindowError),
@@ -49,7 +52,7 @@ pub enum ViewError {
 }
 
 /// Everything `sightline view` is asked for.
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 pub struct ViewRequest {
     /// The landmarks.
     pub site: LandmarkSet,
@@ -75,8 +78,8 @@ pub struct ViewRequest {
     pub models: Option<PathBuf>,
     /// Model scale (1: true size).
     pub model_scale: f64,
-    /// The handheld camera as an image-sequence folder, and its frames per second.
-    pub camera: Option<(PathBuf, f64)>,
+    /// The handheld camera (`--camera`).
+    pub camera: Option<CameraRequest>,
     /// How the window runs (its rate and frame count serve headless frames too).
     pub window: WindowOptions,
     /// No window: frames into this folder.
@@ -97,6 +100,26 @@ pub struct ViewRequest {
     pub cot_tls: Option<sightline_core::cot::tls::TlsClient>,
     /// The range a mark is put at, m, at start (`--mark-range`; the panel changes it).
     pub mark_range_m: Option<f64>,
+}
+
+/// The handheld camera a view is asked for.
+pub enum CameraRequest {
+    /// An image-sequence folder and its frames per second (`dir:`).
+    Dir(PathBuf, f64),
+    /// The simulated rig's camera (`sim`).
+    Sim,
+    /// A feed already running (a GStreamer pipeline of the binary's `camera` feature).
+    Feed(Box<dyn crate::display::CameraFeed>),
+}
+
+impl std::fmt::Debug for CameraRequest {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Dir(d, fps) => write!(f, "Dir({}, {fps})", d.display()),
+            Self::Sim => f.write_str("Sim"),
+            Self::Feed(feed) => write!(f, "Feed({})", feed.status()),
+        }
+    }
 }
 
 fn range(name: &'static str, value: f64, lo: f64, hi: f64) -> Result<f64, ViewError> {
@@ -137,8 +160,23 @@ pub fn view(mut req: ViewRequest) -> Result<FrameStats, ViewError> {
     // Without --hfov-deg, the profile's calibrated field of view, else the display's own.
     viewer.hfov_from_profile = req.hfov_deg.is_none();
     viewer.set_model_scale(range("model_scale", req.model_scale, 1e-6, 1e6)?);
-    if let Some((dir, fps)) = &req.camera {
-        viewer.set_camera(ImageSequence::start(dir, *fps)?);
+    match req.camera.take() {
+        Some(CameraRequest::Dir(dir, fps)) => {
+            viewer.set_camera(Box::new(ImageSequence::start(&dir, fps)?));
+        }
+        Some(CameraRequest::Sim) => {
+            // The first frame arrives half a second into the session.
+            let (camera, rig) = viewer
+                .live
+                .sim_camera(sightline_core::video::sim::CAMERA_START_S)
+                .ok_or(ViewError::SimCamera)?;
+            let feed = crate::display::SimFeed::start(camera, rig).map_err(|e| {
+                ViewError::Camera(CameraError::Folder { path: "sim".into(), source: e })
+            })?;
+            viewer.set_camera(Box::new(feed));
+        }
+        Some(CameraRequest::Feed(feed)) => viewer.set_camera(feed),
+        None => {}
     }
     if let Some(p) = path {
         viewer.panel.profile_path = p.display().to_string();

@@ -11,6 +11,7 @@
 //! the tracker's internals, windows or GPUs.
 
 pub mod alignment;
+pub mod camera;
 mod collect;
 pub mod compass;
 pub mod gyro;
@@ -136,6 +137,19 @@ pub struct Options {
     /// The display's field of view when pixel sightings were clicked, degrees: where
     /// their fit starts (the viewer's 40).
     pub hfov_deg: f64,
+    /// The image motion of a camera's video beside the log (`calibrate --camera`), for
+    /// its latency ([`camera`]).
+    pub camera: Option<CameraInput>,
+}
+
+/// A camera's video as the latency calibration takes it: the motion between successive
+/// frames on the session clock, and the frames' width.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CameraInput {
+    /// The motions.
+    pub motions: Vec<camera::Motion>,
+    /// The frames' width, pixels (with the field of view, the focal length).
+    pub width_px: u32,
 }
 
 impl Default for Options {
@@ -146,6 +160,7 @@ impl Default for Options {
             date: CalendarDate::today(),
             convention: TiltConvention::Paper,
             hfov_deg: 40.0,
+            camera: None,
         }
     }
 }
@@ -182,6 +197,8 @@ pub struct Report {
     pub step_scale: Option<gyro::StepScale>,
     /// The display's alignment to the sensors and its field of view, from the sightings.
     pub alignment: Option<alignment::AlignmentFit>,
+    /// The camera's latency, from its video's motion against the gyros.
+    pub camera_latency: Option<camera::CameraLatency>,
     /// Things not calibrated (or calibrated with a caveat), each with its reason.
     pub notes: Vec<String>,
     /// Bad lines in the log.
@@ -235,6 +252,8 @@ pub struct Summary {
     pub display_hfov_deg: Option<[f64; 2]>,
     /// The alignment's residual, pixels RMS.
     pub alignment_rms_px: Option<f64>,
+    /// The camera's latency (`[latency] camera_ms`) and its standard error, ms.
+    pub camera_latency_ms: Option<[f64; 2]>,
     /// What could not be calibrated, and why.
     pub notes: Vec<String>,
     /// Bad lines in the log.
@@ -285,6 +304,10 @@ impl Summary {
                 .as_ref()
                 .and_then(|a| Some([a.hfov_rad?.to_degrees(), a.hfov_sigma_rad?.to_degrees()])),
             alignment_rms_px: report.alignment.as_ref().map(|a| a.rms_px),
+            camera_latency_ms: report
+                .camera_latency
+                .as_ref()
+                .map(|c| [c.latency_s * 1000.0, c.sigma_s * 1000.0]),
             notes: report.notes.clone(),
             bad_lines: report.bad_lines,
         }
@@ -504,6 +527,28 @@ pub fn calibrate(
             report.alignment = Some(fit);
         }
     }
+    // The camera's latency, through the display's alignment and field of view found.
+    if let Some(input) = &options.camera {
+        let hfov = profile.display.hfov_deg.unwrap_or(options.hfov_deg).to_radians();
+        let rig = camera::CameraRig {
+            sensor_from_camera: profile.alignment.sensor_from_display(),
+            focal_px: crate::camera::Camera {
+                width_px: input.width_px,
+                height_px: 1,
+                hfov_rad: hfov,
+            }
+            .focal_px(),
+            bias_rps: DVec3::from_array(profile.gyro.bias_dps).map(f64::to_radians),
+            scale: DVec3::from_array(profile.gyro.scale),
+        };
+        match camera::estimate(&input.motions, &collected.gyro, &rig) {
+            Ok(c) => {
+                profile.latency.camera_ms = c.latency_s * 1000.0;
+                report.camera_latency = Some(c);
+            }
+            Err(why) => report.notes.push(format!("camera latency not calibrated: {why}")),
+        }
+    }
     profile.bound = bound_inputs(&report);
     (profile, report)
 }
@@ -645,16 +690,35 @@ pub fn write_curves(
     let Some(l) = &report.latency else {
         return Ok(None);
     };
-    let beside = |ext: &str| {
-        let mut name = profile.as_os_str().to_owned();
-        name.push(ext);
-        std::path::PathBuf::from(name)
-    };
-    let csv = csv.map_or_else(|| beside(".latency.csv"), Path::to_path_buf);
-    let png = png.map_or_else(|| beside(".latency.png"), Path::to_path_buf);
+    let csv = csv.map_or_else(|| beside(profile, ".latency.csv"), Path::to_path_buf);
+    let png = png.map_or_else(|| beside(profile, ".latency.png"), Path::to_path_buf);
     std::fs::write(&csv, latency::curve_csv(&l.curve))
         .map_err(|source| CurveError::Csv { path: csv.display().to_string(), source })?;
     latency::write_curve_png(&png, l)?;
+    Ok(Some((csv, png)))
+}
+
+/// `profile`'s path with `ext` appended: what is written beside it.
+fn beside(profile: &Path, ext: &str) -> std::path::PathBuf {
+    let mut name = profile.as_os_str().to_owned();
+    name.push(ext);
+    std::path::PathBuf::from(name)
+}
+
+/// Write the camera's latency curve of `report`, if it has one, beside the profile:
+/// `<profile>.camera-latency.csv` and `.png`. The two paths, where written.
+pub fn write_camera_curves(
+    report: &Report,
+    profile: &Path,
+) -> Result<Option<(std::path::PathBuf, std::path::PathBuf)>, CurveError> {
+    let Some(c) = &report.camera_latency else {
+        return Ok(None);
+    };
+    let (csv, png) =
+        (beside(profile, ".camera-latency.csv"), beside(profile, ".camera-latency.png"));
+    std::fs::write(&csv, camera::curve_csv(&c.curve))
+        .map_err(|source| CurveError::Csv { path: csv.display().to_string(), source })?;
+    camera::write_curve_png(&png, c)?;
     Ok(Some((csv, png)))
 }
 
@@ -683,6 +747,8 @@ pub struct Calibrated {
     pub profile: std::path::PathBuf,
     /// The latency curve's CSV and PNG, where the log gave one.
     pub curves: Option<(std::path::PathBuf, std::path::PathBuf)>,
+    /// The camera latency's curve, CSV and PNG, where a video gave one.
+    pub camera_curves: Option<(std::path::PathBuf, std::path::PathBuf)>,
 }
 
 impl std::fmt::Display for Calibrated {
@@ -691,6 +757,9 @@ impl std::fmt::Display for Calibrated {
         writeln!(f, "  profile written to {}", self.profile.display())?;
         if let Some((csv, png)) = &self.curves {
             writeln!(f, "  latency curve: {} and {}", csv.display(), png.display())?;
+        }
+        if let Some((csv, png)) = &self.camera_curves {
+            writeln!(f, "  camera latency curve: {} and {}", csv.display(), png.display())?;
         }
         Ok(())
     }
@@ -711,8 +780,9 @@ pub fn calibrate_log(
     let (profile, report) = calibrate(&collected, Some(site), options);
     profile.save(out)?;
     let curves = write_curves(&report, out, csv, png)?;
+    let camera_curves = write_camera_curves(&report, out)?;
     let summary = Summary::new(&report, collected.turntable.len(), collected.sightings.len());
-    Ok(Calibrated { report, summary, profile: out.to_path_buf(), curves })
+    Ok(Calibrated { report, summary, profile: out.to_path_buf(), curves, camera_curves })
 }
 
 impl std::fmt::Display for Report {
@@ -895,6 +965,18 @@ impl std::fmt::Display for Report {
                     if r.outlier { " (left out)" } else { "" }
                 )?;
             }
+        }
+        if let Some(c) = &self.camera_latency {
+            writeln!(
+                f,
+                "  camera latency: {:.1} ms ± {:.2} ms (arrival minus mid-exposure) from {} of {} frame pairs, residual {:.2} px RMS, scale {:.3}",
+                c.latency_s * 1000.0,
+                c.sigma_s * 1000.0,
+                c.pairs,
+                c.pairs_given,
+                c.residual_px,
+                c.scale
+            )?;
         }
         if self.bad_lines > 0 {
             writeln!(f, "  {} bad lines in the log were skipped", self.bad_lines)?;

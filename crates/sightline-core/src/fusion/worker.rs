@@ -1,10 +1,16 @@
 //! The fusion worker: a named thread that drains a source, steps the tracker at the gyro
 //! rate and publishes the latest estimate wait-free (a triple buffer) to the render
 //! thread. Commands (mode, gains, profile) arrive through a bounded queue and take
-//! effect between samples. Per sample it neither allocates nor locks: the tracker works
+//! effect between samples. Per sample it neither allocates nor waits on a lock: the tracker works
 //! in place and publishing copies one `Estimate` into the buffer. Each estimate is
 //! published with the wall time it was made, so the render thread knows how old the
 //! newest sample is when its frame is shown.
+//!
+//! It also keeps the orientation of the last [`HISTORY_S`] seconds ([`History`], one
+//! entry every [`HISTORY_STEP_S`]), for a picture that shows an earlier moment: a video
+//! camera's frame is drawn with the pose at its exposure (issue 16). The worker never
+//! waits for it: it hands its new entries over with `try_lock`, keeping them for the
+//! next sample when the reader holds the lock.
 //!
 //! An optional tap hands a copy of every sample to the render thread (the panel's plots,
 //! sensor status and live calibration) through a bounded queue; when the reader falls
@@ -33,6 +39,53 @@ pub enum Command {
     /// Another stabilizing filter: the tracker starts again with it (same profile,
     /// gains and mode), initializing from the next compass word.
     SetFilter(FilterKind),
+}
+
+/// How far back the history reaches, s.
+pub const HISTORY_S: f64 = 2.0;
+/// Its spacing, s.
+pub const HISTORY_STEP_S: f64 = 0.002;
+const HISTORY_LEN: usize = (HISTORY_S / HISTORY_STEP_S) as usize + 1;
+
+/// The estimated orientation (`ned_from_sensor`) of the last seconds, in time order.
+#[derive(Debug, Default)]
+pub struct History {
+    ring: std::collections::VecDeque<(f64, glam::DQuat)>,
+}
+
+impl History {
+    /// The estimate at `t_s`, slerped between its neighbours; `None` outside what is
+    /// kept.
+    #[must_use]
+    pub fn at(&self, t_s: f64) -> Option<glam::DQuat> {
+        let k = self.ring.partition_point(|e| e.0 <= t_s);
+        if k == 0 {
+            return None;
+        }
+        let a = self.ring[k - 1];
+        let Some(&b) = self.ring.get(k) else {
+            return (t_s - a.0 < HISTORY_STEP_S).then_some(a.1);
+        };
+        let f = (t_s - a.0) / (b.0 - a.0);
+        Some(a.1.slerp(b.1, f))
+    }
+
+    /// The span kept, s.
+    #[must_use]
+    pub fn span(&self) -> Option<(f64, f64)> {
+        Some((self.ring.front()?.0, self.ring.back()?.0))
+    }
+
+    fn push(&mut self, t_s: f64, q: glam::DQuat) {
+        if self.ring.back().is_some_and(|b| t_s < b.0) {
+            // Time went back (a log seeked): start again.
+            self.ring.clear();
+        }
+        if self.ring.len() == HISTORY_LEN {
+            self.ring.pop_front();
+        }
+        self.ring.push_back((t_s, q));
+    }
 }
 
 /// An estimate and when it was published.
@@ -73,6 +126,7 @@ pub struct WorkerReport {
 /// A running fusion worker.
 pub struct Worker {
     estimates: triple_buffer::Output<Published>,
+    history: Arc<std::sync::Mutex<History>>,
     epoch: std::time::Instant,
     commands: SyncSender<Command>,
     stop: Arc<AtomicBool>,
@@ -113,15 +167,32 @@ impl Worker {
         let (commands, inbox) = sync_channel(COMMAND_QUEUE);
         let stop = Arc::new(AtomicBool::new(false));
         let stats = Arc::new(WorkerStats::default());
+        let history = Arc::new(std::sync::Mutex::new(History {
+            ring: std::collections::VecDeque::with_capacity(HISTORY_LEN),
+        }));
         let thread = std::thread::Builder::new().name("fusion".into()).spawn({
             let stop = Arc::clone(&stop);
             let stats = Arc::clone(&stats);
+            let history = Arc::clone(&history);
             move || {
-                let mut out = Publisher { input, epoch };
+                let mut out = Publisher {
+                    input,
+                    epoch,
+                    history,
+                    pending: std::collections::VecDeque::with_capacity(HISTORY_LEN),
+                    last_s: f64::NEG_INFINITY,
+                };
                 run(source, tracker, &mut out, &inbox, tap.as_ref(), &stop, &stats)
             }
         })?;
-        Ok(Self { estimates, epoch, commands, stop, stats, thread: Some(thread) })
+        Ok(Self { estimates, history, epoch, commands, stop, stats, thread: Some(thread) })
+    }
+
+    /// The estimated orientation at `t_s` from the history (`None` outside the last
+    /// [`HISTORY_S`] s).
+    #[must_use]
+    pub fn orientation_at(&self, t_s: f64) -> Option<glam::DQuat> {
+        self.history.lock().ok()?.at(t_s)
     }
 
     /// The newest published estimate (wait-free).
@@ -182,12 +253,29 @@ impl Drop for Worker {
 struct Publisher {
     input: triple_buffer::Input<Published>,
     epoch: std::time::Instant,
+    history: Arc<std::sync::Mutex<History>>,
+    /// Entries not yet handed over (the reader held the lock).
+    pending: std::collections::VecDeque<(f64, glam::DQuat)>,
+    last_s: f64,
 }
 
 impl Publisher {
     fn write(&mut self, estimate: &Estimate) {
         let wall_s = self.epoch.elapsed().as_secs_f64();
         self.input.write(Published { estimate: *estimate, wall_s });
+        let t = estimate.t_s;
+        if t.is_finite() && (t >= self.last_s + HISTORY_STEP_S || t < self.last_s) {
+            self.last_s = t;
+            if self.pending.len() == HISTORY_LEN {
+                self.pending.pop_front();
+            }
+            self.pending.push_back((t, estimate.ned_from_sensor));
+            if let Ok(mut h) = self.history.try_lock() {
+                for (t, q) in self.pending.drain(..) {
+                    h.push(t, q);
+                }
+            }
+        }
     }
 }
 
@@ -249,4 +337,28 @@ fn run(
         }
     }
     WorkerReport { samples, source_errors: errors, last_error, last: tracker.estimate() }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::DQuat;
+
+    #[test]
+    fn the_history_slerps_forgets_and_starts_again_when_time_goes_back() {
+        let mut h = History::default();
+        assert_eq!(h.at(0.0), None);
+        for k in 0..3000 {
+            let t = f64::from(k) * HISTORY_STEP_S;
+            h.push(t, DQuat::from_rotation_z(t));
+        }
+        let (first, last) = h.span().expect("kept");
+        assert!((last - first - HISTORY_S).abs() < 1e-9, "{first} {last}");
+        assert_eq!(h.at(first - 0.01), None);
+        let q = h.at(last - 0.0371).expect("inside");
+        assert!(q.angle_between(DQuat::from_rotation_z(last - 0.0371)) < 1e-6);
+        assert!(h.at(last + 0.1).is_none(), "not ahead of the newest");
+        h.push(1.0, DQuat::IDENTITY);
+        assert_eq!(h.span(), Some((1.0, 1.0)));
+    }
 }

@@ -251,7 +251,7 @@ impl LiveCalibration {
                     merged.declination = found.declination;
                 }
                 if report.latency.is_some() {
-                    merged.latency = found.latency;
+                    merged.latency.compass_ms = found.latency.compass_ms;
                 }
                 if report.map.is_some() {
                     merged.compass_map = found.compass_map;

@@ -560,8 +560,26 @@ impl Live {
 
     /// The pose for a frame to be shown `display_latency_s` from now (wall time).
     pub fn display_pose(&mut self, camera: &Camera) -> DisplayPose {
-        let (e, sample_age_s, t_display_s) = self.newest();
-        let displayed = self.display_of(e.predict(t_display_s));
+        self.pose_for(camera, None)
+    }
+
+    /// A video frame's pose (video see-through, issue 16): the estimate at the moment
+    /// the picture shows, `shown_s` (its arrival less the camera's latency), from the
+    /// worker's history — neither predicted ahead nor late-latched, as late as the
+    /// picture — and the truth then. Where the history does not reach (`shown_s` older
+    /// than two seconds, or ahead of the newest sample) the newest estimate is
+    /// extrapolated to it.
+    pub fn picture_pose(&mut self, camera: &Camera, shown_s: f64) -> DisplayPose {
+        self.pose_for(camera, Some(shown_s))
+    }
+
+    fn pose_for(&mut self, camera: &Camera, shown_s: Option<f64>) -> DisplayPose {
+        let (e, sample_age_s, newest_display_s) = self.newest();
+        let (t_display_s, ned_from_sensor) = match shown_s {
+            Some(t) => (t, self.worker.orientation_at(t).unwrap_or_else(|| e.predict(t))),
+            None => (newest_display_s, e.predict(newest_display_s)),
+        };
+        let displayed = self.display_of(ned_from_sensor);
         let truth = self.truth_at(t_display_s);
         let fallback = self
             .site
@@ -651,6 +669,40 @@ impl Live {
             e.t_s + (sample_age_s + self.display_latency_s) * speed
         };
         (e, sample_age_s, t_display_s)
+    }
+
+    /// The session (source) time of the wall-clock instant `at`: a live camera's frame
+    /// is stamped on arrival with the wall clock, and shown against the source's time.
+    pub fn session_time_at(&mut self, at: std::time::Instant) -> f64 {
+        let published = self.worker.latest_published();
+        if !published.estimate.t_s.is_finite() {
+            return self.now_s;
+        }
+        let wall = at.saturating_duration_since(self.worker.epoch()).as_secs_f64();
+        let speed =
+            self.playback.as_ref().map_or(1.0, |p| if p.paused() { 0.0 } else { p.speed() });
+        published.estimate.t_s + (wall - published.wall_s) * speed
+    }
+
+    /// The source time a frame made now is seen at (the newest estimate's time, on by
+    /// its age and the display's latency).
+    pub fn display_time_s(&mut self) -> f64 {
+        self.newest().2
+    }
+
+    /// The simulated camera of a simulated rig (`--camera sim`), its first frame arriving
+    /// at `start_s`, with a copy of the rig for its truth (a camera thread of its own
+    /// renders from it); `None` for other sources.
+    #[must_use]
+    pub fn sim_camera(&self, start_s: f64) -> Option<(crate::video::sim::SimCamera, Box<Rig>)> {
+        let Truth::Sim(rig) = &self.truth else { return None };
+        let camera = crate::video::sim::SimCamera::new(
+            rig.params(),
+            rig.eye(),
+            &self.landmark_positions,
+            start_s,
+        );
+        Some((camera, Box::new(rig.restarted())))
     }
 
     /// The pose for a frame's late latch (issue 19), taken after the frame's CPU work

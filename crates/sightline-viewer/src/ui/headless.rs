@@ -138,12 +138,24 @@ fn frames_into(
             refraction_k: viewer.refraction_k(),
             labels: viewer.labels(),
         };
+        let mut doc = serde_json::to_value(&doc).unwrap_or_default();
+        // Over a camera picture: which, when it arrived and the moment it shows (what
+        // the labels were drawn with), session s.
+        if let (Some(p), Some(map)) = (viewer.picture, doc.as_object_mut()) {
+            map.insert(
+                "picture".into(),
+                serde_json::json!({"index": p.index, "arrival_s": p.arrival_s, "shown_s": p.shown_s}),
+            );
+        }
         let path = dir.join(format!("frame-{k:05}.json"));
         std::fs::write(&path, serde_json::to_string_pretty(&doc).unwrap_or_default() + "\n")
             .map_err(|source| HeadlessError::Folder { path: path.display().to_string(), source })?;
     }
     if let Some(s) = viewer.team_summary() {
         eprintln!("sightline: cot: {s}");
+    }
+    if let Some(c) = &viewer.camera {
+        eprintln!("sightline: {}", c.status());
     }
     Ok(viewer.stats.clone())
 }

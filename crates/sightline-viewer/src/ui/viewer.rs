@@ -52,7 +52,9 @@ pub struct Viewer {
     /// Frame timing.
     pub stats: FrameStats,
     /// The handheld camera's pictures, when the display has them.
-    pub camera: Option<crate::display::ImageSequence>,
+    pub camera: Option<Box<dyn crate::display::CameraFeed>>,
+    /// The camera picture under the labels now, and when it arrived and shows.
+    pub picture: Option<Picture>,
     /// Who paces frames (for the panel).
     pub pacing: String,
     /// The adapter (for the panel).
@@ -70,6 +72,17 @@ pub struct Viewer {
     dem: Option<std::sync::Arc<sightline_core::terrain::Dem>>,
     /// The registration bound of the last frame drawn.
     last_bound: Option<sightline_core::fusion::bound::Bound>,
+}
+
+/// The camera picture a frame's labels are drawn over.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Picture {
+    /// Which picture of the source.
+    pub index: usize,
+    /// Its arrival on the session clock, s (`None`: an untimed source, an image folder).
+    pub arrival_s: Option<f64>,
+    /// The moment it shows: its arrival less the profile's `[latency] camera_ms`.
+    pub shown_s: Option<f64>,
 }
 
 /// The team's links, when its landmarks were last rebuilt, and where we last looked.
@@ -104,6 +117,7 @@ impl Viewer {
             ctx,
             stats: FrameStats::new(1.0 / rate_hz),
             camera: None,
+            picture: None,
             pacing: "pacing undecided".into(),
             adapter: String::new(),
             db,
@@ -215,9 +229,29 @@ impl Viewer {
     }
 
     /// Show the handheld camera's pictures behind the labels (instead of the world).
-    pub fn set_camera(&mut self, camera: crate::display::ImageSequence) {
+    pub fn set_camera(&mut self, camera: Box<dyn crate::display::CameraFeed>) {
         self.composer.builder.style.background = sightline_render::scene::BackgroundKind::Camera;
         self.camera = Some(camera);
+    }
+
+    /// The camera's newest picture since the last frame, if any; what is under the
+    /// labels ([`Viewer::picture`]) follows it.
+    fn next_picture(&mut self) -> Option<crate::display::CameraImage> {
+        use crate::display::Arrival;
+        let now = self.live.session_time_at(std::time::Instant::now());
+        let image = self.camera.as_mut()?.latest(now)?;
+        let arrival_s = match image.arrival {
+            Arrival::Wall(at) => Some(self.live.session_time_at(at)),
+            Arrival::Session(t) => Some(t),
+            Arrival::Untimed => None,
+        };
+        let latency_s = self.live.profile.latency.camera_ms / 1000.0;
+        self.picture = Some(Picture {
+            index: image.index,
+            arrival_s,
+            shown_s: arrival_s.map(|a| a - latency_s),
+        });
+        Some(image)
     }
 
     /// Hide what the terrain of `dem` hides and draw its skyline; `wait`: every frame
@@ -454,7 +488,14 @@ impl Viewer {
                 }
             });
         }
-        let pose = self.live.display_pose(&camera);
+        // Video see-through: the labels are drawn with the pose at the moment the picture
+        // under them shows (issue 16), as late as the picture.
+        let camera_image = self.next_picture();
+        let over_picture = self.composer.builder.style.background == BackgroundKind::Camera;
+        let pose = match self.picture.and_then(|p| p.shown_s) {
+            Some(shown_s) if over_picture => self.live.picture_pose(&camera, shown_s),
+            _ => self.live.display_pose(&camera),
+        };
         let bound = pose.estimate.bound(pose.t_display_s);
         self.last_bound = Some(bound);
         let view_pose = ViewPose {
@@ -614,9 +655,8 @@ impl Viewer {
             sample_age_s: pose.sample_age_s,
             requests,
             platform: output.platform_output,
-            camera_image: self.camera.as_ref().and_then(crate::display::ImageSequence::latest),
-            built_pose: (self.composer.builder.style.background != BackgroundKind::Camera)
-                .then_some(pose.displayed),
+            camera_image,
+            built_pose: (!over_picture).then_some(pose.displayed),
         }
     }
 

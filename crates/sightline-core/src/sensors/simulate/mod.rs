@@ -20,7 +20,7 @@ use glam::{DQuat, DVec3};
 
 mod compass;
 mod gps;
-mod plan;
+pub(crate) mod plan;
 mod preset;
 
 pub use compass::{CompassModel, Magnetics, distortion_rad};
@@ -154,6 +154,17 @@ pub struct RigParams {
     pub spaam_points: u32,
     /// The click's error, pixels RMS (1).
     pub click_sigma_px: f64,
+    /// The simulated camera's frame rate, Hz (`--camera sim`, `simulate --camera-video`):
+    /// the camera of video see-through, where the display is (its attitude
+    /// `display_from_sensor_deg`, its field of view `display_hfov_deg` or 40°).
+    pub camera_fps: f64,
+    /// Its latency: a frame's arrival minus its mid-exposure, s (what `[latency]
+    /// camera_ms` calibrates).
+    pub camera_latency_s: f64,
+    /// Its exposure, s (the picture blurs over it).
+    pub camera_exposure_s: f64,
+    /// Its picture, pixels: width, height.
+    pub camera_size_px: [u32; 2],
     /// A preset drawn per seed into every parameter not given by name ("hard"; none by
     /// default; see [`Preset`]).
     pub preset: Option<Preset>,
@@ -214,6 +225,10 @@ impl Default for RigParams {
             display_hfov_deg: None,
             spaam_points: 0,
             click_sigma_px: 1.0,
+            camera_fps: 30.0,
+            camera_latency_s: 0.05,
+            camera_exposure_s: 0.01,
+            camera_size_px: [640, 360],
             preset: None,
             preset_drawn: None,
             given: Vec::new(),
@@ -331,6 +346,31 @@ impl RigParams {
                 name: "click_sigma_px",
                 value: self.click_sigma_px,
                 reason: "must be 0 or more",
+            });
+        }
+        for (name, value, range, reason) in [
+            ("camera_fps", self.camera_fps, 1.0..=240.0, "must lie in [1, 240] Hz"),
+            ("camera_latency_s", self.camera_latency_s, 0.0..=0.5, "must lie in [0, 0.5] s"),
+        ] {
+            if !(value.is_finite() && range.contains(&value)) {
+                return Err(ParamError::Range { name, value, reason });
+            }
+        }
+        if !(self.camera_exposure_s.is_finite()
+            && self.camera_exposure_s >= 0.0
+            && self.camera_exposure_s <= 1.0 / self.camera_fps)
+        {
+            return Err(ParamError::Range {
+                name: "camera_exposure_s",
+                value: self.camera_exposure_s,
+                reason: "must lie in [0, 1 / camera_fps] s",
+            });
+        }
+        if let Some(&v) = self.camera_size_px.iter().find(|v| !(16..=4096).contains(*v)) {
+            return Err(ParamError::Range {
+                name: "camera_size_px",
+                value: f64::from(v),
+                reason: "each side must lie in [16, 4096] pixels",
             });
         }
         if self.gyro_rate_hz < self.compass_rate_hz || self.gyro_rate_hz > 10_000.0 {
@@ -596,7 +636,10 @@ impl Rig {
                 notch_hz: (p.gyro_spike_dps > 0.0).then_some(p.gyro_spike_hz),
                 notch_width_hz: None,
             },
-            latency: crate::profile::Latency { compass_ms: p.compass_latency_s * 1000.0 },
+            latency: crate::profile::Latency {
+                compass_ms: p.compass_latency_s * 1000.0,
+                camera_ms: p.camera_latency_s * 1000.0,
+            },
             compass_map,
             compass: crate::profile::Compass {
                 convention: p.compass_convention,
@@ -957,6 +1000,23 @@ pub fn simulate(
     out: &std::path::Path,
     watch: &mut dyn Watch,
 ) -> Result<SimSummary, LogError> {
+    simulate_with_camera(scenario, site, params, seed, duration_s, out, None, watch)
+}
+
+/// [`simulate`], the log also saying where the simulated camera's video is and when its
+/// first frame arrived: `camera = (video, start_s)` writes `event camera-start <video>` at
+/// `start_s` (`video::sim::SimCamera` renders the frames).
+#[allow(clippy::too_many_arguments)]
+pub fn simulate_with_camera(
+    scenario: Scenario,
+    site: &LandmarkSet,
+    params: &RigParams,
+    seed: u64,
+    duration_s: Option<f64>,
+    out: &std::path::Path,
+    mut camera: Option<(&str, f64)>,
+    watch: &mut dyn Watch,
+) -> Result<SimSummary, LogError> {
     let mut rig = Rig::new(scenario, site, params, seed, duration_s);
     let scenario_name = scenario.to_string();
     let mut w = LogWriter::create(
@@ -978,6 +1038,14 @@ pub fn simulate(
         samples.clear();
         let more = rig.step(&mut samples);
         for s in &samples {
+            if let Some((video, start_s)) = camera
+                && s.t_s >= start_s
+            {
+                let kind = crate::video::CAMERA_START_EVENT.to_owned();
+                let event = Event { t_s: start_s, kind, args: video.to_owned() };
+                w.write_sample(&Timed { t_s: start_s, sample: Sample::Event(event) })?;
+                camera = None;
+            }
             w.write_sample(s)?;
         }
         if reported && rig.step.is_multiple_of(report_every) {
