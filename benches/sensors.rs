@@ -1,5 +1,7 @@
 //! Sensor benchmarks: reading session logs (issue 3's target: 2 million records per second
-//! or more in release).
+//! or more in release); the camera's (issue 16): a simulated camera frame (its 30 Hz
+//! asks under 33 ms at 640x360) and the phase correlation of one frame pair (320 samples
+//! across).
 //!
 //! `cargo bench --bench sensors`.
 
@@ -85,6 +87,40 @@ fn read(c: &mut Criterion) {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+fn camera(c: &mut Criterion) {
+    use sightline_core::video::motion::{Gray, PhaseCorrelator};
+    use sightline_core::video::sim::SimCamera;
+    let site = sightline_core::landmarks::bundled_site("hrl-254").expect("bundled").expect("loads");
+    let params = sightline_core::sensors::simulate::RigParams::default();
+    let eye = site.default_standpoint().expect("standpoint").position;
+    let landmarks: Vec<_> = site.landmarks.iter().map(|l| l.position).collect();
+    let cam = SimCamera::new(&params, eye, &landmarks, 0.0);
+    let turn = |t: f64| glam::DQuat::from_rotation_z(2.3 + 0.5 * t);
+    let mut g = c.benchmark_group("camera");
+    g.sample_size(20);
+    g.bench_function("simulated frame 640x360", |b| {
+        let mut k = 0;
+        b.iter(|| {
+            k += 1;
+            black_box(cam.frame(k, turn))
+        })
+    });
+    let (a, b2) = (cam.frame(0, turn), cam.frame(1, turn));
+    let f = Gray::factor_for(a.width, 320);
+    let (ga, gb) = (
+        Gray::from_rgba(&a.rgba, a.width, a.height, f),
+        Gray::from_rgba(&b2.rgba, b2.width, b2.height, f),
+    );
+    let mut pc = PhaseCorrelator::new(ga.width, ga.height);
+    g.bench_function("phase correlation of a pair, 320x180", |b| {
+        b.iter(|| {
+            pc.push(&ga);
+            black_box(pc.push(&gb))
+        })
+    });
+    g.finish();
+}
+
 criterion_group! {
     name = benches;
     // Criterion's reports draw with plotters, which this crate builds without system
@@ -93,6 +129,6 @@ criterion_group! {
         sightline_core::plot::register_fonts();
         Criterion::default()
     };
-    targets = read
+    targets = read, camera
 }
 criterion_main!(benches);

@@ -177,23 +177,32 @@ impl World {
         let (w, h) = (camera.width_px as usize, camera.height_px as usize);
         let mut rgba = vec![255u8; 4 * w * h];
         let n = ned_from_camera.len().max(1) as f32;
-        for y in 0..h {
-            for x in 0..w {
-                let ray =
-                    camera.ray(DVec2::new(x as f64 + 0.5, y as f64 + 0.5)).normalize_or_zero();
-                let mut sum = [0.0f32; 3];
-                for q in ned_from_camera {
-                    let c = self.sample(*q * ray);
-                    for i in 0..3 {
-                        sum[i] += c[i];
+        // Bands of rows on every core.
+        let threads = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
+        let band = h.div_ceil(threads.max(1)).max(1);
+        std::thread::scope(|scope| {
+            for (b, rows) in rgba.chunks_mut(4 * w * band).enumerate() {
+                scope.spawn(move || {
+                    for (r, row) in rows.chunks_exact_mut(4 * w).enumerate() {
+                        let y = b * band + r;
+                        for (x, px) in row.chunks_exact_mut(4).enumerate() {
+                            let at = DVec2::new(x as f64 + 0.5, y as f64 + 0.5);
+                            let ray = camera.ray(at).normalize_or_zero();
+                            let mut sum = [0.0f32; 3];
+                            for q in ned_from_camera {
+                                let c = self.sample(*q * ray);
+                                for (s, c) in sum.iter_mut().zip(c) {
+                                    *s += c;
+                                }
+                            }
+                            for (p, s) in px.iter_mut().zip(sum) {
+                                *p = to_srgb(s / n);
+                            }
+                        }
                     }
-                }
-                let p = 4 * (y * w + x);
-                for i in 0..3 {
-                    rgba[p + i] = to_srgb(sum[i] / n);
-                }
+                });
             }
-        }
+        });
         rgba
     }
 }
