@@ -79,6 +79,22 @@ pub fn check_feature(what: &str) -> Result<()> {
     }
 }
 
+/// What writes videos in this build, if anything (the `camera` feature).
+#[must_use]
+#[cfg_attr(feature = "camera", allow(clippy::unnecessary_wraps))]
+pub fn writer() -> Option<sightline_core::video::SinkMaker> {
+    #[cfg(feature = "camera")]
+    return Some(sightline_camera::sink_maker());
+    #[cfg(not(feature = "camera"))]
+    None
+}
+
+/// What writes videos, or why this build cannot (`what` asked for one).
+pub fn video_maker(what: &str) -> Result<sightline_core::video::SinkMaker> {
+    check_feature(what)?;
+    writer().with_context(|| what.to_owned())
+}
+
 /// `simulate --camera-video`: the simulated camera's frames over the whole run of `rig`
 /// into `video`. The frames written.
 #[cfg(feature = "camera")]

@@ -46,6 +46,10 @@ pub struct ReplayArgs {
     /// labels with the tracked pose over the world drawn with the log's truth.
     #[arg(long, alias = "frames")]
     headless: Option<PathBuf>,
+    /// Render the same view into this video instead of (or beside) --headless's PNGs
+    /// (VP8 in Matroska; the `camera` feature).
+    #[arg(long)]
+    video: Option<PathBuf>,
     #[arg(long, help = "With --headless: the landmarks (default: the bundled HRL site)")]
     landmarks: Option<PathBuf>,
     #[arg(long, value_parser = choice::<DisplayKind>(), default_value_t = DisplayKind::Monitor)]
@@ -76,14 +80,27 @@ pub fn replay(args: &ReplayArgs) -> Result<()> {
     let (config, mode, log) = (tracker(args)?, args.track.mode, args.log.as_path());
     let rate = args.frame_rate;
     let latency_ms = args.display_latency_ms.unwrap_or(rate.map_or(0.0, |r| 1000.0 / r));
-    if let Some(dir) = &args.headless {
+    if args.headless.is_some() || args.video.is_some() {
         let (site, mut display) =
             (crate::site_with(args.landmarks.as_deref(), None)?, DisplayConfig::new(args.display));
         display.hfov_deg = config.profile.display.hfov_deg.unwrap_or(display.hfov_deg);
+        let dir = args.headless.as_deref();
         let job = from_flags!(args => LogFrames { start_s, max_frames; log, dir, tracker: config, mode,
             site: &site, display: &display, width_px: args.size.0, height_px: args.size.1,
             rate_hz: rate.unwrap_or(60.0) });
-        eprintln!("{}", write_log_frames(&job, &mut Terminal::new(Terminal::LOG))?);
+        let mut video = args
+            .video
+            .as_ref()
+            .map(|v| {
+                crate::camera::video_maker(&format!("--video {}", v.display())).map(|m| (v, m))
+            })
+            .transpose()?
+            .map(|(v, m)| sightline_viewer::ui::VideoRecording::new(v.clone(), m));
+        let summary = write_log_frames(&job, video.as_mut(), &mut Terminal::new(Terminal::LOG));
+        if let Some(v) = video.as_mut() {
+            eprintln!("sightline: video {}", v.finish());
+        }
+        eprintln!("{}", summary?);
         return Ok(());
     }
     let started = std::time::Instant::now();

@@ -82,9 +82,15 @@ pub struct ViewArgs {
     /// `camera-start` event).
     #[arg(long, allow_negative_numbers = true, value_parser = within(-1e9, 1e9))]
     camera_offset_s: Option<f64>,
-    /// Record every sample and the panel's calibration captures to this session log.
+    /// Record every sample and the panel's calibration captures to this session log
+    /// (with a camera and the `camera` feature, its pictures beside it as
+    /// `<record>.camera.mkv`).
     #[arg(long)]
     record: Option<PathBuf>,
+    /// Write the composed view (labels over the camera or the world) as video (VP8 in
+    /// Matroska; the `camera` feature).
+    #[arg(long)]
+    record_video: Option<PathBuf>,
     #[command(flatten)]
     terrain: crate::TerrainArgs,
     #[command(flatten)]
@@ -135,7 +141,8 @@ pub fn view(args: &ViewArgs) -> Result<()> {
         })
         .transpose()?;
     run(
-        from_flags!(args => ViewRequest { display, hfov_deg, display_latency_ms, models, model_scale, headless, record;
+        from_flags!(args => ViewRequest { display, hfov_deg, display_latency_ms, models, model_scale, headless, record, record_video;
+            video: crate::camera::writer(),
             site, source, tracker, profile, calibrate_rig: !args.uncalibrated, mode, camera, window,
             compass_convention: args.track.compass_convention, dem,
             occluded: args.terrain.occluded, skyline: !args.terrain.no_skyline,

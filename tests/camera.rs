@@ -139,6 +139,17 @@ fn eval_typical(log: &Path, profile: &Path) -> f64 {
         .expect("a stabilized robust run")
 }
 
+/// The ideal profile of seed 3's rig with `params` (its camera's latency among it).
+fn ideal_profile(dir: &Path, params: &str) -> PathBuf {
+    let ideal = dir.join("ideal.toml");
+    run(bin()
+        .args(["simulate", "--duration-s", "1", "--seed", "3", "--param", params, "--out"])
+        .arg(dir.join("x.log"))
+        .arg("--ideal-profile")
+        .arg(&ideal));
+    ideal
+}
+
 /// A 12 s session of seed 3 with its simulated camera's video (320x180 at 30 Hz, a 50 ms
 /// latency: RigParams' defaults but the size) and the rig's ideal profile.
 fn simulated_with_video(dir: &Path, latency_s: f64) -> (PathBuf, PathBuf, PathBuf) {
@@ -324,12 +335,7 @@ fn labels_over_recorded_pictures_are_registered_as_eval_says() {
 fn the_simulated_camera_shows_under_the_labels() {
     let dir = temp("sim");
     let (seed, params) = (3u64, "camera_size_px=[320,180]");
-    let ideal = dir.join("ideal.toml");
-    run(bin()
-        .args(["simulate", "--duration-s", "1", "--seed", "3", "--param", params, "--out"])
-        .arg(dir.join("x.log"))
-        .arg("--ideal-profile")
-        .arg(&ideal));
+    let ideal = ideal_profile(&dir, params);
     let text = std::fs::read_to_string(&ideal).expect("profile");
     assert!(text.contains("camera_ms = 50.0"), "the ideal profile holds the camera's latency");
     let no_latency = dir.join("no-latency.toml");
@@ -384,6 +390,84 @@ fn the_simulated_camera_shows_under_the_labels() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// Recording (the item 5): `view --record FILE` over the simulated camera keeps
+/// the camera's own pictures beside the log (`FILE.camera.mkv`, its `camera-start` event
+/// with the first picture's exact time) and `--record-video` the composed view; the
+/// session then replays over its own pictures, registered as when it ran. `replay
+/// --video` renders a log's view to video.
+#[test]
+fn a_recorded_session_replays_over_its_own_pictures() {
+    if !has_camera("a_recorded_session_replays_over_its_own_pictures") {
+        return;
+    }
+    let dir = temp("recorded");
+    let params = "camera_size_px=[320,180]";
+    let ideal = ideal_profile(&dir, params);
+    let (log, view) = (dir.join("rec.log"), dir.join("view.mkv"));
+    let said = run(bin()
+        .args(["view", "--headless"])
+        .arg(dir.join("live"))
+        .args(["--display", "handheld", "--camera", "sim", "--seed", "3", "--param", params])
+        .arg("--calibration")
+        .arg(&ideal)
+        .args(["--size", "320x180", "--frame-rate", "10", "--max-frames", "60", "--record"])
+        .arg(&log)
+        .arg("--record-video")
+        .arg(&view));
+    assert!(said.contains("view.mkv: 60 frames"), "{said}");
+    let camera_video = dir.join("rec.log.camera.mkv");
+    let text = std::fs::read_to_string(&log).expect("the recorded log");
+    let start = text
+        .lines()
+        .find_map(|l| l.split_once(" event camera-start rec.log.camera.mkv "))
+        .map(|(_, t)| t.trim().parse::<f64>().expect("its time"))
+        .expect("a camera-start event");
+    // The simulated camera's frames arrive at 0.5 + k / 30 s.
+    let k = (start - 0.5) * 30.0;
+    assert!((k - k.round()).abs() < 1e-4, "{start}");
+    #[cfg(feature = "camera")]
+    {
+        let mut sizes = Vec::new();
+        let n =
+            sightline_camera::decode_file(&view, |_, _, w, h| sizes.push((w, h))).expect("decodes");
+        assert!(n == 60 && sizes.iter().all(|s| *s == (320, 180)), "{n} {sizes:?}");
+        let n = sightline_camera::decode_file(&camera_video, |_, _, _, _| {}).expect("decodes");
+        assert!(n > 40, "{n} camera pictures");
+    }
+    let frames = dir.join("replayed");
+    run(bin()
+        .args(["view", "--headless"])
+        .arg(&frames)
+        .arg("--log")
+        .arg(&log)
+        .arg("--camera")
+        .arg(format!("file:{}", camera_video.display()))
+        .arg("--calibration")
+        .arg(&ideal)
+        .args(["--display", "handheld", "--size", "320x180", "--frame-rate", "10"])
+        .args(["--max-frames", "50"]));
+    let (median, n) = picture_errors(&frames, 50, &hrl(), 0.05, &log_truth(&log));
+    assert!(n > 100 && median < 0.3, "replayed over its pictures: {median}° over {n} labels");
+    // A log's view to video.
+    let out = dir.join("replay.mkv");
+    let said = run(bin()
+        .arg("replay")
+        .arg(&log)
+        .arg("--calibration")
+        .arg(&ideal)
+        .args(["--size", "320x180", "--max-frames", "30", "--video"])
+        .arg(&out));
+    assert!(said.contains("replay.mkv: 30 frames"), "{said}");
+    #[cfg(feature = "camera")]
+    {
+        let mut pts = Vec::new();
+        sightline_camera::decode_file(&out, |t, _, _, _| pts.push(t)).expect("decodes");
+        assert_eq!(pts.len(), 30);
+        assert!(pts.iter().enumerate().all(|(k, t)| (t - k as f64 / 60.0).abs() < 2e-4), "{pts:?}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 /// A source that needs GStreamer, in a build without it, is refused by name; with it, a
 /// device that is not there and an element GStreamer does not have are named.
 #[test]
@@ -397,6 +481,15 @@ fn a_camera_that_cannot_run_is_refused_by_name() {
     } else {
         vec![("v4l2:/dev/video0", "`camera` feature"), ("gst:videotestsrc", "`camera` feature")]
     };
+    if !cfg!(feature = "camera") {
+        let out = bin()
+            .args(["view", "--headless", "/nonexistent-frames", "--max-frames", "1"])
+            .args(["--uncalibrated", "--record-video", "/nonexistent/v.mkv"])
+            .output()
+            .expect("runs");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && err.contains("--record-video"), "{err}");
+    }
     for (spec, said) in cases {
         let out = bin()
             .args(["view", "--headless", "/nonexistent-frames", "--display", "handheld"])

@@ -480,7 +480,7 @@ fn replay_frames_draw_a_logs_view_with_its_truth() {
     .expect("simulates");
     let job = sightline_viewer::frames::LogFrames {
         log: &log,
-        dir: &dir,
+        dir: Some(&dir),
         tracker: TrackerConfig::default(),
         mode: Mode::Stabilized,
         site: &site,
@@ -493,6 +493,7 @@ fn replay_frames_draw_a_logs_view_with_its_truth() {
     };
     let summary = sightline_viewer::frames::write_log_frames(
         &job,
+        None,
         &mut |e: &sightline_core::sensors::log::LogError| panic!("{e}"),
     )
     .expect("renders");

@@ -404,6 +404,8 @@ impl VideoWriter {
             .map_err(|e| bad(e.to_string()))?;
         src.set_caps(Some(&caps));
         src.set_property("block", true);
+        // Four frames queued before a push waits for the encoder.
+        src.set_property("max-bytes", 4 * 4 * u64::from(width) * u64::from(height));
         pipeline.set_state(gst::State::Playing).map_err(|e| {
             let why =
                 bus_error(&pipeline, Duration::from_millis(500)).unwrap_or_else(|| e.to_string());
@@ -450,6 +452,26 @@ impl VideoWriter {
             }
         }
     }
+}
+
+impl sightline_core::video::FrameSink for VideoWriter {
+    fn push(&mut self, rgba: Vec<u8>, pts_s: f64) -> Result<(), String> {
+        VideoWriter::push(self, rgba, pts_s).map_err(|e| e.to_string())
+    }
+
+    fn finish(self: Box<Self>) -> Result<u64, String> {
+        VideoWriter::finish(*self).map_err(|e| e.to_string())
+    }
+}
+
+/// Video writers as a recorder makes them ([`VideoWriter::create`]).
+#[must_use]
+pub fn sink_maker() -> sightline_core::video::SinkMaker {
+    std::sync::Arc::new(|path: &Path, w: u32, h: u32, fps: f64| {
+        VideoWriter::create(path, w, h, fps)
+            .map(|v| Box::new(v) as Box<dyn sightline_core::video::FrameSink>)
+            .map_err(|e| e.to_string())
+    })
 }
 
 #[cfg(test)]

@@ -50,8 +50,8 @@ pub enum FramesError {
 pub struct LogFrames<'a> {
     /// The session log.
     pub log: &'a Path,
-    /// The folder the PNGs go into (made if missing).
-    pub dir: &'a Path,
+    /// The folder the PNGs go into (made if missing; none: no PNGs, a video only).
+    pub dir: Option<&'a Path>,
     /// The tracker.
     pub tracker: TrackerConfig,
     /// The mode drawn.
@@ -77,8 +77,8 @@ pub struct LogFrames<'a> {
 pub struct FramesSummary {
     /// The log.
     pub log: std::path::PathBuf,
-    /// The folder.
-    pub dir: std::path::PathBuf,
+    /// The folder, where PNGs were written.
+    pub dir: Option<std::path::PathBuf>,
     /// Frames written.
     pub frames: u64,
     /// Of those, drawn with the truth (the world and the true pose behind the labels).
@@ -91,7 +91,9 @@ pub struct FramesSummary {
 
 impl std::fmt::Display for FramesSummary {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let (log, dir) = (self.log.display(), self.dir.display());
+        let log = self.log.display();
+        let dir =
+            self.dir.as_ref().map_or_else(|| "a video".to_owned(), |d| d.display().to_string());
         let (frames, truth, bad, on) =
             (self.frames, self.with_truth, self.bad_lines, &self.adapter);
         write!(
@@ -104,6 +106,7 @@ impl std::fmt::Display for FramesSummary {
 /// The frames being drawn, as the walk's visitor.
 struct Drawing<'a> {
     job: &'a LogFrames<'a>,
+    video: Option<&'a mut crate::ui::VideoRecording>,
     tracker: Tracker,
     gpu: Offscreen,
     composer: Composer,
@@ -125,8 +128,14 @@ impl Drawing<'_> {
         let period = (1.0 / job.rate_hz) as f32;
         self.composer.compose(&self.db, self.camera, pose, &hud, period, &mut self.scene, None);
         let rgba = self.gpu.render_rgba(&self.scene, &self.composer.builder.text)?;
-        let path = job.dir.join(format!("frame-{:05}.png", self.frames));
-        sightline_render::write_png(&path, job.width_px, job.height_px, &rgba)?;
+        if let Some(dir) = job.dir {
+            let path = dir.join(format!("frame-{:05}.png", self.frames));
+            sightline_render::write_png(&path, job.width_px, job.height_px, &rgba)?;
+        }
+        if let Some(video) = self.video.as_deref_mut() {
+            let t = self.frames as f64 / job.rate_hz;
+            video.push(&rgba, job.width_px, job.height_px, t, job.rate_hz);
+        }
         self.frames += 1;
         self.with_truth += u64::from(pose.truth.is_some());
         Ok(())
@@ -186,10 +195,13 @@ impl Visitor for Drawing<'_> {
 /// Render the frames of `job`; bad lines are told to `watch`, the walk goes on.
 pub fn write_log_frames(
     job: &LogFrames<'_>,
+    video: Option<&mut crate::ui::VideoRecording>,
     watch: &mut dyn Watch,
 ) -> Result<FramesSummary, FramesError> {
-    std::fs::create_dir_all(job.dir)
-        .map_err(|source| FramesError::Folder { path: job.dir.display().to_string(), source })?;
+    if let Some(dir) = job.dir {
+        std::fs::create_dir_all(dir)
+            .map_err(|source| FramesError::Folder { path: dir.display().to_string(), source })?;
+    }
     let mut gpu = Offscreen::new()?;
     let models = ModelLibrary::bundled()?;
     gpu.set_models(&models.meshes);
@@ -202,6 +214,7 @@ pub fn write_log_frames(
     };
     let mut frames = Drawing {
         job,
+        video,
         tracker,
         composer: Composer::new(job.display.style.clone(), models, job.display.world),
         db: job.site.db(),
@@ -223,7 +236,7 @@ pub fn write_log_frames(
     let walk = drive::walk(job.log, options, &mut frames, watch)?;
     Ok(FramesSummary {
         log: job.log.to_path_buf(),
-        dir: job.dir.to_path_buf(),
+        dir: job.dir.map(Path::to_path_buf),
         frames: frames.frames,
         with_truth: frames.with_truth,
         bad_lines: walk.bad_lines,

@@ -40,6 +40,9 @@ pub enum ViewError {
     /// The camera folder cannot be shown.
     #[error("the camera folder: {0}")]
     Camera(#[from] CameraError),
+    /// A video asked for with no writer in the build.
+    #[error("{0}: this build writes no video (the binary's `camera` feature)")]
+    NoVideo(&'static str),
     /// `--camera sim` on a source that is not the simulated rig.
     #[error("--camera sim: only with the simulated rig (no --log or devices)")]
     SimCamera,
@@ -52,7 +55,6 @@ pub enum ViewError {
 }
 
 /// Everything `sightline view` is asked for.
-#[derive(Debug)]
 pub struct ViewRequest {
     /// The landmarks.
     pub site: LandmarkSet,
@@ -84,8 +86,13 @@ pub struct ViewRequest {
     pub window: WindowOptions,
     /// No window: frames into this folder.
     pub headless: Option<PathBuf>,
-    /// Record every sample and the panel's calibration captures to this session log.
+    /// Record every sample and the panel's calibration captures to this session log
+    /// (and a camera's pictures beside it, `<record>.camera.mkv`, where `video` can).
     pub record: Option<PathBuf>,
+    /// Write the composed view as video here (`--record-video`; needs `video`).
+    pub record_video: Option<PathBuf>,
+    /// What writes videos (the binary's `camera` feature), where there is one.
+    pub video: Option<sightline_core::video::SinkMaker>,
     /// A terrain model: what it hides, its skyline (issue 17).
     pub dem: Option<std::sync::Arc<sightline_core::terrain::Dem>>,
     /// What becomes of landmarks the terrain hides, at start (the panel toggles it).
@@ -180,6 +187,23 @@ pub fn view(mut req: ViewRequest) -> Result<FrameStats, ViewError> {
     }
     if let Some(p) = path {
         viewer.panel.profile_path = p.display().to_string();
+    }
+    if let Some(out) = req.record_video.take() {
+        let maker = req.video.clone().ok_or(ViewError::NoVideo("--record-video"))?;
+        viewer.view_record = Some(crate::ui::VideoRecording::new(out, maker));
+    }
+    if let (Some(log), true) = (&req.record, viewer.camera.is_some()) {
+        match req.video.clone() {
+            Some(maker) => {
+                let mut name = log.clone().into_os_string();
+                name.push(".camera.mkv");
+                viewer.camera_record = Some(crate::ui::VideoRecording::new(name.into(), maker));
+            }
+            None => eprintln!(
+                "sightline: the camera's pictures are not recorded beside {}: no video writer in this build (the camera feature)",
+                log.display()
+            ),
+        }
     }
     if let Some(dem) = req.dem {
         viewer.set_terrain(dem, req.headless.is_some());

@@ -245,7 +245,8 @@ pub fn run(viewer: Viewer, options: WindowOptions) -> Result<FrameStats> {
         std::fs::write(path, json + "\n")
             .map_err(|source| WindowError::Write { path: path.display().to_string(), source })?;
     }
-    let App { viewer, .. } = app;
+    let App { mut viewer, .. } = app;
+    viewer.finish_recordings();
     viewer.live.stop();
     Ok(stats)
 }
@@ -433,6 +434,21 @@ impl App {
         let now = Instant::now();
         let age_s = self.viewer.stats.last_submit_age_s();
         self.viewer.stats.presented(now, age_s + (now - latched_at).as_secs_f64(), work_s);
+        if self.viewer.view_record.is_some() {
+            // The same frame again off-screen, into the view's video.
+            match shot_rgba(gpu.shot.as_mut(), w, h, &frame, self.viewer.text()) {
+                Ok(rgba) => {
+                    let rate = self.pacer.as_ref().map_or(60.0, |p| 1.0 / p.period_s);
+                    let t = self.started.elapsed().as_secs_f64();
+                    self.viewer.record_frame(&rgba, w, h, t, rate);
+                }
+                Err(e) => {
+                    if let Some(rec) = self.viewer.view_record.as_mut() {
+                        rec.error.get_or_insert(e.to_string());
+                    }
+                }
+            }
+        }
         if self.screenshot {
             self.screenshot = false;
             let path = self
@@ -475,16 +491,26 @@ fn save_screenshot(
     frame: &crate::ui::ViewerFrame,
     text: &sightline_render::text::Text,
 ) -> Result<()> {
+    let rgba = shot_rgba(shot, w, h, frame, text)?;
+    sightline_render::write_png(path, w, h, &rgba)?;
+    Ok(())
+}
+
+/// The frame again off-screen (screenshots, the view's video), read back as RGBA8.
+fn shot_rgba(
+    shot: Option<&mut (sightline_render::Offscreen, EguiPainter)>,
+    w: u32,
+    h: u32,
+    frame: &crate::ui::ViewerFrame,
+    text: &sightline_render::text::Text,
+) -> Result<Vec<u8>> {
     let (gpu, egui) = shot.ok_or_else(|| WindowError::Gpu {
         what: "screenshot",
         reason: "no off-screen GPU for screenshots".into(),
     })?;
-    let rgba =
-        gpu.render_rgba_with(&frame.scene, text, &mut |device, queue, encoder, target| {
-            egui.paint(device, queue, encoder, target, [w, h], frame);
-        })?;
-    sightline_render::write_png(path, w, h, &rgba)?;
-    Ok(())
+    Ok(gpu.render_rgba_with(&frame.scene, text, &mut |device, queue, encoder, target| {
+        egui.paint(device, queue, encoder, target, [w, h], frame);
+    })?)
 }
 
 impl ApplicationHandler for App {

@@ -77,6 +77,11 @@ impl LiveCalibration {
         }
     }
 
+    /// Whether its events also go to a recording.
+    pub(super) fn recording(&self) -> bool {
+        self.outbox.is_some()
+    }
+
     pub(super) fn event(&mut self, t_s: f64, kind: &str, args: &str) {
         self.events += 1;
         if let Some(outbox) = &self.outbox

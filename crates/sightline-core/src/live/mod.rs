@@ -684,6 +684,20 @@ impl Live {
         published.estimate.t_s + (wall - published.wall_s) * speed
     }
 
+    /// Whether the session is being recorded (`view --record`).
+    #[must_use]
+    pub fn recording(&self) -> bool {
+        self.calibration.recording()
+    }
+
+    /// Write an event into the session's recording at `t_s` (source time), where there is
+    /// one (`camera-start`).
+    pub fn record_event(&mut self, t_s: f64, kind: &str, args: &str) {
+        if self.recording() {
+            self.calibration.event(t_s, kind, args);
+        }
+    }
+
     /// The source time a frame made now is seen at (the newest estimate's time, on by
     /// its age and the display's latency).
     pub fn display_time_s(&mut self) -> f64 {

@@ -76,9 +76,25 @@ impl std::fmt::Display for CameraSpec {
 }
 
 /// The event a session log carries at the session time of a video's first frame's
-/// arrival: `camera-start <file>` (the video beside the log; its frame at presentation
-/// time `pts` arrived at that time plus `pts`).
+/// arrival: `camera-start <file> [<first_frame_s>]` (the video beside the log; its frame
+/// at presentation time `pts` arrived at that time plus `pts`). Where the event could
+/// only be written after its moment (a recorder writes events in time order, after the
+/// samples already written), `first_frame_s` gives the moment itself.
 pub const CAMERA_START_EVENT: &str = "camera-start";
+
+/// Where frames become a video (`sightline-camera`'s `VideoWriter`: VP8 in Matroska).
+pub trait FrameSink: Send {
+    /// The next frame, RGBA8 at the size the sink was made for, presented at `pts_s`.
+    fn push(&mut self, rgba: Vec<u8>, pts_s: f64) -> Result<(), String>;
+    /// End the video and wait until it is complete: the frames written.
+    fn finish(self: Box<Self>) -> Result<u64, String>;
+}
+
+/// Makes a [`FrameSink`] at a path, `width` × `height` at a nominal `fps` — what a
+/// recorder calls once it knows the size (the binary's `camera` feature provides one).
+pub type SinkMaker = std::sync::Arc<
+    dyn Fn(&std::path::Path, u32, u32, f64) -> Result<Box<dyn FrameSink>, String> + Send + Sync,
+>;
 
 /// One camera picture.
 #[derive(Clone, Debug, PartialEq)]
@@ -110,9 +126,14 @@ pub fn camera_start_in_log(
         let Ok(timed) = next else { continue };
         if let Sample::Event(e) = &timed.sample
             && e.kind == CAMERA_START_EVENT
-            && name.is_none_or(|n| std::path::Path::new(e.args.trim()).file_name() == Some(n))
         {
-            return Ok(Some(timed.t_s));
+            let mut args = e.args.split_whitespace();
+            let file = args.next().unwrap_or_default();
+            if name.is_none_or(|n| std::path::Path::new(file).file_name() == Some(n)) {
+                let given =
+                    args.next().and_then(|t| t.parse::<f64>().ok()).filter(|t| t.is_finite());
+                return Ok(Some(given.unwrap_or(timed.t_s)));
+            }
         }
     }
     Ok(None)

@@ -97,7 +97,9 @@ pub fn write_frames(
     presses: &[crate::window::Press],
     stats_out: Option<&std::path::Path>,
 ) -> Result<crate::pacing::FrameStats, HeadlessError> {
-    let stats = frames_into(&mut viewer, dir, (width, height), rate_hz, count, presses)?;
+    let stats = frames_into(&mut viewer, dir, (width, height), rate_hz, count, presses);
+    viewer.finish_recordings();
+    let stats = stats?;
     let json = serde_json::to_string_pretty(&stats).unwrap_or_default();
     eprintln!("sightline: {count} frames in {} ; frame statistics: {json}", dir.display());
     if let Some(path) = stats_out {
@@ -128,6 +130,7 @@ fn frames_into(
         let keys = presses.iter().filter(|p| p.frame == k).flat_map(|p| key_press(p.key)).collect();
         let input = raw_input(width, height, t, keys);
         let (_, rgba) = gpu.frame(viewer, input, width, height, period.as_secs_f32())?;
+        viewer.record_frame(&rgba, width, height, k as f64 / rate_hz, rate_hz);
         let path = dir.join(format!("frame-{k:05}.png"));
         sightline_render::write_png(&path, width, height, &rgba)?;
         // Beside it, what it labelled (render's `--labels-out` document).

@@ -18,4 +18,4 @@ pub use headless::{HeadlessError, HeadlessViewer, key_press, raw_input, write_fr
 pub use painter::EguiPainter;
 pub use panel::{PANEL_BACKDROP, PanelInfo, PanelState, UiAction, fonts, panel_ui};
 pub use plots::{Series, plots_ui, strip_chart_ui};
-pub use viewer::{Viewer, ViewerFrame, align_cursor};
+pub use viewer::{VideoRecording, Viewer, ViewerFrame, align_cursor};

@@ -55,6 +55,11 @@ pub struct Viewer {
     pub camera: Option<Box<dyn crate::display::CameraFeed>>,
     /// The camera picture under the labels now, and when it arrived and shows.
     pub picture: Option<Picture>,
+    /// The composed view being written as video (`--record-video`).
+    pub view_record: Option<VideoRecording>,
+    /// The camera's own pictures being written beside a recorded log (`--record FILE`:
+    /// `FILE.camera.mkv`, its `camera-start` event in the log).
+    pub camera_record: Option<VideoRecording>,
     /// Who paces frames (for the panel).
     pub pacing: String,
     /// The adapter (for the panel).
@@ -72,6 +77,92 @@ pub struct Viewer {
     dem: Option<std::sync::Arc<sightline_core::terrain::Dem>>,
     /// The registration bound of the last frame drawn.
     last_bound: Option<sightline_core::fusion::bound::Bound>,
+}
+
+/// Frames being written as video: each at its time, the first's time the video's zero;
+/// its size that of the first (a frame of another size, after a window's resize, is left
+/// out and counted).
+pub struct VideoRecording {
+    /// The video file.
+    pub path: std::path::PathBuf,
+    maker: sightline_core::video::SinkMaker,
+    sink: Option<Box<dyn sightline_core::video::FrameSink>>,
+    size: Option<(u32, u32)>,
+    first_s: Option<f64>,
+    /// Frames written.
+    pub frames: u64,
+    /// Frames left out: another size than the first.
+    pub skipped: u64,
+    /// Why it stopped, if it did.
+    pub error: Option<String>,
+}
+
+impl VideoRecording {
+    /// A recording into `path`, its writer made by `maker` at the first frame.
+    #[must_use]
+    pub fn new(path: std::path::PathBuf, maker: sightline_core::video::SinkMaker) -> Self {
+        Self {
+            path,
+            maker,
+            sink: None,
+            size: None,
+            first_s: None,
+            frames: 0,
+            skipped: 0,
+            error: None,
+        }
+    }
+
+    /// Write a frame of `width` × `height` at `t_s` (any clock; the first frame's time
+    /// is the video's zero). Whether it was the first.
+    pub fn push(&mut self, rgba: &[u8], width: u32, height: u32, t_s: f64, fps: f64) -> bool {
+        if self.error.is_some() {
+            return false;
+        }
+        let first = self.size.is_none();
+        if first {
+            match (self.maker)(&self.path, width, height, fps) {
+                Ok(sink) => self.sink = Some(sink),
+                Err(e) => {
+                    self.error = Some(e);
+                    return false;
+                }
+            }
+            self.size = Some((width, height));
+            self.first_s = Some(t_s);
+        }
+        if self.size != Some((width, height)) {
+            self.skipped += 1;
+            return false;
+        }
+        let pts = (t_s - self.first_s.unwrap_or(t_s)).max(0.0);
+        if let Some(sink) = self.sink.as_mut() {
+            match sink.push(rgba.to_vec(), pts) {
+                Ok(()) => self.frames += 1,
+                Err(e) => self.error = Some(e),
+            }
+        }
+        first
+    }
+
+    /// End the video: what it holds, in words.
+    pub fn finish(&mut self) -> String {
+        use std::fmt::Write as _;
+        if let Some(sink) = self.sink.take()
+            && let Err(e) = sink.finish()
+        {
+            self.error.get_or_insert(e);
+        }
+        let mut said = format!("{}: {} frames", self.path.display(), self.frames);
+        if self.skipped > 0 {
+            let (w, h) = self.size.unwrap_or_default();
+            let _ = write!(said, ", {} left out (not {w}x{h})", self.skipped);
+        }
+        if let Some(e) = &self.error {
+            let _ = write!(said, "; stopped: {e}");
+        }
+        said
+    }
 }
 
 /// The camera picture a frame's labels are drawn over.
@@ -118,6 +209,8 @@ impl Viewer {
             stats: FrameStats::new(1.0 / rate_hz),
             camera: None,
             picture: None,
+            view_record: None,
+            camera_record: None,
             pacing: "pacing undecided".into(),
             adapter: String::new(),
             db,
@@ -251,7 +344,32 @@ impl Viewer {
             arrival_s,
             shown_s: arrival_s.map(|a| a - latency_s),
         });
+        // Recorded with the session: the camera's own pictures beside the log, the
+        // first's arrival a `camera-start` event (its exact time in its arguments: the
+        // recorder writes events after the samples already written).
+        if let (Some(rec), Some(a)) = (self.camera_record.as_mut(), arrival_s)
+            && rec.push(&image.rgba, image.width, image.height, a, 30.0)
+        {
+            let name = rec.path.file_name().map(|n| n.to_string_lossy().into_owned());
+            let args = format!("{} {a:.6}", name.unwrap_or_default());
+            self.live.record_event(a, sightline_core::video::CAMERA_START_EVENT, &args);
+        }
         Some(image)
+    }
+
+    /// A composed frame into the view's video, where one is recorded (`t_s`: when it
+    /// was shown, any clock).
+    pub fn record_frame(&mut self, rgba: &[u8], width: u32, height: u32, t_s: f64, fps: f64) {
+        if let Some(rec) = self.view_record.as_mut() {
+            rec.push(rgba, width, height, t_s, fps);
+        }
+    }
+
+    /// End the recorded videos and say what they hold.
+    pub fn finish_recordings(&mut self) {
+        for rec in [self.view_record.as_mut(), self.camera_record.as_mut()].into_iter().flatten() {
+            eprintln!("sightline: video {}", rec.finish());
+        }
     }
 
     /// Hide what the terrain of `dem` hides and draw its skyline; `wait`: every frame
