@@ -185,6 +185,9 @@ pub struct LabelLayout {
     memory: HashMap<u32, Memory>,
     next_memory: HashMap<u32, Memory>,
     order: Vec<(f32, usize)>,
+    /// The scores with the bonus of being reserved last frame instead of shown (which
+    /// anchors are reserved).
+    base: Vec<(f32, usize)>,
     reserved: Vec<(u32, Vec2)>,
 }
 
@@ -221,6 +224,7 @@ impl LabelLayout {
         let half_diagonal = (0.5 * area.size()).length().max(1.0);
         let far = (p.far_range_m / 500.0).ln().max(1e-3);
         self.order.clear();
+        self.base.clear();
         for (i, c) in candidates.iter().enumerate() {
             if !c.anchor_px.is_finite() {
                 continue;
@@ -228,6 +232,8 @@ impl LabelLayout {
             let centrality = 1.0 - ((c.anchor_px - centre).length() / half_diagonal).min(1.0);
             let nearness = 1.0 - ((c.range_m.max(500.0) / 500.0).ln() / far).clamp(0.0, 1.0);
             let mut score = 0.5 * f32::from(c.priority) / 10.0 + 0.3 * centrality + 0.2 * nearness;
+            let was_reserved = self.reserved.iter().any(|&(k, _)| k == c.key);
+            self.base.push((score + if was_reserved { p.hysteresis } else { 0.0 }, i));
             if self.memory.contains_key(&c.key) {
                 score += p.hysteresis;
             }
@@ -247,13 +253,18 @@ impl LabelLayout {
         self.next_memory.clear();
         let glide =
             if p.glide_s > 0.0 && dt_s > 0.0 { 1.0 - (-dt_s / p.glide_s).exp() } else { 1.0 };
-        // The anchors of the labels expected to show: no box may cover one of them.
+        // The anchors of the labels expected to show: no box may cover one of them. Their
+        // own hysteresis is being reserved last frame, not shown: with the shown bonus,
+        // which anchors are reserved would follow which labels showed, and a box gliding
+        // home could hide a label, free an anchor, turn back and show it again, round and
+        // round (a six-frame cycle the stability property found).
+        let reserve = p.max_labels.min(self.base.len());
+        if reserve < self.base.len() {
+            self.base.select_nth_unstable_by(reserve, best_first);
+        }
         self.reserved.clear();
         self.reserved.extend(
-            self.order
-                .iter()
-                .take(p.max_labels)
-                .map(|&(_, i)| (candidates[i].key, candidates[i].anchor_px)),
+            self.base[..reserve].iter().map(|&(_, i)| (candidates[i].key, candidates[i].anchor_px)),
         );
         // The chosen few are placed with those already on screen first, in last frame's
         // order, so a shift in scores never reshuffles who gets which space; newcomers
