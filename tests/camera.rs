@@ -9,6 +9,7 @@
 
 mod support;
 
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -48,7 +49,11 @@ fn has_camera(test: &str) -> bool {
         return true;
     }
     if std::env::var_os("SIGHTLINE_CAMERA_TESTED").is_some() {
-        eprintln!("skipped {test} here: run with --features camera before (.ci/run)");
+        // Past the harness's capture, as `support::skip` says what it skips.
+        let _ = writeln!(
+            std::io::stderr(),
+            "skipped {test} here: run with --features camera before (.ci/run)"
+        );
         return false;
     }
     support::skip(test, "the `camera` feature (cargo test --features camera; GStreamer)");
