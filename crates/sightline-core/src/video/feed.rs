@@ -101,6 +101,12 @@ impl SimFeed {
             let mut next = 0u64;
             while !stop2.load(Ordering::Relaxed) {
                 let now = f64::from_bits(now2.load(Ordering::Relaxed));
+                if now == f64::NEG_INFINITY {
+                    // Not asked yet: the first frame rendered is the one due then, not
+                    // one the session has long passed.
+                    std::thread::sleep(std::time::Duration::from_millis(2));
+                    continue;
+                }
                 // Behind: skip to the newest frame due.
                 if let Some(due) = camera.newest_by(now) {
                     next = next.max(due);

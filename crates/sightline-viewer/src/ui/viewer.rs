@@ -634,7 +634,7 @@ impl Viewer {
                 bound_warning(&bound).map(|w| w + " · ").unwrap_or_default(),
                 self.site_name,
                 self.live.filter.name(),
-                if self.live.has_truth() && self.display.world {
+                if self.live.has_truth() && self.display.world && !over_picture {
                     " · world: truth, labels: tracked"
                 } else {
                     ""
