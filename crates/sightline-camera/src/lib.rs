@@ -96,11 +96,9 @@ fn description(spec: &CameraSpec) -> Result<(String, PathProperty), CameraError>
     })
 }
 
-/// A pipeline ending in our appsink.
-fn pipeline(
-    spec: &CameraSpec,
-    sync: bool,
-) -> Result<(gst::Pipeline, gst_app::AppSink), CameraError> {
+/// A pipeline ending in our appsink, which takes each frame as it comes (not held to the
+/// pipeline's clock: a frame's time is its arrival, a recording's its own).
+fn pipeline(spec: &CameraSpec) -> Result<(gst::Pipeline, gst_app::AppSink), CameraError> {
     init()?;
     let (desc, path) = description(spec)?;
     let bad =
@@ -117,7 +115,7 @@ fn pipeline(
         .by_name("sightline_sink")
         .and_then(|e| e.downcast::<gst_app::AppSink>().ok())
         .ok_or_else(|| bad("no appsink".into()))?;
-    sink.set_property("sync", sync);
+    sink.set_property("sync", false);
     Ok((pipeline, sink))
 }
 
@@ -135,7 +133,7 @@ fn rgba_of(sample: &gst::Sample) -> Result<(u32, u32, Vec<u8>, Option<f64>), Str
     let (w, h) = (info.width(), info.height());
     let stride = info.stride()[0] as usize;
     let row = 4 * w as usize;
-    if stride < row || map.len() < stride * (h as usize - 1) + row {
+    if h == 0 || stride < row || map.len() < stride * (h as usize - 1) + row {
         return Err(format!("{} bytes for {w}x{h} at stride {stride}", map.len()));
     }
     let mut rgba = Vec::with_capacity(row * h as usize);
@@ -145,8 +143,17 @@ fn rgba_of(sample: &gst::Sample) -> Result<(u32, u32, Vec<u8>, Option<f64>), Str
     Ok((w, h, rgba, pts))
 }
 
-/// The bus's error, if one is waiting: what failed and where.
-fn bus_error(pipeline: &gst::Pipeline, wait: Duration) -> Option<String> {
+/// What the bus says of a pipeline's end.
+#[derive(Debug, PartialEq)]
+enum BusSays {
+    /// An element failed: what and where.
+    Error(String),
+    /// The stream ended.
+    Eos,
+}
+
+/// The bus's error or end of stream, waiting up to `wait` for one.
+fn bus_says(pipeline: &gst::Pipeline, wait: Duration) -> Option<BusSays> {
     let bus = pipeline.bus()?;
     let types = [gst::MessageType::Error, gst::MessageType::Eos];
     // gstreamer-rs's timed_pop_filtered with a zero timeout returns before it looks.
@@ -156,15 +163,33 @@ fn bus_error(pipeline: &gst::Pipeline, wait: Duration) -> Option<String> {
         bus.timed_pop_filtered(gst::ClockTime::from_nseconds(wait.as_nanos() as u64), &types)?
     };
     match msg.view() {
-        gst::MessageView::Error(e) => Some(format!(
+        gst::MessageView::Error(e) => Some(BusSays::Error(format!(
             "{} (from {}{})",
             e.error(),
             e.src().map_or_else(|| "?".into(), |s| s.path_string().to_string()),
             e.debug().map_or_else(String::new, |d| format!(": {d}"))
-        )),
-        gst::MessageView::Eos(_) => Some("end of stream".into()),
+        ))),
+        gst::MessageView::Eos(_) => Some(BusSays::Eos),
         _ => None,
     }
+}
+
+/// The bus's error, if one comes within `wait`.
+fn bus_error(pipeline: &gst::Pipeline, wait: Duration) -> Option<String> {
+    match bus_says(pipeline, wait)? {
+        BusSays::Error(why) => Some(why),
+        BusSays::Eos => None,
+    }
+}
+
+/// Set `pipeline` playing; where it will not, what the bus says, and the pipeline
+/// stopped.
+fn play(pipeline: &gst::Pipeline, spec: &str) -> Result<(), CameraError> {
+    pipeline.set_state(gst::State::Playing).map(drop).map_err(|e| {
+        let why = bus_error(pipeline, Duration::from_millis(500)).unwrap_or_else(|| e.to_string());
+        let _ = pipeline.set_state(gst::State::Null);
+        CameraError::Stream { spec: spec.to_owned(), why }
+    })
 }
 
 /// Counters a capture keeps.
@@ -197,7 +222,7 @@ impl Capture {
             (true, None) => return Err(CameraError::NoStart(spec.to_string())),
             (_, s) => s.unwrap_or(0.0),
         };
-        let (pipeline, sink) = pipeline(spec, false)?;
+        let (pipeline, sink) = pipeline(spec)?;
         // A live camera: the newest frame matters, a full queue drops. A recording: every
         // frame in order, the decoder held back by the queue.
         let (tx, rx): (SyncSender<CameraImage>, _) = sync_channel(if recorded { 8 } else { 2 });
@@ -258,31 +283,20 @@ impl Capture {
                 })
                 .build(),
         );
-        let failed = |why: String| CameraError::Stream { spec: spec.to_string(), why };
-        pipeline.set_state(gst::State::Playing).map_err(|e| {
-            let why =
-                bus_error(&pipeline, Duration::from_millis(500)).unwrap_or_else(|| e.to_string());
-            let _ = pipeline.set_state(gst::State::Null);
-            failed(why)
-        })?;
+        play(&pipeline, &spec.to_string())?;
         // A source that fails at once (no such device, no such file) says so now.
         let (state_change, _, _) = pipeline.state(gst::ClockTime::from_seconds(5));
         if state_change.is_err() {
             let why = bus_error(&pipeline, Duration::from_millis(500))
                 .unwrap_or_else(|| "would not start".into());
             let _ = pipeline.set_state(gst::State::Null);
-            return Err(failed(why));
+            return Err(CameraError::Stream { spec: spec.to_string(), why });
         }
         Ok(Self { spec: spec.to_string(), pipeline, rx, waiting: None, counts, stop, error })
     }
 
-    /// Frames taken from the source so far.
-    #[must_use]
-    pub fn frames(&self) -> u64 {
-        self.counts.frames.load(Ordering::Relaxed)
-    }
-
-    /// Why it stopped, if it did (an error from the bus, or the end of the stream).
+    /// Why it stopped, if it did: an error from the bus (the end of the stream is the
+    /// appsink's `ended`).
     fn check_bus(&self) {
         if let Some(why) = bus_error(&self.pipeline, Duration::ZERO)
             && let Ok(mut e) = self.error.lock()
@@ -332,32 +346,26 @@ pub fn decode_file(
     path: &Path,
     mut each: impl FnMut(f64, &[u8], u32, u32),
 ) -> Result<u64, CameraError> {
-    let spec = CameraSpec::File(path.to_owned());
-    let (pipeline, sink) = pipeline(&spec, false)?;
-    let failed = |why: String| CameraError::Stream { spec: spec.to_string(), why };
-    pipeline.set_state(gst::State::Playing).map_err(|e| {
-        let why = bus_error(&pipeline, Duration::from_millis(500)).unwrap_or_else(|| e.to_string());
-        let _ = pipeline.set_state(gst::State::Null);
-        failed(why)
-    })?;
+    let spec = CameraSpec::File(path.to_owned()).to_string();
+    let (pipeline, sink) = pipeline(&CameraSpec::File(path.to_owned()))?;
+    play(&pipeline, &spec)?;
     let mut n = 0u64;
+    let frame_error =
+        |index, why: &str| CameraError::Frame { spec: spec.clone(), index, why: why.into() };
     let result = loop {
         match sink.try_pull_sample(gst::ClockTime::from_mseconds(200)) {
             Some(sample) => match rgba_of(&sample) {
-                Ok((w, h, rgba, pts)) => {
-                    each(pts.unwrap_or(n as f64), &rgba, w, h);
+                Ok((w, h, rgba, Some(pts))) => {
+                    each(pts, &rgba, w, h);
                     n += 1;
                 }
-                Err(why) => {
-                    break Err(CameraError::Frame { spec: spec.to_string(), index: n, why });
-                }
+                Ok((_, _, _, None)) => break Err(frame_error(n, "no presentation time")),
+                Err(why) => break Err(frame_error(n, &why)),
             },
             None if sink.is_eos() => break Ok(n),
             None => {
-                if let Some(why) = bus_error(&pipeline, Duration::ZERO)
-                    && why != "end of stream"
-                {
-                    break Err(failed(why));
+                if let Some(why) = bus_error(&pipeline, Duration::ZERO) {
+                    break Err(CameraError::Stream { spec: spec.clone(), why });
                 }
             }
         }
@@ -369,7 +377,8 @@ pub fn decode_file(
 /// A video being written: RGBA frames into VP8 (`vp8enc`) in Matroska (`matroskamux`),
 /// both in Debian's gstreamer1.0-plugins-good.
 pub struct VideoWriter {
-    path: PathBuf,
+    /// `file:PATH`, for errors.
+    spec: String,
     pipeline: gst::Pipeline,
     src: gst_app::AppSrc,
     size: (u32, u32),
@@ -406,21 +415,16 @@ impl VideoWriter {
         src.set_property("block", true);
         // Four frames queued before a push waits for the encoder.
         src.set_property("max-bytes", 4 * 4 * u64::from(width) * u64::from(height));
-        pipeline.set_state(gst::State::Playing).map_err(|e| {
-            let why =
-                bus_error(&pipeline, Duration::from_millis(500)).unwrap_or_else(|| e.to_string());
-            CameraError::Stream { spec: spec.clone(), why }
-        })?;
-        Ok(Self { path: path.to_owned(), pipeline, src, size: (width, height), frames: 0 })
+        play(&pipeline, &spec)?;
+        Ok(Self { spec, pipeline, src, size: (width, height), frames: 0 })
     }
 
     /// The next frame, presented at `pts_s`.
     pub fn push(&mut self, rgba: Vec<u8>, pts_s: f64) -> Result<(), CameraError> {
-        let spec = format!("file:{}", self.path.display());
         let (w, h) = self.size;
         if rgba.len() != 4 * w as usize * h as usize {
             return Err(CameraError::Frame {
-                spec,
+                spec: self.spec.clone(),
                 index: self.frames,
                 why: format!("{} bytes for {w}x{h} RGBA", rgba.len()),
             });
@@ -430,7 +434,7 @@ impl VideoWriter {
             b.set_pts(gst::ClockTime::from_nseconds((pts_s.max(0.0) * 1e9).round() as u64));
         }
         self.src.push_buffer(buffer).map_err(|e| CameraError::Stream {
-            spec: spec.clone(),
+            spec: self.spec.clone(),
             why: bus_error(&self.pipeline, Duration::from_millis(100))
                 .unwrap_or_else(|| e.to_string()),
         })?;
@@ -440,17 +444,15 @@ impl VideoWriter {
 
     /// End the stream and wait until the file is complete. The frames written.
     pub fn finish(self) -> Result<u64, CameraError> {
-        let spec = format!("file:{}", self.path.display());
         let _ = self.src.end_of_stream();
-        let why = bus_error(&self.pipeline, Duration::from_mins(1));
+        let said = bus_says(&self.pipeline, Duration::from_mins(1));
         let _ = self.pipeline.set_state(gst::State::Null);
-        match why.as_deref() {
-            Some("end of stream") => Ok(self.frames),
-            Some(why) => Err(CameraError::Stream { spec, why: why.to_owned() }),
-            None => {
-                Err(CameraError::Stream { spec, why: "the encoder did not finish in 60 s".into() })
-            }
-        }
+        let why = match said {
+            Some(BusSays::Eos) => return Ok(self.frames),
+            Some(BusSays::Error(why)) => why,
+            None => "the encoder did not finish in 60 s".into(),
+        };
+        Err(CameraError::Stream { spec: self.spec, why })
     }
 }
 
