@@ -112,7 +112,7 @@ pub fn write_sim_video(
     let mut k = 0;
     while camera.arrival_s(k) <= end_s {
         let frame = camera.frame(k, |t| rig.true_orientation_at(t));
-        writer.push(frame.rgba, frame.t_s - CAMERA_START_S)?;
+        writer.push(frame.rgba, camera.arrival_s(k) - CAMERA_START_S)?;
         k += 1;
     }
     Ok(writer.finish()?)

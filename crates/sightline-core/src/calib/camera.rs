@@ -380,7 +380,7 @@ mod tests {
         let mut tracker = MotionTracker::new();
         for k in 0..300 {
             let f = cam.frame(k, |t| truth.true_orientation_at(t));
-            tracker.push(f.t_s, &f.rgba, f.width, f.height);
+            tracker.push(cam.arrival_s(k), &f.rgba, f.width, f.height);
         }
         let bias = DVec3::from_array(params.gyro_bias_dps).map(f64::to_radians);
         let rig = CameraRig {

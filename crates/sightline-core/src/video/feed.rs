@@ -111,15 +111,7 @@ impl SimFeed {
                 if let Some(due) = camera.newest_by(now) {
                     next = next.max(due);
                 }
-                let f = camera.frame(next, |t| rig.true_orientation_at(t));
-                let image = CameraImage {
-                    width: f.width,
-                    height: f.height,
-                    rgba: f.rgba,
-                    index: next as usize,
-                    arrival: Arrival::Session(f.t_s),
-                };
-                if tx.send(image).is_err() {
+                if tx.send(camera.frame(next, |t| rig.true_orientation_at(t))).is_err() {
                     break;
                 }
                 next += 1;

@@ -96,19 +96,6 @@ pub type SinkMaker = std::sync::Arc<
     dyn Fn(&std::path::Path, u32, u32, f64) -> Result<Box<dyn FrameSink>, String> + Send + Sync,
 >;
 
-/// One camera picture.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Frame {
-    /// Its arrival on the session clock, s (the moment it shows: minus `camera_ms`).
-    pub t_s: f64,
-    /// Width, pixels.
-    pub width: u32,
-    /// Height, pixels.
-    pub height: u32,
-    /// Tightly packed RGBA8, sRGB-encoded.
-    pub rgba: Vec<u8>,
-}
-
 /// The session time of the first `camera-start` event in the log at `path` naming a
 /// file whose name is `video`'s (any folder), or any `camera-start` where `video` is
 /// `None`.
@@ -127,11 +114,17 @@ pub fn camera_start_in_log(
         if let Sample::Event(e) = &timed.sample
             && e.kind == CAMERA_START_EVENT
         {
-            let mut args = e.args.split_whitespace();
-            let file = args.next().unwrap_or_default();
+            // `<file> [<T>]`: the last word is T where it is a time (a file's name may
+            // hold spaces).
+            let args = e.args.trim();
+            let (file, given) = match args.rsplit_once(' ') {
+                Some((f, t)) => match t.parse::<f64>() {
+                    Ok(t) if t.is_finite() => (f.trim_end(), Some(t)),
+                    _ => (args, None),
+                },
+                None => (args, None),
+            };
             if name.is_none_or(|n| std::path::Path::new(file).file_name() == Some(n)) {
-                let given =
-                    args.next().and_then(|t| t.parse::<f64>().ok()).filter(|t| t.is_finite());
                 return Ok(Some(given.unwrap_or(timed.t_s)));
             }
         }
@@ -155,5 +148,25 @@ mod tests {
         assert!(matches!("rtsp://cam".parse::<CameraSpec>(), Err(SpecError::Kind(_))));
         assert!(matches!("webcam".parse::<CameraSpec>(), Err(SpecError::Kind(_))));
         assert!(matches!("gst: ".parse::<CameraSpec>(), Err(SpecError::Empty(_))));
+    }
+
+    #[test]
+    fn a_camera_start_is_found_by_its_videos_name_at_its_given_time() {
+        let dir = std::env::temp_dir().join(format!("sightline-camstart-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        let log = dir.join("s.log");
+        let mut w =
+            crate::sensors::log::LogWriter::create(&log, &[("source", "test")]).expect("log");
+        w.write(3.0, "event", "camera-start my clip.mkv 1.25").expect("write");
+        w.write(4.0, "event", "camera-start other.mkv").expect("write");
+        w.finish().expect("finish");
+        let found = |v: Option<&str>| {
+            camera_start_in_log(&log, v.map(std::path::Path::new)).expect("reads")
+        };
+        assert_eq!(found(Some("elsewhere/my clip.mkv")), Some(1.25));
+        assert_eq!(found(Some("other.mkv")), Some(4.0));
+        assert_eq!(found(None), Some(1.25));
+        assert_eq!(found(Some("none.mkv")), None);
+        std::fs::remove_dir_all(&dir).ok();
     }
 }

@@ -19,7 +19,7 @@ use crate::camera::Camera;
 use crate::geo::{Geodetic, LocalNed};
 use crate::sensors::simulate::RigParams;
 
-use super::Frame;
+use super::feed::{Arrival, CameraImage};
 
 /// When the simulated camera's first frame arrives, session s (`simulate --camera-video`
 /// and `view --camera sim`).
@@ -84,14 +84,16 @@ impl World {
             (1.2 + h).clamp(0.3, 2.5).to_radians()
         };
         let step = 2.0 * EL_SPAN / PANO_H as f64;
+        let azimuth = |col: usize| (col as f64 + 0.5) / PANO_W as f64 * std::f64::consts::TAU;
+        let skyline: Vec<f64> = (0..PANO_W).map(|col| skyline(azimuth(col))).collect();
         let mut pano = vec![[0.0f32; 3]; PANO_W * PANO_H];
         for row in 0..PANO_H {
             let el = EL_SPAN - (row as f64 + 0.5) * step;
             for col in 0..PANO_W {
-                let az = (col as f64 + 0.5) / PANO_W as f64 * std::f64::consts::TAU;
+                let az = azimuth(col);
                 pano[row * PANO_W + col] = if el < 0.0 {
                     ground(&noise, az, -el, step)
-                } else if el < skyline(az) {
+                } else if el < skyline[col] {
                     hill(&noise, az, el)
                 } else {
                     sky(&noise, az, el)
@@ -207,11 +209,24 @@ impl World {
     }
 }
 
-/// Linear [0, 1] to an sRGB byte.
+/// Steps of [`to_srgb`]'s table: within half a code value of the exact curve.
+const SRGB_STEPS: usize = 8192;
+
+/// Linear [0, 1] to an sRGB byte, from a table (a `powf` per channel per pixel was a
+/// third of a frame's time).
 fn to_srgb(v: f32) -> u8 {
-    let v = v.clamp(0.0, 1.0);
-    let s = if v <= 0.003_130_8 { 12.92 * v } else { 1.055 * v.powf(1.0 / 2.4) - 0.055 };
-    (s * 255.0 + 0.5) as u8
+    static TABLE: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
+    let table = TABLE.get_or_init(|| {
+        (0..SRGB_STEPS)
+            .map(|k| {
+                let v = k as f32 / (SRGB_STEPS - 1) as f32;
+                let s =
+                    if v <= 0.003_130_8 { 12.92 * v } else { 1.055 * v.powf(1.0 / 2.4) - 0.055 };
+                (s * 255.0 + 0.5) as u8
+            })
+            .collect()
+    });
+    table[(v.clamp(0.0, 1.0) * (SRGB_STEPS - 1) as f32 + 0.5) as usize]
 }
 
 /// The flat ground `depression` below the horizon at `az`: value noise in octaves from
@@ -309,7 +324,7 @@ impl SimCamera {
     }
 
     /// Frame `k`, from `ned_from_sensor`, the rig's true orientation at any time.
-    pub fn frame(&self, k: u64, mut ned_from_sensor: impl FnMut(f64) -> DQuat) -> Frame {
+    pub fn frame(&self, k: u64, mut ned_from_sensor: impl FnMut(f64) -> DQuat) -> CameraImage {
         let t_s = self.arrival_s(k);
         let mid = t_s - self.latency_s;
         let poses: Vec<DQuat> = (0..BLUR_SAMPLES)
@@ -318,11 +333,12 @@ impl SimCamera {
                 ned_from_sensor(mid + f * self.exposure_s) * self.sensor_from_camera
             })
             .collect();
-        Frame {
-            t_s,
+        CameraImage {
             width: self.camera.width_px,
             height: self.camera.height_px,
             rgba: self.world.render(&self.camera, &poses),
+            index: k as usize,
+            arrival: Arrival::Session(t_s),
         }
     }
 }
@@ -377,7 +393,8 @@ mod tests {
             asked.push(t);
             DQuat::IDENTITY
         });
-        assert!((f.t_s - 2.1).abs() < 1e-12);
+        let Arrival::Session(t_s) = f.arrival else { panic!("on the session clock") };
+        assert!((t_s - 2.1).abs() < 1e-12);
         let mid = asked.iter().sum::<f64>() / asked.len() as f64;
         assert!((mid - (2.1 - 0.05)).abs() < 1e-12, "{asked:?}");
         assert!(asked.iter().all(|t| (t - mid).abs() <= 0.005 + 1e-12), "{asked:?}");
