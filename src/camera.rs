@@ -10,7 +10,6 @@ use sightline_core::video::CameraSpec;
 use sightline_viewer::session::CameraRequest;
 
 /// What a build without the feature says of a GStreamer source or a video file.
-#[cfg(not(feature = "camera"))]
 const NO_FEATURE: &str = "this sightline was built without its `camera` feature (GStreamer): \
      install Debian's libgstreamer1.0-dev and libgstreamer-plugins-base1.0-dev, then \
      cargo build --release --features camera";
@@ -68,15 +67,9 @@ fn feed(spec: &CameraSpec, _start_s: Option<f64>) -> Result<CameraRequest> {
 }
 
 /// Whether this build can write and read video files.
-#[cfg_attr(feature = "camera", allow(clippy::unnecessary_wraps))]
 pub fn check_feature(what: &str) -> Result<()> {
-    #[cfg(not(feature = "camera"))]
-    anyhow::bail!("{what}: {NO_FEATURE}");
-    #[cfg(feature = "camera")]
-    {
-        let _ = what;
-        Ok(())
-    }
+    anyhow::ensure!(cfg!(feature = "camera"), "{what}: {NO_FEATURE}");
+    Ok(())
 }
 
 /// What writes videos in this build, if anything (the `camera` feature).

@@ -656,52 +656,42 @@ impl Live {
     /// frame submitted now is seen at (`display_latency_s` of wall time on).
     fn newest(&mut self) -> (Estimate, f64, f64) {
         let published = self.worker.latest_published();
-        let e = published.estimate;
         let sample_age_s = (self.worker.wall_now_s() - published.wall_s).max(0.0);
+        let t_display_s =
+            self.source_time(&published, published.wall_s + sample_age_s + self.display_latency_s);
+        (published.estimate, sample_age_s, t_display_s)
+    }
+
+    /// The source time at wall time `wall_s` (s since the worker's epoch), from the
+    /// estimate `published`: the source runs at its playback speed times the wall clock;
+    /// a paused or ended one stays at its newest sample.
+    fn source_time(&self, published: &crate::fusion::worker::Published, wall_s: f64) -> f64 {
+        let t = published.estimate.t_s;
         let (paused, speed) =
             self.playback.as_ref().map_or((false, 1.0), |p| (p.paused(), p.speed()));
-        let t_display_s = if !e.t_s.is_finite() {
+        if !t.is_finite() {
             self.now_s
         } else if paused || self.worker_counts().ended {
-            e.t_s
+            t
         } else {
-            // The source runs at `speed` times the wall clock.
-            e.t_s + (sample_age_s + self.display_latency_s) * speed
-        };
-        (e, sample_age_s, t_display_s)
+            t + (wall_s - published.wall_s) * speed
+        }
     }
 
     /// The session (source) time of the wall-clock instant `at`: a live camera's frame
     /// is stamped on arrival with the wall clock, and shown against the source's time.
     pub fn session_time_at(&mut self, at: std::time::Instant) -> f64 {
         let published = self.worker.latest_published();
-        if !published.estimate.t_s.is_finite() {
-            return self.now_s;
-        }
         let wall = at.saturating_duration_since(self.worker.epoch()).as_secs_f64();
-        let speed =
-            self.playback.as_ref().map_or(1.0, |p| if p.paused() { 0.0 } else { p.speed() });
-        published.estimate.t_s + (wall - published.wall_s) * speed
-    }
-
-    /// Whether the session is being recorded (`view --record`).
-    #[must_use]
-    pub fn recording(&self) -> bool {
-        self.calibration.recording()
+        self.source_time(&published, wall)
     }
 
     /// Write an event into the session's recording at `t_s` (source time), where there is
     /// one (`camera-start`).
     pub fn record_event(&mut self, t_s: f64, kind: &str, args: &str) {
-        if self.recording() {
+        if self.calibration.recording() {
             self.calibration.event(t_s, kind, args);
         }
-    }
-
-    /// The source time a frame made now is seen at (the newest estimate's time, on by
-    /// its age and the display's latency).
-    pub fn display_time_s(&mut self) -> f64 {
-        self.newest().2
     }
 
     /// The simulated camera of a simulated rig (`--camera sim`), its first frame arriving
