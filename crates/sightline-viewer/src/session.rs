@@ -43,6 +43,9 @@ pub enum ViewError {
     /// A video asked for with no writer in the build.
     #[error("{0}: this build writes no video (the binary's `camera` feature)")]
     NoVideo(&'static str),
+    /// The simulated camera's thread would not start.
+    #[error("--camera sim: its thread: {0}")]
+    SimThread(std::io::Error),
     /// `--camera sim` on a source that is not the simulated rig.
     #[error("--camera sim: only with the simulated rig (no --log or devices)")]
     SimCamera,
@@ -177,9 +180,7 @@ pub fn view(mut req: ViewRequest) -> Result<FrameStats, ViewError> {
                 .live
                 .sim_camera(sightline_core::video::sim::CAMERA_START_S)
                 .ok_or(ViewError::SimCamera)?;
-            let feed = crate::display::SimFeed::start(camera, rig).map_err(|e| {
-                ViewError::Camera(CameraError::Folder { path: "sim".into(), source: e })
-            })?;
+            let feed = crate::display::SimFeed::start(camera, rig).map_err(ViewError::SimThread)?;
             viewer.set_camera(Box::new(feed));
         }
         Some(CameraRequest::Feed(feed)) => viewer.set_camera(feed),
