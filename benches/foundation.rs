@@ -18,7 +18,7 @@ use sightline_core::camera::{Camera, View};
 use sightline_core::geo::{Geodetic, LocalNed, STANDARD_REFRACTION_K};
 use sightline_core::landmarks::{self, DbBuilder, Landmark, LandmarkClass, LandmarkDb, ViewQuery};
 use sightline_core::layout::{Candidate, LabelLayout, Rect};
-use sightline_core::sensors::simulate::Rng;
+use sightline_core::rng::Rng;
 use sightline_core::terrain::{Dem, Grid, Horizon, HorizonParams};
 use sightline_render::Offscreen;
 use sightline_render::overlay::{HudText, OverlayBuilder, OverlayStyle};
@@ -366,9 +366,9 @@ fn frame(c: &mut Criterion) {
 /// The whole viewer frame headless, as the window draws it: the session's pose, labels,
 /// the world, the HUD, the egui panel and plots, drawn and read back.
 fn viewer_frame(c: &mut Criterion) {
-    use sightline_core::fusion::{Mode, TrackerConfig};
-    use sightline_core::live::{Live, SourceSpec};
-    use sightline_core::sensors::simulate::{Rig, RigParams, Scenario};
+    use sightline_live::{Live, SourceSpec};
+    use sightline_sim::{Rig, RigParams, Scenario};
+    use sightline_tracker::{Mode, TrackerConfig};
     use sightline_viewer::display::{DisplayConfig, DisplayKind};
     use sightline_viewer::ui::{HeadlessViewer, Viewer, raw_input};
     let site = sightline_core::landmarks::bundled_site("hrl-254").expect("bundled").expect("loads");

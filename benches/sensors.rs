@@ -12,7 +12,7 @@ use std::hint::black_box;
 use std::path::Path;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use sightline_core::sensors::log::{LogReader, LogWriter};
+use sightline_sensors::log::{LogReader, LogWriter};
 
 /// A 1 kHz gyro log with a 16 Hz compass word, `seconds` long.
 fn write_log(path: &Path, seconds: u32) -> u64 {
@@ -88,10 +88,10 @@ fn read(c: &mut Criterion) {
 }
 
 fn camera(c: &mut Criterion) {
-    use sightline_core::video::motion::{Gray, PhaseCorrelator};
-    use sightline_core::video::sim::SimCamera;
+    use sightline_calib::motion::{Gray, PhaseCorrelator};
+    use sightline_sim::camera::SimCamera;
     let site = sightline_core::landmarks::bundled_site("hrl-254").expect("bundled").expect("loads");
-    let params = sightline_core::sensors::simulate::RigParams::default();
+    let params = sightline_sim::RigParams::default();
     let eye = site.default_standpoint().expect("standpoint").position;
     let landmarks: Vec<_> = site.landmarks.iter().map(|l| l.position).collect();
     let cam = SimCamera::new(&params, eye, &landmarks, 0.0);

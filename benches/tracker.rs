@@ -13,13 +13,14 @@ use std::hint::black_box;
 use std::path::{Path, PathBuf};
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use sightline_core::fusion::replay::{ReplayOptions, replay};
-use sightline_core::fusion::{DeclinationSource, FilterKind, Mode, Tracker, TrackerConfig};
 use sightline_core::landmarks;
-use sightline_core::sensors::Sample;
-use sightline_core::sensors::log::LogReader;
-use sightline_core::sensors::simulate::{Rig, RigParams, Scenario, simulate};
-use sightline_core::sensors::source::{Pace, SimSource, Source};
+use sightline_sensors::Sample;
+use sightline_sensors::log::LogReader;
+use sightline_sensors::source::{Pace, Source};
+use sightline_sim::source::SimSource;
+use sightline_sim::{Rig, RigParams, Scenario, simulate};
+use sightline_tracker::replay::{ReplayOptions, replay};
+use sightline_tracker::{DeclinationSource, FilterKind, Mode, Tracker, TrackerConfig};
 
 fn broad_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/broad")
@@ -97,7 +98,7 @@ fn replays(c: &mut Criterion) {
         1,
         Some(120.0),
         &sim,
-        &mut sightline_core::progress::Quiet,
+        &mut sightline_sensors::progress::Quiet,
     )
     .expect("simulates");
     let mut logs = vec![("simulated session, 120 s".to_owned(), sim)];
@@ -119,7 +120,7 @@ fn replays(c: &mut Criterion) {
                         Mode::Stabilized,
                         &ReplayOptions::default(),
                         None,
-                        &mut sightline_core::progress::Quiet,
+                        &mut sightline_sensors::progress::Quiet,
                     )
                     .expect("replays")
                 })
@@ -138,7 +139,7 @@ fn replays(c: &mut Criterion) {
                     Mode::Stabilized,
                     &frames,
                     Some(&mut sink),
-                    &mut sightline_core::progress::Quiet,
+                    &mut sightline_sensors::progress::Quiet,
                 )
                 .expect("replays")
             })
@@ -147,7 +148,7 @@ fn replays(c: &mut Criterion) {
             g.bench_function(format!("{name}: inflate only (zlib-rs)"), |b| {
                 b.iter(|| {
                     let file = std::fs::File::open(path).expect("opens");
-                    let mut gz = sightline_core::sensors::log::gzip_decoder(file);
+                    let mut gz = sightline_sensors::log::gzip_decoder(file);
                     std::io::copy(&mut gz, &mut std::io::sink()).expect("inflates")
                 })
             });
@@ -161,7 +162,7 @@ fn replays(c: &mut Criterion) {
                     Mode::Stabilized,
                     &ReplayOptions::default(),
                     Some(&mut sink),
-                    &mut sightline_core::progress::Quiet,
+                    &mut sightline_sensors::progress::Quiet,
                 )
                 .expect("replays")
             })

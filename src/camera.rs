@@ -6,7 +6,7 @@
 use std::path::Path;
 
 use anyhow::{Context as _, Result};
-use sightline_core::video::CameraSpec;
+use sightline_sensors::video::CameraSpec;
 use sightline_viewer::session::CameraRequest;
 
 /// What a build without the feature says of a GStreamer source or a video file.
@@ -26,7 +26,7 @@ fn video_start(video: &Path, log: Option<&Path>, offset_s: Option<f64>) -> Resul
             video.display()
         )
     })?;
-    sightline_core::video::camera_start_in_log(log, Some(video))?.with_context(|| {
+    sightline_sensors::video::camera_start_in_log(log, Some(video))?.with_context(|| {
         format!(
             "{}: no `event camera-start {}` in it; give --camera-offset-s (the session time of the video's first frame)",
             log.display(),
@@ -57,7 +57,7 @@ pub fn request(
 #[cfg(feature = "camera")]
 fn feed(spec: &CameraSpec, start_s: Option<f64>) -> Result<CameraRequest> {
     let capture = sightline_camera::Capture::start(spec, start_s)?;
-    eprintln!("sightline: {}", sightline_core::video::feed::CameraFeed::status(&capture));
+    eprintln!("sightline: {}", sightline_sensors::video::feed::CameraFeed::status(&capture));
     Ok(CameraRequest::Feed(Box::new(capture)))
 }
 
@@ -75,7 +75,7 @@ pub fn check_feature(what: &str) -> Result<()> {
 /// What writes videos in this build, if anything (the `camera` feature).
 #[must_use]
 #[cfg_attr(feature = "camera", allow(clippy::unnecessary_wraps))]
-pub fn writer() -> Option<sightline_core::video::SinkMaker> {
+pub fn writer() -> Option<sightline_sensors::video::SinkMaker> {
     #[cfg(feature = "camera")]
     return Some(sightline_camera::sink_maker());
     #[cfg(not(feature = "camera"))]
@@ -83,7 +83,7 @@ pub fn writer() -> Option<sightline_core::video::SinkMaker> {
 }
 
 /// What writes videos, or why this build cannot (`what` asked for one).
-pub fn video_maker(what: &str) -> Result<sightline_core::video::SinkMaker> {
+pub fn video_maker(what: &str) -> Result<sightline_sensors::video::SinkMaker> {
     check_feature(what)?;
     writer().with_context(|| what.to_owned())
 }
@@ -93,10 +93,10 @@ pub fn video_maker(what: &str) -> Result<sightline_core::video::SinkMaker> {
 #[cfg(feature = "camera")]
 pub fn write_sim_video(
     video: &Path,
-    mut rig: sightline_core::sensors::simulate::Rig,
+    mut rig: sightline_sim::Rig,
     site: &sightline_core::landmarks::LandmarkSet,
 ) -> Result<u64> {
-    use sightline_core::video::sim::{CAMERA_START_S, SimCamera};
+    use sightline_sim::camera::{CAMERA_START_S, SimCamera};
     let landmarks: Vec<_> = site.landmarks.iter().map(|l| l.position).collect();
     let camera = SimCamera::new(rig.params(), rig.eye(), &landmarks, CAMERA_START_S);
     let end_s = rig.duration_s();
@@ -115,7 +115,7 @@ pub fn write_sim_video(
 #[cfg(not(feature = "camera"))]
 pub fn write_sim_video(
     video: &Path,
-    _rig: sightline_core::sensors::simulate::Rig,
+    _rig: sightline_sim::Rig,
     _site: &sightline_core::landmarks::LandmarkSet,
 ) -> Result<u64> {
     check_feature(&format!("--camera-video {}", video.display()))?;
@@ -128,7 +128,7 @@ pub fn calibration_input(
     spec: &CameraSpec,
     log: &Path,
     offset_s: Option<f64>,
-) -> Result<sightline_core::calib::CameraInput> {
+) -> Result<sightline_calib::CameraInput> {
     let CameraSpec::File(video) = spec else {
         anyhow::bail!("calibrate --camera {spec}: a recorded video, file:PATH");
     };
@@ -138,17 +138,17 @@ pub fn calibration_input(
 }
 
 #[cfg(feature = "camera")]
-fn motions(video: &Path, start_s: f64) -> Result<sightline_core::calib::CameraInput> {
-    let mut tracker = sightline_core::calib::camera::MotionTracker::new();
+fn motions(video: &Path, start_s: f64) -> Result<sightline_calib::CameraInput> {
+    let mut tracker = sightline_calib::camera::MotionTracker::new();
     let n = sightline_camera::decode_file(video, |pts, rgba, w, h| {
         tracker.push(start_s + pts, rgba, w, h);
     })?;
     let (width_px, _) =
         tracker.size.with_context(|| format!("{}: {n} frames, none usable", video.display()))?;
-    Ok(sightline_core::calib::CameraInput { motions: tracker.motions, width_px })
+    Ok(sightline_calib::CameraInput { motions: tracker.motions, width_px })
 }
 
 #[cfg(not(feature = "camera"))]
-fn motions(video: &Path, _start_s: f64) -> Result<sightline_core::calib::CameraInput> {
+fn motions(video: &Path, _start_s: f64) -> Result<sightline_calib::CameraInput> {
     anyhow::bail!("{}: {NO_FEATURE}", video.display())
 }

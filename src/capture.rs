@@ -6,16 +6,16 @@ use anyhow::{Context as _, Result, bail};
 use sightline_core::attitude::EulerZyx;
 use sightline_core::camera::{Camera, View};
 use sightline_core::geo::STANDARD_REFRACTION_K;
-use sightline_core::sensors::decode::{self, StreamKind};
-use sightline_core::sensors::record;
-use sightline_core::sensors::serial::{DeviceConfig, DeviceKind, DeviceStatus};
-use sightline_core::sensors::simulate::{self, RigParams, Scenario};
 use sightline_core::terrain::{Horizon, HorizonParams};
 use sightline_render::headless::{RendererKind, Still};
 use sightline_render::overlay::OverlayStyle;
 use sightline_render::scene::BackgroundKind;
+use sightline_sensors::decode::{self, StreamKind};
+use sightline_sensors::record;
+use sightline_sensors::serial::{DeviceConfig, DeviceKind, DeviceStatus};
+use sightline_sim::{self as simulate, RigParams, Scenario};
 
-use crate::{Terminal, choice, parse_size, within};
+use crate::{Terminal, choice, parse_size, within, within_range};
 
 /// Serial devices, as `record` and `view` take them: `PORT` or `PORT@BAUD`.
 #[derive(clap::Args, Clone, Debug, Default)]
@@ -95,7 +95,7 @@ pub struct DevicesArgs {
 }
 
 pub fn devices(args: &DevicesArgs) -> Result<()> {
-    use sightline_core::sensors::sniff;
+    use sightline_sensors::sniff;
     let ports = if args.ports.is_empty() {
         sniff::ports()
     } else {
@@ -124,7 +124,7 @@ pub struct SimulateArgs {
     #[arg(long, default_value_t = 1, help = "Random seed: the same seed gives the same log")]
     seed: u64,
     /// Length, s (default: the scenario's own; `long` is 5 hours).
-    #[arg(long, alias = "duration", value_parser = within(1e-3, sightline_core::sensors::simulate::MAX_DURATION_S))]
+    #[arg(long, alias = "duration", value_parser = within(1e-3, sightline_sim::MAX_DURATION_S))]
     duration_s: Option<f64>,
     #[arg(long = "param", value_name = "NAME=VALUE", help = "A rig parameter (see --list-params)")]
     params: Vec<String>,
@@ -158,7 +158,7 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
         crate::camera::check_feature(&format!("--camera-video {}", v.display()))?;
     }
     let named = video.map(|v| v.to_string_lossy().into_owned());
-    let camera = named.as_deref().map(|v| (v, sightline_core::video::sim::CAMERA_START_S));
+    let camera = named.as_deref().map(|v| (v, sightline_sim::camera::CAMERA_START_S));
     let summary = simulate::simulate_with_camera(
         scenario, &site, &params, seed, duration, out, camera, watch,
     )?;
@@ -218,7 +218,7 @@ pub struct RenderArgs {
     #[arg(long, allow_hyphen_values = true, default_value_t = 0.0, value_parser = within(-1e6, 1e6))]
     roll: f64,
     /// Horizontal field of view, degrees.
-    #[arg(long, default_value_t = 40.0, value_parser = within(1.0, 170.0))]
+    #[arg(long, default_value_t = 40.0, value_parser = within_range(&sightline_core::profile::DisplayCal::HFOV_RANGE_DEG))]
     hfov_deg: f64,
     #[arg(long, default_value = "1280x720", value_parser = parse_size, help = "Image size, WxH")]
     size: (u32, u32),

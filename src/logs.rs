@@ -3,17 +3,17 @@
 use std::path::PathBuf;
 
 use anyhow::{Context as _, Result, bail};
+use sightline_calib::eval::{self, EvalReport, EvalSetup, FrameModel};
+use sightline_calib::{self as calib, calibrate_log};
 use sightline_core::attitude::TiltConvention;
-use sightline_core::calib::{self, calibrate_log};
 use sightline_core::camera::Camera;
-use sightline_core::eval::{self, EvalReport, EvalSetup, FrameModel};
-use sightline_core::fusion::replay::{self, ReplayOptions, ReplayReport};
-use sightline_core::fusion::{PaperGains, TrackerConfig, robust::RobustParams};
 use sightline_core::profile::Profile;
+use sightline_tracker::replay::{self, ReplayOptions, ReplayReport};
+use sightline_tracker::{PaperGains, TrackerConfig, robust::RobustParams};
 use sightline_viewer::display::{DisplayConfig, DisplayKind};
 use sightline_viewer::frames::{LogFrames, write_log_frames};
 
-use crate::{Terminal, TrackArgs, choice, parse_size, within};
+use crate::{Terminal, TrackArgs, choice, parse_size, within, within_below, within_range};
 
 #[derive(clap::Args)]
 pub struct ReplayArgs {
@@ -26,7 +26,7 @@ pub struct ReplayArgs {
     #[arg(long = "robust", value_name = "NAME=VALUE", help = "A robust-filter parameter")]
     robust: Vec<String>,
     /// Override the compass latency, ms (0: no latency compensation).
-    #[arg(long, value_parser = within(0.0, 999.0))]
+    #[arg(long, value_parser = within_below(&sightline_core::profile::Latency::RANGE_MS))]
     compass_latency_ms: Option<f64>,
     /// Override the declination, degrees east (default: the profile's, else WMM at the
     /// first GPS fix, else 0).
@@ -36,7 +36,7 @@ pub struct ReplayArgs {
     #[arg(long, value_parser = within(1e-3, 1e4))]
     frame_rate: Option<f64>,
     /// With --frame-rate: from rendering to display, ms (default: one frame).
-    #[arg(long, requires = "frame_rate", value_parser = within(0.0, 9_999.0))]
+    #[arg(long, requires = "frame_rate", value_parser = within_range(&sightline_sensors::drive::DISPLAY_LATENCY_RANGE_MS))]
     display_latency_ms: Option<f64>,
     #[arg(long, help = "The CSV to write (`-`: standard output); none: only the summary")]
     out: Option<PathBuf>,
@@ -80,8 +80,9 @@ pub fn replay(args: &ReplayArgs) -> Result<()> {
     let (config, mode, log) = (tracker(args)?, args.track.mode, args.log.as_path());
     let rate = args.frame_rate;
     // By default a frame's period, within what may be asked.
-    let latency_ms =
-        args.display_latency_ms.unwrap_or(rate.map_or(0.0, |r| (1000.0 / r).min(9_999.0)));
+    let latency_ms = args
+        .display_latency_ms
+        .unwrap_or(rate.map_or(0.0, sightline_sensors::drive::default_display_latency_ms));
     if args.headless.is_some() || args.video.is_some() {
         let (site, mut display) =
             (crate::site_with(args.landmarks.as_deref(), None)?, DisplayConfig::new(args.display));
@@ -140,12 +141,12 @@ pub struct EvalArgs {
     #[arg(long, default_value_t = 60.0, value_parser = within(1e-3, 1000.0))]
     frame_rate: f64,
     /// From rendering to display, ms (default: one frame).
-    #[arg(long, value_parser = within(0.0, 9_999.0))]
+    #[arg(long, value_parser = within_range(&sightline_sensors::drive::DISPLAY_LATENCY_RANGE_MS))]
     display_latency_ms: Option<f64>,
     /// The field of view the labels are drawn with, degrees (default: the profile's
     /// `[display] hfov_deg`, else 40); the display seen through is the log's rig's where
     /// its header gives one, else this.
-    #[arg(long, value_parser = within(1.0, 170.0))]
+    #[arg(long, value_parser = within_range(&sightline_core::profile::DisplayCal::HFOV_RANGE_DEG))]
     hfov_deg: Option<f64>,
     /// Not scored (but plotted): the first this many seconds of estimates, s.
     #[arg(long, default_value_t = 2.0, value_parser = within(0.0, f64::MAX))]
@@ -175,8 +176,10 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
     let site = crate::site(args.landmarks.as_deref())?;
     let (rate_hz, warmup_s) = (args.frame_rate, args.warmup_s);
     // By default a frame's period, within what may be asked.
-    let display_latency_s =
-        args.display_latency_ms.unwrap_or((1000.0 / rate_hz).min(9_999.0)) / 1000.0;
+    let display_latency_s = args
+        .display_latency_ms
+        .unwrap_or_else(|| sightline_sensors::drive::default_display_latency_ms(rate_hz))
+        / 1000.0;
     let mut profile =
         args.calibration.as_deref().map(Profile::load).transpose()?.unwrap_or_default();
     let hfov_deg = args.hfov_deg.or(profile.display.hfov_deg).unwrap_or(40.0);
@@ -272,12 +275,12 @@ pub struct CalibrateArgs {
     json: bool,
     /// The field of view the display had when pixel sightings were clicked, degrees:
     /// where the alignment's fit starts, and what it holds where it cannot fit it.
-    #[arg(long, default_value_t = 40.0, value_parser = within(1.0, 170.0))]
+    #[arg(long, default_value_t = 40.0, value_parser = within_range(&sightline_core::profile::DisplayCal::HFOV_RANGE_DEG))]
     hfov_deg: f64,
     /// A camera's video beside the log (file:VIDEO): its latency, `[latency] camera_ms`,
     /// from its image motion against the gyros. Needs the `camera` feature.
     #[arg(long, value_name = "file:VIDEO")]
-    camera: Option<sightline_core::video::CameraSpec>,
+    camera: Option<sightline_sensors::video::CameraSpec>,
     /// The session time of the video's first frame, s (default: the log's
     /// `camera-start` event).
     #[arg(long, allow_negative_numbers = true, value_parser = within(-1e9, 1e9))]

@@ -8,14 +8,14 @@ use std::sync::Arc;
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 use sightline_core::attitude::TiltConvention;
-use sightline_core::fusion::{DeclinationSource, FilterKind, Mode, PaperGains, TrackerConfig};
 use sightline_core::geo::CalendarDate;
 use sightline_core::landmarks::{self, LandmarkSet};
 use sightline_core::params::Choice;
 use sightline_core::profile::Profile;
-use sightline_core::sensors::log::LogError;
 use sightline_core::terrain::{Dem, Horizon};
 use sightline_render::overlay::Occluded;
+use sightline_sensors::log::LogError;
+use sightline_tracker::{DeclinationSource, FilterKind, Mode, PaperGains, TrackerConfig};
 
 /// A library struct from the flags that name its fields alike — `Type { field:
 /// args.field.clone(), … }` — and the rest given after the `;`.
@@ -126,6 +126,25 @@ fn parse_size(s: &str) -> Result<(u32, u32), String> {
 
 /// A number that must lie in `lo..=hi`, checked as clap parses it (clap's error names
 /// the option and the value).
+/// [`within`] a range the libraries define (one definition per range).
+fn within_range(
+    range: &std::ops::RangeInclusive<f64>,
+) -> impl clap::builder::TypedValueParser<Value = f64> + use<> {
+    within(*range.start(), *range.end())
+}
+
+/// A parser for a value in `range`, open above.
+fn within_below(
+    range: &std::ops::Range<f64>,
+) -> impl clap::builder::TypedValueParser<Value = f64> + use<> {
+    use clap::builder::TypedValueParser as _;
+    let range = range.clone();
+    clap::builder::StringValueParser::new().try_map(move |s| {
+        let v = s.parse::<f64>().ok().filter(|v| v.is_finite() && range.contains(v));
+        v.ok_or_else(|| format!("must lie in [{}, {})", range.start, range.end))
+    })
+}
+
 fn within(lo: f64, hi: f64) -> impl clap::builder::TypedValueParser<Value = f64> {
     use clap::builder::TypedValueParser as _;
     clap::builder::StringValueParser::new().try_map(move |s| {
@@ -220,7 +239,7 @@ impl Terminal {
     }
 }
 
-impl sightline_core::progress::Watch for Terminal {
+impl sightline_sensors::progress::Watch for Terminal {
     fn bad_line(&mut self, e: &LogError) {
         self.0 += 1;
         match self.0 {

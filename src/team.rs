@@ -5,9 +5,9 @@
 use std::path::PathBuf;
 
 use anyhow::{Context as _, Result};
-use sightline_core::cot::tls::{PASSWORD_ENV, TlsClient};
-use sightline_core::cot::{Identity, Lookout, Team, net::Endpoint};
 use sightline_core::geo::Geodetic;
+use sightline_cot::tls::{PASSWORD_ENV, TlsClient};
+use sightline_cot::{Identity, Lookout, Team, net::Endpoint};
 
 /// The team's links, for `view` and `mark`.
 #[derive(clap::Args, Clone, Debug, Default)]
@@ -103,9 +103,9 @@ pub fn mark(args: &MarkArgs) -> Result<()> {
         args.for_s.is_finite() && (0.0..=3600.0).contains(&args.for_s),
         "--for-s: 0 to 3600"
     );
-    let max_range = sightline_core::cot::team::MAX_MARK_RANGE_M;
+    let max_range = sightline_cot::team::MAX_MARK_RANGE_M;
     anyhow::ensure!(
-        args.range.is_none_or(sightline_core::cot::team::is_mark_range),
+        args.range.is_none_or(sightline_cot::team::is_mark_range),
         "--range: a range in (0, {max_range}] m"
     );
     anyhow::ensure!(!args.cot.cot.is_empty(), "--cot URL: where to send the mark");
@@ -119,7 +119,7 @@ pub fn mark(args: &MarkArgs) -> Result<()> {
         elevation_deg: args.pitch,
         hfov_deg: 0.0,
     };
-    let event = team.mark(sightline_core::cot::now_s(), &at, |_, _| None, args.range);
+    let event = team.mark(sightline_cot::now_s(), &at, |_, _| None, args.range);
     let start = std::time::Instant::now();
     eprintln!(
         "sightline: marking {} ({}), again every second for {} s",

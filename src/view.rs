@@ -3,15 +3,15 @@
 use std::path::PathBuf;
 
 use anyhow::{Context as _, Result};
-use sightline_core::live::SourceSpec;
-use sightline_core::sensors::simulate::{RigParams, Scenario};
+use sightline_live::SourceSpec;
+use sightline_sim::{RigParams, Scenario};
 use sightline_viewer::display::DisplayKind;
 use sightline_viewer::pacing::PaceMode;
 use sightline_viewer::session::{ViewRequest, view as run};
 use sightline_viewer::window::WindowOptions;
 
 use crate::capture::DeviceArgs;
-use crate::{TrackArgs, choice, parse_size, within};
+use crate::{TrackArgs, choice, parse_size, within, within_range};
 
 /// The viewer's arguments.
 #[derive(clap::Args, Clone, Debug)]
@@ -29,7 +29,7 @@ pub struct ViewArgs {
     #[arg(long, default_value_t = 1, help = "The simulated rig's seed (its hardware and motion)")]
     seed: u64,
     /// The simulated rig's run, s (default: an hour).
-    #[arg(long, alias = "duration", value_parser = within(1e-3, sightline_core::sensors::simulate::MAX_DURATION_S))]
+    #[arg(long, alias = "duration", value_parser = within(1e-3, sightline_sim::MAX_DURATION_S))]
     duration_s: Option<f64>,
     #[arg(long = "param", alias = "rig", value_name = "NAME=VALUE", help = "A rig parameter")]
     params: Vec<String>,
@@ -40,7 +40,7 @@ pub struct ViewArgs {
     #[arg(long, value_parser = choice::<DisplayKind>(), default_value_t = DisplayKind::Monitor)]
     display: DisplayKind,
     /// Horizontal field of view, degrees (default: the display's).
-    #[arg(long, value_parser = within(1.0, 170.0))]
+    #[arg(long, value_parser = within_range(&sightline_core::profile::DisplayCal::HFOV_RANGE_DEG))]
     hfov_deg: Option<f64>,
     #[arg(long, default_value = "1280x720", value_parser = parse_size, help = "Window size, WxH")]
     size: (u32, u32),
@@ -51,10 +51,10 @@ pub struct ViewArgs {
     #[arg(long, value_parser = choice::<PaceMode>(), default_value_t = PaceMode::Auto)]
     pace: PaceMode,
     /// The display's frame rate, Hz (default: the monitor's).
-    #[arg(long, alias = "fps", value_parser = within(1.0, 1000.0))]
+    #[arg(long, alias = "fps", value_parser = within_range(&sightline_viewer::session::FRAME_RATE_RANGE_HZ))]
     frame_rate: Option<f64>,
     /// From a frame's render to its being seen, ms (default: one frame).
-    #[arg(long, value_parser = within(0.0, 999.0))]
+    #[arg(long, value_parser = within_range(&sightline_sensors::drive::DISPLAY_LATENCY_RANGE_MS))]
     display_latency_ms: Option<f64>,
     #[arg(long, alias = "frames", help = "Leave after this many frames")]
     max_frames: Option<u64>,
@@ -67,13 +67,13 @@ pub struct ViewArgs {
     #[arg(long, help = "A folder of glTF models (`.glb`) to use instead of the bundled ones")]
     models: Option<PathBuf>,
     /// Scale the models (1: true size).
-    #[arg(long, default_value_t = 1.0, value_parser = within(1e-6, 1e6))]
+    #[arg(long, default_value_t = 1.0, value_parser = within_range(&sightline_viewer::session::MODEL_SCALE_RANGE))]
     model_scale: f64,
     /// The handheld camera behind the labels: v4l2:/dev/videoN, file:VIDEO (played in
     /// the --log's time), gst:PIPELINE (a GStreamer source), dir:FOLDER (PNGs, looped) or
     /// sim (the simulated rig's camera). v4l2:, file: and gst: need the `camera` feature.
     #[arg(long, value_name = "SOURCE")]
-    camera: Option<sightline_core::video::CameraSpec>,
+    camera: Option<sightline_sensors::video::CameraSpec>,
     #[arg(long, hide = true, conflicts_with = "camera", help = "= --camera dir:FOLDER")]
     camera_dir: Option<PathBuf>,
     #[arg(long, default_value_t = 30.0, help = "A camera folder's (dir:) frames per second")]
@@ -134,7 +134,7 @@ pub fn view(args: &ViewArgs) -> Result<()> {
     let spec = args
         .camera
         .clone()
-        .or_else(|| args.camera_dir.clone().map(sightline_core::video::CameraSpec::Dir));
+        .or_else(|| args.camera_dir.clone().map(sightline_sensors::video::CameraSpec::Dir));
     let camera = spec
         .map(|s| {
             crate::camera::request(&s, args.camera_fps, args.log.as_deref(), args.camera_offset_s)

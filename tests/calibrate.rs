@@ -5,12 +5,12 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use sightline_core::calib::{Collected, Options, Report, calibrate};
-use sightline_core::fusion::Mode;
-use sightline_core::fusion::replay::ReplayOptions;
+use sightline_calib::{Collected, Options, Report, calibrate};
 use sightline_core::landmarks::{self, LandmarkSet};
 use sightline_core::profile::Profile;
-use sightline_core::sensors::simulate::{Rig, RigParams, Scenario, simulate};
+use sightline_sim::{Rig, RigParams, Scenario, simulate};
+use sightline_tracker::Mode;
+use sightline_tracker::replay::ReplayOptions;
 
 fn temp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("sightline-cal-{}", std::process::id()));
@@ -33,7 +33,7 @@ fn calibration_log(seed: u64, latency_s: f64) -> (PathBuf, Profile) {
         seed,
         None,
         &path,
-        &mut sightline_core::progress::Quiet,
+        &mut sightline_sensors::progress::Quiet,
     )
     .expect("simulates");
     let ideal = Rig::new(Scenario::Calibration, &site(), &params, seed, None).ideal_profile();
@@ -41,9 +41,8 @@ fn calibration_log(seed: u64, latency_s: f64) -> (PathBuf, Profile) {
 }
 
 fn run(path: &Path, site: Option<&LandmarkSet>) -> (Profile, Report) {
-    let c =
-        Collected::from_log(path, &mut |e: &sightline_core::sensors::log::LogError| panic!("{e}"))
-            .expect("reads");
+    let c = Collected::from_log(path, &mut |e: &sightline_sensors::log::LogError| panic!("{e}"))
+        .expect("reads");
     calibrate(&c, site, &Options::default())
 }
 
@@ -99,9 +98,8 @@ fn latency_map_and_bias_match_the_rig_over_seeds_and_latencies() {
 #[test]
 fn sightings_alone_and_a_sweep_with_one_sighting_still_make_a_map() {
     let (log, ideal) = calibration_log(6, 0.092);
-    let c =
-        Collected::from_log(&log, &mut |e: &sightline_core::sensors::log::LogError| panic!("{e}"))
-            .expect("reads");
+    let c = Collected::from_log(&log, &mut |e: &sightline_sensors::log::LogError| panic!("{e}"))
+        .expect("reads");
     // Sightings alone: the turntable events removed.
     let mut no_table = c.clone();
     no_table.turntable.clear();
@@ -146,22 +144,22 @@ fn calibration_lowers_the_errors_of_replay() {
         7,
         Some(40.0),
         &session,
-        &mut sightline_core::progress::Quiet,
+        &mut sightline_sensors::progress::Quiet,
     )
     .expect("simulates");
     let with = |p: Profile, mode| {
-        let config = sightline_core::fusion::TrackerConfig {
-            filter: sightline_core::fusion::FilterKind::Paper,
+        let config = sightline_tracker::TrackerConfig {
+            filter: sightline_tracker::FilterKind::Paper,
             profile: p,
             ..Default::default()
         };
-        sightline_core::fusion::replay::replay(
+        sightline_tracker::replay::replay(
             &session,
             config,
             mode,
             &ReplayOptions::default(),
             None,
-            &mut |e: &sightline_core::sensors::log::LogError| panic!("{e}"),
+            &mut |e: &sightline_sensors::log::LogError| panic!("{e}"),
         )
         .expect("replays")
         .broad
@@ -294,7 +292,7 @@ fn calibration_log_with(name: &str, seed: u64, params: &[&str]) -> PathBuf {
         seed,
         None,
         &path,
-        &mut sightline_core::progress::Quiet,
+        &mut sightline_sensors::progress::Quiet,
     )
     .expect("simulates");
     path
@@ -384,12 +382,10 @@ fn a_gyro_noise_spike_is_found_at_rest_and_notched() {
     let mut without = with_notch.clone();
     without.gyro.notch_hz = None;
     let rate_rms = |profile: &Profile| {
-        let config = sightline_core::fusion::TrackerConfig {
-            profile: profile.clone(),
-            ..Default::default()
-        };
-        let mut tracker = sightline_core::fusion::Tracker::new(config);
-        let mut log = sightline_core::sensors::log::LogReader::open(&log).expect("opens");
+        let config =
+            sightline_tracker::TrackerConfig { profile: profile.clone(), ..Default::default() };
+        let mut tracker = sightline_tracker::Tracker::new(config);
+        let mut log = sightline_sensors::log::LogReader::open(&log).expect("opens");
         let mut rates = Vec::new();
         while let Some(rec) = log.next_record() {
             let rec = rec.expect("well formed");
@@ -461,13 +457,13 @@ fn a_profile_out_of_range_is_refused_not_written() {
         .collect();
     let log = write_log("stuck-turntable.log", &lines);
     let out = temp("stuck-turntable.toml");
-    let e = sightline_core::calib::calibrate_log(
+    let e = sightline_calib::calibrate_log(
         (&log, None),
         &site(),
         &Options::default(),
         &out,
         (None, None),
-        &mut |e: &sightline_core::sensors::log::LogError| panic!("{e}"),
+        &mut |e: &sightline_sensors::log::LogError| panic!("{e}"),
     )
     .expect_err("out of range");
     let said = e.to_string();

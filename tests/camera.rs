@@ -347,9 +347,8 @@ fn the_simulated_camera_shows_under_the_labels() {
     std::fs::write(&no_latency, text.replace("camera_ms = 50.0", "camera_ms = 0.0"))
         .expect("write");
     let site = hrl();
-    let rig_params = sightline_core::sensors::simulate::RigParams::default()
-        .with_overrides(&[params.to_owned()])
-        .expect("params");
+    let rig_params =
+        sightline_sim::RigParams::default().with_overrides(&[params.to_owned()]).expect("params");
     let mut typical = Vec::new();
     for (name, profile, latency_s) in [("ideal", &ideal, 0.05), ("no-latency", &no_latency, 0.0)] {
         let frames = dir.join(name);
@@ -375,8 +374,8 @@ fn the_simulated_camera_shows_under_the_labels() {
             assert!((a - s - latency_s).abs() < 1e-9, "{name}: {a} {s}");
         }
         assert!(pictures > 40, "{name}: {pictures} frames over a picture");
-        let mut rig = sightline_core::sensors::simulate::Rig::new(
-            sightline_core::sensors::simulate::Scenario::Session,
+        let mut rig = sightline_sim::Rig::new(
+            sightline_sim::Scenario::Session,
             &site,
             &rig_params,
             seed,

@@ -11,8 +11,8 @@ mod support;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
-use sightline_core::cot::{CotEvent, Identity, Lookout, Team};
 use sightline_core::geo::Geodetic;
+use sightline_cot::{CotEvent, Identity, Lookout, Team};
 
 fn peer_script() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/cot/peer.py")
@@ -66,8 +66,7 @@ fn pytak_reads_ours_and_we_read_pytaks() {
         assert!((e.lon_deg - c["lon"].as_f64().expect("lon")).abs() < 1e-9);
         let hae = c["hae"].as_f64().expect("hae");
         assert_eq!(e.hae_m, (hae < 9_999_999.0).then_some(hae), "{c}");
-        let stale =
-            sightline_core::cot::parse_time(c["stale"].as_str().expect("stale")).expect("time");
+        let stale = sightline_cot::parse_time(c["stale"].as_str().expect("stale")).expect("time");
         assert!((e.stale_s - stale).abs() < 1e-6);
         assert!(e.stale_s > e.time_s);
     }
@@ -80,7 +79,7 @@ fn pytak_reads_ours_and_we_read_pytaks() {
     .expect("no links");
     let here = Geodetic::from_degrees(34.0452, -118.6938, 161.7);
     let at = Lookout { position: here, azimuth_deg: 135.0, elevation_deg: -4.0, hfov_deg: 40.0 };
-    let now = sightline_core::cot::now_s();
+    let now = sightline_cot::now_s();
     let sa = team.self_sa(now, &at);
     let dir = temp("check");
     let file = dir.join("ours.xml");
@@ -183,7 +182,7 @@ fn a_pytak_peer_and_a_view_share_over_multicast_in_a_namespace_of_their_own() {
 }
 
 fn marker(uid: &str, lat: f64) -> CotEvent {
-    let now = sightline_core::cot::now_s();
+    let now = sightline_cot::now_s();
     CotEvent {
         uid: uid.into(),
         kind: "b-m-p-s-m".into(),
@@ -208,7 +207,7 @@ fn marker(uid: &str, lat: f64) -> CotEvent {
 /// places, garbage, a broken and an oversized event, a flood; the server going away.
 #[test]
 fn a_tak_server_link_frames_its_stream_guards_it_and_reconnects() {
-    use sightline_core::cot::net::{CotLinks, Endpoint, SENDER_BURST};
+    use sightline_cot::net::{CotLinks, Endpoint, SENDER_BURST};
     use std::io::{Read as _, Write as _};
     use std::sync::atomic::Ordering;
     use std::time::{Duration, Instant};
@@ -285,8 +284,8 @@ fn a_tak_server_link_frames_its_stream_guards_it_and_reconnects() {
 /// is a spot marker there.
 #[test]
 fn two_members_marks_triangulate_the_thing_they_marked() {
-    use sightline_core::cot::book::TRIANGULATED_PREFIX;
     use sightline_core::geo::LocalNed;
+    use sightline_cot::book::TRIANGULATED_PREFIX;
     let tower = Geodetic::from_degrees(34.07, -118.69, 400.0);
     let look = |from: Geodetic| {
         let o = LocalNed::new(from).observe(&tower, 0.0);
@@ -304,7 +303,7 @@ fn two_members_marks_triangulate_the_thing_they_marked() {
         Geodetic::from_degrees(34.0452, -118.6938, 161.7),
         Geodetic::from_degrees(34.0452, -118.6829, 150.0),
     );
-    let now = sightline_core::cot::now_s();
+    let now = sightline_cot::now_s();
     let mark_a = alpha.mark(now, &look(a), |_, _| None, None);
     let mark_b = bravo.mark(now + 1.0, &look(b), |_, _| None, None);
     assert_eq!(mark_a.kind, "u-rb-a");

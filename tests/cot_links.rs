@@ -309,8 +309,8 @@ fn two_viewers_on_unicast_udp_label_each_others_marks() {
 /// once stale, no more.
 #[test]
 fn marks_are_sent_again_while_fresh() {
-    use sightline_core::cot::team::MARK_RESEND_S;
-    use sightline_core::cot::{CotEvent, Identity, Lookout, Team, net::Endpoint};
+    use sightline_cot::team::MARK_RESEND_S;
+    use sightline_cot::{CotEvent, Identity, Lookout, Team, net::Endpoint};
     let peer = std::net::UdpSocket::bind("127.0.0.1:0").expect("a socket");
     peer.set_read_timeout(Some(std::time::Duration::from_millis(300))).expect("timeout");
     let std::net::SocketAddr::V4(addr) = peer.local_addr().expect("addr") else { panic!("v4") };
@@ -325,7 +325,7 @@ fn marks_are_sent_again_while_fresh() {
         elevation_deg: 0.0,
         hfov_deg: 40.0,
     };
-    let t0 = sightline_core::cot::now_s();
+    let t0 = sightline_cot::now_s();
     let mark = team.mark(t0, &at, |_, _| None, Some(2000.0));
     // Marks heard in what arrives within the read timeout.
     let marks_heard = || {
@@ -354,7 +354,7 @@ fn marks_are_sent_again_while_fresh() {
 /// (1 s, then 2 s, …), and what was queued meanwhile is counted unsent.
 #[test]
 fn a_server_that_closes_at_once_is_retried_with_backoff() {
-    use sightline_core::cot::net::{CotLinks, Endpoint};
+    use sightline_cot::net::{CotLinks, Endpoint};
     let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("a port");
     let port = listener.local_addr().expect("addr").port();
     listener.set_nonblocking(true).expect("nonblocking");

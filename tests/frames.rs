@@ -232,7 +232,7 @@ fn a_late_latch_draws_the_frame_it_defines_on_both_paths_and_leaves_the_hud() {
 /// nor does a bound too wide to say anything (a quarter of the image).
 #[test]
 fn each_anchor_shows_its_bound_as_a_ring_of_that_angular_radius() {
-    use sightline_core::fusion::bound::{Bound, Source};
+    use sightline_core::bound::{Bound, Source};
     let (set, view) = site_view("hrl-254", 135.0, -4.0, 0.0, SIZE);
     let db = sightline_core::landmarks::LandmarkDb::new(set.landmarks.clone());
     let mut builder = sightline_render::overlay::OverlayBuilder::new(OverlayStyle::default());

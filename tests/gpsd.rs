@@ -8,8 +8,8 @@ mod support;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use sightline_core::sensors::Sample;
-use sightline_core::sensors::log::LogReader;
+use sightline_sensors::Sample;
+use sightline_sensors::log::LogReader;
 
 fn gpsfake_present(test: &str) -> bool {
     let found = Command::new("gpsfake")

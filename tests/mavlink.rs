@@ -210,12 +210,12 @@ fn autopilot_link(transport: &str, raw_scale: Option<[f64; 3]>) {
     );
     let sent = heard["sent_imu"].as_u64().expect("sent");
 
-    let mut reader = sightline_core::sensors::log::LogReader::open(&log).expect("a log");
+    let mut reader = sightline_sensors::log::LogReader::open(&log).expect("a log");
     let (mut gyro, mut last_dev, mut fixes) = (0u64, 0.0, 0u64);
     while let Some(r) = reader.next_record() {
         let r = r.expect("well formed");
         let sample = r.sample().expect("decodes");
-        if let sightline_core::sensors::Sample::Nmea(_, Some(fix)) = &sample {
+        if let sightline_sensors::Sample::Nmea(_, Some(fix)) = &sample {
             // autopilot.py's GPS_RAW_INT: 34.0452 N, 118.6938 W, 161.7 m (to the GGA's
             // 1e-4 minutes).
             let p = fix.position;
@@ -230,7 +230,7 @@ fn autopilot_link(transport: &str, raw_scale: Option<[f64; 3]>) {
             );
             fixes += 1;
         }
-        if let sightline_core::sensors::Sample::Gyro(g) = sample {
+        if let sightline_sensors::Sample::Gyro(g) = sample {
             let dev = g.device_t_s.expect("HIGHRES_IMU's time_usec");
             assert!(dev > last_dev, "device times increase");
             last_dev = dev;
@@ -278,7 +278,7 @@ fn mavlink_over_a_serial_port_is_read_across_split_writes() {
     std::thread::sleep(std::time::Duration::from_millis(400));
     // The frames without their .tlog stamps, as a serial link carries them.
     let tlog = std::fs::read(fixture("imu.tlog")).expect("fixture");
-    let stream: Vec<u8> = sightline_core::sensors::mavlink::tlog_frames(&tlog)
+    let stream: Vec<u8> = sightline_sensors::mavlink::tlog_frames(&tlog)
         .filter_map(Result::ok)
         .flat_map(|(_, f)| f.to_vec())
         .collect();
@@ -296,12 +296,12 @@ fn mavlink_over_a_serial_port_is_read_across_split_writes() {
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success(), "{stderr}");
     let ours = &out[..n];
-    let heartbeat = sightline_core::sensors::mavlink::frame_len(ours)
+    let heartbeat = sightline_sensors::mavlink::frame_len(ours)
         .filter(|len| *len <= ours.len())
-        .and_then(|len| sightline_core::sensors::mavlink::decode(&ours[..len]).ok());
+        .and_then(|len| sightline_sensors::mavlink::decode(&ours[..len]).ok());
     assert!(
         heartbeat.is_some_and(|(h, m)| h.system_id == 255
-            && matches!(m, sightline_core::sensors::mavlink::MavMessage::HEARTBEAT(_))),
+            && matches!(m, sightline_sensors::mavlink::MavMessage::HEARTBEAT(_))),
         "our heartbeat on the port: {:02x?}",
         &ours[..ours.len().min(32)]
     );

@@ -10,7 +10,7 @@ use std::process::Command;
 use glam::DQuat;
 
 use sightline_core::attitude::EulerZyx;
-use sightline_core::fusion::replay::CSV_HEADER;
+use sightline_tracker::replay::CSV_HEADER;
 
 fn sightline() -> Command {
     Command::new(env!("CARGO_BIN_EXE_sightline"))

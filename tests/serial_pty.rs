@@ -11,8 +11,8 @@ use std::time::{Duration, Instant};
 
 use nix::fcntl::OFlag;
 use nix::pty::{PtyMaster, grantpt, posix_openpt, ptsname_r, unlockpt};
-use sightline_core::sensors::Sample;
-use sightline_core::sensors::log::LogReader;
+use sightline_sensors::Sample;
+use sightline_sensors::log::LogReader;
 
 /// A pseudo-terminal whose slave end is reachable at `link` (as a udev symlink would be).
 fn plug(link: &Path) -> PtyMaster {
@@ -29,7 +29,7 @@ fn plug(link: &Path) -> PtyMaster {
 }
 
 fn nmea(body: &str) -> String {
-    format!("{}\r\n", sightline_core::sensors::framed(body))
+    format!("{}\r\n", sightline_sensors::framed(body))
 }
 
 /// A folder of `test`'s own (the tests run in parallel, each removing its folder).
@@ -77,7 +77,7 @@ fn record_from_ptys_survives_a_device_vanishing_and_returning() {
             let _ =
                 compass.write_all(format!("$C{:.1}P1.0R-2.0*00\n", f64::from(k % 360)).as_bytes());
             let body = format!("C{:.1}P1.0R-2.0T21.0", f64::from(k % 360));
-            let word = format!("{}\n", sightline_core::sensors::framed(&body));
+            let word = format!("{}\n", sightline_sensors::framed(&body));
             let _ = compass.write_all(word.as_bytes());
         }
         let gps_plugged = !unplugged || replugged;
@@ -343,9 +343,9 @@ fn devices_tells_what_each_port_speaks() {
 /// though the parser left the date out.
 #[test]
 fn the_viewer_records_device_lines_as_they_were_read() {
-    use sightline_core::fusion::{Mode, TrackerConfig};
-    use sightline_core::live::{Live, SourceSpec};
-    use sightline_core::sensors::serial::{DeviceConfig, DeviceKind};
+    use sightline_live::{Live, SourceSpec};
+    use sightline_sensors::serial::{DeviceConfig, DeviceKind};
+    use sightline_tracker::{Mode, TrackerConfig};
     let dir = temp_dir("view-record");
     std::fs::create_dir_all(&dir).expect("dir");
     let link = dir.join("gps");

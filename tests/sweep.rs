@@ -21,7 +21,7 @@ fn sightline(args: &[&str]) -> String {
 
 /// The rig's parameters as the log's header records them.
 fn rig(log: &Path) -> Value {
-    let reader = sightline_core::sensors::log::LogReader::open(log).expect("opens");
+    let reader = sightline_sensors::log::LogReader::open(log).expect("opens");
     serde_json::from_str(reader.meta("rig").expect("a rig header")).expect("JSON")
 }
 

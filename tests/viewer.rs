@@ -5,11 +5,11 @@
 
 use std::time::{Duration, Instant};
 
-use sightline_core::fusion::{FilterKind, Mode, PaperGains, TrackerConfig};
 use sightline_core::landmarks::{self, LandmarkSet};
-use sightline_core::live::{Capture, Live, SourceSpec};
-use sightline_core::sensors::simulate::{Rig, RigParams, Scenario};
+use sightline_live::{Capture, Live, SourceSpec};
 use sightline_render::world::ModelLibrary;
+use sightline_sim::{Rig, RigParams, Scenario};
+use sightline_tracker::{FilterKind, Mode, PaperGains, TrackerConfig};
 use sightline_viewer::display::{DisplayConfig, DisplayKind};
 use sightline_viewer::ui::{HeadlessViewer, UiAction, Viewer, key_press, raw_input};
 
@@ -253,7 +253,7 @@ fn the_display_alignment_guide_clicks_each_place_and_says_when_it_is_done() {
     assert_eq!(viewer.panel.align_step, Some(0));
     // The cursor's places reach under the side panels: they hide while it runs.
     assert!(!viewer.panel.visible);
-    let places = sightline_core::calib::alignment::PLACES.len();
+    let places = sightline_core::camera::ALIGNMENT_PLACES.len();
     let deadline = Instant::now() + Duration::from_mins(1);
     for k in 0..places {
         // One capture at a time: each rests 2 s of source time (1/8 s of wall time here).
@@ -314,14 +314,14 @@ fn fast_log_with(
         scenario,
         std::process::id()
     ));
-    sightline_core::sensors::simulate::simulate(
+    sightline_sim::simulate(
         scenario,
         &site,
         params,
         seed,
         duration_s,
         &path,
-        &mut sightline_core::progress::Quiet,
+        &mut sightline_sensors::progress::Quiet,
     )
     .expect("simulates");
     let live = Live::start(
@@ -388,7 +388,7 @@ fn live_calibration_fits_the_display_alignment_from_pixel_sightings() {
     let (path, mut live) = fast_log_with(Scenario::Calibration, &params, 8, None, 24.0);
     finish_and_calibrate(&mut live);
     // What it found is applied (the offline fit of such runs is within 0.1°,
-    // tests/alignment.rs; the live one reads the same samples, through its window).
+    // crates/sightline-calib/tests/alignment.rs; the live one reads the same samples, through its window).
     let [_, pitch, roll] = live.profile.alignment.display_from_sensor_deg;
     let hfov = live.profile.display.hfov_deg.expect("the field of view is applied");
     assert!((pitch - 1.5).abs() < 0.2 && (roll - 1.5).abs() < 0.2, "{pitch} {roll}");
@@ -468,14 +468,14 @@ fn replay_frames_draw_a_logs_view_with_its_truth() {
     let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("replay-frames");
     let _ = std::fs::remove_dir_all(&dir);
     let log = dir.with_extension("log");
-    sightline_core::sensors::simulate::simulate(
+    sightline_sim::simulate(
         Scenario::Session,
         &site,
         &RigParams::default(),
         7,
         Some(5.0),
         &log,
-        &mut sightline_core::progress::Quiet,
+        &mut sightline_sensors::progress::Quiet,
     )
     .expect("simulates");
     let job = sightline_viewer::frames::LogFrames {
@@ -494,7 +494,7 @@ fn replay_frames_draw_a_logs_view_with_its_truth() {
     let summary = sightline_viewer::frames::write_log_frames(
         &job,
         None,
-        &mut |e: &sightline_core::sensors::log::LogError| panic!("{e}"),
+        &mut |e: &sightline_sensors::log::LogError| panic!("{e}"),
     )
     .expect("renders");
     // 12 frames from 2 s into a 5 s log with 200 Hz truth: every one has its truth.
@@ -517,14 +517,14 @@ fn the_viewer_records_every_sample_and_its_captures() {
     std::fs::create_dir_all(&dir).expect("dir");
     let (played, recorded) = (dir.join("played.log"), dir.join("recorded.log.gz"));
     let params = RigParams::default();
-    sightline_core::sensors::simulate::simulate(
+    sightline_sim::simulate(
         Scenario::Session,
         &site,
         &params,
         3,
         Some(12.0),
         &played,
-        &mut sightline_core::progress::Quiet,
+        &mut sightline_sensors::progress::Quiet,
     )
     .expect("simulates");
     let mut live = Live::start_recording(
@@ -552,14 +552,14 @@ fn the_viewer_records_every_sample_and_its_captures() {
     live.stop().expect("the tracker ran without a panic");
 
     let count = |path: &std::path::Path| {
-        let mut log = sightline_core::sensors::log::LogReader::open(path).expect("opens");
+        let mut log = sightline_sensors::log::LogReader::open(path).expect("opens");
         let (mut samples, mut events, mut last) = (0usize, Vec::new(), f64::NEG_INFINITY);
         while let Some(r) = log.next_record() {
             let r = r.expect("well formed");
             assert!(r.t_s >= last, "time order");
             last = r.t_s;
             match r.sample().expect("decodes") {
-                sightline_core::sensors::Sample::Event(e) => {
+                sightline_sensors::Sample::Event(e) => {
                     events.push(format!("{} {}", e.kind, e.args));
                 }
                 _ => samples += 1,
@@ -572,7 +572,7 @@ fn the_viewer_records_every_sample_and_its_captures() {
     assert_eq!(recorded_samples, played_samples, "every sample recorded");
     assert_eq!(events, ["turntable 45", "moving "], "the capture's events");
     let collected =
-        sightline_core::calib::Collected::from_log(&recorded, &mut sightline_core::progress::Quiet)
+        sightline_calib::Collected::from_log(&recorded, &mut sightline_sensors::progress::Quiet)
             .expect("calibrate reads it");
     assert_eq!(collected.turntable.len(), 1);
     let _ = std::fs::remove_dir_all(&dir);
@@ -651,8 +651,8 @@ fn a_dem_hides_in_the_viewer_what_its_terrain_hides_and_the_panel_dims_it() {
 /// is that line of sight's; the panel's team section says so.
 #[test]
 fn the_m_key_marks_the_line_of_sight_for_the_team() {
-    use sightline_core::cot::net::Endpoint;
-    use sightline_core::cot::{CotEvent, Framer, Identity, Team};
+    use sightline_cot::net::Endpoint;
+    use sightline_cot::{CotEvent, Framer, Identity, Team};
     use std::io::Read as _;
     let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("binds");
     let port = listener.local_addr().expect("addr").port();

@@ -2,7 +2,7 @@
 """Calibration and tracking on rigs they were not tuned on: the sweep of issue 13.
 
 For each seed k of the `hard` preset (each rig's parameters drawn per seed within the
-ranges of crates/sightline-core/src/sensors/simulate/preset.rs), at compass latency
+ranges of crates/sightline-sim/src/preset.rs), at compass latency
 50 + 100·k/19 ms: simulate the calibration scenario and a session, calibrate from the
 first with `sightline calibrate`, evaluate the second with `sightline eval` against the
 landmark file the user holds, and compare what calibration found with the truth the

@@ -6,7 +6,7 @@
 use std::io::Cursor;
 
 use libfuzzer_sys::fuzz_target;
-use sightline_core::sensors::log::LogReader;
+use sightline_sensors::log::LogReader;
 
 fuzz_target!(|data: &[u8]| {
     let mut bytes = b"#sightline-log 1\n".to_vec();
@@ -32,5 +32,5 @@ fuzz_target!(|data: &[u8]| {
 
 /// The input behind a real gzip decoder, so the reader meets decoder errors too.
 fn flate2_like(data: &[u8]) -> impl std::io::Read + Send + use<> {
-    sightline_core::sensors::log::gzip_decoder(Cursor::new(data.to_vec()))
+    sightline_sensors::log::gzip_decoder(Cursor::new(data.to_vec()))
 }

@@ -4,7 +4,7 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use sightline_core::sensors::mavlink;
+use sightline_sensors::mavlink;
 
 fuzz_target!(|data: &[u8]| {
     for frame in mavlink::tlog_frames(data) {

@@ -6,7 +6,7 @@ use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
     let text = String::from_utf8_lossy(data);
-    if let Ok(sentence) = sightline_core::sensors::nmea::parse(&text) {
+    if let Ok(sentence) = sightline_sensors::nmea::parse(&text) {
         let _ = sentence.to_json().to_string();
         if let Some(fix) = sentence.fix(0.0) {
             assert!(fix.position.lat_rad.abs() <= std::f64::consts::FRAC_PI_2);

@@ -3,7 +3,7 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use sightline_core::sensors::tcm2;
+use sightline_sensors::tcm2;
 
 fuzz_target!(|data: &[u8]| {
     let text = String::from_utf8_lossy(data);

@@ -7,9 +7,9 @@
 use std::io::Cursor;
 
 use libfuzzer_sys::fuzz_target;
-use sightline_core::fusion::{DeclinationSource, FilterKind, Mode, Tracker, TrackerConfig};
+use sightline_tracker::{DeclinationSource, FilterKind, Mode, Tracker, TrackerConfig};
 use sightline_core::profile::Profile;
-use sightline_core::sensors::log::LogReader;
+use sightline_sensors::log::LogReader;
 
 fuzz_target!(|data: &[u8]| {
     let mut bytes = b"#sightline-log 1\n".to_vec();

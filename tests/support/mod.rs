@@ -3,7 +3,6 @@
 
 #![allow(dead_code)]
 
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 use sightline_core::attitude::EulerZyx;
@@ -109,57 +108,5 @@ pub fn check_golden(name: &str, width: u32, height: u32, rgba: &[u8]) {
     let _ = std::fs::remove_file(&diff_path);
 }
 
-/// The simulated rig at the HRL site running the `session` scenario for `seconds`:
-/// the rig, ready to step (for a `SimSource`).
-pub fn session_rig(seed: u64, seconds: f64) -> sightline_core::sensors::simulate::Rig {
-    use sightline_core::sensors::simulate::{Rig, RigParams, Scenario};
-    let site = landmarks::bundled_site("hrl-254").expect("bundled").expect("loads");
-    Rig::new(Scenario::Session, &site, &RigParams::default(), seed, Some(seconds))
-}
-
-/// The samples of [`session_rig`], in time order, and the rig's ideal calibration.
-pub fn session_samples(
-    seed: u64,
-    seconds: f64,
-) -> (Vec<(f64, sightline_core::sensors::Sample)>, sightline_core::profile::Profile) {
-    use sightline_core::sensors::source::{Pace, SimSource, Source};
-    let rig = session_rig(seed, seconds);
-    let profile = rig.ideal_profile();
-    let mut source = SimSource::new(rig, Pace::AsFastAsPossible);
-    let mut samples = Vec::new();
-    while let Some(s) = source.next_blocking() {
-        let s = s.expect("decodes");
-        samples.push((s.t_s, s.sample));
-    }
-    (samples, profile)
-}
-
-/// Where the shared real data lies: `SIGHTLINE_DATA`, else `../shared/data` beside the
-/// workspace root.
-pub fn data_dir() -> PathBuf {
-    std::env::var_os("SIGHTLINE_DATA")
-        .map_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data"), PathBuf::from)
-}
-
-/// The one rule for what a bare clone lacks (the shared data, an installed tool): where
-/// it is missing, `test` prints one line saying what it skips and passes — unless `CI`
-/// is set, where `.ci/run` installs everything and its absence fails the test.
-pub fn skip(test: &str, missing: &str) {
-    assert!(
-        std::env::var_os("CI").is_none(),
-        "{test}: {missing} is missing, and CI is set (.ci/run provides it)"
-    );
-    // Past the harness's capture (it takes only the print macros), so that a plain
-    // `cargo test` shows what it did not run.
-    let _ = writeln!(std::io::stderr(), "skipped {test}: {missing} is missing");
-}
-
-/// `rel` under the shared data ([`data_dir`]), or `None` after [`skip`] says so.
-pub fn shared_data(test: &str, rel: &str) -> Option<PathBuf> {
-    let path = data_dir().join(rel);
-    if path.exists() {
-        return Some(path);
-    }
-    skip(test, &format!("{} (the shared data; SIGHTLINE_DATA)", path.display()));
-    None
-}
+#[allow(unused_imports)]
+pub use sightline_testdata::{data_dir, shared_data, skip};

@@ -20,8 +20,8 @@ use gstreamer as gst;
 use gstreamer::prelude::*;
 use gstreamer_app as gst_app;
 use gstreamer_video as gst_video;
-use sightline_core::video::CameraSpec;
-use sightline_core::video::feed::{Arrival, CameraFeed, CameraImage};
+use sightline_sensors::video::CameraSpec;
+use sightline_sensors::video::feed::{Arrival, CameraFeed, CameraImage};
 
 /// What Sightline appends to every source: RGBA into its sink.
 const TAIL: &str = "videoconvert ! video/x-raw,format=RGBA ! appsink name=sightline_sink";
@@ -309,7 +309,7 @@ impl Capture {
 impl CameraFeed for Capture {
     fn latest(&mut self, now_s: f64) -> Option<CameraImage> {
         self.check_bus();
-        sightline_core::video::feed::newest_arrived(&self.rx, &mut self.waiting, now_s)
+        sightline_sensors::video::feed::newest_arrived(&self.rx, &mut self.waiting, now_s)
     }
 
     fn status(&self) -> String {
@@ -456,7 +456,7 @@ impl VideoWriter {
     }
 }
 
-impl sightline_core::video::FrameSink for VideoWriter {
+impl sightline_sensors::video::FrameSink for VideoWriter {
     fn push(&mut self, rgba: Vec<u8>, pts_s: f64) -> Result<(), String> {
         VideoWriter::push(self, rgba, pts_s).map_err(|e| e.to_string())
     }
@@ -468,10 +468,10 @@ impl sightline_core::video::FrameSink for VideoWriter {
 
 /// Video writers as a recorder makes them ([`VideoWriter::create`]).
 #[must_use]
-pub fn sink_maker() -> sightline_core::video::SinkMaker {
+pub fn sink_maker() -> sightline_sensors::video::SinkMaker {
     std::sync::Arc::new(|path: &Path, w: u32, h: u32, fps: f64| {
         VideoWriter::create(path, w, h, fps)
-            .map(|v| Box::new(v) as Box<dyn sightline_core::video::FrameSink>)
+            .map(|v| Box::new(v) as Box<dyn sightline_sensors::video::FrameSink>)
             .map_err(|e| e.to_string())
     })
 }

@@ -109,6 +109,25 @@ impl View {
     }
 }
 
+/// Where a SPAAM alignment puts its cursor (the viewer's guide) and the simulated rig
+/// its landmarks, as fractions of the half width and half height from the centre (u
+/// right, v down): the corners and edges of a box at 0.6, then a smaller one at 0.3 —
+/// spread across the view and down it, for the roll and the field of view.
+pub const ALIGNMENT_PLACES: [(f64, f64); 12] = [
+    (-0.6, -0.6),
+    (0.0, -0.6),
+    (0.6, -0.6),
+    (-0.6, 0.0),
+    (0.6, 0.0),
+    (-0.6, 0.6),
+    (0.0, 0.6),
+    (0.6, 0.6),
+    (-0.3, -0.3),
+    (0.3, -0.3),
+    (-0.3, 0.3),
+    (0.3, 0.3),
+];
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -9,26 +9,20 @@
 //! `sightline-viewer` sit on top of it (ARCHITECTURE.md).
 
 pub mod attitude;
-pub mod calib;
+pub mod bound;
 pub mod camera;
-pub mod cot;
-pub mod drive;
-pub mod eval;
 pub mod fonts;
-pub mod fusion;
 pub mod geo;
 pub mod geoid;
 pub mod image;
 pub mod landmarks;
 pub mod layout;
-pub mod live;
+pub mod linalg;
 pub mod params;
 pub mod plot;
 pub mod profile;
-pub mod progress;
-pub mod sensors;
+pub mod rng;
 pub mod terrain;
-pub mod video;
 
 /// What a caught panic said (its `&str` or `String` payload), or "a panic".
 #[must_use]

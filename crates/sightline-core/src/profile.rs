@@ -153,10 +153,18 @@ pub enum ValueError {
         value: f64,
     },
     /// A latency out of range.
-    #[error("latency.compass_ms = {0}: must lie in [0, 1000)")]
+    #[error(
+        "latency.compass_ms = {0}: must lie in [{lo}, {hi})",
+        lo = Latency::RANGE_MS.start,
+        hi = Latency::RANGE_MS.end
+    )]
     Latency(f64),
     /// The camera's latency out of range.
-    #[error("latency.camera_ms = {0}: must lie in [0, 1000)")]
+    #[error(
+        "latency.camera_ms = {0}: must lie in [{lo}, {hi})",
+        lo = Latency::RANGE_MS.start,
+        hi = Latency::RANGE_MS.end
+    )]
     CameraLatency(f64),
     /// A tilt coupling that no compass has.
     #[error("compass.tilt_coupling = {0}: must lie in ±10 (tan of the dip: 5.7 at 80°)")]
@@ -170,7 +178,11 @@ pub enum ValueError {
         value: f64,
     },
     /// A field of view out of range.
-    #[error("display.hfov_deg = {0}: must lie in [1, 170] degrees")]
+    #[error(
+        "display.hfov_deg = {0}: must lie in [{lo}, {hi}] degrees",
+        lo = DisplayCal::HFOV_RANGE_DEG.start(),
+        hi = DisplayCal::HFOV_RANGE_DEG.end()
+    )]
     Hfov(f64),
     /// A bound input out of range.
     #[error("bound.{key} = {value}: must lie in [0, {max}]")]
@@ -253,6 +265,11 @@ pub struct Latency {
     pub camera_ms: f64,
 }
 
+impl Latency {
+    /// The latencies a profile, and the command line's overrides, take, ms.
+    pub const RANGE_MS: std::ops::Range<f64> = 0.0..1000.0;
+}
+
 impl Default for Latency {
     fn default() -> Self {
         Self { compass_ms: PAPER_COMPASS_LATENCY_MS, camera_ms: 0.0 }
@@ -279,11 +296,14 @@ pub struct CompassMap {
 
 impl Default for CompassMap {
     fn default() -> Self {
-        Self { step_deg: 5.0, correction_deg: Vec::new(), tilt_terms: None }
+        Self { step_deg: Self::STEP_DEG, correction_deg: Vec::new(), tilt_terms: None }
     }
 }
 
 impl CompassMap {
+    /// The spacing calibration writes its maps at, degrees (the paper's 5°).
+    pub const STEP_DEG: f64 = 5.0;
+
     /// The correction at measured heading `heading_rad` (after declination), radians:
     /// linear between samples, periodic (no step at 0°/360°).
     #[must_use]
@@ -334,7 +354,7 @@ pub struct Compass {
     /// magnetometer levels its field with the tilt it measures, so a tilt error δ turns
     /// its heading by k (δφ cos ψ − δθ sin ψ), ψ the magnetic heading, k = tan(dip)
     /// (`calib::latency` fits it; 0, the default: no leak). The tracker takes it back
-    /// out against its own tilt ([`crate::fusion::CompassObs::heading_unleaked`]).
+    /// out against its own tilt (the tracker's `CompassObs::heading_unleaked`).
     pub tilt_coupling: f64,
     /// The tilt sensor's lag, ms: a fluid inclinometer settles to the apparent vertical
     /// as a first-order lag of this time constant (0, the default: none). The robust
@@ -423,7 +443,7 @@ impl DisplayCal {
 }
 
 /// `[bound]`: calibration's own uncertainties, for the registration-error bound
-/// ([`crate::fusion::bound`]). The defaults are an uncalibrated rig's: a compass map not
+/// (the tracker's `bound`). The defaults are an uncalibrated rig's: a compass map not
 /// measured (what 20–30° of distortion peak to peak leaves after a constant: 8° RMS), the
 /// paper's latency known to 20 ms, a bias known to 0.1 °/s, a scale known to half a
 /// percent (an assumption: a factory-trimmed MEMS gyro; an untrimmed part is specified
@@ -552,11 +572,11 @@ impl Profile {
             }
         }
         let l = self.latency.compass_ms;
-        if !(l.is_finite() && (0.0..1000.0).contains(&l)) {
+        if !(l.is_finite() && Latency::RANGE_MS.contains(&l)) {
             return Err(ValueError::Latency(l));
         }
         let l = self.latency.camera_ms;
-        if !(l.is_finite() && (0.0..1000.0).contains(&l)) {
+        if !(l.is_finite() && Latency::RANGE_MS.contains(&l)) {
             return Err(ValueError::CameraLatency(l));
         }
         let k = self.compass.tilt_coupling;

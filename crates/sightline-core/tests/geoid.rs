@@ -3,7 +3,7 @@
 //! (degree and order 360), at points spread over the globe.
 
 use sightline_core::geoid::undulation_m;
-use sightline_core::sensors::simulate::Rng;
+use sightline_core::rng::Rng;
 
 #[test]
 fn the_grid_agrees_with_the_models_synthesis() {

@@ -147,6 +147,89 @@ pub const SHADERS: [(&str, &str); 3] = [
     ("world.wgsl", include_str!("../../../shaders/world.wgsl")),
 ];
 
+/// One render pipeline of ours: its module's fragment entry, its vertex buffers, its
+/// topology, its blending, and whether it tests and writes depth.
+struct PipelineSpec<'a> {
+    label: &'a str,
+    module: &'a wgpu::ShaderModule,
+    fragment_entry: &'a str,
+    buffers: &'a [Option<wgpu::VertexBufferLayout<'a>>],
+    topology: wgpu::PrimitiveTopology,
+    blend: Option<wgpu::BlendState>,
+    depth_test: bool,
+}
+
+/// The pipeline `s` asks for, into targets of `format`.
+fn create_pipeline(
+    device: &wgpu::Device,
+    layout: &wgpu::PipelineLayout,
+    format: wgpu::TextureFormat,
+    s: &PipelineSpec<'_>,
+) -> wgpu::RenderPipeline {
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some(s.label),
+        layout: Some(layout),
+        vertex: wgpu::VertexState {
+            module: s.module,
+            entry_point: Some("vs_main"),
+            compilation_options: wgpu::PipelineCompilationOptions::default(),
+            buffers: s.buffers,
+        },
+        primitive: wgpu::PrimitiveState { topology: s.topology, ..wgpu::PrimitiveState::default() },
+        // One pass holds everything, so every pipeline declares the depth buffer;
+        // only the world's models test and write it.
+        depth_stencil: Some(wgpu::DepthStencilState {
+            format: DEPTH_FORMAT,
+            depth_write_enabled: Some(s.depth_test),
+            depth_compare: Some(if s.depth_test {
+                wgpu::CompareFunction::Greater
+            } else {
+                wgpu::CompareFunction::Always
+            }),
+            stencil: wgpu::StencilState::default(),
+            bias: wgpu::DepthBiasState::default(),
+        }),
+        // No MSAA: edges are anti-aliased analytically in the shader, so frames are
+        // deterministic and match the CPU reference.
+        multisample: wgpu::MultisampleState::default(),
+        fragment: Some(wgpu::FragmentState {
+            module: s.module,
+            entry_point: Some(s.fragment_entry),
+            compilation_options: wgpu::PipelineCompilationOptions::default(),
+            targets: &[Some(wgpu::ColorTargetState {
+                format,
+                blend: s.blend,
+                write_mask: wgpu::ColorWrites::ALL,
+            })],
+        }),
+        multiview_mask: None,
+        cache: None,
+    })
+}
+
+/// The bind group layout every pipeline shares: the globals, the glyph atlas and the
+/// camera picture.
+fn globals_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("sightline globals"),
+        entries: &[
+            wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            },
+            // The glyph atlas and the camera picture, both read with textureLoad.
+            texture_entry(1),
+            texture_entry(2),
+        ],
+    })
+}
+
 impl Renderer {
     /// Pipelines for targets of `format`.
     #[must_use]
@@ -160,24 +243,7 @@ impl Renderer {
         let background_module = module(SHADERS[0].0, SHADERS[0].1);
         let quads_module = module(SHADERS[1].0, SHADERS[1].1);
         let world_module = module(SHADERS[2].0, SHADERS[2].1);
-        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("sightline globals"),
-            entries: &[
-                wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Uniform,
-                        has_dynamic_offset: false,
-                        min_binding_size: None,
-                    },
-                    count: None,
-                },
-                // The glyph atlas and the camera picture, both read with textureLoad.
-                texture_entry(1),
-                texture_entry(2),
-            ],
-        });
+        let layout = globals_layout(device);
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("sightline"),
             bind_group_layouts: &[Some(&layout)],
@@ -198,45 +264,16 @@ impl Renderer {
                         topology: wgpu::PrimitiveTopology,
                         blend: Option<wgpu::BlendState>,
                         depth_test: bool| {
-            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some(label),
-                layout: Some(&pipeline_layout),
-                vertex: wgpu::VertexState {
-                    module,
-                    entry_point: Some("vs_main"),
-                    compilation_options: wgpu::PipelineCompilationOptions::default(),
-                    buffers,
-                },
-                primitive: wgpu::PrimitiveState { topology, ..wgpu::PrimitiveState::default() },
-                // One pass holds everything, so every pipeline declares the depth buffer;
-                // only the world's models test and write it.
-                depth_stencil: Some(wgpu::DepthStencilState {
-                    format: DEPTH_FORMAT,
-                    depth_write_enabled: Some(depth_test),
-                    depth_compare: Some(if depth_test {
-                        wgpu::CompareFunction::Greater
-                    } else {
-                        wgpu::CompareFunction::Always
-                    }),
-                    stencil: wgpu::StencilState::default(),
-                    bias: wgpu::DepthBiasState::default(),
-                }),
-                // No MSAA: edges are anti-aliased analytically in the shader, so frames are
-                // deterministic and match the CPU reference.
-                multisample: wgpu::MultisampleState::default(),
-                fragment: Some(wgpu::FragmentState {
-                    module,
-                    entry_point: Some(fragment_entry),
-                    compilation_options: wgpu::PipelineCompilationOptions::default(),
-                    targets: &[Some(wgpu::ColorTargetState {
-                        format,
-                        blend,
-                        write_mask: wgpu::ColorWrites::ALL,
-                    })],
-                }),
-                multiview_mask: None,
-                cache: None,
-            })
+            let spec = PipelineSpec {
+                label,
+                module,
+                fragment_entry,
+                buffers,
+                topology,
+                blend,
+                depth_test,
+            };
+            create_pipeline(device, &pipeline_layout, format, &spec)
         };
         let background = pipeline(
             "sightline background",

@@ -13,7 +13,7 @@ use crate::text::{Face, GlyphQuad, Text};
 use sightline_core::attitude::EulerZyx;
 use sightline_core::camera::View;
 use sightline_core::geo::{self, STANDARD_REFRACTION_K};
-use sightline_core::landmarks::{LandmarkClass, LandmarkDb, ViewQuery};
+use sightline_core::landmarks::{Landmark, LandmarkClass, LandmarkDb, ViewQuery};
 use sightline_core::layout::{Candidate, LabelLayout, LayoutParams, Placed, Rect};
 use sightline_core::terrain::Horizon;
 
@@ -127,6 +127,19 @@ pub struct LabelRecord {
     pub bound_deg: Option<f64>,
 }
 
+/// A landmark someone else shares (a TAK peer's point): the landmark, its freshness (1
+/// fresh, falling to 0 once stale) and its slot, a number below 2³¹ that stays the same
+/// from its first event to its last (the layout remembers its label by it).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SharedLabel {
+    /// The landmark (ids `cot:<uid>`).
+    pub landmark: Landmark,
+    /// 1 while fresh, falling to 0 once stale.
+    pub fade: f32,
+    /// Its slot.
+    pub slot: u32,
+}
+
 /// What the team shares, as a small database beside the landmark file's, with each
 /// landmark's freshness (1 fresh, falling to 0 once stale) and its book slot (its layout
 /// key, the same across rebuilds), by its index there.
@@ -143,10 +156,9 @@ pub struct SharedLandmarks {
 }
 
 impl SharedLandmarks {
-    /// The database of `shared` (a [`sightline_core::cot::Book`]'s landmarks), with their
-    /// freshness.
+    /// The database of `shared`, with their freshness.
     #[must_use]
-    pub fn new(shared: Vec<sightline_core::cot::Shared>) -> Self {
+    pub fn new(shared: Vec<SharedLabel>) -> Self {
         let by_id: std::collections::HashMap<String, (f32, u32)> = shared
             .iter()
             .map(|s| (s.landmark.id.clone(), (s.fade, s.slot & !SHARED_KEY)))
@@ -218,7 +230,7 @@ pub struct OverlayBuilder {
     pub shared: Option<SharedLandmarks>,
     /// The tracker's registration bound for this frame, set by the caller (none: a
     /// static pose).
-    pub bound: Option<sightline_core::fusion::bound::Bound>,
+    pub bound: Option<sightline_core::bound::Bound>,
     layout: LabelLayout,
     selected: Vec<u32>,
     candidates: Vec<Candidate>,
@@ -322,17 +334,72 @@ impl OverlayBuilder {
         labels: Option<&mut Vec<LabelRecord>>,
     ) {
         self.text.begin_frame();
+        self.layout.params = self.style.layout;
+        self.cull_and_project(view, db);
         let style = &self.style;
-        self.layout.params = style.layout;
         let camera = view.camera;
         let (w, h) = (camera.width_px as f32, camera.height_px as f32);
+        let src = Sources { main: db, shared: self.shared.as_ref() };
+        // Lay out.
+        let text = &self.text;
+        // Boxes keep off the HUD: the heading tape and readout on top, the status line below.
+        let [left, top, right, bottom] = style.label_inset_px.map(|x| x.max(0.0));
+        let area = if style.hud {
+            Rect {
+                min: Vec2::new(left, HUD_TOP_PX + top),
+                max: Vec2::new(w - right, h - HUD_BOTTOM_PX - bottom),
+            }
+        } else {
+            Rect { min: Vec2::new(left, top), max: Vec2::new(w - right, h - bottom) }
+        };
+        self.layout.update(
+            &self.candidates,
+            area,
+            dt_s,
+            |key| {
+                let (db, i) = src.at(key);
+                let range = db.position_ecef(i).distance(view.frame.origin_ecef.0);
+                Self::label_size(text, style, db.name(i), range)
+            },
+            &mut self.placed,
+        );
+        if let Some(labels) = labels {
+            self.label_records(view, db, labels);
+        }
 
+        // Draw list.
+        scene.width_px = camera.width_px;
+        scene.height_px = camera.height_px;
+        scene.background = Background {
+            kind: style.background,
+            ned_from_camera: Mat3::from_quat(view.ned_from_sensor.as_quat()),
+            focal_px: camera.focal_px() as f32,
+            horizon_dip_rad: geo::horizon_dip_rad(view.frame.origin.height_m, style.refraction_k)
+                as f32,
+        };
+        scene.quads.clear();
+        if let (true, Some(h)) = (style.skyline, &self.horizon) {
+            skyline(view, h, &mut self.segments, &mut scene.quads);
+        }
+        let hud_shown = style.hud;
+        self.draw_labels(view, db, scene);
+        if hud_shown {
+            self.hud(view, hud, scene);
+        }
+    }
+
+    /// Which landmarks are in view, where their anchors are and how they rank
+    /// (`candidates`, `anchors`).
+    fn cull_and_project(&mut self, view: &View, db: &LandmarkDb) {
+        let style = &self.style;
+        let camera = view.camera;
+        let w = camera.width_px as f32;
+        let src = Sources { main: db, shared: self.shared.as_ref() };
         // Cull: the index's frustum query, widened by 2° so refraction and rounding never
         // drop a landmark on the image edge; the exact test is the projection below.
         self.selected.clear();
         let q = ViewQuery::new(view, style.min_range_m, style.max_range_m, 2f64.to_radians());
         db.query(&q, &mut self.selected);
-        let src = Sources { main: db, shared: self.shared.as_ref() };
         if let Some(shared) = &self.shared {
             let first = self.selected.len();
             shared.db.query(&q, &mut self.selected);
@@ -402,68 +469,42 @@ impl OverlayBuilder {
                 range_m: range_m as f32,
             });
         }
-        // Lay out.
-        let text = &self.text;
-        // Boxes keep off the HUD: the heading tape and readout on top, the status line below.
-        let [left, top, right, bottom] = style.label_inset_px.map(|x| x.max(0.0));
-        let area = if style.hud {
-            Rect {
-                min: Vec2::new(left, HUD_TOP_PX + top),
-                max: Vec2::new(w - right, h - HUD_BOTTOM_PX - bottom),
-            }
-        } else {
-            Rect { min: Vec2::new(left, top), max: Vec2::new(w - right, h - bottom) }
-        };
-        self.layout.update(
-            &self.candidates,
-            area,
-            dt_s,
-            |key| {
-                let (db, i) = src.at(key);
-                let range = db.position_ecef(i).distance(view.frame.origin_ecef.0);
-                Self::label_size(text, style, db.name(i), range)
-            },
-            &mut self.placed,
-        );
-        if let Some(labels) = labels {
-            labels.clear();
-            for &(key, anchor, _, occluded) in &self.anchors {
-                let (db, i) = src.at(key);
-                let obs = view.frame.observe(&db.position(i), style.refraction_k);
-                let placed = self.placed.iter().find(|p| p.key == key);
-                let shared = key & SHARED_KEY != 0;
-                labels.push(LabelRecord {
-                    id: db.id(i).to_owned(),
-                    name: db.name(i).to_owned(),
-                    anchor_px: anchor.to_array(),
-                    box_px: placed
-                        .map(|p| [p.box_px.min.x, p.box_px.min.y, p.box_px.max.x, p.box_px.max.y]),
-                    bearing_deg: obs.bearing_rad.to_degrees(),
-                    elevation_deg: obs.elevation_rad.to_degrees(),
-                    range_m: obs.range_m,
-                    shown: placed.is_some(),
-                    occluded,
-                    source: shared.then(|| db.id(i).to_owned()),
-                    fade: shared.then(|| src.fade(key)),
-                    bound_deg: self.bound.map(|b| b.at(obs.range_m, None).0),
-                });
-            }
-        }
+    }
 
-        // Draw list.
-        scene.width_px = camera.width_px;
-        scene.height_px = camera.height_px;
-        scene.background = Background {
-            kind: style.background,
-            ned_from_camera: Mat3::from_quat(view.ned_from_sensor.as_quat()),
-            focal_px: camera.focal_px() as f32,
-            horizon_dip_rad: geo::horizon_dip_rad(view.frame.origin.height_m, style.refraction_k)
-                as f32,
-        };
-        scene.quads.clear();
-        if let (true, Some(h)) = (style.skyline, &self.horizon) {
-            skyline(view, h, &mut self.segments, &mut scene.quads);
+    /// What each anchor in view became: its label's box, or none (`--labels-out`).
+    fn label_records(&self, view: &View, db: &LandmarkDb, labels: &mut Vec<LabelRecord>) {
+        let style = &self.style;
+        let src = Sources { main: db, shared: self.shared.as_ref() };
+        labels.clear();
+        for &(key, anchor, _, occluded) in &self.anchors {
+            let (db, i) = src.at(key);
+            let obs = view.frame.observe(&db.position(i), style.refraction_k);
+            let placed = self.placed.iter().find(|p| p.key == key);
+            let shared = key & SHARED_KEY != 0;
+            labels.push(LabelRecord {
+                id: db.id(i).to_owned(),
+                name: db.name(i).to_owned(),
+                anchor_px: anchor.to_array(),
+                box_px: placed
+                    .map(|p| [p.box_px.min.x, p.box_px.min.y, p.box_px.max.x, p.box_px.max.y]),
+                bearing_deg: obs.bearing_rad.to_degrees(),
+                elevation_deg: obs.elevation_rad.to_degrees(),
+                range_m: obs.range_m,
+                shown: placed.is_some(),
+                occluded,
+                source: shared.then(|| db.id(i).to_owned()),
+                fade: shared.then(|| src.fade(key)),
+                bound_deg: self.bound.map(|b| b.at(obs.range_m, None).0),
+            });
         }
+    }
+
+    /// The labels' quads: leaders, bound rings, anchor marks, boxes, then all text.
+    fn draw_labels(&mut self, view: &View, db: &LandmarkDb, scene: &mut Scene) {
+        let style = &self.style;
+        let camera = view.camera;
+        let w = camera.width_px as f32;
+        let src = Sources { main: db, shared: self.shared.as_ref() };
         // Leaders and anchor marks first, so boxes cover their ends.
         // In layers, so the renderer draws each kind in one run: leaders, then anchor
         // marks and label boxes, then all text. Label boxes never overlap, so drawing
@@ -553,9 +594,6 @@ impl OverlayBuilder {
                 let ink = if k < name_glyphs { tint(WHITE, alpha) } else { color };
                 scene.quads.push(Quad::glyph(g, ink).following(p.anchor_px));
             }
-        }
-        if style.hud {
-            self.hud(view, hud, scene);
         }
     }
 

@@ -112,7 +112,7 @@ pub struct ViewPose {
     /// True orientation and position (the world), where known.
     pub truth: Option<(DQuat, Geodetic)>,
     /// The tracker's registration bound for the labels, where a tracker drew them.
-    pub bound: Option<sightline_core::fusion::bound::Bound>,
+    pub bound: Option<sightline_core::bound::Bound>,
 }
 
 /// Builds views: the frame builder, the world's placement and the models.
@@ -202,7 +202,8 @@ impl Composer {
     }
 }
 
-pub use sightline_core::video::feed::{Arrival, CameraFeed, CameraImage, SimFeed};
+pub use sightline_sensors::video::feed::{Arrival, CameraFeed, CameraImage};
+pub use sightline_sim::feed::SimFeed;
 
 /// Why the camera folder cannot be shown.
 #[derive(Debug, thiserror::Error)]

@@ -6,17 +6,19 @@
 use std::path::Path;
 
 use sightline_core::camera::Camera;
-use sightline_core::drive::{self, Context, DisplayFrame, FrameOptions, FrameTime, MatchedFrame};
-use sightline_core::drive::{Record, Visitor};
-use sightline_core::fusion::{Mode, Tracker, TrackerConfig};
 use sightline_core::geo::Geodetic;
 use sightline_core::landmarks::{LandmarkDb, LandmarkSet};
-use sightline_core::progress::Watch;
-use sightline_core::sensors::log::LogError;
 use sightline_render::overlay::HudText;
 use sightline_render::scene::Scene;
 use sightline_render::world::ModelLibrary;
 use sightline_render::{Offscreen, RenderError};
+use sightline_sensors::drive::{
+    self, Context, DisplayFrame, FrameOptions, FrameTime, MatchedFrame,
+};
+use sightline_sensors::drive::{Record, Visitor};
+use sightline_sensors::log::LogError;
+use sightline_sensors::progress::Watch;
+use sightline_tracker::{Mode, Tracker, TrackerConfig};
 
 use crate::display::{Composer, DisplayConfig, ViewPose};
 
@@ -226,7 +228,7 @@ pub fn write_log_frames(
         scene: Scene::empty(),
         // The rig's own display where the log says, else the profile's (taken as right,
         // as `eval` takes it).
-        seen: sightline_core::eval::DisplayModel::rig_of_log(job.log)
+        seen: sightline_calib::eval::DisplayModel::rig_of_log(job.log)
             .map_or_else(|| job.tracker.profile.alignment.sensor_from_display(), |d| d.0),
         frames: 0,
         with_truth: 0,

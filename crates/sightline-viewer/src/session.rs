@@ -2,14 +2,16 @@
 //! command line) becomes the session, the viewer over it and its window or headless
 //! frames.
 
+use std::ops::RangeInclusive;
 use std::path::PathBuf;
 
 use sightline_core::attitude::TiltConvention;
-use sightline_core::fusion::{Mode, TrackerConfig};
 use sightline_core::landmarks::LandmarkSet;
-use sightline_core::live::{Live, LiveError, SourceSpec};
-use sightline_core::profile::Profile;
+use sightline_core::profile::{DisplayCal, Profile};
+use sightline_live::{Live, LiveError, SourceSpec};
 use sightline_render::world::{ModelLibrary, WorldError};
+use sightline_sensors::drive::{DISPLAY_LATENCY_RANGE_MS, default_display_latency_ms};
+use sightline_tracker::{Mode, TrackerConfig};
 
 use crate::display::{CameraError, DisplayConfig, DisplayKind, ImageSequence};
 use crate::pacing::FrameStats;
@@ -95,7 +97,7 @@ pub struct ViewRequest {
     /// Write the composed view as video here (`--record-video`; needs `video`).
     pub record_video: Option<PathBuf>,
     /// What writes videos (the binary's `camera` feature), where there is one.
-    pub video: Option<sightline_core::video::SinkMaker>,
+    pub video: Option<sightline_sensors::video::SinkMaker>,
     /// A terrain model: what it hides, its skyline (issue 17).
     pub dem: Option<std::sync::Arc<sightline_core::terrain::Dem>>,
     /// What becomes of landmarks the terrain hides, at start (the panel toggles it).
@@ -103,11 +105,11 @@ pub struct ViewRequest {
     /// Draw the terrain's skyline, at start (the panel toggles it).
     pub skyline: bool,
     /// Cursor-on-Target links to the team (issue 18; none: nothing sent or received).
-    pub cot: Vec<sightline_core::cot::net::Endpoint>,
+    pub cot: Vec<sightline_cot::net::Endpoint>,
     /// Our callsign on them (default `Sightline-<pid>`).
     pub callsign: Option<String>,
     /// Our certificate and the CAs trusted, for `tls://` links.
-    pub cot_tls: Option<sightline_core::cot::tls::TlsClient>,
+    pub cot_tls: Option<sightline_cot::tls::TlsClient>,
     /// The range a mark is put at, m, at start (`--mark-range`; the panel changes it).
     pub mark_range_m: Option<f64>,
 }
@@ -132,8 +134,15 @@ impl std::fmt::Debug for CameraRequest {
     }
 }
 
-fn range(name: &'static str, value: f64, lo: f64, hi: f64) -> Result<f64, ViewError> {
-    if value.is_finite() && (lo..=hi).contains(&value) {
+/// What a window's frame rate may be, Hz (`view --frame-rate`).
+pub const FRAME_RATE_RANGE_HZ: RangeInclusive<f64> = 1.0..=1000.0;
+
+/// What the models' scale may be (`view --model-scale`).
+pub const MODEL_SCALE_RANGE: RangeInclusive<f64> = 1e-6..=1e6;
+
+fn range(name: &'static str, value: f64, within: &RangeInclusive<f64>) -> Result<f64, ViewError> {
+    let (lo, hi) = (*within.start(), *within.end());
+    if value.is_finite() && within.contains(&value) {
         Ok(value)
     } else {
         Err(ViewError::Range { name, value, lo, hi })
@@ -155,11 +164,12 @@ pub fn view(mut req: ViewRequest) -> Result<FrameStats, ViewError> {
         req.tracker.profile.compass.convention = c;
     }
     let mut display = DisplayConfig::new(req.display);
-    display.hfov_deg = range("hfov_deg", req.hfov_deg.unwrap_or(display.hfov_deg), 1.0, 170.0)?;
-    let rate_hz = range("frame_rate", req.window.rate_hz.unwrap_or(60.0), 1.0, 1000.0)?;
-    // By default a frame's period, within what may be asked (at 1 Hz, 999 ms).
-    let latency_ms = req.display_latency_ms.unwrap_or((1000.0 / rate_hz).min(999.0));
-    let latency_s = range("display_latency_ms", latency_ms, 0.0, 999.0)? / 1000.0;
+    display.hfov_deg =
+        range("hfov_deg", req.hfov_deg.unwrap_or(display.hfov_deg), &DisplayCal::HFOV_RANGE_DEG)?;
+    let rate_hz = range("frame_rate", req.window.rate_hz.unwrap_or(60.0), &FRAME_RATE_RANGE_HZ)?;
+    // By default a frame's period, within what may be asked.
+    let latency_ms = req.display_latency_ms.unwrap_or_else(|| default_display_latency_ms(rate_hz));
+    let latency_s = range("display_latency_ms", latency_ms, &DISPLAY_LATENCY_RANGE_MS)? / 1000.0;
     let mut models = ModelLibrary::bundled()?;
     if let Some(dir) = &req.models {
         models = models.with_dir(dir)?;
@@ -170,7 +180,7 @@ pub fn view(mut req: ViewRequest) -> Result<FrameStats, ViewError> {
     let mut viewer = Viewer::new(live, display.clone(), models, rate_hz);
     // Without --hfov-deg, the profile's calibrated field of view, else the display's own.
     viewer.hfov_from_profile = req.hfov_deg.is_none();
-    viewer.set_model_scale(range("model_scale", req.model_scale, 1e-6, 1e6)?);
+    viewer.set_model_scale(range("model_scale", req.model_scale, &MODEL_SCALE_RANGE)?);
     match req.camera.take() {
         Some(CameraRequest::Dir(dir, fps)) => {
             viewer.set_camera(Box::new(ImageSequence::start(&dir, fps)?));
@@ -179,7 +189,7 @@ pub fn view(mut req: ViewRequest) -> Result<FrameStats, ViewError> {
             // The first frame arrives half a second into the session.
             let (camera, rig) = viewer
                 .live
-                .sim_camera(sightline_core::video::sim::CAMERA_START_S)
+                .sim_camera(sightline_sim::camera::CAMERA_START_S)
                 .ok_or(ViewError::SimCamera)?;
             let feed = crate::display::SimFeed::start(camera, rig).map_err(ViewError::SimThread)?;
             viewer.set_camera(Box::new(feed));
@@ -214,13 +224,13 @@ pub fn view(mut req: ViewRequest) -> Result<FrameStats, ViewError> {
         (t.occluded, t.skyline) = (req.occluded, req.skyline);
     }
     if !req.cot.is_empty() {
-        let me = sightline_core::cot::Identity::new(req.callsign.as_deref());
+        let me = sightline_cot::Identity::new(req.callsign.as_deref());
         eprintln!("sightline: cot: {} ({}) on {}", me.callsign, me.uid, {
             let names: Vec<String> = req.cot.iter().map(ToString::to_string).collect();
             names.join(", ")
         });
         viewer.set_team(
-            sightline_core::cot::Team::open(&req.cot, req.cot_tls.as_ref(), me)
+            sightline_cot::Team::open(&req.cot, req.cot_tls.as_ref(), me)
                 .map_err(ViewError::Cot)?,
         );
         if let (Some(panel), Some(r)) = (&mut viewer.panel.team, req.mark_range_m) {

@@ -9,7 +9,7 @@ mod geojson_file;
 mod index;
 mod osm;
 mod packed;
-pub(crate) mod xml_files;
+pub mod xml_files;
 
 pub use gazetteer::{GazetteerError, SkippedRow, load_gazetteer_csv};
 pub use geojson_file::{LandmarkError, load_geojson, parse_geojson, slug, to_geojson};

@@ -19,24 +19,34 @@ use crate::geo::Geodetic;
 
 /// One element of a parsed document: its local name, attributes, text and children.
 #[derive(Debug, Default)]
-pub(crate) struct Element {
+pub struct Element {
+    /// Its local name (without a namespace prefix).
     pub name: String,
+    /// Its attributes, by local name, in document order.
     pub attributes: Vec<(String, String)>,
+    /// Its text, unescaped.
     pub text: String,
+    /// Its child elements, in document order.
     pub children: Vec<Element>,
     /// The 1-based line its start tag is on.
     pub line: usize,
 }
 
 impl Element {
+    /// The first child named `name`.
+    #[must_use]
     pub fn child(&self, name: &str) -> Option<&Element> {
         self.children.iter().find(|c| c.name == name)
     }
 
+    /// The trimmed text of the first child named `name`, where it has any.
+    #[must_use]
     pub fn child_text(&self, name: &str) -> Option<&str> {
         self.child(name).map(|c| c.text.trim()).filter(|t| !t.is_empty())
     }
 
+    /// The attribute named `name`.
+    #[must_use]
     pub fn attribute(&self, name: &str) -> Option<&str> {
         self.attributes.iter().find(|(k, _)| k == name).map(|(_, v)| v.as_str())
     }
@@ -55,10 +65,10 @@ impl Element {
 
 /// The deepest nesting a document may have (GPX, KML and CoT nest a few levels; a tree
 /// much deeper is freed and walked recursively, and would overflow the stack).
-pub(crate) const MAX_DEPTH: usize = 256;
+pub const MAX_DEPTH: usize = 256;
 
 /// Parse a whole document into its root element, or the file, line and reason.
-pub(crate) fn parse_xml(text: &str, source: &str) -> Result<Element, LandmarkError> {
+pub fn parse_xml(text: &str, source: &str) -> Result<Element, LandmarkError> {
     let line_of = |pos: u64| {
         let pos = usize::try_from(pos).unwrap_or(usize::MAX).min(text.len());
         memchr::memchr_iter(b'\n', &text.as_bytes()[..pos]).count() + 1

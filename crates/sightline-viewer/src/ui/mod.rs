@@ -12,10 +12,12 @@ mod headless;
 mod painter;
 mod panel;
 mod plots;
+mod recording;
 mod viewer;
 
 pub use headless::{HeadlessError, HeadlessViewer, key_press, raw_input, write_frames};
 pub use painter::EguiPainter;
 pub use panel::{PANEL_BACKDROP, PanelInfo, PanelState, UiAction, fonts, panel_ui};
 pub use plots::{Series, plots_ui, strip_chart_ui};
-pub use viewer::{VideoRecording, Viewer, ViewerFrame, align_cursor};
+pub use recording::VideoRecording;
+pub use viewer::{Viewer, ViewerFrame, align_cursor};

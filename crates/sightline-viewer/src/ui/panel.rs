@@ -8,9 +8,9 @@ use std::sync::Arc;
 use egui::{Color32, RichText};
 
 use crate::pacing::FrameStats;
-use sightline_core::fusion::{FilterKind, Mode, PaperGains};
-use sightline_core::live::{BIAS_CAPTURE_S, Capture, Live, REST_CAPTURE_S};
+use sightline_live::{BIAS_CAPTURE_S, Capture, Live, REST_CAPTURE_S};
 use sightline_render::overlay::Occluded;
+use sightline_tracker::{FilterKind, Mode, PaperGains};
 
 /// The panels' backdrop: dark, opaque (sRGB).
 pub const PANEL_BACKDROP: sightline_render::scene::Rgba = [0.07, 0.075, 0.085, 1.0];
@@ -189,36 +189,7 @@ pub fn panel_ui(
 ) -> Vec<UiAction> {
     let mut actions = Vec::new();
     egui::ScrollArea::vertical().show(ui, |ui| {
-        heading(ui, "Tracking");
-        ui.horizontal(|ui| {
-            for (k, mode) in Mode::ALL.into_iter().enumerate() {
-                let label = format!("{} {}", k + 1, mode.name());
-                if ui.selectable_label(live.mode == mode, label).clicked() {
-                    actions.push(UiAction::SetMode(mode));
-                }
-            }
-        });
-        ui.horizontal(|ui| {
-            ui.label("filter");
-            for f in FilterKind::ALL {
-                if ui.selectable_label(live.filter == f, f.name()).clicked() {
-                    actions.push(UiAction::SetFilter(f));
-                }
-            }
-        });
-        let mut gains = live.gains;
-        let changed = ui
-            .add(egui::Slider::new(&mut gains.compass, 0.0..=0.5).text("g_c (compass)"))
-            .changed()
-            | ui
-                .add(egui::Slider::new(&mut gains.gyro, 0.5..=1.0).text("g_g (gyro)"))
-                .changed();
-        if changed {
-            actions.push(UiAction::SetGains(gains));
-        }
-        if live.filter != FilterKind::Paper {
-            ui.label(RichText::new("gains apply to the paper filter").weak());
-        }
+        tracking_ui(ui, live, &mut actions);
 
         if let Some(terrain) = &mut state.terrain {
             heading(ui, "Terrain");
@@ -266,154 +237,11 @@ pub fn panel_ui(
             }
         }
 
-        let calibration = egui::CollapsingHeader::new(RichText::new("Calibration").strong().size(15.0))
-            .default_open(false);
+        let calibration =
+            egui::CollapsingHeader::new(RichText::new("Calibration").strong().size(15.0))
+                .default_open(false);
         calibration.show(ui, |ui| {
-        let calibrating = live.calibration.capture.is_some();
-        ui.horizontal(|ui| {
-            if ui
-                .add_enabled(!calibrating, egui::Button::new("Hold still: gyro bias"))
-                .on_hover_text(format!("averages {BIAS_CAPTURE_S} s of gyro"))
-                .clicked()
-            {
-                actions.push(UiAction::CaptureBias);
-            }
-        });
-        ui.horizontal(|ui| {
-            ui.label("turntable");
-            ui.add(
-                egui::DragValue::new(&mut state.turntable_deg)
-                    .range(0.0..=360.0)
-                    .suffix("°"),
-            );
-            if ui
-                .add_enabled(!calibrating, egui::Button::new("Record step"))
-                .on_hover_text(format!("rest {REST_CAPTURE_S} s at this reading"))
-                .clicked()
-            {
-                actions.push(UiAction::TurntableStep(state.turntable_deg));
-                state.turntable_deg = (state.turntable_deg + 5.0).rem_euclid(360.0);
-            }
-        });
-        ui.horizontal(|ui| {
-            ui.checkbox(&mut state.crosshair, "crosshair");
-            ui.checkbox(&mut state.bound_rings, "bound rings");
-            let selected = state
-                .sighting_target
-                .as_deref()
-                .and_then(|id| live.site.get(id))
-                .map_or_else(
-                    || match info.nearest {
-                        Some((_, name)) => format!("nearest: {name}"),
-                        None => "nearest".to_owned(),
-                    },
-                    |l| l.name.clone(),
-                );
-            egui::ComboBox::from_id_salt("sighting target")
-                .selected_text(selected)
-                .width(170.0)
-                .show_ui(ui, |ui| {
-                    ui.selectable_value(&mut state.sighting_target, None, "nearest");
-                    for l in &live.site.landmarks {
-                        ui.selectable_value(
-                            &mut state.sighting_target,
-                            Some(l.id.clone()),
-                            l.name.as_str(),
-                        );
-                    }
-                });
-        });
-        if ui
-            .add_enabled(!calibrating, egui::Button::new("Sight it (Space)"))
-            .clicked()
-        {
-            actions.push(UiAction::Sighting(state.sighting_target.clone()));
-        }
-        // The display's alignment and field of view (SPAAM): a cursor at twelve places
-        // across the view; at each, put a landmark under it and sight it.
-        let places = sightline_core::calib::alignment::PLACES.len();
-        match state.align_step {
-            None => {
-                if ui
-                    .button("Align the display…")
-                    .on_hover_text(format!(
-                        "a cursor at {places} places across the view: put a landmark under each and press Space; then calibrate"
-                    ))
-                    .clicked()
-                {
-                    actions.push(UiAction::Align(true));
-                }
-            }
-            Some(k) => {
-                ui.horizontal(|ui| {
-                    ui.label(format!(
-                        "align: {} of {places}: put a landmark under the cyan cursor, hold, Space",
-                        k + 1
-                    ));
-                    if ui.button("Stop").clicked() {
-                        actions.push(UiAction::Align(false));
-                    }
-                });
-            }
-        }
-        ui.horizontal(|ui| {
-            ui.label("latency from last");
-            ui.add(
-                egui::DragValue::new(&mut state.latency_window_s)
-                    .range(10.0..=600.0)
-                    .suffix(" s"),
-            );
-            if ui.button("Estimate").clicked() {
-                actions.push(UiAction::LatencyFromLast(state.latency_window_s));
-            }
-        });
-        if ui
-            .add_enabled(
-                !live.calibration.calibrating(),
-                egui::Button::new("Calibrate from all collected"),
-            )
-            .clicked()
-        {
-            actions.push(UiAction::CalibrateAll);
-        }
-        ui.horizontal(|ui| {
-            ui.add(egui::TextEdit::singleline(&mut state.profile_path).desired_width(170.0));
-            if ui.button("Save").clicked() {
-                actions.push(UiAction::SaveProfile(PathBuf::from(&state.profile_path)));
-            }
-            if ui.button("Load").clicked() {
-                actions.push(UiAction::LoadProfile(PathBuf::from(&state.profile_path)));
-            }
-        });
-        let p = &live.profile;
-        ui.label(format!(
-            "profile: bias [{:+.3} {:+.3} {:+.3}] °/s, latency {:.1} ms, declination {}, map {} points",
-            p.gyro.bias_dps[0],
-            p.gyro.bias_dps[1],
-            p.gyro.bias_dps[2],
-            p.latency.compass_ms,
-            p.declination
-                .as_ref()
-                .map_or_else(|| "WMM".to_owned(), |d| format!("{:+.2}°", d.deg)),
-            p.compass_map.correction_deg.len()
-        ));
-        match &live.calibration.capture {
-            Some(Capture::Bias { until_s }) => {
-                ui.label(format!("holding still… {:.1} s", until_s - live.now_s));
-            }
-            Some(Capture::Turntable { until_s, .. } | Capture::Sighting { until_s, .. }) => {
-                ui.label(format!("resting… {:.1} s", until_s - live.now_s));
-            }
-            None => {}
-        }
-        for m in live.calibration.messages.iter().chain(&state.messages) {
-            ui.label(RichText::new(m).small());
-        }
-        if let Some(report) = &live.last_report {
-            ui.collapsing("last calibration report", |ui| {
-                ui.label(RichText::new(report).monospace().small());
-            });
-        }
+            calibration_ui(ui, state, live, info, &mut actions);
         });
 
         if let Some(pb) = live.playback() {
@@ -425,11 +253,7 @@ pub fn panel_ui(
                 }
                 let mut speed = pb.speed();
                 if ui
-                    .add(
-                        egui::Slider::new(&mut speed, 0.125..=8.0)
-                            .logarithmic(true)
-                            .text("speed"),
-                    )
+                    .add(egui::Slider::new(&mut speed, 0.125..=8.0).logarithmic(true).text("speed"))
                     .changed()
                 {
                     actions.push(UiAction::Speed(speed));
@@ -448,40 +272,234 @@ pub fn panel_ui(
             .default_open(false)
             .show(ui, |ui| sensors_ui(ui, live));
 
-        heading(ui, "Frames");
-        let s = info.stats;
-        ui.label(format!(
-            "{:.1} Hz, interval mean {:.2} ms, p99 {:.2} ms, max {:.2} ms",
-            s.rate_hz(),
-            s.mean_interval_s * 1e3,
-            s.p99_interval_s * 1e3,
-            s.max_interval_s * 1e3
-        ));
-        ui.label(format!(
-            "{} frames, {} missed; sample→present {:.1} ms mean, {:.1} ms max; work {:.2} ms",
-            s.frames,
-            s.missed,
-            s.mean_latency_s * 1e3,
-            s.max_latency_s * 1e3,
-            s.mean_work_s * 1e3
-        ));
-        ui.label(RichText::new(format!("{} · {}", info.pacing, info.adapter)).small());
-        ui.horizontal(|ui| {
-            ui.checkbox(&mut state.plots, "plots");
-            if ui.button("Screenshot (F12)").clicked() {
-                actions.push(UiAction::Screenshot);
-            }
-            if ui.button("Fullscreen (F11)").clicked() {
-                actions.push(UiAction::ToggleFullscreen);
-            }
-        });
+        frames_ui(ui, state, info, &mut actions);
     });
     actions
 }
 
+/// Modes, filters and the paper filter's gains.
+fn tracking_ui(ui: &mut egui::Ui, live: &Live, actions: &mut Vec<UiAction>) {
+    heading(ui, "Tracking");
+    ui.horizontal(|ui| {
+        for (k, mode) in Mode::ALL.into_iter().enumerate() {
+            let label = format!("{} {}", k + 1, mode.name());
+            if ui.selectable_label(live.mode == mode, label).clicked() {
+                actions.push(UiAction::SetMode(mode));
+            }
+        }
+    });
+    ui.horizontal(|ui| {
+        ui.label("filter");
+        for f in FilterKind::ALL {
+            if ui.selectable_label(live.filter == f, f.name()).clicked() {
+                actions.push(UiAction::SetFilter(f));
+            }
+        }
+    });
+    let mut gains = live.gains;
+    let changed =
+        ui.add(egui::Slider::new(&mut gains.compass, 0.0..=0.5).text("g_c (compass)")).changed()
+            | ui.add(egui::Slider::new(&mut gains.gyro, 0.5..=1.0).text("g_g (gyro)")).changed();
+    if changed {
+        actions.push(UiAction::SetGains(gains));
+    }
+    if live.filter != FilterKind::Paper {
+        ui.label(RichText::new("gains apply to the paper filter").weak());
+    }
+}
+
+/// Live calibration: the gyro bias, turntable steps, sightings and the display's
+/// alignment, the latency, calibrating from all collected, the profile.
+fn calibration_ui(
+    ui: &mut egui::Ui,
+    state: &mut PanelState,
+    live: &Live,
+    info: &PanelInfo<'_>,
+    actions: &mut Vec<UiAction>,
+) {
+    let calibrating = live.calibration.capture.is_some();
+    ui.horizontal(|ui| {
+        if ui
+            .add_enabled(!calibrating, egui::Button::new("Hold still: gyro bias"))
+            .on_hover_text(format!("averages {BIAS_CAPTURE_S} s of gyro"))
+            .clicked()
+        {
+            actions.push(UiAction::CaptureBias);
+        }
+    });
+    ui.horizontal(|ui| {
+        ui.label("turntable");
+        ui.add(egui::DragValue::new(&mut state.turntable_deg).range(0.0..=360.0).suffix("°"));
+        if ui
+            .add_enabled(!calibrating, egui::Button::new("Record step"))
+            .on_hover_text(format!("rest {REST_CAPTURE_S} s at this reading"))
+            .clicked()
+        {
+            actions.push(UiAction::TurntableStep(state.turntable_deg));
+            state.turntable_deg = (state.turntable_deg + 5.0).rem_euclid(360.0);
+        }
+    });
+    sighting_ui(ui, state, live, info, calibrating, actions);
+    ui.horizontal(|ui| {
+        ui.label("latency from last");
+        ui.add(egui::DragValue::new(&mut state.latency_window_s).range(10.0..=600.0).suffix(" s"));
+        if ui.button("Estimate").clicked() {
+            actions.push(UiAction::LatencyFromLast(state.latency_window_s));
+        }
+    });
+    if ui
+        .add_enabled(
+            !live.calibration.calibrating(),
+            egui::Button::new("Calibrate from all collected"),
+        )
+        .clicked()
+    {
+        actions.push(UiAction::CalibrateAll);
+    }
+    ui.horizontal(|ui| {
+        ui.add(egui::TextEdit::singleline(&mut state.profile_path).desired_width(170.0));
+        if ui.button("Save").clicked() {
+            actions.push(UiAction::SaveProfile(PathBuf::from(&state.profile_path)));
+        }
+        if ui.button("Load").clicked() {
+            actions.push(UiAction::LoadProfile(PathBuf::from(&state.profile_path)));
+        }
+    });
+    let p = &live.profile;
+    ui.label(format!(
+        "profile: bias [{:+.3} {:+.3} {:+.3}] °/s, latency {:.1} ms, declination {}, map {} points",
+        p.gyro.bias_dps[0],
+        p.gyro.bias_dps[1],
+        p.gyro.bias_dps[2],
+        p.latency.compass_ms,
+        p.declination.as_ref().map_or_else(|| "WMM".to_owned(), |d| format!("{:+.2}°", d.deg)),
+        p.compass_map.correction_deg.len()
+    ));
+    match &live.calibration.capture {
+        Some(Capture::Bias { until_s }) => {
+            ui.label(format!("holding still… {:.1} s", until_s - live.now_s));
+        }
+        Some(Capture::Turntable { until_s, .. } | Capture::Sighting { until_s, .. }) => {
+            ui.label(format!("resting… {:.1} s", until_s - live.now_s));
+        }
+        None => {}
+    }
+    for m in live.calibration.messages.iter().chain(&state.messages) {
+        ui.label(RichText::new(m).small());
+    }
+    if let Some(report) = &live.last_report {
+        ui.collapsing("last calibration report", |ui| {
+            ui.label(RichText::new(report).monospace().small());
+        });
+    }
+}
+
+/// Sightings: the crosshair and bound rings, the landmark to sight, and the display's
+/// alignment (SPAAM).
+fn sighting_ui(
+    ui: &mut egui::Ui,
+    state: &mut PanelState,
+    live: &Live,
+    info: &PanelInfo<'_>,
+    calibrating: bool,
+    actions: &mut Vec<UiAction>,
+) {
+    ui.horizontal(|ui| {
+        ui.checkbox(&mut state.crosshair, "crosshair");
+        ui.checkbox(&mut state.bound_rings, "bound rings");
+        let selected =
+            state.sighting_target.as_deref().and_then(|id| live.site.get(id)).map_or_else(
+                || match info.nearest {
+                    Some((_, name)) => format!("nearest: {name}"),
+                    None => "nearest".to_owned(),
+                },
+                |l| l.name.clone(),
+            );
+        egui::ComboBox::from_id_salt("sighting target")
+            .selected_text(selected)
+            .width(170.0)
+            .show_ui(ui, |ui| {
+                ui.selectable_value(&mut state.sighting_target, None, "nearest");
+                for l in &live.site.landmarks {
+                    ui.selectable_value(
+                        &mut state.sighting_target,
+                        Some(l.id.clone()),
+                        l.name.as_str(),
+                    );
+                }
+            });
+    });
+    if ui.add_enabled(!calibrating, egui::Button::new("Sight it (Space)")).clicked() {
+        actions.push(UiAction::Sighting(state.sighting_target.clone()));
+    }
+    // The display's alignment and field of view (SPAAM): a cursor at twelve places
+    // across the view; at each, put a landmark under it and sight it.
+    let places = sightline_core::camera::ALIGNMENT_PLACES.len();
+    match state.align_step {
+        None => {
+            if ui
+                .button("Align the display…")
+                .on_hover_text(format!(
+                    "a cursor at {places} places across the view: put a landmark under each and press Space; then calibrate"
+                ))
+                .clicked()
+            {
+                actions.push(UiAction::Align(true));
+            }
+        }
+        Some(k) => {
+            ui.horizontal(|ui| {
+                ui.label(format!(
+                    "align: {} of {places}: put a landmark under the cyan cursor, hold, Space",
+                    k + 1
+                ));
+                if ui.button("Stop").clicked() {
+                    actions.push(UiAction::Align(false));
+                }
+            });
+        }
+    }
+}
+
+/// The frames' rate, misses and latency; plots, screenshot and fullscreen.
+fn frames_ui(
+    ui: &mut egui::Ui,
+    state: &mut PanelState,
+    info: &PanelInfo<'_>,
+    actions: &mut Vec<UiAction>,
+) {
+    heading(ui, "Frames");
+    let s = info.stats;
+    ui.label(format!(
+        "{:.1} Hz, interval mean {:.2} ms, p99 {:.2} ms, max {:.2} ms",
+        s.rate_hz(),
+        s.mean_interval_s * 1e3,
+        s.p99_interval_s * 1e3,
+        s.max_interval_s * 1e3
+    ));
+    ui.label(format!(
+        "{} frames, {} missed; sample→present {:.1} ms mean, {:.1} ms max; work {:.2} ms",
+        s.frames,
+        s.missed,
+        s.mean_latency_s * 1e3,
+        s.max_latency_s * 1e3,
+        s.mean_work_s * 1e3
+    ));
+    ui.label(RichText::new(format!("{} · {}", info.pacing, info.adapter)).small());
+    ui.horizontal(|ui| {
+        ui.checkbox(&mut state.plots, "plots");
+        if ui.button("Screenshot (F12)").clicked() {
+            actions.push(UiAction::Screenshot);
+        }
+        if ui.button("Fullscreen (F11)").clicked() {
+            actions.push(UiAction::ToggleFullscreen);
+        }
+    });
+}
+
 fn sensors_ui(ui: &mut egui::Ui, live: &Live) {
     let now = live.now_s;
-    let row = |ui: &mut egui::Ui, name: &str, s: &sightline_core::live::StreamStatus| {
+    let row = |ui: &mut egui::Ui, name: &str, s: &sightline_live::StreamStatus| {
         let age = s.age_s(now);
         let stale = age.is_none_or(|a| a > 2.0);
         let text = format!(

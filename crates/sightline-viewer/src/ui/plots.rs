@@ -4,7 +4,7 @@ use std::collections::VecDeque;
 
 use egui::Color32;
 
-use sightline_core::live::{Live, Plots};
+use sightline_live::{Live, Plots};
 
 /// One series of a strip chart: name, colour, points (time, value), drawn as a line
 /// or as dots.

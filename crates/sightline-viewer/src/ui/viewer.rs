@@ -1,5 +1,6 @@
 //! [`Viewer`]: one frame of the whole view — keys, session, composition, panel.
 
+use super::recording::VideoRecording;
 use super::{PANEL_BACKDROP, PanelInfo, PanelState, UiAction, fonts, panel_ui, plots_ui};
 
 use egui::Color32;
@@ -7,11 +8,11 @@ use egui::Color32;
 use crate::display::{Composer, DisplayConfig, ViewPose};
 use crate::pacing::FrameStats;
 use sightline_core::camera::Camera;
-use sightline_core::fusion::Mode;
 use sightline_core::landmarks::LandmarkDb;
-use sightline_core::live::{ActionError, BIAS_CAPTURE_S, Capture, Live, REST_CAPTURE_S};
+use sightline_live::{ActionError, BIAS_CAPTURE_S, Capture, Live, REST_CAPTURE_S};
 use sightline_render::overlay::{HudText, LabelRecord};
 use sightline_render::scene::{BackgroundKind, LateLatch, Scene};
+use sightline_tracker::Mode;
 
 /// What one frame of the viewer produced.
 pub struct ViewerFrame {
@@ -72,97 +73,11 @@ pub struct Viewer {
     /// pass draws their backdrops.
     panel_rects: Vec<egui::Rect>,
     /// The team over Cursor-on-Target (`--cot`), and what of it the labels show.
-    team: Option<TeamView>,
+    team: Option<sightline_live::team::TeamSession>,
     /// The DEM, for the ground under shared points without a height.
     dem: Option<std::sync::Arc<sightline_core::terrain::Dem>>,
     /// The registration bound of the last frame drawn.
-    last_bound: Option<sightline_core::fusion::bound::Bound>,
-}
-
-/// Frames being written as video: each at its time, the first's time the video's zero;
-/// its size that of the first (a frame of another size, after a window's resize, is left
-/// out and counted).
-pub struct VideoRecording {
-    /// The video file.
-    pub path: std::path::PathBuf,
-    maker: sightline_core::video::SinkMaker,
-    sink: Option<Box<dyn sightline_core::video::FrameSink>>,
-    size: Option<(u32, u32)>,
-    first_s: Option<f64>,
-    /// Frames written.
-    pub frames: u64,
-    /// Frames left out: another size than the first.
-    pub skipped: u64,
-    /// Why it stopped, if it did.
-    pub error: Option<String>,
-}
-
-impl VideoRecording {
-    /// A recording into `path`, its writer made by `maker` at the first frame.
-    #[must_use]
-    pub fn new(path: std::path::PathBuf, maker: sightline_core::video::SinkMaker) -> Self {
-        Self {
-            path,
-            maker,
-            sink: None,
-            size: None,
-            first_s: None,
-            frames: 0,
-            skipped: 0,
-            error: None,
-        }
-    }
-
-    /// Write a frame of `width` × `height` at `t_s` (any clock; the first frame's time
-    /// is the video's zero). Whether it was the first.
-    pub fn push(&mut self, rgba: &[u8], width: u32, height: u32, t_s: f64, fps: f64) -> bool {
-        if self.error.is_some() {
-            return false;
-        }
-        let first = self.size.is_none();
-        if first {
-            match (self.maker)(&self.path, width, height, fps) {
-                Ok(sink) => self.sink = Some(sink),
-                Err(e) => {
-                    self.error = Some(e);
-                    return false;
-                }
-            }
-            self.size = Some((width, height));
-            self.first_s = Some(t_s);
-        }
-        if self.size != Some((width, height)) {
-            self.skipped += 1;
-            return false;
-        }
-        let pts = (t_s - self.first_s.unwrap_or(t_s)).max(0.0);
-        if let Some(sink) = self.sink.as_mut() {
-            match sink.push(rgba.to_vec(), pts) {
-                Ok(()) => self.frames += 1,
-                Err(e) => self.error = Some(e),
-            }
-        }
-        first
-    }
-
-    /// End the video: what it holds, in words.
-    pub fn finish(&mut self) -> String {
-        use std::fmt::Write as _;
-        if let Some(sink) = self.sink.take()
-            && let Err(e) = sink.finish()
-        {
-            self.error.get_or_insert(e);
-        }
-        let mut said = format!("{}: {} frames", self.path.display(), self.frames);
-        if self.skipped > 0 {
-            let (w, h) = self.size.unwrap_or_default();
-            let _ = write!(said, ", {} left out (not {w}x{h})", self.skipped);
-        }
-        if let Some(e) = &self.error {
-            let _ = write!(said, "; stopped: {e}");
-        }
-        said
-    }
+    last_bound: Option<sightline_core::bound::Bound>,
 }
 
 /// The camera picture a frame's labels are drawn over.
@@ -174,14 +89,6 @@ pub struct Picture {
     pub arrival_s: Option<f64>,
     /// The moment it shows: its arrival less the profile's `[latency] camera_ms`.
     pub shown_s: Option<f64>,
-}
-
-/// The team's links, when its landmarks were last rebuilt, and where we last looked.
-struct TeamView {
-    team: sightline_core::cot::Team,
-    version: u64,
-    built_s: f64,
-    lookout: Option<sightline_core::cot::Lookout>,
 }
 
 impl Viewer {
@@ -224,15 +131,13 @@ impl Viewer {
         }
     }
 
-    /// Share with the team: what others send is labelled (`cot:<uid>`), our position and
-    /// line of sight go out (self SA).
-    pub fn set_team(&mut self, team: sightline_core::cot::Team) {
+    /// Share with `team` from now on.
+    pub fn set_team(&mut self, team: sightline_cot::Team) {
         self.panel.team = Some(super::panel::TeamPanel {
             me: format!("{} ({})", team.me.callsign, team.me.uid),
             ..Default::default()
         });
-        self.team =
-            Some(TeamView { team, version: u64::MAX, built_s: f64::NEG_INFINITY, lookout: None });
+        self.team = Some(sightline_live::team::TeamSession::new(team));
     }
 
     /// The team's links' counts, if there is a team.
@@ -241,83 +146,57 @@ impl Viewer {
         self.team.as_ref().map(|t| t.team.links.stats.summary())
     }
 
-    /// Mark what the crosshair is on, for the team (see [`sightline_core::cot::Team::mark`]).
+    /// The ground's height at a latitude and longitude, where the DEM has it.
+    fn ground(&self) -> impl Fn(f64, f64) -> Option<f64> + use<> {
+        let dem = self.dem.clone();
+        move |lat: f64, lon: f64| dem.as_ref().and_then(|d| d.height_m(lat, lon))
+    }
+
+    /// Mark what the crosshair is on, for the team (see [`sightline_cot::Team::mark`]).
     fn mark(&mut self) -> String {
-        let refraction_k = self.refraction_k();
+        let (refraction_k, ground) = (self.refraction_k(), self.ground());
         // The mark's σ: the tracker's own at the last frame (the bound's 1σ).
         let sigma = self.last_bound.map(|b| b.orientation_rad.to_degrees());
+        let typed = self.panel.team.as_ref().map_or("", |p| p.mark_range_m.as_str());
         let Some(tv) = &mut self.team else {
             return "no team to mark for: start with --cot".to_owned();
         };
-        let Some(at) = tv.lookout else {
-            return "no view yet to mark from".to_owned();
-        };
-        let max_range = sightline_core::cot::team::MAX_MARK_RANGE_M;
-        let typed = self.panel.team.as_ref().map_or("", |p| p.mark_range_m.trim());
-        let range =
-            typed.parse::<f64>().ok().filter(|r| sightline_core::cot::team::is_mark_range(*r));
-        // A range typed that is not one is said, not quietly dropped.
-        let unused = if typed.is_empty() || range.is_some() {
-            String::new()
-        } else {
-            format!(" (the range {typed:?} was not used: a range is in (0, {max_range}] m)")
-        };
-        let dem = self.dem.clone();
-        let ground = move |lat: f64, lon: f64| dem.as_ref().and_then(|d| d.height_m(lat, lon));
-        tv.team.refraction_k = refraction_k;
-        // No bound (no orientation yet): the most a mark may claim.
-        tv.team.mark_sigma_deg =
-            sigma.filter(|s| s.is_finite() && *s > 0.0).unwrap_or(30.0).clamp(0.01, 30.0);
-        let e = tv.team.mark(sightline_core::cot::now_s(), &at, ground, range);
-        match e.bearing {
-            Some(b) => {
-                format!("marked a bearing line at {:.1}° ({}){unused}", b.bearing_deg, e.uid)
-            }
-            None => format!("marked a point at {:.5}, {:.5} ({})", e.lat_deg, e.lon_deg, e.uid),
-        }
+        tv.mark(sightline_cot::now_s(), typed, sigma, refraction_k, ground)
     }
 
-    /// Take what the team sent, send our self SA, and rebuild the shared landmarks when
-    /// they changed (or, while any is fading, twice a second).
+    /// Take what the team sent, send our self SA, and show what the team shares when it
+    /// changed ([`sightline_live::team::TeamSession::update`]).
     fn update_team(&mut self, pose: &crate::display::ViewPose) {
-        let hfov_deg = self.hfov_deg();
+        let (hfov_deg, ground) = (self.hfov_deg(), self.ground());
         let Some(tv) = &mut self.team else { return };
-        let now = sightline_core::cot::now_s();
-        tv.team.poll(now);
         let e = sightline_core::attitude::EulerZyx::from_quat(pose.displayed);
-        let lookout = sightline_core::cot::Lookout {
+        let lookout = sightline_cot::Lookout {
             position: pose.position,
             azimuth_deg: e.yaw_rad.to_degrees(),
             elevation_deg: e.pitch_rad.to_degrees(),
             hfov_deg,
         };
-        tv.team.report(now, lookout);
-        tv.lookout = Some(lookout);
-        let dem = self.dem.clone();
-        let ground = move |lat: f64, lon: f64| dem.as_ref().and_then(|d| d.height_m(lat, lon));
+        // Without a height or a DEM: on our own ground (most shared points are near).
         let fallback = pose.position.height_m - sightline_core::landmarks::EYE_LEVEL_M;
-        tv.team.publish_fixes(now, &ground, fallback);
-        // At most 4 times a second however fast events arrive (a flood cannot make every
-        // frame rebuild), twice a second for the fading alone.
-        let fading = tv.team.book.events().any(|e| e.is_stale(now));
-        let since = now - tv.built_s;
-        if (tv.version != tv.team.book.version && since >= 0.25) || (fading && since >= 0.5) {
-            // Without a height or a DEM: on our own ground (most shared points are near).
-            let shared = tv.team.shared(now, &ground, fallback);
-            if let Some(p) = &mut self.panel.team {
-                let fixes = shared
-                    .iter()
-                    .filter(|s| {
-                        s.landmark.id.starts_with(sightline_core::cot::book::TRIANGULATED_PREFIX)
-                    })
-                    .count();
-                p.shared = format!("{} shared, {fixes} triangulated", shared.len() - fixes);
-                p.counts = tv.team.links.stats.summary();
-            }
-            self.composer.builder.shared =
-                Some(sightline_render::overlay::SharedLandmarks::new(shared));
-            (tv.version, tv.built_s) = (tv.team.book.version, now);
+        let Some(now) = tv.update(sightline_cot::now_s(), lookout, ground, fallback) else {
+            return;
+        };
+        if let Some(p) = &mut self.panel.team {
+            p.shared =
+                format!("{} shared, {} triangulated", now.shared.len() - now.fixes, now.fixes);
+            p.counts = tv.team.links.stats.summary();
         }
+        let labels = now
+            .shared
+            .into_iter()
+            .map(|s| sightline_render::overlay::SharedLabel {
+                landmark: s.landmark,
+                fade: s.fade,
+                slot: s.slot,
+            })
+            .collect();
+        self.composer.builder.shared =
+            Some(sightline_render::overlay::SharedLandmarks::new(labels));
     }
 
     /// Suit egui to the adapter: on a software rasterizer every triangle costs about
@@ -358,7 +237,7 @@ impl Viewer {
         {
             let name = rec.path.file_name().map(|n| n.to_string_lossy().into_owned());
             let args = format!("{} {a:.6}", name.unwrap_or_default());
-            self.live.record_event(a, sightline_core::video::CAMERA_START_EVENT, &args);
+            self.live.record_event(a, sightline_sensors::video::CAMERA_START_EVENT, &args);
         }
         Some(image)
     }
@@ -428,7 +307,7 @@ impl Viewer {
     /// After a sighting: the display alignment's guide on to its next place, or done.
     fn advance_alignment(&mut self) -> Option<String> {
         let k = self.panel.align_step? + 1;
-        let places = sightline_core::calib::alignment::PLACES.len();
+        let places = sightline_core::camera::ALIGNMENT_PLACES.len();
         if k < places {
             self.panel.align_step = Some(k);
             None
@@ -572,53 +451,16 @@ impl Viewer {
             height_px: height.max(1),
             hfov_rad: self.hfov_deg().to_radians(),
         };
-        let mut actions = Vec::new();
         let ctx = self.ctx.clone();
         ctx.begin_pass(input);
-        if !ctx.egui_wants_keyboard_input() {
-            ctx.input(|i| {
-                use egui::Key;
-                if i.key_pressed(Key::Tab) {
-                    self.panel.visible = !self.panel.visible;
-                }
-                for (key, mode) in [
-                    (Key::Num1, Mode::Raw),
-                    (Key::Num2, Mode::Calibrated),
-                    (Key::Num3, Mode::Stabilized),
-                ] {
-                    if i.key_pressed(key) {
-                        actions.push(UiAction::SetMode(mode));
-                    }
-                }
-                if i.key_pressed(Key::M) {
-                    actions.push(UiAction::Mark);
-                }
-                if i.key_pressed(Key::Space) {
-                    actions.push(UiAction::Sighting(self.panel.sighting_target.clone()));
-                }
-                if i.key_pressed(Key::P)
-                    && let Some(pb) = self.live.playback()
-                {
-                    actions.push(UiAction::Pause(!pb.paused()));
-                }
-                if i.key_pressed(Key::F11) {
-                    actions.push(UiAction::ToggleFullscreen);
-                }
-                if i.key_pressed(Key::F12) {
-                    actions.push(UiAction::Screenshot);
-                }
-                if i.key_pressed(Key::Escape) {
-                    actions.push(UiAction::Quit);
-                }
-            });
-        }
+        let mut actions = self.key_actions(&ctx);
         // Video see-through: the labels are drawn with the pose at the moment the picture
         // under them shows (issue 16), as late as the picture.
         let camera_image = self.next_picture();
         let over_picture = self.composer.builder.style.background == BackgroundKind::Camera;
         let pose = match self.picture.and_then(|p| p.shown_s) {
-            Some(shown_s) if over_picture => self.live.picture_pose(&camera, shown_s),
-            _ => self.live.display_pose(&camera),
+            Some(shown_s) if over_picture => self.live.begin_picture_frame(&camera, shown_s),
+            _ => self.live.begin_frame(&camera),
         };
         let bound = pose.estimate.bound(pose.t_display_s);
         self.last_bound = Some(bound);
@@ -628,28 +470,7 @@ impl Viewer {
             truth: pose.truth,
             bound: Some(bound),
         };
-        let hud = HudText {
-            mode: self.live.mode.name().to_uppercase(),
-            status: format!(
-                "{}{}{}{} · {}{}",
-                self.live
-                    .tracker_died()
-                    .map_or_else(String::new, |d| format!("⚠ {d}: labels frozen · ")),
-                self.panel.align_step.map_or_else(String::new, |k| format!(
-                    "align the display {} of {}: a landmark under the cyan cursor, hold, Space · ",
-                    k + 1,
-                    sightline_core::calib::alignment::PLACES.len()
-                )),
-                bound_warning(&bound).map(|w| w + " · ").unwrap_or_default(),
-                self.site_name,
-                self.live.filter.name(),
-                if self.live.has_truth() && self.display.world && !over_picture {
-                    " · world: truth, labels: tracked"
-                } else {
-                    ""
-                },
-            ),
-        };
+        let hud = self.hud_text(&bound, over_picture);
         self.composer.builder.style.bound_rings = self.panel.bound_rings;
         // Labels keep clear of the panels (where they were last frame).
         let (mut left, mut right) = (0.0f32, 0.0f32);
@@ -709,43 +530,7 @@ impl Viewer {
                     panel_rects.push(r.response.rect);
                 }
             }
-            if let Some(k) = self.panel.align_step {
-                // The display alignment's cursor, where the next landmark goes.
-                let p = align_cursor(k, width, height);
-                let ppp = f64::from(ctx.pixels_per_point());
-                let c = egui::Pos2::new((p.u_px / ppp) as f32, (p.v_px / ppp) as f32);
-                let painter = ui.ctx().layer_painter(egui::LayerId::new(
-                    egui::Order::Foreground,
-                    egui::Id::unique("sightline alignment cursor"),
-                ));
-                let stroke = egui::Stroke::new(1.5, Color32::from_rgb(60, 230, 255));
-                for (a, b) in [((-16.0, 0.0), (16.0, 0.0)), ((0.0, -16.0), (0.0, 16.0))] {
-                    painter
-                        .line_segment([c + egui::vec2(a.0, a.1), c + egui::vec2(b.0, b.1)], stroke);
-                }
-                painter.circle_stroke(c, 8.0, stroke);
-            }
-            if self.panel.crosshair {
-                let c = egui::Pos2::new(
-                    width as f32 / 2.0 / ctx.pixels_per_point(),
-                    height as f32 / 2.0 / ctx.pixels_per_point(),
-                );
-                let painter = ui.ctx().layer_painter(egui::LayerId::new(
-                    egui::Order::Foreground,
-                    egui::Id::unique("sightline crosshair"),
-                ));
-                let stroke = egui::Stroke::new(1.5, Color32::from_rgb(255, 230, 60));
-                for (a, b) in [
-                    ((-24.0, 0.0), (-6.0, 0.0)),
-                    ((6.0, 0.0), (24.0, 0.0)),
-                    ((0.0, -24.0), (0.0, -6.0)),
-                    ((0.0, 6.0), (0.0, 24.0)),
-                ] {
-                    painter
-                        .line_segment([c + egui::vec2(a.0, a.1), c + egui::vec2(b.0, b.1)], stroke);
-                }
-                painter.circle_stroke(c, 3.0, stroke);
-            }
+            paint_guides(ui, self.panel.align_step, self.panel.crosshair, (width, height));
         });
         actions.extend(panel_actions);
         let output = ctx.end_pass();
@@ -784,6 +569,76 @@ impl Viewer {
             platform: output.platform_output,
             camera_image,
             built_pose: (!over_picture).then_some(pose.displayed),
+        }
+    }
+
+    /// The keys pressed this frame (while egui does not want them), as actions; Tab
+    /// shows or hides the panel at once.
+    fn key_actions(&mut self, ctx: &egui::Context) -> Vec<UiAction> {
+        let mut actions = Vec::new();
+        if !ctx.egui_wants_keyboard_input() {
+            ctx.input(|i| {
+                use egui::Key;
+                if i.key_pressed(Key::Tab) {
+                    self.panel.visible = !self.panel.visible;
+                }
+                for (key, mode) in [
+                    (Key::Num1, Mode::Raw),
+                    (Key::Num2, Mode::Calibrated),
+                    (Key::Num3, Mode::Stabilized),
+                ] {
+                    if i.key_pressed(key) {
+                        actions.push(UiAction::SetMode(mode));
+                    }
+                }
+                if i.key_pressed(Key::M) {
+                    actions.push(UiAction::Mark);
+                }
+                if i.key_pressed(Key::Space) {
+                    actions.push(UiAction::Sighting(self.panel.sighting_target.clone()));
+                }
+                if i.key_pressed(Key::P)
+                    && let Some(pb) = self.live.playback()
+                {
+                    actions.push(UiAction::Pause(!pb.paused()));
+                }
+                if i.key_pressed(Key::F11) {
+                    actions.push(UiAction::ToggleFullscreen);
+                }
+                if i.key_pressed(Key::F12) {
+                    actions.push(UiAction::Screenshot);
+                }
+                if i.key_pressed(Key::Escape) {
+                    actions.push(UiAction::Quit);
+                }
+            });
+        }
+        actions
+    }
+
+    /// The HUD's mode and status line for a frame whose bound is `bound`.
+    fn hud_text(&self, bound: &sightline_core::bound::Bound, over_picture: bool) -> HudText {
+        HudText {
+            mode: self.live.mode.name().to_uppercase(),
+            status: format!(
+                "{}{}{}{} · {}{}",
+                self.live
+                    .tracker_died()
+                    .map_or_else(String::new, |d| format!("⚠ {d}: labels frozen · ")),
+                self.panel.align_step.map_or_else(String::new, |k| format!(
+                    "align the display {} of {}: a landmark under the cyan cursor, hold, Space · ",
+                    k + 1,
+                    sightline_core::camera::ALIGNMENT_PLACES.len()
+                )),
+                bound_warning(bound).map(|w| w + " · ").unwrap_or_default(),
+                self.site_name,
+                self.live.filter.name(),
+                if self.live.has_truth() && self.display.world && !over_picture {
+                    " · world: truth, labels: tracked"
+                } else {
+                    ""
+                },
+            ),
         }
     }
 
@@ -842,6 +697,51 @@ fn latch(
     Some(LateLatch { late_from_built, ned_from_camera })
 }
 
+/// The guides drawn over the view: the display alignment's cursor where the next
+/// landmark goes (`align_step`), and the crosshair a mark is made along.
+fn paint_guides(
+    ui: &egui::Ui,
+    align_step: Option<usize>,
+    crosshair: bool,
+    (width, height): (u32, u32),
+) {
+    if let Some(k) = align_step {
+        // The display alignment's cursor, where the next landmark goes.
+        let p = align_cursor(k, width, height);
+        let ppp = f64::from(ui.ctx().pixels_per_point());
+        let c = egui::Pos2::new((p.u_px / ppp) as f32, (p.v_px / ppp) as f32);
+        let painter = ui.ctx().layer_painter(egui::LayerId::new(
+            egui::Order::Foreground,
+            egui::Id::unique("sightline alignment cursor"),
+        ));
+        let stroke = egui::Stroke::new(1.5, Color32::from_rgb(60, 230, 255));
+        for (a, b) in [((-16.0, 0.0), (16.0, 0.0)), ((0.0, -16.0), (0.0, 16.0))] {
+            painter.line_segment([c + egui::vec2(a.0, a.1), c + egui::vec2(b.0, b.1)], stroke);
+        }
+        painter.circle_stroke(c, 8.0, stroke);
+    }
+    if crosshair {
+        let c = egui::Pos2::new(
+            width as f32 / 2.0 / ui.ctx().pixels_per_point(),
+            height as f32 / 2.0 / ui.ctx().pixels_per_point(),
+        );
+        let painter = ui.ctx().layer_painter(egui::LayerId::new(
+            egui::Order::Foreground,
+            egui::Id::unique("sightline crosshair"),
+        ));
+        let stroke = egui::Stroke::new(1.5, Color32::from_rgb(255, 230, 60));
+        for (a, b) in [
+            ((-24.0, 0.0), (-6.0, 0.0)),
+            ((6.0, 0.0), (24.0, 0.0)),
+            ((0.0, -24.0), (0.0, -6.0)),
+            ((0.0, 6.0), (0.0, 24.0)),
+        ] {
+            painter.line_segment([c + egui::vec2(a.0, a.1), c + egui::vec2(b.0, b.1)], stroke);
+        }
+        painter.circle_stroke(c, 3.0, stroke);
+    }
+}
+
 /// Beyond this 95 % bound on the view's orientation, degrees, the HUD says why.
 pub const BOUND_WARN_DEG: f64 = 2.0;
 /// Beyond this GPS error, m (1σ, horizontal), the HUD says so: at 500 m, the nearest
@@ -852,17 +752,16 @@ pub const POSITION_WARN_M: f64 = 10.0;
 /// orientation's beyond [`BOUND_WARN_DEG`] with its largest source, or a GPS position
 /// worse than [`POSITION_WARN_M`].
 #[must_use]
-pub fn bound_warning(b: &sightline_core::fusion::bound::Bound) -> Option<String> {
+pub fn bound_warning(b: &sightline_core::bound::Bound) -> Option<String> {
     let deg = b.orientation_deg();
     if !deg.is_finite() || deg > BOUND_WARN_DEG {
         let shown = if deg.is_finite() { format!("{deg:.1}°") } else { "unknown".to_owned() };
         return Some(format!("⚠ {} (bound {shown})", b.dominant.says()));
     }
     match b.position_m {
-        Some((h, _)) if h > POSITION_WARN_M => Some(format!(
-            "⚠ {} (±{h:.0} m)",
-            sightline_core::fusion::bound::Source::Position.says()
-        )),
+        Some((h, _)) if h > POSITION_WARN_M => {
+            Some(format!("⚠ {} (±{h:.0} m)", sightline_core::bound::Source::Position.says()))
+        }
         _ => None,
     }
 }
@@ -870,11 +769,11 @@ pub fn bound_warning(b: &sightline_core::fusion::bound::Bound) -> Option<String>
 /// Where the display alignment's guide puts its cursor at step `k` in a `width` ×
 /// `height` view: `calib::alignment::PLACES[k]` of the half width and half height from the centre.
 #[must_use]
-pub fn align_cursor(k: usize, width: u32, height: u32) -> sightline_core::calib::Pixel {
-    let places = &sightline_core::calib::alignment::PLACES;
+pub fn align_cursor(k: usize, width: u32, height: u32) -> sightline_calib::Pixel {
+    let places = &sightline_core::camera::ALIGNMENT_PLACES;
     let (fu, fv) = places[k % places.len()];
     let (w, h) = (f64::from(width), f64::from(height));
-    sightline_core::calib::Pixel {
+    sightline_calib::Pixel {
         u_px: 0.5 * w * (1.0 + fu),
         v_px: 0.5 * h * (1.0 + fv),
         width_px: w,
@@ -885,7 +784,7 @@ pub fn align_cursor(k: usize, width: u32, height: u32) -> sightline_core::calib:
 #[cfg(test)]
 mod tests {
     use super::bound_warning;
-    use sightline_core::fusion::bound::{Bound, Source};
+    use sightline_core::bound::{Bound, Source};
 
     #[test]
     fn the_hud_says_why_a_bound_is_too_wide() {
