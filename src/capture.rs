@@ -123,7 +123,7 @@ pub struct SimulateArgs {
     landmarks: Option<PathBuf>,
     #[arg(long, default_value_t = 1, help = "Random seed: the same seed gives the same log")]
     seed: u64,
-    /// Length, s (default: the scenario's own; `long` is 5 hours).
+    /// Length, s (default: the scenario's own; `long` is 5 hours, `walk` 4 minutes).
     #[arg(long, alias = "duration", value_parser = within(1e-3, sightline_sim::MAX_DURATION_S))]
     duration_s: Option<f64>,
     #[arg(long = "param", value_name = "NAME=VALUE", help = "A rig parameter (see --list-params)")]

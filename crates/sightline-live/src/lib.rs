@@ -172,7 +172,7 @@ impl Truth {
     fn at(&mut self, t_s: f64) -> Option<(DQuat, Option<Geodetic>)> {
         match self {
             Truth::None => None,
-            Truth::Sim(rig) => Some((rig.true_orientation_at(t_s), Some(rig.eye()))),
+            Truth::Sim(rig) => Some((rig.true_orientation_at(t_s), Some(rig.eye_at(t_s)))),
             Truth::Log { path, reader, ring, ended } => {
                 if ring.front().is_some_and(|f| f.0 > t_s) {
                     // Seeked back past what is kept: read again from the start.

@@ -68,7 +68,13 @@ impl Magnetics {
     /// The field the magnetometer measures at orientation `ned_from_sensor`, µT.
     #[must_use]
     pub fn measured(&self, ned_from_sensor: DQuat) -> DVec3 {
-        self.soft_iron * (ned_from_sensor.inverse() * self.field_ned_ut) + self.hard_iron_ut
+        self.measured_in(ned_from_sensor, self.field_ned_ut)
+    }
+
+    /// What it measures in the field `field_ned_ut` (the earth's and a local anomaly's).
+    #[must_use]
+    pub fn measured_in(&self, ned_from_sensor: DQuat, field_ned_ut: DVec3) -> DVec3 {
+        self.soft_iron * (ned_from_sensor.inverse() * field_ned_ut) + self.hard_iron_ut
     }
 
     /// The magnetic heading a compass computes from the field `m` (sensor frame),

@@ -12,6 +12,10 @@ use sightline_sensors::{FixQuality, nmea};
 
 /// How much farther off an autonomous fix is than a differential one.
 const AUTONOMOUS_ERROR_FACTOR: f64 = 3.0;
+/// A receiver's Doppler speed error, m/s per axis (datasheets: 0.05–0.1).
+const DOPPLER_SIGMA_MPS: f64 = 0.05;
+/// Knots per metre per second (1 kn = 1852 m/h).
+const KNOTS_PER_MPS: f64 = 3600.0 / 1852.0;
 
 /// The receiver's state.
 #[derive(Clone, Debug)]
@@ -22,6 +26,8 @@ pub(super) struct Receiver {
     events: Rng,
     dropout_until_s: f64,
     autonomous: bool,
+    /// The speed's noise, its own generator as well.
+    doppler: Rng,
 }
 
 impl Receiver {
@@ -31,6 +37,7 @@ impl Receiver {
             events: Rng::new(seed ^ 0x0006_9500_D809),
             dropout_until_s: f64::NEG_INFINITY,
             autonomous: false,
+            doppler: Rng::new(seed ^ 0x0000_D099_1E50_0000),
         }
     }
 
@@ -40,6 +47,7 @@ impl Receiver {
         p: &RigParams,
         rng: &mut Rng,
         frame: &LocalNed,
+        (eye_ned, velocity_ned): (DVec3, DVec3),
         t: f64,
     ) -> [nmea::Sentence; 2] {
         let period = 1.0 / p.gps_rate_hz;
@@ -59,9 +67,20 @@ impl Receiver {
         {
             self.autonomous = !self.autonomous;
         }
-        let fix = t >= self.dropout_until_s;
+        let outage = p.gps_outage_s > 0.0
+            && (p.gps_outage_at_s..p.gps_outage_at_s + p.gps_outage_s).contains(&t);
+        let fix = t >= self.dropout_until_s && !outage;
         let factor = if self.autonomous { AUTONOMOUS_ERROR_FACTOR } else { 1.0 };
-        let pos = frame.to_geodetic(self.error_ned_m * factor);
+        let pos = frame.to_geodetic(eye_ned + self.error_ned_m * factor);
+        // Speed and track over ground (Doppler: 0.05 m/s per axis), 0.01 kn and 0.1°.
+        let (speed_knots, track_deg) = if velocity_ned.truncate().length() > 0.0 {
+            let v = velocity_ned.truncate()
+                + glam::DVec2::new(self.doppler.gauss(), self.doppler.gauss()) * DOPPLER_SIGMA_MPS;
+            let track = v.y.atan2(v.x).to_degrees().rem_euclid(360.0);
+            (resolved(v.length() * KNOTS_PER_MPS, 0.01), resolved(track, 0.1) % 360.0)
+        } else {
+            (0.0, 0.0)
+        };
         let time_s = Some((12.0 * 3600.0 + t).rem_euclid(86_400.0));
         let minutes = |deg: f64| fix.then(|| resolved(deg * 60.0, 1e-4) / 60.0);
         let (lat_deg, lon_deg) = (minutes(pos.lat_deg()), minutes(pos.lon_deg()));
@@ -96,8 +115,8 @@ impl Receiver {
                 status: Some(if fix { nmea::Status::Valid } else { nmea::Status::Invalid }),
                 lat_deg,
                 lon_deg,
-                speed_knots: fix.then_some(0.0),
-                track_deg: fix.then_some(0.0),
+                speed_knots: fix.then_some(speed_knots),
+                track_deg: fix.then_some(track_deg),
                 date: Some(nmea::Date { year: 2026, month: 12, day: 13 }),
                 magvar_deg: Some(11.5),
                 mode: Some(mode),

@@ -26,6 +26,7 @@ mod params;
 pub(crate) mod plan;
 mod preset;
 pub mod source;
+pub mod walk;
 
 pub use compass::{CompassModel, Magnetics, distortion_rad};
 pub use params::RigParams;
@@ -55,12 +56,17 @@ pub enum Scenario {
     Session,
     /// Five hours of looking around with slowly drifting compass distortion (soak).
     Long,
+    /// Four minutes of walking at a site: legs at walking speed between pauses to look
+    /// around, the head swaying with the steps, the GPS following the walker; with the
+    /// `walk` preset, local magnetic anomalies beside the path and a GPS outage.
+    Walk,
 }
 
 sightline_core::choices!(Scenario {
     Calibration => "calibration",
     Session => "session",
     Long => "long",
+    Walk => "walk",
 });
 
 /// What `simulate` wrote.
@@ -349,10 +355,31 @@ impl Rig {
         q
     }
 
-    /// The eye's true position.
+    /// The eye's standpoint: its true position where the rig does not walk, where the
+    /// walk begins in `walk`.
     #[must_use]
     pub fn eye(&self) -> Geodetic {
         self.frame.origin
+    }
+
+    /// The walker (the `walk` scenario's path, gait and anomalies).
+    #[must_use]
+    pub fn walk(&self) -> Option<&walk::Walk> {
+        self.plan.walk.as_ref()
+    }
+
+    /// The eye's position at `t_s`, m NED from its standpoint.
+    fn eye_ned(&self, t_s: f64) -> DVec3 {
+        self.plan.walk.as_ref().map_or(DVec3::ZERO, |w| w.eye_ned(t_s))
+    }
+
+    /// The eye's true position at `t_s` (the standpoint, but for a walker).
+    #[must_use]
+    pub fn eye_at(&self, t_s: f64) -> Geodetic {
+        match &self.plan.walk {
+            None => self.frame.origin,
+            Some(w) => self.frame.to_geodetic(w.eye_ned(t_s)),
+        }
     }
 
     fn orientation(&mut self, t: f64) -> DQuat {
@@ -480,7 +507,9 @@ impl Rig {
         // Fluid tilt sensor: it levels to the apparent vertical (gravity minus the
         // sensor's acceleration), with a first-order lag, continuously (as a fluid does,
         // not at the compass's word rate).
-        let down = (self.prev_q.inverse() * DVec3::new(0.0, 0.0, 9.806_65)) - accel_body;
+        // A walker's own acceleration tilts the apparent vertical as well.
+        let walker = self.plan.walk.as_ref().map_or(DVec3::ZERO, |w| w.accel_ned(t, dt));
+        let down = (self.prev_q.inverse() * (DVec3::new(0.0, 0.0, 9.806_65) - walker)) - accel_body;
         let roll_apparent = down.y.atan2(down.z);
         let pitch_apparent = (-down.x).atan2(down.y.hypot(down.z));
         let a = 1.0 - (-dt / p.tilt_settle_s.max(1e-6)).exp();
@@ -529,7 +558,7 @@ impl Rig {
                 sample: Sample::Truth(Truth {
                     t_s: t,
                     ned_from_sensor: self.prev_q,
-                    position: Some(self.frame.origin),
+                    position: Some(self.eye_at(t)),
                 }),
             });
             self.next_truth_s += truth_period;
@@ -542,7 +571,11 @@ impl Rig {
         }
         if t >= self.next_gps_s {
             self.summary.gps += 2;
-            for sentence in self.gps.sentences(&self.params, &mut self.rng, &self.frame, t) {
+            let at = self.eye_ned(t);
+            let velocity = self.plan.walk.as_ref().map_or(DVec3::ZERO, |w| w.velocity_ned(t));
+            let fixes =
+                self.gps.sentences(&self.params, &mut self.rng, &self.frame, (at, velocity), t);
+            for sentence in fixes {
                 let fix = sentence.fix(t);
                 out.push(Timed { t_s: t, sample: Sample::Nmea(Box::new(sentence), fix) });
             }
@@ -592,6 +625,12 @@ impl Rig {
         let Past { ned_from_sensor: q_seen, fluid: (pitch, roll), .. } = self.history[k];
         let e = EulerZyx::from_quat(q_seen);
         let tilt_noise = p.tilt_noise_deg.to_radians();
+        // The local anomalies' field where the eye was then.
+        let anomaly = match &self.plan.walk {
+            Some(w) if !w.anomalies.is_empty() => w.anomaly_ut(w.eye_ned(seen)),
+            _ => DVec3::ZERO,
+        };
+        let earth = self.magnetics.field_ned_ut;
         let rng = &mut self.rng;
         let (heading, tcm2_pitch, tcm2_roll) = match p.compass_model {
             CompassModel::Harmonic => {
@@ -602,6 +641,7 @@ impl Rig {
                 let drift = (p.compass_distortion_drift_deg_per_h * seen / 3600.0).to_radians();
                 let heading = magnetic
                     + distortion_rad(magnetic, p.compass_distortion_pp_deg, self.phases, drift)
+                    + walk::heading_offset_rad(earth, earth + anomaly)
                     + rng.gauss() * p.compass_noise_deg.to_radians();
                 (heading, tp + rng.gauss() * tilt_noise, wrap(tr + rng.gauss() * tilt_noise))
             }
@@ -609,7 +649,7 @@ impl Rig {
                 // The compass levels its field with the tilt it measures (noise and
                 // all), so tilt error leaks into the heading.
                 let (pn, rn) = (pitch + rng.gauss() * tilt_noise, roll + rng.gauss() * tilt_noise);
-                let field = self.magnetics.measured(q_seen);
+                let field = self.magnetics.measured_in(q_seen, earth + anomaly);
                 let heading = Magnetics::heading(field, pn, rn)
                     + rng.gauss() * p.compass_noise_deg.to_radians();
                 let apparent = EulerZyx { yaw_rad: 0.0, pitch_rad: pn, roll_rad: rn };
@@ -619,13 +659,22 @@ impl Rig {
         };
         let range = p.tilt_range_deg.to_radians();
         let out_of_range = pitch.abs() > range || roll.abs() > range;
+        // What the compass's magnetometer sees, where its words say (the harmonic model
+        // has no iron: the field as it is), to its output's 0.01 µT.
+        let field_ut = p.compass_reports_field.then(|| {
+            let b = match p.compass_model {
+                CompassModel::Harmonic => q_seen.inverse() * (earth + anomaly),
+                CompassModel::Magnetometer => self.magnetics.measured_in(q_seen, earth + anomaly),
+            };
+            b.map(|v| resolved(v, 0.01))
+        });
         let tenth = |rad: f64| resolved(rad.to_degrees(), 0.1).to_radians();
         let reading = CompassReading {
             t_s: t,
             heading_rad: Some(tenth(heading.rem_euclid(TAU)).rem_euclid(TAU)),
             pitch_rad: Some(tenth(tcm2_pitch)),
             roll_rad: Some(tenth(wrap(tcm2_roll))),
-            field_ut: None,
+            field_ut,
             temperature_c: Some(21.5),
             error_code: if out_of_range { 0x002 } else { 0 },
             usable: !out_of_range,

@@ -137,6 +137,31 @@ pub struct RigParams {
     pub camera_exposure_s: f64,
     /// Its picture, pixels: width, height.
     pub camera_size_px: [u32; 2],
+    /// Walking speed, m/s (1.4: an adult's preferred pace; the `walk` scenario).
+    pub walk_speed_mps: f64,
+    /// Steps per second while walking, Hz (1.8; adults walk at 1.7–2).
+    pub walk_step_hz: f64,
+    /// The head's turn with each stride, degrees (0.8: its yaw; the roll 0.6 and the pitch
+    /// 0.4 of it).
+    pub walk_sway_deg: f64,
+    /// The head's fore-aft acceleration with each step, m/s² amplitude (0.75: 0.5–1 at the
+    /// head while walking).
+    pub walk_fore_aft_mps2: f64,
+    /// Its sideways acceleration with each stride, m/s² amplitude (0.4).
+    pub walk_sideways_mps2: f64,
+    /// Local magnetic anomalies beside the walked path, per 100 m (0: none).
+    pub anomalies_per_100m: f64,
+    /// The largest heading offset an anomaly gives where the path passes nearest,
+    /// degrees (0: none; each draws 0.3–1 times this, either sign).
+    pub anomaly_max_deg: f64,
+    /// Whether the compass's words carry the field it measures (`X Y Z`, µT, sensor
+    /// frame: a TCM2's optional output; false).
+    pub compass_reports_field: bool,
+    /// A GPS outage (no fix: GGA quality 0 and no position, RMC status V) from this time,
+    /// s (60).
+    pub gps_outage_at_s: f64,
+    /// Its length, s (0: none).
+    pub gps_outage_s: f64,
     /// A preset drawn per seed into every parameter not given by name ("hard"; none by
     /// default; see [`Preset`]).
     pub preset: Option<Preset>,
@@ -201,6 +226,16 @@ impl Default for RigParams {
             camera_latency_s: 0.05,
             camera_exposure_s: 0.01,
             camera_size_px: [640, 360],
+            walk_speed_mps: 1.4,
+            walk_step_hz: 1.8,
+            walk_sway_deg: 0.8,
+            walk_fore_aft_mps2: 0.75,
+            walk_sideways_mps2: 0.4,
+            anomalies_per_100m: 0.0,
+            anomaly_max_deg: 0.0,
+            compass_reports_field: false,
+            gps_outage_at_s: 60.0,
+            gps_outage_s: 0.0,
             preset: None,
             preset_drawn: None,
             given: Vec::new(),
@@ -260,6 +295,8 @@ impl RigParams {
             ("max_pan_dps", self.max_pan_dps),
             ("field_ut", self.field_ut),
             ("gps_dropout_s", self.gps_dropout_s),
+            ("walk_speed_mps", self.walk_speed_mps),
+            ("walk_step_hz", self.walk_step_hz),
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {
@@ -283,6 +320,12 @@ impl RigParams {
             ("gyro_burst_delay_s", self.gyro_burst_delay_s),
             ("gyro_burst_jitter_s", self.gyro_burst_jitter_s),
             ("nod_deg", self.nod_deg),
+            ("walk_sway_deg", self.walk_sway_deg),
+            ("walk_fore_aft_mps2", self.walk_fore_aft_mps2),
+            ("walk_sideways_mps2", self.walk_sideways_mps2),
+            ("anomalies_per_100m", self.anomalies_per_100m),
+            ("gps_outage_at_s", self.gps_outage_at_s),
+            ("gps_outage_s", self.gps_outage_s),
         ];
         for (name, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {
@@ -353,6 +396,25 @@ impl RigParams {
                 name: "camera_size_px",
                 value: f64::from(v),
                 reason: "each side must lie in [16, 4096] pixels",
+            });
+        }
+        if !(self.anomaly_max_deg.is_finite() && (0.0..=45.0).contains(&self.anomaly_max_deg)) {
+            return Err(ParamError::Range {
+                name: "anomaly_max_deg",
+                value: self.anomaly_max_deg,
+                reason: "must lie in [0, 45] degrees",
+            });
+        }
+        if self.walk_speed_mps > 3.0 || self.walk_step_hz > 4.0 {
+            let (name, value) = if self.walk_speed_mps > 3.0 {
+                ("walk_speed_mps", self.walk_speed_mps)
+            } else {
+                ("walk_step_hz", self.walk_step_hz)
+            };
+            return Err(ParamError::Range {
+                name,
+                value,
+                reason: "is not walking (at most 3 m/s, 4 steps/s)",
             });
         }
         if self.gyro_rate_hz < self.compass_rate_hz || self.gyro_rate_hz > 10_000.0 {

@@ -3,6 +3,7 @@
 
 use std::f64::consts::{PI, TAU};
 
+use super::walk::Walk;
 use super::{RigParams, Scenario};
 use sightline_core::geo::{Geodetic, LocalNed};
 use sightline_core::landmarks::LandmarkSet;
@@ -37,6 +38,8 @@ pub struct Plan {
     pub(super) pixel_sightings: Vec<(usize, glam::DVec3)>,
     /// Total length, s.
     pub duration_s: f64,
+    /// The walker, in the `walk` scenario (elsewhere the eye stays at its standpoint).
+    pub walk: Option<Walk>,
 }
 
 fn min_jerk(s: f64) -> f64 {
@@ -177,6 +180,54 @@ fn landmark_directions(site: &LandmarkSet, eye: &Geodetic) -> Vec<(String, f64, 
 /// 100 000 landmarks made a calibration run of four days, written as 25 GB.
 pub const MAX_SIGHTED: usize = 48;
 
+/// The `walk` scenario's length, s (four minutes).
+pub const WALK_S: f64 = 240.0;
+
+/// Where a walker looks: at each pause, around at the landmarks as seen from there; while
+/// walking, mostly ahead and a little down, with glances at landmarks within 70° of the
+/// way.
+fn walk_looks(p: &mut Planner<'_>, walk: &Walk, site: &LandmarkSet, eye: &Geodetic) {
+    let frame = LocalNed::new(*eye);
+    let seen_from = |ne: glam::DVec2| {
+        let here = frame.to_geodetic(glam::DVec3::new(ne.x, ne.y, 0.0));
+        landmark_directions(site, &here).into_iter().map(|d| d.1).collect::<Vec<f64>>()
+    };
+    p.hold(2.0);
+    for leg in &walk.legs {
+        if leg.is_pause() {
+            let headings = seen_from(leg.from_ne);
+            while p.t < leg.t1_s {
+                if headings.is_empty() {
+                    let h = p.rng.uniform() * TAU;
+                    p.look_around(&[h]);
+                } else {
+                    p.look_around(&headings);
+                }
+            }
+            continue;
+        }
+        let dir = glam::DVec2::new(leg.heading_rad.cos(), leg.heading_rad.sin());
+        while p.t < leg.t1_s {
+            let ahead = leg.heading_rad;
+            let walked = leg.length_m * ((p.t - leg.t0_s) / (leg.t1_s - leg.t0_s)).clamp(0.0, 1.0);
+            let near: Vec<f64> = seen_from(leg.from_ne + walked * dir)
+                .into_iter()
+                .filter(|h| wrap(h - ahead).abs() < 70f64.to_radians())
+                .collect();
+            let glance = !near.is_empty() && p.rng.uniform() < 0.5;
+            if glance {
+                p.look_around(&near);
+            } else {
+                let yaw = ahead + p.rng.gauss() * 5f64.to_radians();
+                let pitch = (-4.0 + 2.0 * p.rng.gauss()).to_radians();
+                let roll = (p.rng.gauss() * p.roll_deg).to_radians();
+                let hold_s = 1.0 + 2.0 * p.rng.uniform();
+                p.go([yaw, pitch, roll], hold_s);
+            }
+        }
+    }
+}
+
 /// Plan a scenario at a site.
 #[must_use]
 pub fn plan(
@@ -272,6 +323,13 @@ pub fn plan(
             p.max_rate = params.max_pan_dps.to_radians();
             p.hold(2.0);
         }
+        Scenario::Walk => {
+            let length = duration_s.unwrap_or(WALK_S);
+            let earth = super::compass::Magnetics::new(params).field_ned_ut;
+            let walk = Walk::plan(params, earth, length, p.rng);
+            walk_looks(&mut p, &walk, site, eye);
+            p.plan.walk = Some(walk);
+        }
         Scenario::Session | Scenario::Long => {
             let length =
                 duration_s.unwrap_or(if scenario == Scenario::Long { 5.0 * 3600.0 } else { 120.0 });
@@ -314,7 +372,11 @@ impl Plan {
         } else {
             1.0
         };
-        let pose = [0, 1, 2].map(|k| seg.from[k] + (seg.to[k] - seg.from[k]) * s);
+        let mut pose = [0, 1, 2].map(|k| seg.from[k] + (seg.to[k] - seg.from[k]) * s);
+        if let Some(walk) = &self.walk {
+            let sway = walk.sway_rad(t_s);
+            pose = [0, 1, 2].map(|k| pose[k] + sway[k]);
+        }
         let now = f64::from(u8::from(seg.jitter));
         let before = f64::from(u8::from(seg.run_from));
         let weight = before + (now - before) * min_jerk((t_s - seg.run_start_s) / 0.5);

@@ -21,6 +21,17 @@
 //! | `survey_error_m` | 50 (each landmark 10–50 m off) | landmark files from maps |
 //! | `gyro_burst`, `gyro_burst_delay_s` | 16, 0–2 ms | USB serial adapters |
 //! | `gps_dropouts_per_min`, `gps_dropout_s`, `gps_quality_changes_per_min` | 1, 2–8 s, 1 | a receiver under trees |
+//!
+//! `--param preset=walk` draws what `hard` draws (the same values for the same seed) and,
+//! for the `walk` scenario, the walker and the street:
+//!
+//! | parameter | `walk` draws | why |
+//! |---|---|---|
+//! | `walk_speed_mps`, `walk_step_hz` | 1.2–1.6 m/s, 1.7–2 Hz | adults' preferred walking |
+//! | `walk_sway_deg`, `walk_fore_aft_mps2`, `walk_sideways_mps2` | 0.5–1.2°, 0.5–1 m/s², 0.3–0.5 m/s² | the head while walking |
+//! | `anomalies_per_100m`, `anomaly_max_deg` | 3–6, 8° | parked cars, lamp posts, rebar |
+//! | `gps_outage_at_s`, `gps_outage_s` | 60–120 s, 20 s | a street canyon, an underpass |
+//! | `compass_reports_field` | true | the TCM2's X/Y/Z |
 
 use super::RigParams;
 use super::compass::CompassModel;
@@ -32,9 +43,11 @@ use sightline_core::rng::Rng;
 pub enum Preset {
     /// Every effect at once, each drawn per seed within its range (module docs).
     Hard,
+    /// `Hard`, and a walker through local anomalies with a GPS outage (module docs).
+    Walk,
 }
 
-sightline_core::choices!(Preset { Hard => "hard" });
+sightline_core::choices!(Preset { Hard => "hard", Walk => "walk" });
 
 impl RigParams {
     /// The parameters with their preset's values drawn for `seed`, except those given by
@@ -42,7 +55,7 @@ impl RigParams {
     /// left (`preset_drawn` says which was drawn), so drawing again changes nothing.
     #[must_use]
     pub fn drawn(&self, seed: u64) -> Self {
-        let Some(Preset::Hard) = self.preset else {
+        let Some(preset) = self.preset else {
             return self.clone();
         };
         let mut rng = Rng::new(seed ^ 0x0000_4A4D_0000_0BAD);
@@ -97,8 +110,27 @@ impl RigParams {
         draw!(gps_dropouts_per_min = 1.0);
         draw!(gps_dropout_s = range(2.0, 8.0));
         draw!(gps_quality_changes_per_min = 1.0);
+        if preset == Preset::Walk {
+            // A generator of its own: `hard`'s values stay what they are for the seed.
+            let mut rng = Rng::new(seed ^ 0x0000_3A1C_0000_57EE);
+            let mut range = |lo: f64, hi: f64| lo + (hi - lo) * rng.uniform();
+            draw!(walk_speed_mps = range(1.2, 1.6));
+            draw!(walk_step_hz = range(1.7, 2.0));
+            draw!(walk_sway_deg = range(0.5, 1.2));
+            draw!(walk_fore_aft_mps2 = range(0.5, 1.0));
+            draw!(walk_sideways_mps2 = range(0.3, 0.5));
+            draw!(anomalies_per_100m = range(3.0, 6.0));
+            draw!(anomaly_max_deg = 8.0);
+            draw!(gps_outage_at_s = range(60.0, 120.0));
+            draw!(gps_outage_s = 20.0);
+            draw!(compass_reports_field = true);
+        }
         d.preset = None;
-        d.preset_drawn = Some(format!("hard, seed {seed}"));
+        let name = match preset {
+            Preset::Hard => "hard",
+            Preset::Walk => "walk",
+        };
+        d.preset_drawn = Some(format!("{name}, seed {seed}"));
         d
     }
 }
