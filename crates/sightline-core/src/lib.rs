@@ -22,6 +22,7 @@ pub mod params;
 pub mod plot;
 pub mod profile;
 pub mod rng;
+pub mod sun;
 pub mod terrain;
 
 /// What a caught panic said (its `&str` or `String` payload), or "a panic".
