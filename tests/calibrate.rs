@@ -475,3 +475,49 @@ fn a_profile_out_of_range_is_refused_not_written() {
     );
     assert!(!out.exists(), "no profile written");
 }
+
+#[test]
+fn two_sightings_of_the_sun_give_the_turntable_map_its_constant() {
+    // Malibu at 20:00 UTC in December: the sun 30° up in the south. The rig's turntable
+    // and two sun sightings; its landmark sightings taken out, so the sun is the only
+    // absolute reference (its direction from `sightline_core::sun`, which
+    // crates/sightline-core/tests/sun.rs holds to pysolar within 0.02°).
+    let params = RigParams { utc_start_s: 72_000.0, sun_sightings: 2, ..RigParams::default() };
+    let path = temp("cal-sun.log");
+    simulate(
+        Scenario::Calibration,
+        &site(),
+        &params,
+        4,
+        None,
+        &path,
+        &mut sightline_sensors::progress::Quiet,
+    )
+    .expect("simulates");
+    let ideal = Rig::new(Scenario::Calibration, &site(), &params, 4, None).ideal_profile();
+    let mut c =
+        Collected::from_log(&path, &mut |e: &sightline_sensors::log::LogError| panic!("{e}"))
+            .expect("reads");
+    assert_eq!(c.sightings.iter().filter(|s| s.id == "sun").count(), 2, "two sun sightings");
+    c.sightings.retain(|s| s.id == "sun");
+    // No landmark file at all: the sun needs none.
+    let (p, r) = calibrate(&c, None, &Options::default());
+    let map = r.map.as_ref().expect("a map");
+    assert_eq!(map.sightings.len(), 2, "{r}");
+    let rms = heading_rms_deg(&p, &ideal);
+    assert!(rms < 0.5, "turntable + two sun sightings: {rms:.2}° RMS from the ideal map\n{r}");
+    eprintln!("turntable + two sun sightings: {rms:.3}° RMS from the ideal map");
+    // Read twelve hours later the sun is below the horizon: said so, nothing taken.
+    let mut night = c.clone();
+    night.utc = night.utc.map(|(t, unix)| (t, unix + 12.0 * 3600.0));
+    let (_, r) = calibrate(&night, None, &Options::default());
+    assert!(r.notes.iter().any(|n| n.contains("below the horizon")), "{r}");
+    // And with no UTC time in the log, neither.
+    night.utc = None;
+    let (_, r) = calibrate(&night, None, &Options::default());
+    assert!(r.notes.iter().any(|n| n.contains("no UTC time")), "{r}");
+    // Without them the constant is unknown, and said so.
+    c.sightings.clear();
+    let (_, r) = calibrate(&c, None, &Options::default());
+    assert!(r.notes.iter().any(|n| n.contains("no sightings")), "{r}");
+}

@@ -160,6 +160,9 @@ pub struct Collected {
     pub fixes: u64,
     /// RMC's date, where a sentence carried one.
     pub date: Option<CalendarDate>,
+    /// The log's clock against UTC: the receipt time of the first RMC with a date and a
+    /// time of day, s, and that moment in seconds since 1970-01-01 UTC.
+    pub utc: Option<(f64, f64)>,
     /// Lines that did not parse or decode.
     pub bad_lines: u64,
     /// Whether the gyro stream was cut at [`MAX_GYRO_SAMPLES`].
@@ -277,6 +280,14 @@ impl Collected {
                 if let Some(date) = sentence.rmc_date() {
                     self.date = Some(date);
                 }
+                if self.utc.is_none()
+                    && let sightline_sensors::nmea::Data::Rmc(r) = &sentence.data
+                    && let (Some(d), Some(sod)) = (r.date, r.time_s)
+                    && let Some(unix) =
+                        sightline_core::sun::unix_s(i32::from(d.year), d.month, d.day, sod)
+                {
+                    self.utc = Some((t, unix));
+                }
                 if let Some(f) = fix
                     && f.position.is_valid()
                     && f.position.height_m.is_finite()
@@ -359,6 +370,13 @@ impl Collected {
         self.words.drain(..w);
         let w = self.true_words.partition_point(|s| s.t_s < t_s);
         self.true_words.drain(..w);
+    }
+
+    /// The moment `t_s` of the log in seconds since 1970-01-01 UTC, from the GPS's date
+    /// and time of day (`None`: no RMC gave both).
+    #[must_use]
+    pub fn unix_s_at(&self, t_s: f64) -> Option<f64> {
+        self.utc.map(|(t0, unix)| unix + (t_s - t0))
     }
 
     /// The mean GPS position, where the log has fixes.

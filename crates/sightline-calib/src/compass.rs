@@ -26,7 +26,7 @@ use super::sightings::{self, Sight};
 use super::{Collected, circular_mean};
 use super::{Sighting, TurntableStep};
 use sightline_core::attitude::wrap_pi;
-use sightline_core::geo::{Geodetic, LocalNed, STANDARD_REFRACTION_K};
+use sightline_core::geo::{Geodetic, LocalNed, Observation, STANDARD_REFRACTION_K};
 use sightline_core::landmarks::{LandmarkClass, LandmarkSet};
 use sightline_core::profile::CompassMap;
 
@@ -340,43 +340,77 @@ fn sightings_of(
     (site, standpoint): (Option<&LandmarkSet>, Option<Geodetic>),
     notes: &mut Vec<String>,
 ) -> Vec<Sight> {
-    // Sightings, each with the uncertainty of its landmark's position as an angle.
-    // (Pixel sightings align the display, `super::alignment`; the centre's set the map.)
     let mut sightings: Vec<Sight> = Vec::new();
     if c.sightings.iter().all(|s| s.pixel.is_some()) {
         return sightings;
     }
-    match (site, standpoint) {
-        (None, _) => notes.push("sightings not used: no landmark file".to_owned()),
-        (_, None) => notes.push(
+    let Some(eye) = standpoint else {
+        notes.push(
             "sightings not used: no GPS fix and no standpoint in the landmark file".to_owned(),
-        ),
-        (Some(site), Some(eye)) => {
-            let frame = LocalNed::new(eye);
-            for Sighting { t_s: t, id, line, .. } in
-                c.sightings.iter().filter(|s| s.pixel.is_none())
-            {
-                let Some(l) = site.get(id).filter(|l| l.class != LandmarkClass::Standpoint) else {
-                    notes.push(format!(
+        );
+        return sightings;
+    };
+    let frame = LocalNed::new(eye);
+    for Sighting { t_s: t, id, line, .. } in c.sightings.iter().filter(|s| s.pixel.is_none()) {
+        let landmark =
+            site.and_then(|s| s.get(id)).filter(|l| l.class != LandmarkClass::Standpoint);
+        let (seen, uncertainty_m) = match landmark {
+            Some(l) => (frame.observe(&l.position, STANDARD_REFRACTION_K), l.uncertainty_m),
+            None if id.eq_ignore_ascii_case(SUN) => match sun_seen(c, &eye, *t) {
+                Ok(seen) => (seen, None),
+                Err(why) => {
+                    notes.push(format!("sighting of the sun (line {line}) skipped: {why}"));
+                    continue;
+                }
+            },
+            None => {
+                notes.push(match site {
+                    Some(site) => format!(
                         "sighting of {id:?} (line {line}) skipped: no such landmark in {}",
                         site.source
-                    ));
-                    continue;
-                };
-                let seen = frame.observe(&l.position, STANDARD_REFRACTION_K);
-                // A hand or a head holds a landmark with jitter: a sighting's rest
-                // ends where the head turns away.
-                let held = threshold.max(SIGHTING_THRESHOLD_DPS.to_radians());
-                match measured_heading(c, heading, *t, rest_end(c, *t, 3.0), decl_rad, held) {
-                    Ok(m) => sightings.push(Sight::new(id, *line, &seen, m, l.uncertainty_m)),
-                    Err(why) => {
-                        notes.push(format!("sighting of {id:?} (line {line}) skipped: {why}"));
-                    }
-                }
+                    ),
+                    None => format!("sighting of {id:?} (line {line}) skipped: no landmark file"),
+                });
+                continue;
             }
+        };
+        // A hand or a head holds a landmark with jitter: a sighting's rest ends where
+        // the head turns away.
+        let held = threshold.max(SIGHTING_THRESHOLD_DPS.to_radians());
+        match measured_heading(c, heading, *t, rest_end(c, *t, 3.0), decl_rad, held) {
+            Ok(m) => sightings.push(Sight::new(id, *line, &seen, m, uncertainty_m)),
+            Err(why) => notes.push(format!("sighting of {id:?} (line {line}) skipped: {why}")),
         }
     }
     sightings
+}
+
+/// The name a sighting of the sun goes by (`event sighting sun`): the crosshair on its
+/// centre, its direction from the ephemeris at the GPS's time.
+pub const SUN: &str = "sun";
+
+/// The sun as seen from `eye` at the log's `t_s` (its centre, refraction applied), or
+/// why not.
+fn sun_seen(c: &Collected, eye: &Geodetic, t_s: f64) -> Result<Observation, String> {
+    let unix = c
+        .unix_s_at(t_s)
+        .ok_or("the log gives no UTC time (no RMC sentence with a date and a time of day)")?;
+    let sun = sightline_core::sun::position(eye, unix);
+    let min = -sightline_core::sun::refraction_rad(0.0);
+    if sun.elevation_rad < min {
+        return Err(format!(
+            "the sun was {:.1}° below the horizon then",
+            -sun.elevation_rad.to_degrees()
+        ));
+    }
+    let (a, e) = (sun.azimuth_rad, sun.apparent_elevation_rad);
+    Ok(Observation {
+        bearing_rad: a,
+        geometric_elevation_rad: sun.elevation_rad,
+        elevation_rad: e,
+        range_m: f64::INFINITY,
+        apparent_direction_ned: glam::DVec3::new(e.cos() * a.cos(), e.cos() * a.sin(), -e.sin()),
+    })
 }
 
 /// Build the map from the turntable steps and the sightings in `c`.

@@ -67,12 +67,16 @@ impl Sight {
     /// The note saying why it was left out, with its residual before the map `e`.
     #[must_use]
     pub fn outlier_note(&self, e: f64) -> String {
+        let what = if self.range_m.is_finite() {
+            format!("a landmark {:.1} km away", self.range_m / 1000.0)
+        } else {
+            "a body in the sky".to_owned()
+        };
         format!(
-            "sighting of {:?} (line {}) left out: its residual {:+.2}° lies over {OUTLIER_SIGMAS}σ from what the other sightings say, for a landmark {:.1} km away known to ±{:.2}°",
+            "sighting of {:?} (line {}) left out: its residual {:+.2}° lies over {OUTLIER_SIGMAS}σ from what the other sightings say, for {what} known to ±{:.2}°",
             self.id,
             self.line,
             wrap_pi(e).to_degrees(),
-            self.range_m / 1000.0,
             self.sigma_rad.to_degrees()
         )
     }

@@ -10,6 +10,9 @@ use sightline_core::geo::LocalNed;
 use sightline_core::rng::Rng;
 use sightline_sensors::{FixQuality, nmea};
 
+/// The simulated receiver's date (its time of day starts at `utc_start_s`).
+pub(super) const DATE: nmea::Date = nmea::Date { year: 2026, month: 12, day: 13 };
+
 /// How much farther off an autonomous fix is than a differential one.
 const AUTONOMOUS_ERROR_FACTOR: f64 = 3.0;
 /// A receiver's Doppler speed error, m/s per axis (datasheets: 0.05–0.1).
@@ -81,7 +84,7 @@ impl Receiver {
         } else {
             (0.0, 0.0)
         };
-        let time_s = Some((12.0 * 3600.0 + t).rem_euclid(86_400.0));
+        let time_s = Some((p.utc_start_s + t).rem_euclid(86_400.0));
         let minutes = |deg: f64| fix.then(|| resolved(deg * 60.0, 1e-4) / 60.0);
         let (lat_deg, lon_deg) = (minutes(pos.lat_deg()), minutes(pos.lon_deg()));
         let (quality, code, mode) = match (fix, self.autonomous) {
@@ -117,7 +120,7 @@ impl Receiver {
                 lon_deg,
                 speed_knots: fix.then_some(speed_knots),
                 track_deg: fix.then_some(track_deg),
-                date: Some(nmea::Date { year: 2026, month: 12, day: 13 }),
+                date: Some(DATE),
                 magvar_deg: Some(11.5),
                 mode: Some(mode),
                 nav_status: None,

@@ -162,6 +162,13 @@ pub struct RigParams {
     pub gps_outage_at_s: f64,
     /// Its length, s (0: none).
     pub gps_outage_s: f64,
+    /// The GPS's time of day at the start of the run, s UTC (43200: noon; the date is
+    /// 2026-12-13).
+    pub utc_start_s: f64,
+    /// Sightings of the sun in the calibration scenario (0: none; at most 12): after the
+    /// landmarks', the display's centre held on the sun's (`sighting sun`), each 2 s,
+    /// where it stands above the horizon at the GPS's time.
+    pub sun_sightings: u32,
     /// A preset drawn per seed into every parameter not given by name ("hard"; none by
     /// default; see [`Preset`]).
     pub preset: Option<Preset>,
@@ -236,6 +243,8 @@ impl Default for RigParams {
             compass_reports_field: false,
             gps_outage_at_s: 60.0,
             gps_outage_s: 0.0,
+            utc_start_s: 43_200.0,
+            sun_sightings: 0,
             preset: None,
             preset_drawn: None,
             given: Vec::new(),
@@ -398,6 +407,19 @@ impl RigParams {
                 reason: "each side must lie in [16, 4096] pixels",
             });
         }
+        self.validate_walk_and_sky()?;
+        if self.gyro_rate_hz < self.compass_rate_hz || self.gyro_rate_hz > 10_000.0 {
+            return Err(ParamError::Range {
+                name: "gyro_rate_hz",
+                value: self.gyro_rate_hz,
+                reason: "must lie between the compass rate and 10 kHz",
+            });
+        }
+        Ok(())
+    }
+
+    /// The walker's, the street's and the sky's parameters.
+    fn validate_walk_and_sky(&self) -> Result<(), ParamError> {
         if !(self.anomaly_max_deg.is_finite() && (0.0..=45.0).contains(&self.anomaly_max_deg)) {
             return Err(ParamError::Range {
                 name: "anomaly_max_deg",
@@ -417,11 +439,18 @@ impl RigParams {
                 reason: "is not walking (at most 3 m/s, 4 steps/s)",
             });
         }
-        if self.gyro_rate_hz < self.compass_rate_hz || self.gyro_rate_hz > 10_000.0 {
+        if !(self.utc_start_s.is_finite() && (0.0..86_400.0).contains(&self.utc_start_s)) {
             return Err(ParamError::Range {
-                name: "gyro_rate_hz",
-                value: self.gyro_rate_hz,
-                reason: "must lie between the compass rate and 10 kHz",
+                name: "utc_start_s",
+                value: self.utc_start_s,
+                reason: "must lie in [0, 86400) s",
+            });
+        }
+        if self.sun_sightings > 12 {
+            return Err(ParamError::Range {
+                name: "sun_sightings",
+                value: f64::from(self.sun_sightings),
+                reason: "must lie in [0, 12]",
             });
         }
         Ok(())

@@ -280,6 +280,26 @@ pub fn plan(
                 p.event("sighting", id.clone());
                 p.hold(2.0);
             }
+            // The sun, its centre in the display's crosshair, where it is up.
+            for _ in 0..params.sun_sightings {
+                let d = super::gps::DATE;
+                let at = sightline_core::sun::unix_s(
+                    i32::from(d.year),
+                    d.month,
+                    d.day,
+                    params.utc_start_s + p.t,
+                );
+                let Some(sun) = at.map(|u| sightline_core::sun::position(eye, u)) else { break };
+                if sun.elevation_rad < 5f64.to_radians() {
+                    break;
+                }
+                let display = [sun.azimuth_rad, sun.apparent_elevation_rad, 0.0];
+                p.go(sensor_pose_for(display, sensor_from_display), 0.0);
+                p.event("sighting", "sun".to_owned());
+                p.hold(2.0);
+                // Away and back, so that each sighting is a look of its own.
+                p.go(sensor_pose_for([sun.azimuth_rad + 0.6, 0.0, 0.0], sensor_from_display), 1.0);
+            }
             // Pixel sightings (SPAAM): up to four landmarks spread over the list, each
             // put at places across the view and clicked there.
             let places = &SPAAM_PLACES[..(params.spaam_points as usize).min(SPAAM_PLACES.len())];

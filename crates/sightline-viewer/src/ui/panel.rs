@@ -407,19 +407,29 @@ fn sighting_ui(
     ui.horizontal(|ui| {
         ui.checkbox(&mut state.crosshair, "crosshair");
         ui.checkbox(&mut state.bound_rings, "bound rings");
-        let selected =
-            state.sighting_target.as_deref().and_then(|id| live.site.get(id)).map_or_else(
+        let sun = sightline_calib::compass::SUN;
+        let selected = match state.sighting_target.as_deref() {
+            // The sun, where the landmark file has no landmark of that id.
+            Some(id) if id == sun && live.site.get(id).is_none() => "the sun".to_owned(),
+            target => target.and_then(|id| live.site.get(id)).map_or_else(
                 || match info.nearest {
                     Some((_, name)) => format!("nearest: {name}"),
                     None => "nearest".to_owned(),
                 },
                 |l| l.name.clone(),
-            );
+            ),
+        };
         egui::ComboBox::from_id_salt("sighting target")
             .selected_text(selected)
             .width(170.0)
             .show_ui(ui, |ui| {
                 ui.selectable_value(&mut state.sighting_target, None, "nearest");
+                // Its direction from the ephemeris at the GPS's time: a reference for the
+                // compass that needs no landmark file.
+                ui.selectable_value(&mut state.sighting_target, Some(sun.to_owned()), "the sun")
+                    .on_hover_text(
+                        "put the crosshair on the sun's centre (through a filter), hold, Space",
+                    );
                 for l in &live.site.landmarks {
                     ui.selectable_value(
                         &mut state.sighting_target,
