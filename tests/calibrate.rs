@@ -100,12 +100,28 @@ fn sightings_alone_and_a_sweep_with_one_sighting_still_make_a_map() {
     let (log, ideal) = calibration_log(6, 0.092);
     let c = Collected::from_log(&log, &mut |e: &sightline_sensors::log::LogError| panic!("{e}"))
         .expect("reads");
-    // Sightings alone: the turntable events removed.
+    // Without the turntable's readings: the gyros' integrated heading over the same
+    // turns makes the map (natural motion), the sightings its constant.
     let mut no_table = c.clone();
     no_table.turntable.clear();
     let (p, r) = calibrate(&no_table, Some(&site()), &Options::default());
     let map = r.map.as_ref().expect("map");
+    assert!(map.source.contains("natural motion"), "{}", map.source);
+    // (Not yet as good as the turntable's readings, which reach under 0.1°: 0.6° here.)
+    let motion = heading_rms_deg(&p, &ideal);
+    eprintln!("natural motion and the landmark sightings: {motion:.2}° RMS from the ideal map");
+    assert!(motion < 1.0, "natural motion and the sightings: {motion:.2}° RMS");
+    // Sightings alone: also no word between 300° and 60° (measured, true), where the
+    // site has no landmark, so that the rig did not turn through all headings.
+    let decl_rad = p.declination.as_ref().map_or(0.0, |d| d.deg).to_radians();
+    no_table.words.retain(|w| {
+        let h = (w.heading_rad + decl_rad).to_degrees().rem_euclid(360.0);
+        (60.0..300.0).contains(&h)
+    });
+    let (p, r) = calibrate(&no_table, Some(&site()), &Options::default());
+    let map = r.map.as_ref().expect("map");
     assert!(map.source.contains("sightings alone"), "{}", map.source);
+    assert!(r.notes.iter().any(|n| n.contains("did not turn through all headings")), "{r}");
     // The site's landmarks lie between about 30° and 300° (true): within 20° of a
     // sighting the fit is good; across the gap it can only guess.
     let near: Vec<f64> = map.sightings.iter().map(|s| s.measured_rad.to_degrees()).collect();
@@ -507,6 +523,19 @@ fn two_sightings_of_the_sun_give_the_turntable_map_its_constant() {
     let rms = heading_rms_deg(&p, &ideal);
     assert!(rms < 0.5, "turntable + two sun sightings: {rms:.2}° RMS from the ideal map\n{r}");
     eprintln!("turntable + two sun sightings: {rms:.3}° RMS from the ideal map");
+    // No turntable readings either: the gyros' integrated heading over the same turns
+    // makes the map (natural motion), the sun its constant.
+    let mut no_table = c.clone();
+    no_table.turntable.clear();
+    let (p_motion, r) = calibrate(&no_table, None, &Options::default());
+    let map = r.map.as_ref().expect("a map");
+    assert!(map.source.contains("natural motion"), "{}", map.source);
+    let motion = heading_rms_deg(&p_motion, &ideal);
+    eprintln!(
+        "natural motion + two sun sightings: {motion:.3}° RMS from the ideal map ({})",
+        map.source
+    );
+    assert!(motion < 0.5, "natural motion + two sun sightings: {motion:.2}° RMS\n{r}");
     // Read twelve hours later the sun is below the horizon: said so, nothing taken.
     let mut night = c.clone();
     night.utc = night.utc.map(|(t, unix)| (t, unix + 12.0 * 3600.0));

@@ -19,6 +19,8 @@
 //!   order up to 4, one harmonic per four sightings, with a ridge that grows with the
 //!   order — by weighted least squares, refitted without what lies too far off.
 
+use std::f64::consts::TAU;
+
 use super::gyro::{
     DEFAULT_REST_THRESHOLD_DPS, REST_WINDOW_S, RestNoise, Trajectory, turntable_sign,
 };
@@ -329,6 +331,126 @@ fn turntable_map(
     (grid, steps.len())
 }
 
+/// Where a word counts for the map from natural motion: the gyros' heading rate below
+/// this, °/s (the compass's latency, about 0.1 s, then shifts it by under 0.2°).
+const MOTION_MAX_RATE_DPS: f64 = 2.0;
+/// How far back from its receipt a word's rig must have held still, tenths of a second.
+const MOTION_LOOK_BACK_STEPS: u8 = 3;
+/// The least words and the least spread of headings the map from natural motion needs.
+const MOTION_MIN_WORDS: usize = 200;
+/// The widest gap of measured headings it bridges, degrees.
+const MOTION_MAX_GAP_DEG: f64 = 90.0;
+/// Harmonics of the map from natural motion (hard iron gives the first, soft iron the
+/// second; a tilt-compensated compass's levelling a little of the third).
+const MOTION_ORDER: usize = 3;
+/// Its Huber threshold, degrees (a local disturbance, a word of a moving head).
+const MOTION_HUBER_DEG: f64 = 1.0;
+
+/// The map from natural motion, zero-mean (its constant is the sightings'): where there
+/// is no turntable, the gyros' integrated heading stands in for the table's readings.
+/// Each word taken while the head held still (the gyros' rate under
+/// [`MOTION_MAX_RATE_DPS`]) says `gyro heading − measured heading = c(measured) + a +
+/// b t`: the map `c` (harmonics up to [`MOTION_ORDER`]), the unknown start `a` and what
+/// is left of the gyro bias `b`, fitted by least squares with Huber weights.
+fn motion_map(
+    c: &Collected,
+    heading: &Trajectory,
+    decl_rad: f64,
+    source: &mut Vec<String>,
+    notes: &mut Vec<String>,
+) -> Option<Vec<f64>> {
+    let max_rate = MOTION_MAX_RATE_DPS.to_radians();
+    let mut points: Vec<(f64, f64, f64, f64)> = c
+        .words
+        .iter()
+        .filter_map(|w| {
+            // Still over the word's own moment too (it describes up to a few tenths of a
+            // second before its receipt).
+            let still = (0..=MOTION_LOOK_BACK_STEPS).all(|k| {
+                let at = w.t_s - f64::from(k) * 0.1;
+                heading.rate_at(at).is_some_and(|r| r.abs() < max_rate)
+            });
+            let h = heading.heading_at(w.t_s)?;
+            still.then(|| (w.t_s, (w.heading_rad + decl_rad).rem_euclid(TAU), h, h))
+        })
+        .collect();
+    if points.len() < MOTION_MIN_WORDS {
+        notes.push(format!(
+            "no map from natural motion: {} compass words while the head held still, at least {MOTION_MIN_WORDS} are needed",
+            points.len()
+        ));
+        return None;
+    }
+    let (gap, at) = widest_gap(&points.iter().map(|p| p.1).collect::<Vec<_>>());
+    if gap.to_degrees() > MOTION_MAX_GAP_DEG {
+        notes.push(format!(
+            "no map from natural motion: the rig did not turn through all headings (a gap of {:.0}° from {:.0}°, measured; at most {MOTION_MAX_GAP_DEG:.0}° is bridged)",
+            gap.to_degrees(),
+            at.to_degrees()
+        ));
+        return None;
+    }
+    // gyro − measured, wrapped about its circular mean; time from the first word.
+    let t0 = points[0].0;
+    let raw: Vec<f64> = points.iter().map(|&(_, m, h, _)| wrap_pi(h - m)).collect();
+    let mean = circular_mean(raw.iter().copied()).unwrap_or(0.0);
+    for (p, r) in points.iter_mut().zip(&raw) {
+        p.2 = wrap_pi(r - mean);
+    }
+    // The regressors: the start, the bias left (per 100 s), the gyro's scale error (per
+    // turn of its own integrated heading), the harmonics.
+    let basis = |t: f64, m: f64, h: f64| {
+        let mut v = vec![1.0, (t - t0) / 100.0, h / TAU];
+        for k in 1..=MOTION_ORDER {
+            let k = k as f64;
+            v.push((k * m).cos());
+            v.push((k * m).sin());
+        }
+        v
+    };
+    let n = 3 + 2 * MOTION_ORDER;
+    let mut weights = vec![1.0; points.len()];
+    let mut coef = vec![0.0; n];
+    for _ in 0..5 {
+        let (mut a, mut b) = (vec![vec![0.0; n]; n], vec![0.0; n]);
+        for (&(t, m, y, h), &w) in points.iter().zip(&weights) {
+            let x = basis(t, m, h);
+            for i in 0..n {
+                for j in 0..n {
+                    a[i][j] += w * x[i] * x[j];
+                }
+                b[i] += w * x[i] * y;
+            }
+        }
+        coef = sightline_core::linalg::solve_dyn(a, b)?;
+        let k = MOTION_HUBER_DEG.to_radians();
+        for (&(t, m, y, h), w) in points.iter().zip(weights.iter_mut()) {
+            let fit: f64 = basis(t, m, h).iter().zip(&coef).map(|(x, c)| x * c).sum();
+            let e = (y - fit).abs();
+            *w = if e <= k { 1.0 } else { k / e };
+        }
+    }
+    let grid: Vec<f64> = (0..(360.0 / STEP_DEG).round() as usize)
+        .map(|k| {
+            let m = (k as f64 * STEP_DEG).to_radians();
+            // The harmonics alone: zero-mean, as the turntable's gross map.
+            basis(t0, m, 0.0)[3..]
+                .iter()
+                .zip(&coef[3..])
+                .map(|(x, c)| x * c)
+                .sum::<f64>()
+                .to_degrees()
+        })
+        .collect();
+    source.push(format!(
+        "natural motion: {} compass words while the head held still against the gyros' heading (zero-mean, harmonics to {MOTION_ORDER}; the gyros drifted {:+.3}°/s and read {:+.2} % of their turns off)",
+        points.len(),
+        (coef[1] / 100.0).to_degrees(),
+        100.0 * coef[2] / TAU
+    ));
+    Some(grid)
+}
+
 /// The centre sightings in `c` of landmarks in `site`, seen from `standpoint`, each with
 /// the uncertainty of its landmark's position as an angle. (Pixel sightings align the
 /// display, `super::alignment`; the centre's set the map.)
@@ -425,7 +547,10 @@ pub fn estimate_map(
 ) -> Option<MapEstimate> {
     let threshold = noise.map_or(DEFAULT_REST_THRESHOLD_DPS.to_radians(), |n| n.threshold_rps());
     let mut source = Vec::new();
-    let (grid, steps) = turntable_map(c, heading, decl_rad, threshold, &mut source, notes);
+    let (mut grid, steps) = turntable_map(c, heading, decl_rad, threshold, &mut source, notes);
+    if grid.is_none() && c.turntable.is_empty() {
+        grid = motion_map(c, heading, decl_rad, &mut source, notes);
+    }
     let mut sightings = sightings_of(c, heading, decl_rad, threshold, (site, standpoint), notes);
     if c.sightings.iter().all(|s| s.pixel.is_some()) {
         notes.push(
