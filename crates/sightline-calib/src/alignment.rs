@@ -276,6 +276,10 @@ pub fn aims(
     let mut out = Vec::new();
     for s in sightings {
         let Some(l) = site.get(&s.id).filter(|l| l.class != LandmarkClass::Standpoint) else {
+            // A sighting of the sun sets the compass map; the alignment takes landmarks.
+            if s.id.eq_ignore_ascii_case(super::compass::SUN) {
+                continue;
+            }
             notes.push(format!(
                 "alignment: sighting of {:?} (line {}) skipped: no such landmark in {}",
                 s.id, s.line, site.source

@@ -165,9 +165,9 @@ pub struct RigParams {
     /// The GPS's time of day at the start of the run, s UTC (43200: noon; the date is
     /// 2026-12-13).
     pub utc_start_s: f64,
-    /// Sightings of the sun in the calibration scenario (0: none; at most 12): after the
-    /// landmarks', the display's centre held on the sun's (`sighting sun`), each 2 s,
-    /// where it stands above the horizon at the GPS's time.
+    /// Sightings of the sun (0: none; at most 12): in the calibration scenario after the
+    /// landmarks', in the walk one at each of its first pauses; the display's centre held
+    /// on the sun's (`sighting sun`) 2 s, where it stands 5° or more up at the GPS's time.
     pub sun_sightings: u32,
     /// A preset drawn per seed into every parameter not given by name ("hard"; none by
     /// default; see [`Preset`]).

@@ -180,20 +180,55 @@ fn landmark_directions(site: &LandmarkSet, eye: &Geodetic) -> Vec<(String, f64, 
 /// 100 000 landmarks made a calibration run of four days, written as 25 GB.
 pub const MAX_SIGHTED: usize = 48;
 
+/// A sighting of the sun from `eye` now (the display's centre held on it 2 s, then a
+/// look away); `false` where it is under 5° up at the GPS's time.
+fn sun_sighting(p: &mut Planner<'_>, params: &RigParams, eye: &Geodetic) -> bool {
+    let d = super::gps::DATE;
+    let at =
+        sightline_core::sun::unix_s(i32::from(d.year), d.month, d.day, params.utc_start_s + p.t);
+    let Some(sun) = at.map(|u| sightline_core::sun::position(eye, u)) else { return false };
+    if sun.elevation_rad < 5f64.to_radians() {
+        return false;
+    }
+    let sensor_from_display = params.sensor_from_display();
+    let display = [sun.azimuth_rad, sun.apparent_elevation_rad, 0.0];
+    p.go(sensor_pose_for(display, sensor_from_display), 0.0);
+    p.event("sighting", "sun".to_owned());
+    p.hold(2.0);
+    // Away, so that each sighting is a look of its own.
+    p.go(sensor_pose_for([sun.azimuth_rad + 0.6, 0.0, 0.0], sensor_from_display), 1.0);
+    true
+}
+
 /// The `walk` scenario's length, s (four minutes).
 pub const WALK_S: f64 = 240.0;
 
 /// Where a walker looks: at each pause, around at the landmarks as seen from there; while
 /// walking, mostly ahead and a little down, with glances at landmarks within 70° of the
 /// way.
-fn walk_looks(p: &mut Planner<'_>, walk: &Walk, site: &LandmarkSet, eye: &Geodetic) {
+fn walk_looks(
+    p: &mut Planner<'_>,
+    walk: &Walk,
+    (site, eye): (&LandmarkSet, &Geodetic),
+    params: &RigParams,
+) {
     let frame = LocalNed::new(*eye);
     let seen_from = |ne: glam::DVec2| {
         let here = frame.to_geodetic(glam::DVec3::new(ne.x, ne.y, 0.0));
         landmark_directions(site, &here).into_iter().map(|d| d.1).collect::<Vec<f64>>()
     };
-    p.hold(2.0);
+    p.event("still", String::new());
+    p.hold(super::walk::STILL_S);
+    p.event("moving", String::new());
+    // Sightings of the sun at the first pauses, one each, where it is up.
+    let mut suns = params.sun_sightings;
     for leg in &walk.legs {
+        if leg.is_pause() && suns > 0 {
+            let here = frame.to_geodetic(glam::DVec3::new(leg.from_ne.x, leg.from_ne.y, 0.0));
+            if sun_sighting(p, params, &here) {
+                suns -= 1;
+            }
+        }
         if leg.is_pause() {
             let headings = seen_from(leg.from_ne);
             while p.t < leg.t1_s {
@@ -282,23 +317,9 @@ pub fn plan(
             }
             // The sun, its centre in the display's crosshair, where it is up.
             for _ in 0..params.sun_sightings {
-                let d = super::gps::DATE;
-                let at = sightline_core::sun::unix_s(
-                    i32::from(d.year),
-                    d.month,
-                    d.day,
-                    params.utc_start_s + p.t,
-                );
-                let Some(sun) = at.map(|u| sightline_core::sun::position(eye, u)) else { break };
-                if sun.elevation_rad < 5f64.to_radians() {
+                if !sun_sighting(&mut p, params, eye) {
                     break;
                 }
-                let display = [sun.azimuth_rad, sun.apparent_elevation_rad, 0.0];
-                p.go(sensor_pose_for(display, sensor_from_display), 0.0);
-                p.event("sighting", "sun".to_owned());
-                p.hold(2.0);
-                // Away and back, so that each sighting is a look of its own.
-                p.go(sensor_pose_for([sun.azimuth_rad + 0.6, 0.0, 0.0], sensor_from_display), 1.0);
             }
             // Pixel sightings (SPAAM): up to four landmarks spread over the list, each
             // put at places across the view and clicked there.
@@ -347,7 +368,7 @@ pub fn plan(
             let length = duration_s.unwrap_or(WALK_S);
             let earth = super::compass::Magnetics::new(params).field_ned_ut;
             let walk = Walk::plan(params, earth, length, p.rng);
-            walk_looks(&mut p, &walk, site, eye);
+            walk_looks(&mut p, &walk, (site, eye), params);
             p.plan.walk = Some(walk);
         }
         Scenario::Session | Scenario::Long => {

@@ -26,6 +26,9 @@ const SOURCE_SIDE_M: (f64, f64) = (1.5, 4.0);
 /// The vertical bob of the head, m (3 cm peak to peak: 1.9 m/s² at 1.8 steps a second,
 /// about the head's vertical acceleration in walking, Menz et al. 2003).
 const BOB_M: f64 = 0.015;
+/// How long the walker stands still, the head held, before setting off, s (a `still`
+/// period: what calibration takes the gyros' bias from).
+pub const STILL_S: f64 = 10.0;
 /// Start and stop: the walker reaches walking speed over this long, s.
 const RAMP_S: f64 = 1.0;
 
@@ -136,8 +139,9 @@ impl Walk {
     pub fn plan(p: &RigParams, earth_ned_ut: DVec3, duration_s: f64, rng: &mut Rng) -> Self {
         let mut legs = Vec::new();
         let (mut t, mut at, mut heading) = (0.0, DVec2::ZERO, rng.uniform() * TAU);
-        // A first look around where the walk begins.
-        let mut pause = 8.0;
+        // Standing still where the walk begins (`STILL_S`: the gyros' bias), then a first
+        // look around.
+        let mut pause = STILL_S + 8.0;
         while t < duration_s {
             legs.push(Leg {
                 t0_s: t,

@@ -239,3 +239,30 @@ fn an_anomaly_turns_the_heading_as_the_field_it_reports_turns() {
     assert!(strength_change > 0.01, "{strength_change}");
     assert!(dip_change.to_degrees() > 0.5, "{}", dip_change.to_degrees());
 }
+
+#[test]
+fn the_walker_stands_still_first_and_sights_the_sun_where_it_stands() {
+    // Malibu at 20:00 UTC in December: the sun some 30° up.
+    let p = RigParams { utc_start_s: 72_000.0, sun_sightings: 2, ..RigParams::default() };
+    let (rig, out) = run(&p, 3, 120.0);
+    let walk = rig.walk().expect("walks");
+    let events: Vec<(f64, String, String)> = out
+        .iter()
+        .filter_map(|s| match &s.sample {
+            Sample::Event(e) => Some((e.t_s, e.kind.clone(), e.args.clone())),
+            _ => None,
+        })
+        .collect();
+    // Still from the start for the walk's still time, the walker standing.
+    assert_eq!(events[0].1, "still", "{events:?}");
+    let moving = events.iter().find(|e| e.1 == "moving").expect("moving").0;
+    assert!((moving - sightline_sim::walk::STILL_S).abs() < 1e-6, "{moving}");
+    assert!(walk.leg(moving - 0.1).is_some_and(|l| l.is_pause()));
+    // Two sightings of the sun, each at a pause.
+    let suns: Vec<f64> =
+        events.iter().filter(|e| e.1 == "sighting" && e.2 == "sun").map(|e| e.0).collect();
+    assert_eq!(suns.len(), 2, "{events:?}");
+    for t in suns {
+        assert!(walk.leg(t).is_some_and(|l| l.is_pause()), "a sun sighting while walking at {t}");
+    }
+}
