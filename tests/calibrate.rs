@@ -25,18 +25,23 @@ fn site() -> LandmarkSet {
 /// Simulate the calibration scenario; the log and the rig's ideal profile.
 fn calibration_log(seed: u64, latency_s: f64) -> (PathBuf, Profile) {
     let params = RigParams { compass_latency_s: latency_s, ..RigParams::default() };
-    let path = temp(&format!("cal-{seed}-{latency_s}.log"));
+    calibration_log_of(&format!("cal-{seed}-{latency_s}.log"), seed, &params)
+}
+
+/// The same for the rig `params`, written to `name`.
+fn calibration_log_of(name: &str, seed: u64, params: &RigParams) -> (PathBuf, Profile) {
+    let path = temp(name);
     simulate(
         Scenario::Calibration,
         &site(),
-        &params,
+        params,
         seed,
         None,
         &path,
         &mut sightline_sensors::progress::Quiet,
     )
     .expect("simulates");
-    let ideal = Rig::new(Scenario::Calibration, &site(), &params, seed, None).ideal_profile();
+    let ideal = Rig::new(Scenario::Calibration, &site(), params, seed, None).ideal_profile();
     (path, ideal)
 }
 
@@ -499,18 +504,7 @@ fn two_sightings_of_the_sun_give_the_turntable_map_its_constant() {
     // absolute reference (its direction from `sightline_core::sun`, which
     // crates/sightline-core/tests/sun.rs holds to pysolar within 0.02°).
     let params = RigParams { utc_start_s: 72_000.0, sun_sightings: 2, ..RigParams::default() };
-    let path = temp("cal-sun.log");
-    simulate(
-        Scenario::Calibration,
-        &site(),
-        &params,
-        4,
-        None,
-        &path,
-        &mut sightline_sensors::progress::Quiet,
-    )
-    .expect("simulates");
-    let ideal = Rig::new(Scenario::Calibration, &site(), &params, 4, None).ideal_profile();
+    let (path, ideal) = calibration_log_of("cal-sun.log", 4, &params);
     let mut c =
         Collected::from_log(&path, &mut |e: &sightline_sensors::log::LogError| panic!("{e}"))
             .expect("reads");

@@ -191,10 +191,9 @@ impl Walk {
     fn place_anomalies(&self, p: &RigParams, earth: DVec3, rng: &mut Rng) -> Vec<Dipole> {
         let mut out = Vec::new();
         for leg in self.legs.iter().filter(|l| !l.is_pause()) {
-            let expected = p.anomalies_per_100m * leg.length_m / 100.0;
             // Poisson by its inter-arrival distances.
             let mut s = -rng.uniform().max(1e-12).ln() * 100.0 / p.anomalies_per_100m;
-            while s < leg.length_m && expected > 0.0 {
+            while s < leg.length_m {
                 let dir = DVec2::new(leg.heading_rad.cos(), leg.heading_rad.sin());
                 let nearest = leg.from_ne + s * dir;
                 let side = if rng.uniform() < 0.5 { 1.0 } else { -1.0 };
@@ -327,7 +326,6 @@ const PASS_M: f64 = 12.0;
 /// sign that of the strongest lobe), in the earth's field `earth`; none where it hardly
 /// turns it.
 fn moment_for(earth: DVec3, m: DVec3, at: DVec3, pass: &[DVec3], target_rad: f64) -> Option<f64> {
-    let pass: Vec<DVec3> = pass.to_vec();
     // The strongest offset on the pass, signed.
     let peak = |size: f64| {
         let dipole = Dipole { at_ned: at, moment_ut_m3: m * size };
